@@ -35,3 +35,7 @@ class ForwardKinematicsError(KinematicsError):
 
 class SimulationError(StewartDynError, RuntimeError):
     """A closed-loop simulation could not be set up or run."""
+
+
+class InputError(StewartDynError, ValueError):
+    """An array argument has the wrong shape or non-finite entries."""

@@ -1,0 +1,1 @@
+../../../urdf/stewart_platform.urdf

@@ -1,0 +1,203 @@
+r"""Kinematics of the 6-UPS platform: inverse, forward, Jacobian, leg joint map.
+
+Leg :math:`j` runs from the base anchor :math:`a_j` to the platform anchor :math:`b_j`:
+
+.. math::
+
+    d_j = p + R\,b_j - a_j,\qquad l_j = \lVert d_j \rVert,\qquad u_j = d_j / l_j .
+
+With :math:`\omega = E\dot\theta` (see :mod:`stewart_dyn.rotations`) the leg rates are
+:math:`\dot l = J\dot q` with rows
+
+.. math::
+
+    J_j = \big[\,u_j^T,\; ((R b_j)\times u_j)^T E\,\big]
+
+(m/m and m/rad). All functions take one pose ``(6,)`` or a batch ``(N, 6)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .exceptions import ForwardKinematicsError, InputError, SingularityError, WorkspaceError
+from .rotations import euler_rate_matrix, euler_rate_matrix_dot, rotation_matrix, skew
+
+#: Condition number of J above which a configuration is treated as singular.
+SINGULAR_CONDITION = 1.0e6
+#: Leg-length residual (m) at which Newton's forward kinematics stops.
+FK_TOLERANCE = 1.0e-12
+FK_MAX_ITERATIONS = 25
+
+
+def as_array(x, name: str, last: int = 6) -> np.ndarray:
+    """``x`` as a finite float array of shape ``(last,)`` or ``(N, last)``, else InputError."""
+    arr = np.asarray(x, dtype=float)
+    if arr.ndim not in (1, 2) or arr.shape[-1] != last:
+        raise InputError(f"{name} must have shape ({last},) or (N, {last}), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = np.argwhere(~np.isfinite(arr))[0].tolist()
+        raise InputError(f"{name} has a non-finite entry at index {bad}: {arr[tuple(bad)]}")
+    return arr
+
+
+def leg_vectors(plat, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Leg vectors :math:`d_j` (..., 6, 3) in the base frame and :math:`R b_j` (..., 6, 3)."""
+    R = rotation_matrix(q)
+    Rb = np.einsum("...ik,jk->...ji", R, plat.platform_anchors)
+    d = q[..., None, :3] + Rb - plat.base_anchors
+    return d, Rb
+
+
+def inverse_kinematics(plat, q) -> np.ndarray:
+    """Leg lengths :math:`l_j = \\lVert p + R b_j - a_j\\rVert` (m), shape ``(..., 6)``."""
+    q = as_array(q, "pose q")
+    d, _ = leg_vectors(plat, q)
+    return np.linalg.norm(d, axis=-1)
+
+
+def _jacobian_parts(plat, q):
+    d, Rb = leg_vectors(plat, q)
+    l = np.linalg.norm(d, axis=-1)
+    u = d / l[..., None]
+    E = euler_rate_matrix(q)
+    return d, Rb, l, u, E
+
+
+def jacobian(plat, q) -> np.ndarray:
+    r"""Platform Jacobian :math:`J = \partial l / \partial q`, shape ``(..., 6, 6)``."""
+    q = as_array(q, "pose q")
+    _, Rb, _, u, E = _jacobian_parts(plat, q)
+    rot = np.einsum("...jk,...kl->...jl", np.cross(Rb, u), E)
+    return np.concatenate([u, rot], axis=-1)
+
+
+def _anchor_velocity(Rb, E, qd):
+    """Velocity of each platform anchor, :math:`\\dot p + \\omega \\times R b_j`, (..., 6, 3)."""
+    omega = np.einsum("...ik,...k->...i", E, qd[..., 3:])
+    return qd[..., None, :3] + np.cross(omega[..., None, :], Rb)
+
+
+def jacobian_dot_times_qd(plat, q, qd) -> np.ndarray:
+    r"""Velocity-product term :math:`\dot J \dot q` (m/s^2): :math:`\ddot l` at :math:`\ddot q = 0`.
+
+    .. math::
+
+        \ddot l_j = u_j^T \ddot d_j + (\lVert\dot d_j\rVert^2 - (u_j^T\dot d_j)^2)/l_j,\quad
+        \ddot d_j = \dot\omega\times Rb_j + \omega\times(\omega\times Rb_j),\quad
+        \dot\omega = \dot E\dot\theta .
+    """
+    q, qd = as_array(q, "pose q"), as_array(qd, "pose rate qd")
+    _, Rb, l, u, E = _jacobian_parts(plat, q)
+    omega = np.einsum("...ik,...k->...i", E, qd[..., 3:])
+    omega_dot = np.einsum("...ik,...k->...i", euler_rate_matrix_dot(q, qd), qd[..., 3:])
+    dd = _anchor_velocity(Rb, E, qd)
+    w = omega[..., None, :]
+    ddd = np.cross(omega_dot[..., None, :], Rb) + np.cross(w, np.cross(w, Rb))
+    ud = np.sum(u * dd, axis=-1)
+    return np.sum(u * ddd, axis=-1) + (np.sum(dd * dd, axis=-1) - ud**2) / l
+
+
+def check_stroke(plat, l: np.ndarray, name: str = "leg lengths") -> None:
+    """Raise :class:`WorkspaceError` if any leg length lies outside its stroke."""
+    lo, hi = plat.stroke[:, 0], plat.stroke[:, 1]
+    bad = (l < lo - 1e-12) | (l > hi + 1e-12)
+    if np.any(bad):
+        idx = np.argwhere(bad)[0]
+        j = idx[-1]
+        raise WorkspaceError(f"{name}: leg{j + 1} length {l[tuple(idx)]:.6g} m is outside its "
+                             f"stroke [{lo[j]:.6g}, {hi[j]:.6g}] m")
+
+
+def forward_kinematics(plat, l, q0=None, return_iterations: bool = False):
+    r"""Pose(s) with leg lengths ``l`` (m) by Newton-Raphson on :math:`l(q) = l^*`.
+
+    Iterates :math:`q \leftarrow q - J(q)^{-1}(l(q) - l^*)` from ``q0`` (default: the
+    home pose) until :math:`\max_j |l_j(q) - l_j^*| <` :data:`FK_TOLERANCE` (typically
+    4-5 iterations in the workspace).
+
+    Raises
+    ------
+    WorkspaceError
+        A leg length is outside its stroke.
+    SingularityError
+        :math:`\mathrm{cond}(J) >` :data:`SINGULAR_CONDITION` at an iterate.
+    ForwardKinematicsError
+        No convergence within :data:`FK_MAX_ITERATIONS` iterations.
+    """
+    l = as_array(l, "leg lengths l")
+    check_stroke(plat, l)
+    single = l.ndim == 1
+    L = np.atleast_2d(l)
+    q = np.broadcast_to(plat.home_pose if q0 is None else as_array(q0, "initial pose q0"),
+                        L.shape).copy()
+    iterations = np.zeros(len(L), dtype=int)
+    active = np.ones(len(L), dtype=bool)
+    for it in range(FK_MAX_ITERATIONS + 1):
+        res = inverse_kinematics(plat, q[active]) - L[active]
+        done = np.max(np.abs(res), axis=-1) < FK_TOLERANCE
+        idx = np.flatnonzero(active)
+        iterations[idx[done]] = it
+        active[idx[done]] = False
+        if not active.any():
+            break
+        if it == FK_MAX_ITERATIONS:
+            k = np.flatnonzero(active)[0]
+            raise ForwardKinematicsError(
+                f"forward kinematics did not converge in {FK_MAX_ITERATIONS} iterations for "
+                f"l = {L[k].tolist()} (residual {np.max(np.abs(res[~done][0])):.3g} m)")
+        J = jacobian(plat, q[active])
+        cond = np.linalg.cond(J)
+        if np.any(cond > SINGULAR_CONDITION):
+            k = np.flatnonzero(active)[np.argmax(cond)]
+            raise SingularityError(f"platform Jacobian is singular (cond {cond.max():.3g} > "
+                                   f"{SINGULAR_CONDITION:.0e}) near pose {q[k].tolist()}")
+        q[active] -= np.linalg.solve(J, res[~done][..., None])[..., 0]
+    out = q[0] if single else q
+    if return_iterations:
+        return out, (iterations[0] if single else iterations)
+    return out
+
+
+def leg_joint_positions(plat, q) -> np.ndarray:
+    r"""Closed-form loop closure :math:`\theta = \phi(q)`: U angles and prismatic displacement.
+
+    In the U frame (rotation :math:`R_{0j}`) the leg direction is
+    :math:`w = R_{0j}^T u_j = R_x(\theta_1)R_y(\theta_2)e_z
+    = [\sin\theta_2, -\sin\theta_1\cos\theta_2, \cos\theta_1\cos\theta_2]`, so
+    :math:`\theta_2 = \arcsin w_x`, :math:`\theta_1 = \operatorname{atan2}(-w_y, w_z)` and the
+    prismatic displacement is :math:`l_j - l_{mid,j}`. Returns ``(..., 6, 3)`` (rad, rad, m).
+    """
+    q = as_array(q, "pose q")
+    d, _ = leg_vectors(plat, q)
+    l = np.linalg.norm(d, axis=-1)
+    w = np.einsum("jki,...jk->...ji", plat.anchor_rotations, d) / l[..., None]
+    theta1 = np.arctan2(-w[..., 1], w[..., 2])
+    theta2 = np.arcsin(np.clip(w[..., 0], -1.0, 1.0))
+    return np.stack([theta1, theta2, l - plat.mid_stroke_lengths], axis=-1)
+
+
+def leg_joint_jacobian(plat, q) -> np.ndarray:
+    r"""Tangent map :math:`S_j = \partial\theta_j/\partial q` of each leg, ``(..., 6, 3, 6)``.
+
+    With :math:`P_j = I - u_j u_j^T`, :math:`\dot w = R_{0j}^T P_j \dot d_j / l_j` and
+    :math:`\dot d_j = [I, -[Rb_j]_\times E]\dot q`:
+    :math:`\dot\theta_1 = (w_y\dot w_z - w_z\dot w_y)/(w_y^2 + w_z^2)`,
+    :math:`\dot\theta_2 = \dot w_x/\cos\theta_2`, :math:`\dot l_j = u_j^T\dot d_j`.
+    """
+    q = as_array(q, "pose q")
+    d, Rb, l, u, E = _jacobian_parts(plat, q)
+    R0 = plat.anchor_rotations
+    w = np.einsum("jki,...jk->...ji", R0, u)
+    eye = np.eye(3)
+    P = eye - u[..., :, None] * u[..., None, :]
+    Wd = np.einsum("jki,...jkl->...jil", R0, P) / l[..., None, None]   # dw/dd_j
+    g1 = np.stack([np.zeros_like(w[..., 0]), -w[..., 2], w[..., 1]], axis=-1)
+    g1 /= (w[..., 1] ** 2 + w[..., 2] ** 2)[..., None]
+    g2 = np.zeros_like(w)
+    g2[..., 0] = 1.0 / np.sqrt(1.0 - w[..., 0] ** 2)
+    A = np.stack([np.einsum("...ji,...jik->...jk", g1, Wd),
+                  np.einsum("...ji,...jik->...jk", g2, Wd), u], axis=-2)  # (..., 6, 3, 3)
+    Dq = np.concatenate([np.broadcast_to(eye, Rb.shape[:-1] + (3, 3)),
+                         -skew(Rb) @ E[..., None, :, :]], axis=-1)
+    return A @ Dq
