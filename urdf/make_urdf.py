@@ -87,7 +87,7 @@ def inertial(mass: float, xyz, inertia: tuple) -> str:
 def visual(geometry: str, xyz=(0, 0, 0), color="0.6 0.6 0.6 1") -> str:
     return (f'    <visual>\n      <origin xyz="{fmt(xyz)}" rpy="0 0 0"/>\n'
             f'      <geometry>{geometry}</geometry>\n'
-            f'      <material name="c{abs(hash(color)) % 10**6}"><color rgba="{color}"/></material>\n'
+            f'      <material name="rgba_{color.replace(" ", "_")}"><color rgba="{color}"/></material>\n'
             f'    </visual>\n')
 
 

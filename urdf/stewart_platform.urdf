@@ -16,7 +16,7 @@
     <visual>
       <origin xyz="0 0 -0.025" rpy="0 0 0"/>
       <geometry><cylinder radius="1.1" length="0.05"/></geometry>
-      <material name="c510710"><color rgba="0.3 0.3 0.35 1"/></material>
+      <material name="rgba_0.3_0.3_0.35_1"><color rgba="0.3 0.3 0.35 1"/></material>
     </visual>
   </link>
   <link name="platform_x_link"/>
@@ -75,7 +75,7 @@
     <visual>
       <origin xyz="0 0 0.04" rpy="0 0 0"/>
       <geometry><cylinder radius="0.7" length="0.06"/></geometry>
-      <material name="c580306"><color rgba="0.75 0.75 0.8 1"/></material>
+      <material name="rgba_0.75_0.75_0.8_1"><color rgba="0.75 0.75 0.8 1"/></material>
     </visual>
   </link>
   <link name="cockpit">
@@ -87,7 +87,7 @@
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><box size="0.8 0.6 0.7"/></geometry>
-      <material name="c637670"><color rgba="0.8 0.2 0.1 0.6"/></material>
+      <material name="rgba_0.8_0.2_0.1_0.6"><color rgba="0.8 0.2 0.1 0.6"/></material>
     </visual>
   </link>
   <joint name="cockpit_mount" type="fixed">
@@ -116,7 +116,7 @@
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><box size="0.08 0.08 0.08"/></geometry>
-      <material name="c705846"><color rgba="0.6 0.6 0.6 1"/></material>
+      <material name="rgba_0.6_0.6_0.6_1"><color rgba="0.6 0.6 0.6 1"/></material>
     </visual>
   </link>
   <joint name="leg1_u1" type="revolute">
@@ -135,7 +135,7 @@
     <visual>
       <origin xyz="0 0 0.375" rpy="0 0 0"/>
       <geometry><cylinder radius="0.038" length="0.75"/></geometry>
-      <material name="c820515"><color rgba="0.2 0.3 0.7 1"/></material>
+      <material name="rgba_0.2_0.3_0.7_1"><color rgba="0.2 0.3 0.7 1"/></material>
     </visual>
   </link>
   <joint name="leg1_u2" type="revolute">
@@ -154,7 +154,7 @@
     <visual>
       <origin xyz="0 0 -0.4" rpy="0 0 0"/>
       <geometry><cylinder radius="0.018" length="0.8"/></geometry>
-      <material name="c258607"><color rgba="0.85 0.85 0.85 1"/></material>
+      <material name="rgba_0.85_0.85_0.85_1"><color rgba="0.85 0.85 0.85 1"/></material>
     </visual>
   </link>
   <joint name="leg1_prismatic" type="prismatic">
@@ -191,7 +191,7 @@
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><box size="0.08 0.08 0.08"/></geometry>
-      <material name="c705846"><color rgba="0.6 0.6 0.6 1"/></material>
+      <material name="rgba_0.6_0.6_0.6_1"><color rgba="0.6 0.6 0.6 1"/></material>
     </visual>
   </link>
   <joint name="leg2_u1" type="revolute">
@@ -210,7 +210,7 @@
     <visual>
       <origin xyz="0 0 0.375" rpy="0 0 0"/>
       <geometry><cylinder radius="0.038" length="0.75"/></geometry>
-      <material name="c820515"><color rgba="0.2 0.3 0.7 1"/></material>
+      <material name="rgba_0.2_0.3_0.7_1"><color rgba="0.2 0.3 0.7 1"/></material>
     </visual>
   </link>
   <joint name="leg2_u2" type="revolute">
@@ -229,7 +229,7 @@
     <visual>
       <origin xyz="0 0 -0.4" rpy="0 0 0"/>
       <geometry><cylinder radius="0.018" length="0.8"/></geometry>
-      <material name="c258607"><color rgba="0.85 0.85 0.85 1"/></material>
+      <material name="rgba_0.85_0.85_0.85_1"><color rgba="0.85 0.85 0.85 1"/></material>
     </visual>
   </link>
   <joint name="leg2_prismatic" type="prismatic">
@@ -266,7 +266,7 @@
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><box size="0.08 0.08 0.08"/></geometry>
-      <material name="c705846"><color rgba="0.6 0.6 0.6 1"/></material>
+      <material name="rgba_0.6_0.6_0.6_1"><color rgba="0.6 0.6 0.6 1"/></material>
     </visual>
   </link>
   <joint name="leg3_u1" type="revolute">
@@ -285,7 +285,7 @@
     <visual>
       <origin xyz="0 0 0.375" rpy="0 0 0"/>
       <geometry><cylinder radius="0.038" length="0.75"/></geometry>
-      <material name="c820515"><color rgba="0.2 0.3 0.7 1"/></material>
+      <material name="rgba_0.2_0.3_0.7_1"><color rgba="0.2 0.3 0.7 1"/></material>
     </visual>
   </link>
   <joint name="leg3_u2" type="revolute">
@@ -304,7 +304,7 @@
     <visual>
       <origin xyz="0 0 -0.4" rpy="0 0 0"/>
       <geometry><cylinder radius="0.018" length="0.8"/></geometry>
-      <material name="c258607"><color rgba="0.85 0.85 0.85 1"/></material>
+      <material name="rgba_0.85_0.85_0.85_1"><color rgba="0.85 0.85 0.85 1"/></material>
     </visual>
   </link>
   <joint name="leg3_prismatic" type="prismatic">
@@ -341,7 +341,7 @@
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><box size="0.08 0.08 0.08"/></geometry>
-      <material name="c705846"><color rgba="0.6 0.6 0.6 1"/></material>
+      <material name="rgba_0.6_0.6_0.6_1"><color rgba="0.6 0.6 0.6 1"/></material>
     </visual>
   </link>
   <joint name="leg4_u1" type="revolute">
@@ -360,7 +360,7 @@
     <visual>
       <origin xyz="0 0 0.375" rpy="0 0 0"/>
       <geometry><cylinder radius="0.038" length="0.75"/></geometry>
-      <material name="c820515"><color rgba="0.2 0.3 0.7 1"/></material>
+      <material name="rgba_0.2_0.3_0.7_1"><color rgba="0.2 0.3 0.7 1"/></material>
     </visual>
   </link>
   <joint name="leg4_u2" type="revolute">
@@ -379,7 +379,7 @@
     <visual>
       <origin xyz="0 0 -0.4" rpy="0 0 0"/>
       <geometry><cylinder radius="0.018" length="0.8"/></geometry>
-      <material name="c258607"><color rgba="0.85 0.85 0.85 1"/></material>
+      <material name="rgba_0.85_0.85_0.85_1"><color rgba="0.85 0.85 0.85 1"/></material>
     </visual>
   </link>
   <joint name="leg4_prismatic" type="prismatic">
@@ -416,7 +416,7 @@
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><box size="0.08 0.08 0.08"/></geometry>
-      <material name="c705846"><color rgba="0.6 0.6 0.6 1"/></material>
+      <material name="rgba_0.6_0.6_0.6_1"><color rgba="0.6 0.6 0.6 1"/></material>
     </visual>
   </link>
   <joint name="leg5_u1" type="revolute">
@@ -435,7 +435,7 @@
     <visual>
       <origin xyz="0 0 0.375" rpy="0 0 0"/>
       <geometry><cylinder radius="0.038" length="0.75"/></geometry>
-      <material name="c820515"><color rgba="0.2 0.3 0.7 1"/></material>
+      <material name="rgba_0.2_0.3_0.7_1"><color rgba="0.2 0.3 0.7 1"/></material>
     </visual>
   </link>
   <joint name="leg5_u2" type="revolute">
@@ -454,7 +454,7 @@
     <visual>
       <origin xyz="0 0 -0.4" rpy="0 0 0"/>
       <geometry><cylinder radius="0.018" length="0.8"/></geometry>
-      <material name="c258607"><color rgba="0.85 0.85 0.85 1"/></material>
+      <material name="rgba_0.85_0.85_0.85_1"><color rgba="0.85 0.85 0.85 1"/></material>
     </visual>
   </link>
   <joint name="leg5_prismatic" type="prismatic">
@@ -491,7 +491,7 @@
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><box size="0.08 0.08 0.08"/></geometry>
-      <material name="c705846"><color rgba="0.6 0.6 0.6 1"/></material>
+      <material name="rgba_0.6_0.6_0.6_1"><color rgba="0.6 0.6 0.6 1"/></material>
     </visual>
   </link>
   <joint name="leg6_u1" type="revolute">
@@ -510,7 +510,7 @@
     <visual>
       <origin xyz="0 0 0.375" rpy="0 0 0"/>
       <geometry><cylinder radius="0.038" length="0.75"/></geometry>
-      <material name="c820515"><color rgba="0.2 0.3 0.7 1"/></material>
+      <material name="rgba_0.2_0.3_0.7_1"><color rgba="0.2 0.3 0.7 1"/></material>
     </visual>
   </link>
   <joint name="leg6_u2" type="revolute">
@@ -529,7 +529,7 @@
     <visual>
       <origin xyz="0 0 -0.4" rpy="0 0 0"/>
       <geometry><cylinder radius="0.018" length="0.8"/></geometry>
-      <material name="c258607"><color rgba="0.85 0.85 0.85 1"/></material>
+      <material name="rgba_0.85_0.85_0.85_1"><color rgba="0.85 0.85 0.85 1"/></material>
     </visual>
   </link>
   <joint name="leg6_prismatic" type="prismatic">

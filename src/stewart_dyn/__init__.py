@@ -1,0 +1,19 @@
+"""stewart-dyn: modelling, identification and SMCSPO control of hydraulic Stewart platforms.
+
+>>> from stewart_dyn import Platform
+>>> plat = Platform.from_urdf()
+>>> plat.inverse_kinematics(plat.home_pose).round(4).tolist()
+[1.2003, 1.2003, 1.2003, 1.2003, 1.2003, 1.2003]
+"""
+
+from .exceptions import (ConfigurationError, ForwardKinematicsError, InputError, ModelError,
+                         SimulationError, SingularityError, StewartDynError, WorkspaceError)
+from .nominal import NominalModel
+from .platform import Platform
+
+__all__ = [
+    "Platform", "NominalModel", "StewartDynError", "ModelError", "ConfigurationError",
+    "InputError", "WorkspaceError", "SingularityError", "ForwardKinematicsError",
+    "SimulationError",
+]
+__version__ = "0.1.0"

@@ -61,14 +61,14 @@ def _leg_drift(plat, theta: np.ndarray, v: np.ndarray) -> np.ndarray:
     model, data = plat.model, plat.data
     pin.forwardKinematics(model, data, theta, v, np.zeros(model.nv))
     pin.computeJointJacobians(model, data, theta)
+    rhs = np.empty((6, 3))
+    J_top = np.empty((6, 3, 3))
+    for j, (top, anchor) in enumerate(zip(plat.top_frame_ids.tolist(), plat.anchor_frame_ids.tolist())):
+        rhs[j] = (pin.getFrameClassicalAcceleration(model, data, anchor, LWA).linear
+                  - pin.getFrameClassicalAcceleration(model, data, top, LWA).linear)
+        J_top[j] = pin.getFrameJacobian(model, data, top, LWA)[:3, plat.leg_v_index[j]]
     out = np.zeros(model.nv)
-    for j in range(6):
-        top, anchor = int(plat.top_frame_ids[j]), int(plat.anchor_frame_ids[j])
-        a_top = pin.getFrameClassicalAcceleration(model, data, top, LWA).linear
-        a_anchor = pin.getFrameClassicalAcceleration(model, data, anchor, LWA).linear
-        idx = plat.leg_v_index[j]
-        J_top = pin.getFrameJacobian(model, data, top, LWA)[:3, idx]
-        out[idx] = np.linalg.solve(J_top, a_anchor - a_top)
+    out[plat.leg_v_index] = np.linalg.solve(J_top, rhs[..., None])[..., 0]
     return out
 
 

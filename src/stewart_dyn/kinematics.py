@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from .exceptions import ForwardKinematicsError, InputError, SingularityError, WorkspaceError
-from .rotations import euler_rate_matrix, euler_rate_matrix_dot, rotation_matrix, skew
+from .rotations import cross, euler_rate_matrix, euler_rate_matrix_dot, rotation_matrix, skew
 
 #: Condition number of J above which a configuration is treated as singular.
 SINGULAR_CONDITION = 1.0e6
@@ -68,14 +68,14 @@ def jacobian(plat, q) -> np.ndarray:
     r"""Platform Jacobian :math:`J = \partial l / \partial q`, shape ``(..., 6, 6)``."""
     q = as_array(q, "pose q")
     _, Rb, _, u, E = _jacobian_parts(plat, q)
-    rot = np.einsum("...jk,...kl->...jl", np.cross(Rb, u), E)
+    rot = np.einsum("...jk,...kl->...jl", cross(Rb, u), E)
     return np.concatenate([u, rot], axis=-1)
 
 
 def _anchor_velocity(Rb, E, qd):
     """Velocity of each platform anchor, :math:`\\dot p + \\omega \\times R b_j`, (..., 6, 3)."""
     omega = np.einsum("...ik,...k->...i", E, qd[..., 3:])
-    return qd[..., None, :3] + np.cross(omega[..., None, :], Rb)
+    return qd[..., None, :3] + cross(omega[..., None, :], Rb)
 
 
 def jacobian_dot_times_qd(plat, q, qd) -> np.ndarray:
@@ -93,7 +93,7 @@ def jacobian_dot_times_qd(plat, q, qd) -> np.ndarray:
     omega_dot = np.einsum("...ik,...k->...i", euler_rate_matrix_dot(q, qd), qd[..., 3:])
     dd = _anchor_velocity(Rb, E, qd)
     w = omega[..., None, :]
-    ddd = np.cross(omega_dot[..., None, :], Rb) + np.cross(w, np.cross(w, Rb))
+    ddd = cross(omega_dot[..., None, :], Rb) + cross(w, cross(w, Rb))
     ud = np.sum(u * dd, axis=-1)
     return np.sum(u * ddd, axis=-1) + (np.sum(dd * dd, axis=-1) - ud**2) / l
 
