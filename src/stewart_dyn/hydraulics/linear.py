@@ -1,0 +1,127 @@
+r"""The nominal (linear) cylinder of the paper's Eq. 23.
+
+.. math::
+
+    M_A \ddot l + C_A \dot l + U_P = K_{SV}(U_A)\, U_A
+
+:math:`U_P` is the force the rod exerts on the mechanism (N), :math:`U_A` the valve command
+(V). The spool constant depends on the motion direction the command asks for:
+:math:`K_{SV} = K_{SV,e}` for :math:`U_A \ge 0` (expansion, valve port P→A) and
+:math:`K_{SV,r}` for :math:`U_A < 0` (retraction). Both give zero at :math:`U_A = 0`, so the
+force is continuous in the command. Per leg, with the inertia of the mechanism added,
+this is the model of the paper's Eq. 26 with :math:`M_{eq} = M_{TL}`, :math:`B_{eq} = C_{TL}`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from ..exceptions import ConfigurationError
+from ._ops import backend
+from .parameters import ServoHydraulicCylinder
+
+
+def _stall_force_per_volt(servo: ServoHydraulicCylinder) -> tuple[float, float]:
+    """``(p_s A_A, p_s A_B) / U_max`` (N/V): expansion and retraction spool constants."""
+    per_volt = servo.supply_pressure / servo.command_max
+    return per_volt * servo.piston_area, per_volt * servo.annulus_area
+
+
+_DEFAULT_SERVO = ServoHydraulicCylinder()
+_DEFAULT_K_SV = _stall_force_per_volt(_DEFAULT_SERVO)
+
+
+@dataclass(frozen=True)
+class NominalCylinder:
+    r"""Parameters of Eq. 23 (SI units).
+
+    Attributes
+    ----------
+    m_a : float
+        Equivalent moving mass :math:`M_A` (kg) that is **not** already in the multibody
+        model: the piston and rod bodies are URDF links, so this is the oil. The oil columns
+        in the two chambers (0.68 kg + 0.46 kg at mid-stroke) move with a velocity that
+        falls linearly from the piston to the end cap, i.e. an equivalent mass of one third
+        of theirs (0.38 kg); with manifold passages and seals, 1.0 kg.
+    c_a : float
+        Equivalent viscous damping :math:`C_A` (N s/m). 2000, the paper's
+        :math:`B_{eq}` (Table 2) and the level of :math:`C_{TL}` in Table 1; the mechanism
+        adds no viscous term at rest, so it is the total equivalent damping.
+    k_sv_expansion : float
+        Spool constant for :math:`U_A \ge 0` (N/V): the piston-side stall force at supply
+        pressure per volt of full command, :math:`p_s A_A / U_{max}` = 21 MPa x 3.117e-3 m²
+        / 10 V = 6546 N/V.
+    k_sv_retraction : float
+        Spool constant for :math:`U_A < 0` (N/V): :math:`p_s A_B / U_{max}` = 4409 N/V, so
+        that :math:`K_{SV,r}/K_{SV,e} = A_B/A_A = 1 - (36/63)^2 = 0.673` (the paper's
+        Table 1 implies about 2/3).
+    command_max : float
+        The valve amplifier saturates the command at :math:`\pm` this (V). 10.
+
+    Notes
+    -----
+    Eq. 23 is a force source with damping; the servo-hydraulic model
+    (:mod:`stewart_dyn.hydraulics.servo`) behaves as a flow (velocity) source. With these
+    defaults both give the same stall force per volt, but the steady no-load velocity
+    :math:`K_{SV} U_A / C_A` of Eq. 23 (3.3 m/s at 10 V) is far above the hydraulic one
+    (about 0.46 m/s at full opening, see :func:`stewart_dyn.hydraulics.steady_motion`).
+    """
+
+    m_a: float = 1.0
+    c_a: float = 2000.0
+    k_sv_expansion: float = _DEFAULT_K_SV[0]
+    k_sv_retraction: float = _DEFAULT_K_SV[1]
+    command_max: float = _DEFAULT_SERVO.command_max
+
+    def __post_init__(self) -> None:
+        for name in ("m_a", "c_a", "k_sv_expansion", "k_sv_retraction", "command_max"):
+            value = getattr(self, name)
+            positive = name not in ("m_a", "c_a")
+            ok = (isinstance(value, (int, float)) and not isinstance(value, bool)
+                  and math.isfinite(value) and (value > 0 if positive else value >= 0))
+            if not ok:
+                raise ConfigurationError(f"nominal cylinder: field '{name}' = {value!r} must be "
+                                         f"a finite number {'> 0' if positive else '>= 0'}")
+
+    @classmethod
+    def from_servo(cls, servo: ServoHydraulicCylinder, m_a: float = 1.0,
+                   c_a: float = 2000.0) -> "NominalCylinder":
+        r"""The nominal cylinder whose :math:`K_{SV}` matches ``servo``'s stall force per volt,
+        :math:`K_{SV,e} = p_s A_A / U_{max}`, :math:`K_{SV,r} = p_s A_B / U_{max}`."""
+        k_e, k_r = _stall_force_per_volt(servo)
+        return cls(m_a=m_a, c_a=c_a, k_sv_expansion=k_e, k_sv_retraction=k_r,
+                   command_max=servo.command_max)
+
+
+def nominal_force(cyl: NominalCylinder, u_cmd: Any, ldot: Any) -> Any:
+    r"""Rod force of Eq. 23 without the inertia term (N).
+
+    .. math::
+
+        U_P + M_A \ddot l = K_{SV}(U_A)\,\mathrm{sat}(U_A) - C_A \dot l,
+        \qquad K_{SV}(U_A) = \begin{cases} K_{SV,e} & U_A \ge 0 \\
+                                           K_{SV,r} & U_A < 0 \end{cases}
+
+    with :math:`\mathrm{sat}` the clip to :math:`\pm U_{max}`. The caller adds
+    :math:`M_A` to the leg-space mass matrix (paper Eq. 24, :math:`M_T = \tilde M_P + M_A`).
+
+    Parameters
+    ----------
+    cyl : NominalCylinder
+        Parameters.
+    u_cmd : float, ndarray or casadi SX/MX/DM
+        Valve command :math:`U_A` (V), e.g. one entry per leg.
+    ldot : same kind and shape as ``u_cmd``
+        Leg extension rate :math:`\dot l` (m/s).
+
+    Returns
+    -------
+    float, ndarray or casadi expression
+        :math:`K_{SV} U_A - C_A \dot l` (N), elementwise; CasADi in, CasADi out.
+    """
+    ops = backend(u_cmd, ldot)
+    u = ops.clip(u_cmd, -cyl.command_max, cyl.command_max)
+    k_sv = ops.where_nonneg(u, cyl.k_sv_expansion, cyl.k_sv_retraction)
+    return k_sv * u - cyl.c_a * ldot
