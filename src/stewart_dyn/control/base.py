@@ -1,0 +1,206 @@
+r"""The common interface of every observer and controller: :class:`DiscreteController`.
+
+Every observer/controller of :mod:`stewart_dyn.control` is a sampled system
+
+.. math::
+
+    (x_{k+1},\; u_k,\; d_k) = \mathrm{step}(x_k,\; y_k,\; r_k,\; p)
+
+evaluated once per sample period :math:`\Delta t` (default 0.01 s, 100 Hz), with the
+command :math:`u_k` held (zero-order hold) until the next sample. The signals are
+
+========  =====  =======================================================================
+name      size   meaning
+========  =====  =======================================================================
+``x``     nx     controller / observer state (layout documented by each builder)
+``y``     6      measured leg lengths :math:`l_j` (m), position only
+``r``     18     reference :math:`[l_d\,(m),\ \dot l_d\,(m/s),\ \ddot l_d\,(m/s^2)]`, 6 each
+``p``     48     parameter vector, layout :data:`PARAM_NAMES` (built by
+                 :meth:`stewart_dyn.control.design.Gains.param_vector`)
+``u``     6      valve command :math:`U_A` (V), saturated to :math:`\pm u_{max}`
+``diag``  nd     diagnostics, 6 rows per group named in ``diag_names``
+========  =====  =======================================================================
+
+Parameter layout (``p``, 48 entries): 12 scalars in the order of :data:`PARAM_SCALARS`,
+then the nominal model of Eq. 25 as three ``(6, 2)`` tables flattened row-major (leg
+``j``, direction ``d``: index ``12 + 2 j + d`` for :math:`M_{TL}` (kg), ``24 + 2 j + d``
+for :math:`C_{TL}` (N s/m), ``36 + 2 j + d`` for :math:`K_{SV}` (N/V), ``d = 0``
+expansion, ``d = 1`` retraction).
+
+The step functions are CasADi ``SX`` graphs built only from operations that generate C
+(``fmin``, ``fmax``, ``if_else``, arithmetic), so the same object runs from numpy, inside
+a compiled rollout, and as generated C code (:mod:`stewart_dyn.control.codegen`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import casadi as ca
+import numpy as np
+
+from ..exceptions import ConfigurationError
+
+N_LEGS = 6
+
+#: Scalar parameters at the head of ``p``, with their units.
+PARAM_SCALARS: tuple[str, ...] = (
+    "k1",      # observer switching gain on x1, m/s (Eq. 8a)
+    "k2",      # observer switching gain on x2, m/s^2 (Eq. 8b)
+    "alpha1",  # observer linear gain on x1, 1/s (Eq. 8a)
+    "alpha2",  # observer linear gain on x2, 1/s^2 (Eq. 8b)
+    "alpha3",  # decoupling / perturbation-observer gain, s^-1/2 (Eqs. 4, 7-9)
+    "eps_o",   # observer boundary layer, m (Eq. 16)
+    "K",       # robust control gain, m/s^2 (Eqs. 11, 27)
+    "eps_s",   # controller boundary layer, m/s (Eq. 12)
+    "c",       # sliding-surface slope, 1/s (Eq. 10)
+    "beta",    # perturbation compensation gain, - (Eq. 15)
+    "u_max",   # valve command limit, V
+    "tau_v",   # SMC velocity filter time constant, s (0: raw backward difference)
+)
+NOMINAL_TABLES: tuple[str, ...] = ("m_tl", "c_tl", "k_sv")
+#: Every entry of ``p`` by name: the scalars, then ``m_tl[j,d]``, ``c_tl[j,d]``, ``k_sv[j,d]``.
+PARAM_NAMES: tuple[str, ...] = PARAM_SCALARS + tuple(
+    f"{t}[{j},{d}]" for t in NOMINAL_TABLES for j in range(N_LEGS) for d in range(2)
+)
+N_PARAMS = len(PARAM_NAMES)
+
+
+def sat(v):
+    r"""Unit saturation :math:`\mathrm{sat}(v) = \min(1, \max(-1, v))` (Eqs. 12, 16 with the
+    boundary layer already divided out); works on CasADi and numpy values."""
+    if isinstance(v, (ca.SX, ca.MX, ca.DM)):
+        return ca.fmin(ca.fmax(v, -1.0), 1.0)
+    return np.clip(v, -1.0, 1.0)
+
+
+class ParamView:
+    """Named, symbolic view of a parameter vector ``p`` (CasADi ``SX``, length 48).
+
+    Scalars are attributes (``pv.k1``); the nominal tables are attributes holding the
+    pair ``(expansion, retraction)`` of 6-vectors (``pv.m_tl[0]``).
+    """
+
+    def __init__(self, p: ca.SX) -> None:
+        if p.numel() != N_PARAMS:
+            raise ConfigurationError(f"parameter vector must have {N_PARAMS} entries, got {p.numel()}")
+        for i, name in enumerate(PARAM_SCALARS):
+            setattr(self, name, p[i])
+        base = len(PARAM_SCALARS)
+        for t, table in enumerate(NOMINAL_TABLES):
+            start = base + 2 * N_LEGS * t
+            exp = ca.vertcat(*[p[start + 2 * j] for j in range(N_LEGS)])
+            ret = ca.vertcat(*[p[start + 2 * j + 1] for j in range(N_LEGS)])
+            setattr(self, table, (exp, ret))
+
+
+def symbols(nx: int) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ParamView]:
+    """Fresh symbols ``(x, y, r, p)`` of sizes ``(nx, 6, 18, 48)`` and the view of ``p``."""
+    x = ca.SX.sym("x", nx)
+    y = ca.SX.sym("y", N_LEGS)
+    r = ca.SX.sym("r", 3 * N_LEGS)
+    p = ca.SX.sym("p", N_PARAMS)
+    return x, y, r, p, ParamView(p)
+
+
+def split(v: ca.SX, parts: int) -> list[ca.SX]:
+    """Split a stacked vector into ``parts`` consecutive 6-vectors (one per quantity)."""
+    return [v[N_LEGS * i:N_LEGS * (i + 1)] for i in range(parts)]
+
+
+@dataclass(frozen=True, kw_only=True, eq=False)
+class DiscreteController:
+    """A sampled observer/controller (see the module docstring for the signal layout).
+
+    Attributes
+    ----------
+    name : str
+        Short identifier (``"so"``, ``"spo"``, ``"smc"``, ``"smcspo"``).
+    step : casadi.Function
+        ``(x[nx], y[6], r[18], p[np]) -> (x_next[nx], u[6], diag[nd])``.
+    init : casadi.Function
+        ``(y0[6], r0[18], p[np]) -> x0[nx]``.
+    dt : float
+        Sample period (s); the step functions are discretized for this value.
+    params : ndarray, shape (np,)
+        Default parameter vector ``p``.
+    diag_names : tuple of str
+        Names of the 6-row groups of ``diag``, in order.
+    """
+
+    name: str
+    step: ca.Function
+    init: ca.Function
+    dt: float = 0.01
+    params: np.ndarray = field(default_factory=lambda: np.zeros(N_PARAMS))
+    diag_names: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "params", np.asarray(self.params, dtype=float).reshape(-1))
+        if self.params.size != self.step.size1_in(3):
+            raise ConfigurationError(
+                f"controller '{self.name}': params has {self.params.size} entries, "
+                f"step expects {self.step.size1_in(3)}")
+        if self.step.size1_out(2) != N_LEGS * len(self.diag_names):
+            raise ConfigurationError(
+                f"controller '{self.name}': diag has {self.step.size1_out(2)} rows, "
+                f"diag_names {self.diag_names} imply {N_LEGS * len(self.diag_names)}")
+        if not self.dt > 0.0:
+            raise ConfigurationError(f"controller '{self.name}': dt must be > 0 s, got {self.dt}")
+
+    @property
+    def nx(self) -> int:
+        """Size of the controller state."""
+        return int(self.step.size1_in(0))
+
+    @property
+    def nd(self) -> int:
+        """Size of the diagnostics vector."""
+        return int(self.step.size1_out(2))
+
+    def _p(self, p: np.ndarray | None) -> np.ndarray:
+        return self.params if p is None else np.asarray(p, dtype=float)
+
+    def initial_state(self, y0: np.ndarray, r0: np.ndarray | None = None,
+                      p: np.ndarray | None = None) -> np.ndarray:
+        """Numpy call of :attr:`init`; ``r0`` defaults to a zero reference."""
+        r0 = np.zeros(3 * N_LEGS) if r0 is None else r0
+        return np.asarray(self.init(y0, r0, self._p(p))).reshape(-1)
+
+    def simulate_step(self, x: np.ndarray, y: np.ndarray, r: np.ndarray,
+                      p: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Numpy call of :attr:`step`: returns ``(x_next, u, diag)`` as 1-D float arrays."""
+        out = self.step(x, y, r, self._p(p))
+        return tuple(np.asarray(o).reshape(-1) for o in out)  # type: ignore[return-value]
+
+    def diag_dict(self, diag: np.ndarray) -> dict[str, np.ndarray]:
+        """Split ``diag`` (shape ``(nd,)`` or ``(N, nd)``) into ``{name: (..., 6)}``."""
+        diag = np.asarray(diag)
+        return {n: diag[..., N_LEGS * i:N_LEGS * (i + 1)] for i, n in enumerate(self.diag_names)}
+
+    def with_params(self, p: np.ndarray) -> "DiscreteController":
+        """The same controller with another default parameter vector."""
+        return replace(self, params=np.asarray(p, dtype=float))
+
+
+def make_controller(name: str, nx: int, body, init_body, params: np.ndarray, dt: float,
+                    diag_names: tuple[str, ...]) -> DiscreteController:
+    """Build a :class:`DiscreteController` from symbolic bodies.
+
+    Parameters
+    ----------
+    body : callable
+        ``body(x, y, r, pv) -> (x_next, u, diag)`` on CasADi symbols (``pv`` a
+        :class:`ParamView`).
+    init_body : callable
+        ``init_body(y0, r0, pv) -> x0``.
+    """
+    x, y, r, p, pv = symbols(nx)
+    x_next, u, diag = body(x, y, r, pv)
+    step = ca.Function(name, [x, y, r, p], [x_next, u, diag],
+                       ["x", "y", "r", "p"], ["x_next", "u", "diag"])
+    _, y0, r0, p0, pv0 = symbols(nx)
+    init = ca.Function(f"{name}_init", [y0, r0, p0], [init_body(y0, r0, pv0)],
+                       ["y0", "r0", "p"], ["x0"])
+    return DiscreteController(name=name, step=step, init=init, dt=float(dt),
+                              params=params, diag_names=diag_names)

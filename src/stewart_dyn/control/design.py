@@ -1,0 +1,273 @@
+r"""Gain design of the SMCSPO (Eq. 18), robustness and sampling checks, TOML storage.
+
+Pole placement (Eq. 18, corrected form, see ``docs/smcspo_derivation.md``). Inside the
+boundary layers the observer error obeys
+:math:`p^3 + (k_1/\varepsilon_o)p^2 + (k_2/\varepsilon_o)p + \alpha_3^2 k_2/\varepsilon_o`
+and the estimated sliding variable :math:`p + K/\varepsilon_s`; with the sliding surface
+:math:`p + c` every pole sits at :math:`-\lambda_d` when
+
+.. math::
+
+    \frac{k_1}{\varepsilon_o} = 3\lambda_d,\quad \frac{k_2}{k_1} = \lambda_d,\quad
+    \alpha_3 = \sqrt{\lambda_d/3},\quad c = \frac{K}{\varepsilon_s} = \lambda_d .
+
+(:math:`\alpha_1 = \alpha_2 = 0`.) For :math:`\lambda_d = 20` this is Table 2:
+60, 20, 2.58, 20, 20.
+
+Robustness (Section 3.1). In sliding mode :math:`|\tilde x_2| \le k_1`, and the estimated
+sliding dynamics carry the term :math:`(k_1/\varepsilon_o)\tilde x_2`, so reaching of the
+boundary layer :math:`|\hat s|\le\varepsilon_s` needs :math:`K \ge k_1^2/\varepsilon_o`;
+with Eq. 18 this reads :math:`\varepsilon_s \ge 9\lambda_d\varepsilon_o`.
+
+Sampling rule. The observer and the SMC/SMCSPO loops are discretized for the sample
+period :math:`\Delta t` (exact zero-order hold, :mod:`stewart_dyn.control.observers`).
+With Eq. 18 gains the sampled closed loops lose stability at :math:`\lambda_d\Delta t
+\approx 0.62` (SMCSPO) and :math:`\approx 0.70` (SMC); the design requires
+:math:`\lambda_d \Delta t \le 0.5` (:data:`MAX_LAMBDA_DT`; 50 rad/s at 100 Hz), which
+keeps the discrete spectral radius below 0.71 (SMCSPO) / 0.82 (SMC).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+import warnings
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+
+import numpy as np
+import tomli_w
+
+from ..exceptions import ConfigurationError
+from ..nominal import NominalModel
+from .base import PARAM_SCALARS
+
+#: Largest admissible :math:`\lambda_d \Delta t` (see the module docstring).
+MAX_LAMBDA_DT = 0.5
+
+
+class RobustnessWarning(UserWarning):
+    """The robust gain violates :math:`K \\ge k_1^2/\\varepsilon_o` (Section 3.1)."""
+
+
+_POSITIVE = ("k1", "k2", "alpha3", "eps_o", "K", "eps_s", "c", "u_max", "dt")
+_NONNEGATIVE = ("alpha1", "alpha2", "beta", "tau_v")
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Observer and controller gains of one SMCSPO design (same for all six legs).
+
+    Attributes
+    ----------
+    lambda_d : float
+        Design pole magnitude :math:`\\lambda_d` (rad/s); ``nan`` when not designed by Eq. 18.
+    k1, k2 : float
+        Observer switching gains (m/s, m/s^2), Eq. 8.
+    alpha1, alpha2 : float
+        Observer linear gains (1/s, 1/s^2), Eq. 8 (zero in the Eq. 18 design).
+    alpha3 : float
+        Perturbation observer / decoupling gain (s^-1/2), Eqs. 4, 7-9.
+    eps_o : float
+        Observer boundary layer (m), Eq. 16.
+    K : float
+        Robust control gain (m/s^2), Eqs. 11, 27.
+    eps_s : float
+        Controller boundary layer (m/s), Eq. 12.
+    c : float
+        Sliding surface slope (1/s), Eq. 10.
+    beta : float
+        Perturbation compensation gain (-), Eq. 15.
+    u_max : float
+        Valve command limit (V).
+    tau_v : float
+        Time constant (s) of the SMC's first-order velocity filter; 0 = raw backward difference.
+    dt : float
+        Sample period (s).
+    nominal : NominalModel
+        Nominal leg model of Eq. 25 used by the decoupling of Eqs. 4-5.
+    """
+
+    lambda_d: float
+    k1: float
+    k2: float
+    alpha1: float
+    alpha2: float
+    alpha3: float
+    eps_o: float
+    K: float
+    eps_s: float
+    c: float
+    beta: float
+    u_max: float = 10.0
+    tau_v: float = 0.0
+    dt: float = 0.01
+    nominal: NominalModel = field(default_factory=lambda: NominalModel.uniform(
+        100.0, 2000.0, 3000.0, 2000.0, source="Table 2 (M_eq, B_eq), K_SV 3000/2000 N/V"))
+
+    def __post_init__(self) -> None:
+        for name in _POSITIVE + _NONNEGATIVE:
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ConfigurationError(f"gain '{name}' must be a finite number, got {value!r}")
+            object.__setattr__(self, name, float(value))
+            if name in _POSITIVE and value <= 0.0:
+                raise ConfigurationError(f"gain '{name}' must be > 0, got {value}")
+            if name in _NONNEGATIVE and value < 0.0:
+                raise ConfigurationError(f"gain '{name}' must be >= 0, got {value}")
+        if not isinstance(self.nominal, NominalModel):
+            raise ConfigurationError(f"'nominal' must be a NominalModel, got {type(self.nominal)}")
+
+    # -- derived quantities -----------------------------------------------------------
+    @property
+    def bandwidth(self) -> float:
+        r"""Fastest design pole (rad/s): :math:`\max(\lambda_d, (k_1/\varepsilon_o+\alpha_1)/3,
+        c, K/\varepsilon_s)`, equal to :math:`\lambda_d` for an Eq. 18 design."""
+        cands = [(self.k1 / self.eps_o + self.alpha1) / 3.0, self.c, self.K / self.eps_s]
+        if math.isfinite(self.lambda_d):
+            cands.append(self.lambda_d)
+        return max(cands)
+
+    @property
+    def robustness_ratio(self) -> float:
+        r""":math:`K \varepsilon_o / k_1^2`; the condition :math:`K \ge k_1^2/\varepsilon_o`
+        holds when it is >= 1."""
+        return self.K * self.eps_o / self.k1 ** 2
+
+    def check_robustness(self, strict: bool = False) -> None:
+        """Warn (:class:`RobustnessWarning`) or, if ``strict``, raise ConfigurationError
+        when :math:`K < k_1^2/\\varepsilon_o`."""
+        if self.robustness_ratio >= 1.0 - 1e-12:
+            return
+        need = self.k1 ** 2 / self.eps_o
+        msg = (f"robust gain K = {self.K:.6g} m/s^2 < k1^2/eps_o = {need:.6g} m/s^2 "
+               f"(Section 3.1): raise eps_s to >= {need / self.K * self.eps_s:.6g} m/s "
+               f"or lower eps_o to <= {self.eps_o * self.robustness_ratio:.6g} m")
+        if strict:
+            raise ConfigurationError(msg)
+        warnings.warn(msg, RobustnessWarning, stacklevel=3)
+
+    def check_sampling(self) -> None:
+        r"""Raise ConfigurationError unless :math:`\lambda\,\Delta t \le` :data:`MAX_LAMBDA_DT`
+        for the fastest design pole (see the module docstring)."""
+        if self.bandwidth * self.dt > MAX_LAMBDA_DT:
+            raise ConfigurationError(
+                f"sampling too slow for the design: lambda_d * dt = {self.bandwidth:.6g} rad/s "
+                f"x {self.dt:.6g} s = {self.bandwidth * self.dt:.4g} > {MAX_LAMBDA_DT}; "
+                f"use lambda_d <= {MAX_LAMBDA_DT / self.dt:.6g} rad/s or dt <= "
+                f"{MAX_LAMBDA_DT / self.bandwidth:.6g} s")
+
+    def param_vector(self) -> np.ndarray:
+        """The parameter vector ``p`` of :mod:`stewart_dyn.control.base` (48 entries)."""
+        head = [getattr(self, n) for n in PARAM_SCALARS]
+        tables = [getattr(self.nominal, t).reshape(-1) for t in ("m_tl", "c_tl", "k_sv")]
+        return np.concatenate([np.asarray(head, dtype=float), *tables])
+
+    def with_changes(self, **changes) -> "Gains":
+        """A copy with some fields replaced (validated again)."""
+        return replace(self, **changes)
+
+    # -- TOML -------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        """``{"gains": {...scalars...}, "nominal": NominalModel.to_dict()}``."""
+        scalars = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "nominal"}
+        return {"gains": scalars, "nominal": self.nominal.to_dict()}
+
+    @classmethod
+    def from_dict(cls, data: dict, where: str = "gains") -> "Gains":
+        """Inverse of :meth:`to_dict`; unknown or missing fields are errors."""
+        table = data.get("gains")
+        if not isinstance(table, dict):
+            raise ConfigurationError(f"{where}: missing table [gains]")
+        names = {f.name for f in fields(cls)} - {"nominal"}
+        unknown = set(table) - names
+        if unknown:
+            raise ConfigurationError(f"{where}: unknown field(s) {sorted(unknown)} in [gains]")
+        if "nominal" not in data:
+            raise ConfigurationError(f"{where}: missing table [nominal]")
+        nominal = NominalModel.from_dict(data["nominal"], where=f"{where} [nominal]")
+        try:
+            return cls(**table, nominal=nominal)
+        except TypeError as exc:
+            raise ConfigurationError(f"{where}: {exc}") from None
+
+    def save(self, path: str | Path) -> Path:
+        """Write the gains as TOML; returns the path."""
+        path = Path(path)
+        path.write_text(tomli_w.dumps(self.to_dict()))
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Gains":
+        """Read gains written by :meth:`save`."""
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text())
+        except (OSError, tomllib.TOMLDecodeError) as exc:
+            raise ConfigurationError(f"cannot read gains file '{path}': {exc}") from None
+        return cls.from_dict(data, where=str(path))
+
+
+def _positive(name: str, value: float) -> float:
+    if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0.0:
+        raise ConfigurationError(f"'{name}' must be a finite number > 0, got {value!r}")
+    return float(value)
+
+
+def gains_from_lambda(lambda_d: float, eps_o: float, eps_s: float, beta: float,
+                      nominal: NominalModel, dt: float = 0.01, *, u_max: float = 10.0,
+                      tau_v: float = 0.0, strict: bool = False) -> Gains:
+    r"""Eq. 18: every observer and sliding pole at :math:`-\lambda_d`.
+
+    .. math::
+
+        k_1 = 3\lambda_d\varepsilon_o,\; k_2 = \lambda_d k_1,\; \alpha_3 = \sqrt{\lambda_d/3},\;
+        c = \lambda_d,\; K = \lambda_d \varepsilon_s,\; \alpha_1 = \alpha_2 = 0.
+
+    Parameters
+    ----------
+    lambda_d : float
+        Pole magnitude (rad/s), > 0, with ``lambda_d * dt <= MAX_LAMBDA_DT``.
+    eps_o : float
+        Observer boundary layer (m), > 0.
+    eps_s : float
+        Controller boundary layer (m/s), > 0.
+    beta : float
+        Perturbation compensation gain (-), >= 0 (1: full compensation).
+    nominal : NominalModel
+        Nominal model (Eq. 25) for the decoupling of Eqs. 4-5.
+    dt : float
+        Sample period (s).
+    u_max, tau_v : float
+        Valve limit (V) and SMC velocity-filter time constant (s).
+    strict : bool
+        Raise instead of warn when :math:`K < k_1^2/\varepsilon_o`.
+
+    Raises
+    ------
+    ConfigurationError
+        Non-positive ``lambda_d``, ``eps_o``, ``eps_s``, ``dt``; negative ``beta``; sampling
+        too slow; and, with ``strict``, the robustness condition.
+    """
+    lam = _positive("lambda_d", lambda_d)
+    eps_o = _positive("eps_o", eps_o)
+    eps_s = _positive("eps_s", eps_s)
+    dt = _positive("dt", dt)
+    if not isinstance(beta, (int, float)) or not math.isfinite(beta) or beta < 0.0:
+        raise ConfigurationError(f"'beta' must be a finite number >= 0, got {beta!r}")
+    k1 = 3.0 * lam * eps_o
+    gains = Gains(lambda_d=lam, k1=k1, k2=lam * k1, alpha1=0.0, alpha2=0.0,
+                  alpha3=math.sqrt(lam / 3.0), eps_o=eps_o, K=lam * eps_s, eps_s=eps_s,
+                  c=lam, beta=float(beta), u_max=u_max, tau_v=tau_v, dt=dt, nominal=nominal)
+    gains.check_sampling()
+    gains.check_robustness(strict=strict)
+    return gains
+
+
+def table2_ratios(gains: Gains) -> dict[str, float]:
+    """The quantities of Table 2: ``k1/eps_o``, ``k2/k1``, ``alpha3``, ``K/eps_s``, ``c``."""
+    return {"k1/eps_o": gains.k1 / gains.eps_o, "k2/k1": gains.k2 / gains.k1,
+            "alpha3": gains.alpha3, "K/eps_s": gains.K / gains.eps_s, "c": gains.c}
+
+
+__all__ = ["Gains", "gains_from_lambda", "table2_ratios", "RobustnessWarning", "MAX_LAMBDA_DT"]

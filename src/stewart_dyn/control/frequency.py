@@ -1,0 +1,176 @@
+r"""Boundary-layer (linear) transfer functions of SO, SPO, SMC and SMCSPO (Figs. 3-4).
+
+Inside the boundary layers (:math:`\mathrm{sat}(v) = v`) every observer and controller is
+linear. With :math:`L_1 = k_1/\varepsilon_o + \alpha_1`, :math:`L_2 = k_2/\varepsilon_o +
+\alpha_2`, :math:`K_s = K/\varepsilon_s` and the perturbation :math:`\Psi` of Eq. 6 as input:
+
+* SPO estimation error, states :math:`(\tilde x_1, \tilde x_2, \hat\Psi)` (Eqs. 8-9):
+  :math:`\dot{\tilde x}_1 = \tilde x_2 - L_1\tilde x_1`,
+  :math:`\dot{\tilde x}_2 = -L_2\tilde x_1 + \hat\Psi - \Psi`,
+  :math:`\dot{\hat\Psi} = -\alpha_3^2 L_2\tilde x_1`.
+  With Eq. 18: :math:`\tilde x_1/\Psi = -p/(p+\lambda_d)^3`,
+  :math:`\tilde x_2/\Psi = -p(p+3\lambda_d)/(p+\lambda_d)^3`,
+  :math:`\hat\Psi/\Psi = \lambda_d^3/(p+\lambda_d)^3`.
+* SO: the same without :math:`\hat\Psi`: :math:`\tilde x_1/\Psi = -1/(p^2 + L_1 p + L_2)`,
+  :math:`\tilde x_2/\Psi = -(p+L_1)/(p^2 + L_1 p + L_2)` (same :math:`k_1, k_2` as the SPO).
+* SMC (Eq. 27, exact velocity): :math:`s/\Psi = 1/(p + K_s)`.
+* SMCSPO: the plant :math:`\ddot x_1 = \alpha_3\bar u + \Psi`, the SPO and the law of
+  Eq. 15 (:mod:`stewart_dyn.control.controllers`); with Eq. 18 and :math:`\beta = 1`,
+  :math:`s/\Psi = p(p^2 + 5\lambda_d p + 10\lambda_d^2)/(p+\lambda_d)^4`.
+
+The models are built as state-space systems from the equations (not from the closed
+forms, which the tests use as the check) and converted with python-control.
+"""
+
+from __future__ import annotations
+
+import math
+
+import control
+import numpy as np
+from scipy.optimize import brentq
+
+from ..exceptions import ConfigurationError
+
+
+def _ratios(lambda_d: float) -> dict[str, float]:
+    """Eq. 18 gain ratios for a given :math:`\\lambda_d` (rad/s)."""
+    if not lambda_d > 0.0:
+        raise ConfigurationError(f"lambda_d must be > 0 rad/s, got {lambda_d}")
+    return {"L1": 3.0 * lambda_d, "L2": 3.0 * lambda_d ** 2, "a3": math.sqrt(lambda_d / 3.0),
+            "c": lambda_d, "Ks": lambda_d}
+
+
+def observer_error_ss(L1: float, L2: float, a3: float, perturbation: bool) -> control.StateSpace:
+    r"""Estimation-error system of the SPO (``perturbation=True``) or SO, input :math:`\Psi`,
+    outputs :math:`[\tilde x_1, \tilde x_2, \hat\Psi, \tilde\Psi]` (SO: first two;
+    :math:`\tilde\Psi = \hat\Psi - \Psi`)."""
+    if perturbation:
+        A = [[-L1, 1.0, 0.0], [-L2, 0.0, 1.0], [-a3 ** 2 * L2, 0.0, 0.0]]
+        B = [[0.0], [-1.0], [0.0]]
+        C = [[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0], [0, 0, 1.0]]
+        D = [[0.0], [0.0], [0.0], [-1.0]]
+    else:
+        A, B = [[-L1, 1.0], [-L2, 0.0]], [[0.0], [-1.0]]
+        C, D = [[1.0, 0.0], [0.0, 1.0]], [[0.0], [0.0]]
+    return control.ss(A, B, C, D)
+
+
+def smc_ss(c: float, Ks: float) -> control.StateSpace:
+    r"""SMC loop in the boundary layer: plant :math:`\ddot x_1 = \alpha_3\bar u + \Psi`,
+    :math:`\alpha_3\bar u = -K_s s - c\,\dot x_1` (zero reference), output :math:`s`."""
+    A = [[0.0, 1.0], [-Ks * c, -Ks - c]]
+    return control.ss(A, [[0.0], [1.0]], [[c, 1.0]], [[0.0]])
+
+
+def smcspo_ss(L1: float, L2: float, a3: float, c: float, Ks: float,
+              beta: float) -> control.StateSpace:
+    r"""SMCSPO loop in the boundary layers, states :math:`(x_1, x_2, \hat x_1, \hat x_2,
+    \hat x_3)`, input :math:`\Psi`, outputs :math:`[s, \hat s, \tilde x_1, \tilde x_2, \hat\Psi]`.
+
+    Law (Eq. 15 inside the layers, zero reference): :math:`\hat s = \hat x_2 - L_1\tilde x_1
+    + c\hat x_1`, :math:`\alpha_3\bar u = -K_s\hat s - c(\hat x_2 - L_1\tilde x_1) + (L_2 -
+    L_1^2)\tilde x_1 - \beta\hat\Psi`.
+    """
+    # rows over z = (x1, x2, x1h, x2h, x3h)
+    xt1 = np.array([-1.0, 0, 1.0, 0, 0])
+    x2h = np.array([0, 0, 0, 1.0, 0])
+    psih = np.array([0, 0, 0, a3 ** 2, -a3])
+    s_hat = x2h - L1 * xt1 + c * np.array([0, 0, 1.0, 0, 0])
+    acc = -Ks * s_hat - c * (x2h - L1 * xt1) + (L2 - L1 ** 2) * xt1 - beta * psih
+    A = np.vstack([
+        [0, 1.0, 0, 0, 0],
+        acc,
+        x2h - L1 * xt1,
+        acc - L2 * xt1 + psih,
+        a3 ** 2 * (-np.array([0, 0, 0, 0, 1.0]) + a3 * x2h) + a3 * acc,
+    ])
+    B = np.array([[0.0], [1.0], [0.0], [0.0], [0.0]])
+    C = np.vstack([[c, 1.0, 0, 0, 0], s_hat, xt1, x2h - np.array([0, 1.0, 0, 0, 0]), psih])
+    return control.ss(A, B, C, np.zeros((5, 1)))
+
+
+def _tf(sys: control.StateSpace, output: int) -> control.TransferFunction:
+    """SISO transfer function of one output: round-off coefficients (below 1e-9 of the
+    largest) zeroed, then cancelled pole-zero pairs removed where python-control finds them."""
+    tf = control.ss2tf(sys[output, 0])
+    num, den = (np.array(v[0][0], dtype=float) for v in (tf.num, tf.den))
+    num[np.abs(num) < 1e-9 * np.abs(num).max()] = 0.0
+    return control.minreal(control.tf(np.trim_zeros(num, "f"), den), tol=1e-7, verbose=False)
+
+
+def transfer_functions(lambda_d: float, beta: float = 1.0) -> dict[str, control.TransferFunction]:
+    r"""The boundary-layer transfer functions for the Eq. 18 design at :math:`\lambda_d`.
+
+    Keys: ``spo_x1_error`` (:math:`\tilde x_1/\Psi`, s^2), ``spo_x2_error``
+    (:math:`\tilde x_2/\Psi`, s), ``spo_psi_hat`` (:math:`\hat\Psi/\Psi`), ``spo_psi_error``
+    (:math:`\tilde\Psi/\Psi`), ``so_x1_error``, ``so_x2_error``, ``smc_s`` (:math:`s/\Psi`, s),
+    ``smcspo_s`` (with compensation gain ``beta``), ``smcspo_s_hat`` (:math:`\hat s/\Psi`) and
+    ``smcspo_s_beta0`` (:math:`s/\Psi` with :math:`\beta = 0`).
+    """
+    g = _ratios(lambda_d)
+    spo = observer_error_ss(g["L1"], g["L2"], g["a3"], True)
+    so = observer_error_ss(g["L1"], g["L2"], g["a3"], False)
+    loop = smcspo_ss(g["L1"], g["L2"], g["a3"], g["c"], g["Ks"], beta)
+    loop0 = smcspo_ss(g["L1"], g["L2"], g["a3"], g["c"], g["Ks"], 0.0)
+    return {
+        "spo_x1_error": _tf(spo, 0), "spo_x2_error": _tf(spo, 1),
+        "spo_psi_hat": _tf(spo, 2), "spo_psi_error": _tf(spo, 3),
+        "so_x1_error": _tf(so, 0), "so_x2_error": _tf(so, 1),
+        "smc_s": _tf(smc_ss(g["c"], g["Ks"]), 0),
+        "smcspo_s": _tf(loop, 0), "smcspo_s_hat": _tf(loop, 1),
+        "smcspo_s_beta0": _tf(loop0, 0),
+    }
+
+
+def frequency_responses(lambda_d: float, omega: np.ndarray,
+                        beta: float = 1.0) -> dict[str, np.ndarray]:
+    r"""Complex frequency responses :math:`G(j\omega)` of :func:`transfer_functions`.
+
+    Parameters
+    ----------
+    lambda_d : float
+        Design pole magnitude (rad/s).
+    omega : array_like
+        Angular frequencies (rad/s).
+    beta : float
+        Perturbation compensation gain of the SMCSPO.
+    """
+    w = np.atleast_1d(np.asarray(omega, dtype=float))
+    return {k: np.asarray(tf(1j * w), dtype=complex).reshape(w.shape)
+            for k, tf in transfer_functions(lambda_d, beta).items()}
+
+
+def _db(x: np.ndarray) -> np.ndarray:
+    return 20.0 * np.log10(np.abs(x))
+
+
+#: Crossovers reported by :func:`crossover_frequencies`: name -> (response a, response b).
+CROSSOVER_PAIRS: dict[str, tuple[str, str]] = {
+    "spo_vs_so_x1": ("spo_x1_error", "so_x1_error"),
+    "spo_vs_so_x2": ("spo_x2_error", "so_x2_error"),
+    "smcspo_vs_smc_s": ("smcspo_s", "smc_s"),
+}
+
+
+def crossover_frequencies(lambda_d: float, beta: float = 1.0, w_min: float = 1e-3,
+                          w_max: float = 1e2) -> dict[str, float]:
+    r"""Frequencies (rad/s) where the magnitudes of each pair in :data:`CROSSOVER_PAIRS`
+    cross, searched on :math:`\omega/\lambda_d \in [w_{min}, w_{max}]` (first crossing,
+    refined by Brent's method; ``nan`` if none). Also ``smcspo_vs_smc_max_gap_db``, the
+    largest excess (dB) of :math:`|s/\Psi|_{SMCSPO}` over SMC, and ``..._at`` (rad/s).
+    """
+    tfs = transfer_functions(lambda_d, beta)
+    grid = lambda_d * np.logspace(np.log10(w_min), np.log10(w_max), 4000)
+    out: dict[str, float] = {}
+    for name, (a, b) in CROSSOVER_PAIRS.items():
+        def gap(w: float) -> float:
+            return float(_db(tfs[a](1j * w)) - _db(tfs[b](1j * w)))
+
+        vals = np.array([gap(w) for w in grid])
+        idx = np.nonzero(np.sign(vals[:-1]) != np.sign(vals[1:]))[0]
+        out[name] = brentq(gap, grid[idx[0]], grid[idx[0] + 1], xtol=1e-12) if idx.size else math.nan
+    gap = _db(tfs["smcspo_s"](1j * grid)) - _db(tfs["smc_s"](1j * grid))
+    out["smcspo_vs_smc_max_gap_db"] = float(gap.max())
+    out["smcspo_vs_smc_max_gap_at"] = float(grid[int(gap.argmax())])
+    return out
