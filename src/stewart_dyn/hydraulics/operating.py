@@ -42,7 +42,7 @@ def _check_load(params: ServoHydraulicCylinder, load: float, name: str) -> None:
     """Raise unless ``-F_stall,r < load < F_stall,e`` (N)."""
     lo, hi = -params.stall_force_retraction, params.stall_force_expansion
     if not (math.isfinite(load) and lo < load < hi):
-        raise ConfigurationError(f"{name} = {load!r} N cannot be held by the cylinder; "
+        raise ConfigurationError(f"{name} = {float(load)!r} N cannot be held by the cylinder; "
                                  f"allowed range ({lo:.6g}, {hi:.6g}) N (stall forces)")
 
 
@@ -227,11 +227,12 @@ class StiffnessHint:
 
 def _operating_points(params: ServoHydraulicCylinder) -> list[tuple[str, np.ndarray, float]]:
     """(description, rig state [xv, vv, pA, pB, x, v], load) at rest, in steady motion and
-    in stall, across the stroke and in both end stops."""
+    in stall, across the stroke (2 % short of the stops, where the stop force has its kink)
+    and pressed into both end stops."""
     half, ps, pt = 0.5 * params.stroke, params.supply_pressure, params.tank_pressure
     f_e, f_r = params.stall_force_expansion, params.stall_force_retraction
     points = []
-    for x in np.linspace(-half, half, 5):
+    for x in np.linspace(-0.98 * half, 0.98 * half, 5):
         for load in (-0.5 * f_r, 0.0, 0.5 * f_e, 0.9 * f_e):
             s = equilibrium_state(params, load, x)
             points.append((f"holding {load:.0f} N at x = {x:+.3f} m", np.r_[s, x, 0.0], load))
