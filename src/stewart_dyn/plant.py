@@ -1,0 +1,221 @@
+r"""The simulated platform: compiled dynamics + cylinders + position sensors, batched.
+
+Two plants (DESIGN.md, "Actuators and plants"):
+
+* ``"simulation"``: the multibody model (:mod:`stewart_dyn.symbolic`) driven by nominal
+  cylinders, Eq. 23: :math:`U_P = K_{SV}U_A - C_A\dot l - M_A\ddot l`, so that
+
+  .. math:: (M_P + J^T M_A J)\ddot q = J^T(K_{SV}U_A - C_A\dot l - M_A\dot J\dot q) - C_P\dot q - G_P
+
+* ``"experiment"``: the same multibody with servo-hydraulic cylinders
+  (:func:`stewart_dyn.hydraulics.hydraulic_derivatives`: spool, orifices, chambers,
+  friction, end stops) and noisy, quantized, delayed position sensors.
+
+The plant state advances by fixed-step RK4 (1 kHz, or finer for the stiff hydraulics);
+the controller (any :class:`~stewart_dyn.control.base.DiscreteController`) runs every
+``control_dt`` with zero-order hold. The whole rollout is one CasADi function (steps
+unrolled per control period, periods folded by ``mapaccum``, trajectories mapped with
+OpenMP) generated as C and compiled once per model (:mod:`stewart_dyn.compiled`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .exceptions import ConfigurationError
+from .hydraulics import (N_HYDRAULIC_STATES, NominalCylinder, ServoHydraulicCylinder,
+                         hydraulic_derivatives, nominal_force)
+
+#: Status codes of a trajectory in a rollout.
+STATUS = {0: "ok", 1: "diverged", 2: "stroke exceeded"}
+#: A state entry beyond this magnitude counts as diverged.
+DIVERGENCE_BOUND = 1.0e9
+
+
+@dataclass(frozen=True)
+class SensorModel:
+    """Leg-length sensors (position only, the paper's partial state feedback).
+
+    Attributes
+    ----------
+    resolution : float
+        Quantization step (m); 0 for none.
+    noise_std : float
+        White measurement noise, standard deviation (m).
+    delay_samples : int
+        0: the controller sees the sample taken at its own instant; 1: the previous one.
+    """
+
+    resolution: float = 0.0
+    noise_std: float = 0.0
+    delay_samples: int = 0
+
+    def __post_init__(self) -> None:
+        if not (self.resolution >= 0 and self.noise_std >= 0):
+            raise ConfigurationError(f"sensor resolution and noise_std must be >= 0 m, got "
+                                     f"{self.resolution}, {self.noise_std}")
+        if self.delay_samples not in (0, 1):
+            raise ConfigurationError(f"sensor delay_samples must be 0 or 1, got {self.delay_samples}")
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """What to simulate and how (SI units).
+
+    Attributes
+    ----------
+    kind : str
+        ``"simulation"`` (nominal cylinders) or ``"experiment"`` (servo-hydraulic).
+    plant_dt : float
+        RK4 step (s); must divide ``control_dt``.
+    control_dt : float
+        Controller sample period (s), 0.01 in the paper.
+    sensor : SensorModel
+    cylinder : NominalCylinder
+        Eq. 23 parameters (simulation plant).
+    hydraulics : ServoHydraulicCylinder
+        Servo-hydraulic parameters (experiment plant).
+    stroke_margin : float
+        A trajectory stops when a leg leaves its stroke by more than this (m).
+    """
+
+    kind: str = "simulation"
+    plant_dt: float = 1.0e-3
+    control_dt: float = 0.01
+    sensor: SensorModel = field(default_factory=SensorModel)
+    cylinder: NominalCylinder = field(default_factory=NominalCylinder)
+    hydraulics: ServoHydraulicCylinder = field(default_factory=ServoHydraulicCylinder)
+    stroke_margin: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("simulation", "experiment"):
+            raise ConfigurationError(f"plant kind must be 'simulation' or 'experiment', got '{self.kind}'")
+        ratio = self.control_dt / self.plant_dt
+        if not (self.plant_dt > 0 and self.control_dt > 0) or abs(ratio - round(ratio)) > 1e-9:
+            raise ConfigurationError(f"plant_dt ({self.plant_dt} s) must be > 0 and divide "
+                                     f"control_dt ({self.control_dt} s)")
+
+    @property
+    def substeps(self) -> int:
+        """Plant steps per controller sample."""
+        return int(round(self.control_dt / self.plant_dt))
+
+    @classmethod
+    def simulation(cls, **kw) -> "PlantConfig":
+        """The paper's simulation: nominal cylinders, ideal sensors, RK4 at 1 kHz."""
+        return cls(kind="simulation", **kw)
+
+    @classmethod
+    def experiment(cls, **kw) -> "PlantConfig":
+        """The stand-in for the real platform: servo-hydraulics at 4 kHz, 20 um RMS noise,
+        1 um resolution, one-sample delay, end stops (runs stop 20 mm beyond the stroke)."""
+        kw.setdefault("plant_dt", 2.5e-4)
+        kw.setdefault("sensor", SensorModel(resolution=1e-6, noise_std=2e-5, delay_samples=1))
+        kw.setdefault("stroke_margin", 0.02)
+        return cls(kind="experiment", **kw)
+
+    @property
+    def n_cylinder_states(self) -> int:
+        return 0 if self.kind == "simulation" else 6 * N_HYDRAULIC_STATES
+
+
+def continuous_dynamics(sym, plat, config: PlantConfig) -> ca.Function:
+    r"""``xdot = f(x, u)``: plant state derivative for valve commands ``u`` (V).
+
+    State ``x = [q (6), qd (6), cylinder states (0 or 24, leg-major)]``; output also the
+    leg forces :math:`U_P` (N).
+    """
+    nz = config.n_cylinder_states
+    x, u = ca.SX.sym("x", 12 + nz), ca.SX.sym("u", 6)
+    q, qd = x[:6], x[6:12]
+    M, h, G = sym["mass_matrix"](q), sym["bias"](q, qd), sym["gravity"](q)
+    J, jd = sym["jacobian"](q), sym["jdot_qd"](q, qd)
+    ld = J @ qd
+    if config.kind == "simulation":
+        cyl = config.cylinder
+        U_P = nominal_force(cyl, u, ld)
+        rhs = J.T @ (U_P - cyl.m_a * jd) - h - G
+        qdd = ca.solve(M + cyl.m_a * J.T @ J, rhs)
+        U_P = U_P - cyl.m_a * (J @ qdd + jd)
+        xdot = ca.vertcat(qd, qdd)
+    else:
+        l = sym["ik"](q)
+        zdot, U_P = hydraulic_derivatives(config.hydraulics, x[12:], u,
+                                          l - ca.DM(plat.mid_stroke_lengths), ld)
+        qdd = ca.solve(M, J.T @ U_P - h - G)
+        xdot = ca.vertcat(qd, qdd, zdot)
+    out = ca.cse(ca.vertcat(xdot, U_P))
+    return ca.Function("plant_dynamics", [x, u], [out[:-6], out[-6:]], ["x", "u"], ["xdot", "U_P"])
+
+
+def rk4_step(f: ca.Function, dt: float) -> ca.Function:
+    """One classical Runge-Kutta step of ``f`` with the input held (MX, calls ``f`` 4 times)."""
+    x, u = ca.MX.sym("x", f.size1_in(0)), ca.MX.sym("u", 6)
+    k1 = f(x, u)[0]
+    k2 = f(x + 0.5 * dt * k1, u)[0]
+    k3 = f(x + 0.5 * dt * k2, u)[0]
+    k4 = f(x + dt * k3, u)[0]
+    return ca.Function("rk4_step", [x, u], [x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+
+
+@dataclass(frozen=True)
+class StateLayout:
+    """Offsets of the folded rollout state ``s = [x, xc, y_prev, status, t_event, t, p]``."""
+
+    nx: int
+    nc: int
+    npar: int
+
+    @property
+    def size(self) -> int:
+        return self.nx + self.nc + 6 + 3 + self.npar
+
+    def slices(self) -> dict[str, slice]:
+        o = np.cumsum([0, self.nx, self.nc, 6, 1, 1, 1, self.npar])
+        names = ("x", "xc", "y_prev", "status", "t_event", "t", "p")
+        return {n: slice(int(a), int(b)) for n, a, b in zip(names, o[:-1], o[1:])}
+
+
+def measurement(sym, q, noise, sensor: SensorModel):
+    """Measured leg lengths: true length + noise, quantized to the resolution (m)."""
+    y = sym["ik"](q) + noise
+    if sensor.resolution > 0:
+        y = sensor.resolution * ca.floor(y / sensor.resolution + 0.5)
+    return y
+
+
+def control_period(sym, plat, config: PlantConfig, controller, f: ca.Function) -> ca.Function:
+    """One controller sample: measure, control, hold the command over the plant steps.
+
+    ``(s, [r (18); noise (6)]) -> (s_next, record)`` with ``record = [y (6), l (6),
+    u (6), U_P (6), diag (nd), x (nx)]`` at the sample instant. A trajectory whose new
+    state is not finite (or beyond :data:`DIVERGENCE_BOUND`) or whose legs leave the
+    stroke by more than ``stroke_margin`` is frozen with its status and time.
+    """
+    lay = StateLayout(f.size1_in(0), controller.nx, controller.params.size)
+    sl = lay.slices()
+    s, rw = ca.MX.sym("s", lay.size), ca.MX.sym("rw", 24)
+    x, xc, y_prev, status, t = s[sl["x"]], s[sl["xc"]], s[sl["y_prev"]], s[sl["status"]], s[sl["t"]]
+    y_now = measurement(sym, x[:6], rw[18:], config.sensor)
+    y = y_prev if config.sensor.delay_samples else y_now
+    xc_next, u, diag = controller.step(xc, y, rw[:18], s[sl["p"]])
+    step = rk4_step(f, config.plant_dt)
+    x_next = x
+    for _ in range(config.substeps):
+        x_next = step(x_next, u)
+    l_next = sym["ik"](x_next[:6])
+    finite = ca.mmax(ca.fabs(ca.vertcat(x_next, xc_next))) < DIVERGENCE_BOUND
+    lo, hi = plat.stroke[:, 0] - config.stroke_margin, plat.stroke[:, 1] + config.stroke_margin
+    inside = ca.logic_and(ca.mmin(l_next - ca.DM(lo)) >= 0, ca.mmax(l_next - ca.DM(hi)) <= 0)
+    running = status == 0
+    ok = ca.logic_and(running, ca.logic_and(finite, inside))
+    new_status = ca.if_else(running, ca.if_else(finite, ca.if_else(inside, 0, 2), 1), status)
+    t_next = t + config.control_dt
+    t_event = ca.if_else(ca.logic_and(running, ca.logic_not(ok)), t_next, s[sl["t_event"]])
+    s_next = ca.vertcat(ca.if_else(ok, x_next, x), ca.if_else(ok, xc_next, xc), y_now,
+                        new_status, t_event, t_next, s[sl["p"]])
+    record = ca.vertcat(y, sym["ik"](x[:6]), u, f(x, u)[1], diag, x)
+    return ca.Function("control_period", [s, rw], [s_next, record])

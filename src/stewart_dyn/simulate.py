@@ -1,0 +1,191 @@
+r"""Closed-loop runs: the compiled, batched rollout of a plant and a controller.
+
+>>> from stewart_dyn import Platform
+>>> from stewart_dyn.plant import PlantConfig
+>>> from stewart_dyn.simulate import ClosedLoop
+>>> loop = ClosedLoop(Platform.from_urdf(), PlantConfig.simulation(), controller)  # doctest: +SKIP
+>>> result = loop.run(reference)                                                   # doctest: +SKIP
+
+The rollout function is built once per (platform, plant, controller), generated as C,
+compiled and cached (:mod:`stewart_dyn.compiled`); :meth:`ClosedLoop.run` then calls it
+once per block of trajectories and chunk of time, never once per step.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .compiled import compile_function
+from .exceptions import InputError
+from .hydraulics import equilibrium_state
+from .plant import STATUS, PlantConfig, StateLayout, continuous_dynamics, control_period
+from .symbolic import build_symbolic_model
+from .trajectory import LegReference
+
+
+@dataclass
+class RolloutResult:
+    """Arrays of a batch of closed-loop runs, sampled at the controller instants.
+
+    Shapes: ``t (T,)``; per trajectory ``(N, T, 6)`` for ``y`` (measured lengths, m),
+    ``l`` (true lengths, m), ``u`` (valve commands, V), ``leg_force`` (N), each
+    ``diag[name]``; ``x (N, T, nx)`` the plant state (pose, rates, cylinders);
+    ``status (N,)`` codes of :data:`stewart_dyn.plant.STATUS`; ``t_stop (N,)`` the time a
+    stopped trajectory was frozen (``nan`` if it ran to the end).
+    """
+
+    t: np.ndarray
+    y: np.ndarray
+    l: np.ndarray
+    u: np.ndarray
+    leg_force: np.ndarray
+    diag: dict[str, np.ndarray]
+    x: np.ndarray
+    status: np.ndarray
+    t_stop: np.ndarray
+    reference: LegReference
+
+    @property
+    def error(self) -> np.ndarray:
+        """Leg-length tracking error ``l - l_d`` (m), shape (N, T, 6)."""
+        return self.l - self.reference.position
+
+    def status_text(self) -> list[str]:
+        return [STATUS[int(s)] for s in self.status]
+
+
+def _finite(name: str, arr: np.ndarray) -> np.ndarray:
+    arr = np.asarray(arr, dtype=float)
+    if not np.all(np.isfinite(arr)):
+        idx = np.argwhere(~np.isfinite(arr))[0].tolist()
+        raise InputError(f"{name} has a non-finite entry at index {idx}")
+    return arr
+
+
+class ClosedLoop:
+    """A plant and a controller compiled into one batched rollout.
+
+    Parameters
+    ----------
+    platform : Platform
+    config : PlantConfig
+    controller : DiscreteController
+        Any sampled controller (``step``, ``init``, ``params``, ``diag_names``); its
+        ``dt`` must equal ``config.control_dt``.
+    chunk : int
+        Controller samples per compiled call.
+    block : int
+        Trajectories per compiled call (mapped with OpenMP over the cores).
+    """
+
+    def __init__(self, platform, config: PlantConfig, controller, chunk: int = 100,
+                 block: int = 8, verbose: bool = False) -> None:
+        if abs(controller.dt - config.control_dt) > 1e-12:
+            raise InputError(f"controller '{controller.name}' samples at {controller.dt} s, the "
+                             f"plant's control_dt is {config.control_dt} s")
+        self.platform, self.config, self.controller = platform, config, controller
+        self.chunk, self.block = int(chunk), int(block)
+        self.sym = build_symbolic_model(platform)
+        self.dynamics = continuous_dynamics(self.sym, platform, config)
+        self.layout = StateLayout(self.dynamics.size1_in(0), controller.nx, controller.params.size)
+        period = control_period(self.sym, platform, config, controller, self.dynamics)
+        self.n_record = period.size1_out(1)
+        self._fn = self._chunk_function(period)
+        self.compile_seconds = 0.0
+        self._compiled = None
+        self.verbose = verbose
+
+    def _chunk_function(self, period: ca.Function) -> ca.Function:
+        acc = period.mapaccum("rollout_chunk_acc", self.chunk)
+        s0, rw = ca.MX.sym("s0", self.layout.size), ca.MX.sym("rw", 24, self.chunk)
+        S, rec = acc(s0, rw)
+        one = ca.Function("rollout_chunk_one", [s0, rw], [S[:, -1], rec])
+        return one.map(f"rollout_{self.config.kind}_{self.controller.name}", "openmp", self.block, [], [])
+
+    @property
+    def compiled(self) -> ca.Function:
+        """The compiled chunk function (compiles, or loads from the cache, on first use)."""
+        if self._compiled is None:
+            t0 = time.perf_counter()
+            self._compiled = compile_function(self._fn, verbose=self.verbose)
+            self.compile_seconds = time.perf_counter() - t0
+        return self._compiled
+
+    def initial_states(self, reference: LegReference, q0: np.ndarray | None) -> np.ndarray:
+        """Plant states at rest (or moving with the reference) at its first sample."""
+        plat = self.platform
+        n = reference.n_trajectories
+        if q0 is None:
+            q0 = plat.forward_kinematics(reference.position[:, 0])
+        q0 = np.broadcast_to(_finite("initial pose q0", q0), (n, 6))
+        J = plat.jacobian(q0)
+        qd0 = np.linalg.solve(J, reference.velocity[:, 0][..., None])[..., 0]
+        x0 = [np.concatenate([q0, qd0], axis=1)]
+        if self.config.kind == "experiment":
+            hold = plat.inverse_dynamics(q0, qd0, np.zeros((n, 6)))
+            z = np.stack([equilibrium_state(self.config.hydraulics, h).T.reshape(-1) for h in hold])
+            x0.append(z)
+        return np.concatenate(x0, axis=1)
+
+    def run(self, reference: LegReference, params: np.ndarray | None = None,
+            q0: np.ndarray | None = None, seed: int = 0, progress: bool = False) -> RolloutResult:
+        """Simulate every trajectory of ``reference`` in closed loop.
+
+        Parameters
+        ----------
+        reference : LegReference
+            Desired leg lengths, rates, accelerations at the controller instants.
+        params : ndarray (np,) or (N, np), optional
+            Controller parameter vectors (default: the controller's).
+        q0 : ndarray (6,) or (N, 6), optional
+            Initial poses (default: forward kinematics of the first reference sample).
+        seed : int
+            Seed of the sensor noise.
+        """
+        ctrl, lay, n, T = self.controller, self.layout, reference.n_trajectories, reference.n_samples
+        p = np.broadcast_to(_finite("controller parameters", ctrl.params if params is None else params),
+                            (n, lay.npar))
+        x0 = _finite("initial plant state", self.initial_states(reference, q0))
+        sensor = self.config.sensor
+        noise = np.random.default_rng(seed).normal(0.0, sensor.noise_std, (n, T, 6))
+        r = reference.stacked()
+        y0 = reference.position[:, 0] if q0 is None else self.platform.inverse_kinematics(x0[:, :6])
+        xc0 = np.stack([ctrl.initial_state(y0[k], r[k, 0], p[k]) for k in range(n)])
+        s = np.concatenate([x0, xc0, y0, np.zeros((n, 2)), np.full((n, 1), reference.t[0]), p], axis=1)
+        rw = np.concatenate([r, noise], axis=2)
+        n_pad, t_pad = -n % self.block, -T % self.chunk
+        s = np.concatenate([s, np.repeat(s[-1:], n_pad, 0)])
+        rw = np.concatenate([rw, np.repeat(rw[-1:], n_pad, 0)])
+        rw = np.concatenate([rw, np.repeat(rw[:, -1:], t_pad, 1)], axis=1)
+        records = np.empty((len(s), T + t_pad, self.n_record))
+        fn = self.compiled
+        for b in range(0, len(s), self.block):
+            sb = s[b:b + self.block].T
+            for c in range(0, T + t_pad, self.chunk):
+                chunk_rw = rw[b:b + self.block, c:c + self.chunk]
+                sb, rec = fn(sb, np.concatenate(list(chunk_rw), axis=0).T)
+                records[b:b + self.block, c:c + self.chunk] = np.asarray(rec).T.reshape(
+                    self.block, self.chunk, self.n_record)
+                sb = np.asarray(sb)
+                if progress:
+                    print(f"\r  trajectories {b + 1}-{min(b + self.block, n)} of {n}: "
+                          f"t = {reference.t[0] + (c + self.chunk) * ctrl.dt:.2f} s", end="", flush=True)
+            s[b:b + self.block] = sb.T
+        if progress:
+            print()
+        return self._result(reference, records[:n, :T], s[:n])
+
+    def _result(self, reference, rec, s_final) -> RolloutResult:
+        sl = self.layout.slices()
+        nd = self.controller.nd
+        cols = np.cumsum([0, 6, 6, 6, 6, nd, self.layout.nx])
+        y, l, u, f, d, x = (rec[..., a:b] for a, b in zip(cols[:-1], cols[1:]))
+        status = s_final[:, sl["status"]][:, 0].astype(int)
+        t_stop = np.where(status != 0, s_final[:, sl["t_event"]][:, 0], np.nan)
+        return RolloutResult(t=reference.t, y=y, l=l, u=u, leg_force=f,
+                             diag=self.controller.diag_dict(d), x=x, status=status,
+                             t_stop=t_stop, reference=reference)

@@ -1,0 +1,99 @@
+r"""Reference motions in leg space, sampled at the controller instants.
+
+A :class:`LegReference` holds desired leg lengths :math:`l_d` (m), rates
+:math:`\dot l_d` (m/s) and accelerations :math:`\ddot l_d` (m/s^2) for a batch of
+trajectories; :func:`from_pose_trajectory` maps a pose trajectory through the inverse
+kinematics (:math:`\dot l = J\dot q`, :math:`\ddot l = J\ddot q + \dot J\dot q`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .exceptions import InputError
+
+
+@dataclass(frozen=True)
+class LegReference:
+    """Desired leg motion of ``N`` trajectories at ``T`` instants ``t`` (s).
+
+    ``position``, ``velocity``, ``acceleration``: ``(N, T, 6)`` (m, m/s, m/s^2).
+    """
+
+    t: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    acceleration: np.ndarray
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.t, dtype=float)
+        object.__setattr__(self, "t", t)
+        for name in ("position", "velocity", "acceleration"):
+            arr = np.asarray(getattr(self, name), dtype=float)
+            if arr.ndim == 2:
+                arr = arr[None]
+            if arr.ndim != 3 or arr.shape[1:] != (len(t), 6):
+                raise InputError(f"reference {name} must have shape (N, {len(t)}, 6) or "
+                                 f"({len(t)}, 6), got {arr.shape}")
+            if not np.all(np.isfinite(arr)):
+                raise InputError(f"reference {name} has non-finite entries")
+            object.__setattr__(self, name, arr)
+        if not (self.position.shape == self.velocity.shape == self.acceleration.shape):
+            raise InputError("reference position, velocity and acceleration differ in shape")
+
+    @property
+    def n_trajectories(self) -> int:
+        return self.position.shape[0]
+
+    @property
+    def n_samples(self) -> int:
+        return len(self.t)
+
+    def stacked(self) -> np.ndarray:
+        """``(N, T, 18)``: ``[l_d, ld_d, ldd_d]`` per instant, the controllers' ``r``."""
+        return np.concatenate([self.position, self.velocity, self.acceleration], axis=2)
+
+    @classmethod
+    def concatenate(cls, refs: list["LegReference"]) -> "LegReference":
+        """Stack references with the same instants into one batch."""
+        return cls(refs[0].t, *(np.concatenate([getattr(r, k) for r in refs])
+                                for k in ("position", "velocity", "acceleration")))
+
+
+def from_pose_trajectory(plat, t, q, qd, qdd) -> LegReference:
+    """Leg reference of pose trajectories ``q, qd, qdd`` of shape ``(T, 6)`` or ``(N, T, 6)``."""
+    q, qd, qdd = (np.asarray(a, dtype=float) for a in (q, qd, qdd))
+    flat = lambda a: a.reshape(-1, 6)  # noqa: E731
+    l = plat.inverse_kinematics(flat(q))
+    J = plat.jacobian(flat(q))
+    ld = np.einsum("nij,nj->ni", J, flat(qd))
+    ldd = np.einsum("nij,nj->ni", J, flat(qdd)) + plat.jacobian_dot_times_qd(flat(q), flat(qd))
+    shape = q.shape if q.ndim == 3 else (1,) + q.shape
+    return LegReference(t, l.reshape(shape), ld.reshape(shape), ldd.reshape(shape))
+
+
+def pose_sine(plat, t, amplitude, frequency, phase=None, center=None) -> LegReference:
+    r"""Sinusoidal pose motion :math:`q = q_c + a\sin(2\pi f t + \varphi)` per coordinate.
+
+    ``amplitude`` (m, rad) and ``frequency`` (Hz) are 6-vectors (or ``(N, 6)``).
+    """
+    t = np.asarray(t, dtype=float)
+    a = np.atleast_2d(amplitude)
+    w = 2 * np.pi * np.atleast_2d(frequency)
+    ph = np.zeros_like(a) if phase is None else np.atleast_2d(phase)
+    qc = plat.home_pose if center is None else np.asarray(center)
+    arg = w[:, None, :] * t[None, :, None] + ph[:, None, :]
+    q = qc + a[:, None, :] * np.sin(arg)
+    qd = a[:, None, :] * w[:, None, :] * np.cos(arg)
+    qdd = -a[:, None, :] * w[:, None, :] ** 2 * np.sin(arg)
+    return from_pose_trajectory(plat, t, q, qd, qdd)
+
+
+def hold(plat, t, q=None, n: int = 1) -> LegReference:
+    """Hold a pose (default home) at rest for every instant of ``t``."""
+    q = plat.home_pose if q is None else np.asarray(q, dtype=float)
+    T = len(t)
+    l = np.broadcast_to(plat.inverse_kinematics(q), (n, T, 6))
+    return LegReference(np.asarray(t, dtype=float), l, np.zeros((n, T, 6)), np.zeros((n, T, 6)))
