@@ -276,6 +276,20 @@ def test_nominal_cylinder_direction_ratio_is_area_ratio() -> None:
         NominalCylinder(k_sv_expansion=0.0)
 
 
+def test_nominal_cylinder_matched_to_the_servo_model() -> None:
+    stall = NominalCylinder.from_servo(ServoHydraulicCylinder(supply_pressure=14e6))
+    assert stall.k_sv_expansion == pytest.approx(14e6 * A_A / 10.0, rel=1e-12)
+    assert stall.k_sv_retraction == pytest.approx(14e6 * A_B / 10.0, rel=1e-12)
+    # Velocity basis: K_SV * 10 V / C_A equals the hand no-load velocity at full opening.
+    fast = NominalCylinder.from_servo(IDEAL, c_a=2000.0, basis="velocity")
+    assert fast.k_sv_expansion * 10.0 / 2000.0 == pytest.approx(
+        hand_steady_motion(1.0, 0.0)[0], rel=1e-3)
+    assert fast.k_sv_retraction * 10.0 / 2000.0 == pytest.approx(
+        -hand_steady_motion(-1.0, 0.0)[0], rel=1e-3)
+    with pytest.raises(ConfigurationError, match="basis = 'flow'"):
+        NominalCylinder.from_servo(IDEAL, basis="flow")
+
+
 def test_toml_round_trip(tmp_path) -> None:
     changed = ServoHydraulicCylinder(supply_pressure=14e6, bulk_modulus=1.0e9, stroke=0.4,
                                      coulomb_friction=0.0)

@@ -20,6 +20,7 @@ from typing import Any
 
 from ..exceptions import ConfigurationError
 from ._ops import backend
+from .operating import steady_motion
 from .parameters import ServoHydraulicCylinder
 
 
@@ -65,8 +66,10 @@ class NominalCylinder:
     Eq. 23 is a force source with damping; the servo-hydraulic model
     (:mod:`stewart_dyn.hydraulics.servo`) behaves as a flow (velocity) source. With these
     defaults both give the same stall force per volt, but the steady no-load velocity
-    :math:`K_{SV} U_A / C_A` of Eq. 23 (3.3 m/s at 10 V) is far above the hydraulic one
-    (about 0.46 m/s at full opening, see :func:`stewart_dyn.hydraulics.steady_motion`).
+    :math:`K_{SV} U_A / C_A` of Eq. 23 (33 m/s at 10 V) is 72 times the hydraulic one
+    (0.45 m/s at full opening, :func:`stewart_dyn.hydraulics.steady_motion`): controller
+    gains tuned on one plant do not carry over to the other unchanged.
+    :meth:`from_servo` with ``basis="velocity"`` matches the velocity instead.
     """
 
     m_a: float = 1.0
@@ -86,11 +89,29 @@ class NominalCylinder:
                                          f"a finite number {'> 0' if positive else '>= 0'}")
 
     @classmethod
-    def from_servo(cls, servo: ServoHydraulicCylinder, m_a: float = 1.0,
-                   c_a: float = 2000.0) -> "NominalCylinder":
-        r"""The nominal cylinder whose :math:`K_{SV}` matches ``servo``'s stall force per volt,
-        :math:`K_{SV,e} = p_s A_A / U_{max}`, :math:`K_{SV,r} = p_s A_B / U_{max}`."""
-        k_e, k_r = _stall_force_per_volt(servo)
+    def from_servo(cls, servo: ServoHydraulicCylinder, m_a: float = 1.0, c_a: float = 2000.0,
+                   basis: str = "stall") -> "NominalCylinder":
+        r"""The nominal cylinder matched to the servo-hydraulic model ``servo``.
+
+        Parameters
+        ----------
+        basis : {"stall", "velocity"}
+            ``"stall"`` (the defaults): the same stall force per volt,
+            :math:`K_{SV,e} = p_s A_A / U_{max}`, :math:`K_{SV,r} = p_s A_B / U_{max}`.
+            ``"velocity"``: the same steady no-load velocity at full command,
+            :math:`K_{SV} = C_A |v_0| / U_{max}` with :math:`v_0` from
+            :func:`~stewart_dyn.hydraulics.steady_motion` at full opening (90.9 and
+            73.8 N/V at the defaults; their ratio, about :math:`\sqrt{A_B/A_A}`, is 0.81).
+            Eq. 23 cannot match both: choose what the study needs.
+        """
+        if basis == "stall":
+            k_e, k_r = _stall_force_per_volt(servo)
+        elif basis == "velocity":
+            k_e, k_r = (c_a * abs(steady_motion(servo, spool).velocity) / servo.command_max
+                        for spool in (1.0, -1.0))
+        else:
+            raise ConfigurationError(f"nominal cylinder: basis = {basis!r}; allowed values "
+                                     "are 'stall' and 'velocity'")
         return cls(m_a=m_a, c_a=c_a, k_sv_expansion=k_e, k_sv_retraction=k_r,
                    command_max=servo.command_max)
 

@@ -272,6 +272,17 @@ def stiffness_hint(params: ServoHydraulicCylinder, mass: float = 100.0,
     safety : float
         Fraction of the linear stability limit the recommended step may use (the limit is
         a linearisation; large transients are stiffer).
+
+    Notes
+    -----
+    At the defaults the limit comes from stall (spool fully open, :math:`v = 0`) at the
+    smallest chamber volume, :math:`\lambda \approx -1.37\times10^4` 1/s: the laminar
+    orifice relaxing a chamber pushed above its stall pressure. There the pressure
+    equation is one-sided (below, the fade band slows the rate), so a larger step gives a
+    spurious overshoot rather than a growing oscillation; the smooth modes (hydraulic
+    spring, friction at rest, ~2.2e3 1/s with 100 kg) allow about 1.3 ms. Below about
+    16 kg the friction mode at rest, :math:`(F_S/v_\epsilon + \sigma)/m`, is the faster one
+    (0.25 ms at 20 kg), and it is smooth: the step must respect it.
     """
     if not (mass > 0 and math.isfinite(mass)) or not 0 < safety <= 1:
         raise ConfigurationError(f"stiffness_hint: mass = {mass!r} must be > 0 (kg) and "
