@@ -143,7 +143,7 @@ class SimulationResult:
 
 def simulate(controller: DiscreteController, plant: CylinderPlant, reference,
              t_end: float, substeps: int = 10, x0: np.ndarray | None = None,
-             p: np.ndarray | None = None) -> SimulationResult:
+             p: np.ndarray | None = None, xc0: np.ndarray | None = None) -> SimulationResult:
     """Run ``controller`` on ``plant`` for ``t_end`` s.
 
     Parameters
@@ -156,6 +156,8 @@ def simulate(controller: DiscreteController, plant: CylinderPlant, reference,
         Initial plant position and velocity; default: at rest on ``reference(0)``.
     p : ndarray, optional
         Controller parameter vector (default ``controller.params``).
+    xc0 : ndarray, optional
+        Initial controller state (default: ``controller.init`` at the first sample).
     """
     p = controller.params if p is None else np.asarray(p, dtype=float)
     dt, n = controller.dt, int(round(t_end / controller.dt))
@@ -165,7 +167,8 @@ def simulate(controller: DiscreteController, plant: CylinderPlant, reference,
     x1, x2 = (np.array(v, dtype=float) for v in (
         x0 if x0 is not None else (reference(0.0)[:N_LEGS], np.zeros(N_LEGS))))
     rng = np.random.default_rng(plant.seed)
-    xc = controller.initial_state(plant.measure(x1, rng), reference(0.0), p)
+    xc = (controller.initial_state(plant.measure(x1, rng), reference(0.0), p) if xc0 is None
+          else np.asarray(xc0, dtype=float))
     rec = {k: np.zeros((n, w)) for k, w in
            (("l", N_LEGS), ("ld", N_LEGS), ("r", 3 * N_LEGS), ("u", N_LEGS),
             ("diag", controller.nd), ("psi", N_LEGS))}

@@ -1,0 +1,117 @@
+r"""Frequency response of the sampled, saturating implementation, measured in time domain.
+
+A known sinusoidal perturbation :math:`\Psi(t) = A\sin\omega t` (m/s^2) is injected into
+a cylinder that equals its nominal model (Eq. 26 with negligible damping, so that the
+decoupled plant is exactly Eq. 6, :math:`\ddot x_1 = \alpha_3\bar u + \Psi`), the observer
+or controller runs at its sample rate with zero-order hold, and after the transients the
+sampled outputs are fitted by :math:`a\cos\omega t_k + b\sin\omega t_k + c_0` (least
+squares over whole periods). The ratio of output to input phasors is the measured
+frequency response, to be compared with :func:`stewart_dyn.control.frequency.frequency_responses`
+(same keys). The outputs are taken at the sample instants: :math:`\tilde x_1 = \hat x_1 - x_1`,
+:math:`\tilde x_2 = \hat x_2 - x_2`, :math:`\hat\Psi`, the true :math:`s = \dot e + c e` and
+:math:`\hat s`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..exceptions import ConfigurationError
+from ..nominal import NominalModel
+from .controllers import build_controller
+from .design import Gains
+from .single_cylinder import CylinderPlant, simulate
+
+#: Measured responses per controller: TF key -> signal name.
+RESPONSES: dict[str, dict[str, str]] = {
+    "so": {"so_x1_error": "x1_tilde", "so_x2_error": "x2_tilde"},
+    "spo": {"spo_x1_error": "x1_tilde", "spo_x2_error": "x2_tilde", "spo_psi_hat": "psi_hat"},
+    "smc": {"smc_s": "s"},
+    "smcspo": {"smcspo_s": "s", "smcspo_s_hat": "s_hat", "spo_x1_error": "x1_tilde",
+               "spo_x2_error": "x2_tilde", "spo_psi_hat": "psi_hat"},
+}
+_INERTIAL_DAMPING = 1e-9  # N s/m: "negligible" damping of the verification plant
+
+
+@dataclass(frozen=True)
+class SampledResponse:
+    """Result of :func:`sampled_response`."""
+
+    gains: dict[str, complex]     #: TF key -> measured complex gain
+    x1_tilde_peak: float          #: max |x~1| / eps_o over the run (< 1: inside the layer)
+    s_hat_peak: float             #: max |s^| / eps_s over the run (0 if the law has none)
+    u_peak: float                 #: max |U_A| / u_max over the run
+
+
+def _phasor(t: np.ndarray, v: np.ndarray, omega: float) -> complex:
+    """Complex amplitude :math:`X` of :math:`\\mathrm{Im}(X e^{j\\omega t})` fitted to ``v``."""
+    basis = np.column_stack([np.sin(omega * t), np.cos(omega * t), np.ones_like(t)])
+    (a_sin, a_cos, _), *_ = np.linalg.lstsq(basis, v, rcond=None)
+    return complex(a_sin, a_cos)
+
+
+def sampled_response(gains: Gains, name: str, omega: float, amplitude: float,
+                     n_periods: int = 3, settle: float | None = None,
+                     substeps: int = 10) -> SampledResponse:
+    r"""Measure the responses of controller ``name`` to :math:`\Psi = A\sin\omega t`.
+
+    Parameters
+    ----------
+    gains : Gains
+        Design; its nominal masses and valve gains are kept, its damping replaced by a
+        negligible value (the plant is the nominal model, see the module docstring).
+    name : str
+        ``"so"``, ``"spo"``, ``"smc"`` or ``"smcspo"``.
+    omega : float
+        Perturbation frequency (rad/s).
+    amplitude : float
+        Perturbation amplitude :math:`A` (m/s^2); choose it so that the run stays inside
+        the boundary layers (check the ``*_peak`` fields).
+    n_periods : int
+        Whole periods used for the fit.
+    settle : float, optional
+        Time discarded before the fit (s); default :math:`30/\lambda` of the design.
+    """
+    nom = gains.nominal
+    inertial = NominalModel(nom.m_tl, np.full_like(nom.c_tl, _INERTIAL_DAMPING), nom.k_sv,
+                            source="verification: nominal without damping")
+    g = gains.with_changes(nominal=inertial)
+    controller = build_controller(name, g)
+    m_eq = float(nom.m_tl[0, 0])
+    if not (np.allclose(nom.m_tl, m_eq) and np.allclose(nom.k_sv, nom.k_sv[:1])):
+        raise ConfigurationError("sampled_response needs one M_TL for all legs and directions "
+                                 "and the same K_SV columns on every leg")
+    plant = CylinderPlant(m_eq=m_eq, b_eq=_INERTIAL_DAMPING, k_sv_expansion=nom.k_sv[0, 0],
+                          k_sv_retraction=nom.k_sv[0, 1], gravity_force=0.0, coulomb_force=0.0,
+                          disturbance_amplitude=m_eq * amplitude, disturbance_frequency=omega,
+                          sensor_resolution=0.0)
+    settle = 30.0 / gains.bandwidth if settle is None else settle
+    t_end = settle + n_periods * 2 * np.pi / omega
+    # observer-only runs have no feedback: start on the drift-free sinusoidal solution, with
+    # the velocity estimate on the true velocity and the perturbation estimate at 0 = Psi(0)
+    x0, xc0 = np.zeros((2, 6)), None
+    if name in ("so", "spo"):
+        x0[1] = -amplitude / omega
+        xc0 = controller.initial_state(x0[0])
+        xc0[6:12] = x0[1]
+        if name == "spo":
+            xc0[12:18] = g.alpha3 * x0[1]  # Eq. 9: psi_hat = alpha3 (-x3 + alpha3 x2) = 0
+    res = simulate(controller, plant, lambda t: np.zeros(18), t_end, substeps=substeps, x0=x0,
+                   xc0=xc0)
+    signals = {"x1_tilde": res.diag.get("x1_tilde"), "psi_hat": res.diag.get("psi_hat"),
+               "s_hat": res.diag.get("s_hat"), "x2_tilde": res.diag["x2_hat"] - res.ld,
+               "s": res.ld + g.c * res.l}
+    n_fit = int(round(n_periods * 2 * np.pi / omega / controller.dt))
+    sel = slice(len(res.t) - n_fit, None)
+    psi_phasor = complex(amplitude, 0.0)
+    measured = {key: _phasor(res.t[sel], signals[sig][sel, 0], omega) / psi_phasor
+                for key, sig in RESPONSES[name].items()}
+    x1t = res.diag.get("x1_tilde")
+    s_hat = res.diag.get("s_hat")
+    return SampledResponse(
+        gains=measured,
+        x1_tilde_peak=float(np.abs(x1t).max() / g.eps_o) if x1t is not None else 0.0,
+        s_hat_peak=float(np.abs(s_hat).max() / g.eps_s) if s_hat is not None else 0.0,
+        u_peak=float(np.abs(res.u).max() / g.u_max))
