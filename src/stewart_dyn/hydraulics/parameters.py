@@ -7,8 +7,9 @@ that names the file, the field, the value and the allowed range.
 
 Defaults describe one leg of a mid-size motion platform: a 63 mm bore / 36 mm rod
 cylinder with 0.5 m stroke, driven by a 40 L/min servo valve from a 21 MPa supply.
-They are typical catalogue and textbook values (Merritt, *Hydraulic Control Systems*,
-1967; Jelali and Kroll, *Hydraulic Servo-systems*, 2003), not identified on a real rig.
+The equations are the standard servo-valve/cylinder model (Merritt, *Hydraulic Control
+Systems*, 1967; Jelali and Kroll, *Hydraulic Servo-systems*, 2003); the defaults are
+typical catalogue magnitudes for these sizes, not values identified on a real rig.
 """
 
 from __future__ import annotations
@@ -54,8 +55,9 @@ class ServoHydraulicCylinder:
         Oil volume of each side at its stroke end: end clearance (~15 mm of bore, 0.05 L)
         plus manifold bores and about 0.7 m of 3/8" hose (0.05 L) (m³). Default 1.0e-4.
     bulk_modulus : float
-        Effective bulk modulus of oil, hose and entrained air (Pa). 1.2e9 (Merritt's
-        design value; mineral oil alone is ~1.6e9, hoses and air lower it).
+        Effective bulk modulus of oil, hose and entrained air (Pa). 1.2e9, inside the
+        usual 1.0-1.4e9 for rigid piping with short hoses (mineral oil alone is about
+        1.5-1.8e9; hose compliance and air lower it).
     supply_pressure, tank_pressure : float
         :math:`p_s`, :math:`p_t` (Pa). 21 MPa (platforms run 14-21 MPa) and 0.3 MPa
         (return-line back pressure).

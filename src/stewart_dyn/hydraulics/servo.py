@@ -220,8 +220,8 @@ def hydraulic_derivatives(params: ServoHydraulicCylinder, state: Any, u_cmd: Any
     :math:`\phi(d) = 1 - (1 - \mathrm{clip}(d/\delta, 0, 1))^2`. Inside
     :math:`[p_t + \delta, p_s - \delta]` this is the plain compressibility equation; in the
     band :math:`\delta` next to a limit, rates that point out of :math:`[p_t, p_s]` fade to
-    zero (a rate pointing back in is untouched), so the pressures never leave
-    :math:`[p_t, p_s]`. Physically this stands for ideal anti-cavitation check valves
+    zero (a rate pointing back in is untouched), so pressures that start in
+    :math:`[p_t, p_s]` never leave it. Physically this stands for ideal anti-cavitation check valves
     (tank → chamber) and chamber relief valves set at supply pressure: without them a
     decelerating load drives a chamber above :math:`p_s` or below vapour pressure. Steady
     states are not affected (:math:`\Phi = 0 \Leftrightarrow Q = 0` inside the interval).
