@@ -1,0 +1,42 @@
+r"""Signal-compression identification of the cylinder loops (Sec. 4.1, Table 1).
+
+Per cylinder and direction, a time-stretched pulse (:mod:`.signal`) drives the
+P-controlled cylinder on a slow ramp, the periodic response is compressed into the
+equivalent impulse response (:mod:`.compression`), a 2nd-order model gives
+:math:`\omega_n, \zeta` (:mod:`.model`, :mod:`.fit`) and the loop gain :math:`K = K_p K_{SV}`
+gives :math:`M_{TL} = K/\omega_n^2`, :math:`C_{TL} = 2\zeta\omega_n M_{TL}` (Eq. 25).
+
+Entry points
+------------
+:func:`identify`
+    one experiment on any ``respond(u) -> y`` callable;
+:func:`identify_recorded` / :func:`read_recorded_csv`
+    recorded data (CSV format in :mod:`.recorded`);
+:func:`identify_platform` / :func:`write_outputs`
+    6 cylinders x 2 directions from a respond factory, writing ``identification.toml``,
+    Table 1-style tables and figures;
+:func:`load_identification`
+    the validating loader that controller design and tuning use (:mod:`.store`).
+
+Test systems with Table 1's values live in :mod:`.testsystems`; the swept-sine
+alternative used for comparison in :mod:`.swept_sine`.
+"""
+
+from .campaign import PlatformIdentification, RespondFactory, identify_platform, write_outputs
+from .compression import CompressedResponse, compress
+from .experiment import IdentificationResult, Respond, analyze, identify
+from .fit import FitOptions, SecondOrderFit, fit_frequency_response, fit_second_order
+from .model import PhysicalParameters, frequency_response, impulse_response, physical_parameters
+from .recorded import RecordedExperiment, identify_recorded, read_recorded_csv, write_recorded_csv
+from .signal import ExperimentDesign, time_stretched_pulse, tsp_spectrum
+from .store import IdentificationTable, load_identification
+
+__all__ = [
+    "CompressedResponse", "ExperimentDesign", "FitOptions", "IdentificationResult",
+    "IdentificationTable", "PhysicalParameters", "PlatformIdentification", "RecordedExperiment",
+    "Respond", "RespondFactory", "SecondOrderFit", "analyze", "compress", "fit_frequency_response",
+    "fit_second_order", "frequency_response", "identify", "identify_platform",
+    "identify_recorded", "impulse_response", "load_identification", "physical_parameters",
+    "read_recorded_csv", "time_stretched_pulse", "tsp_spectrum", "write_outputs",
+    "write_recorded_csv",
+]

@@ -1,0 +1,209 @@
+r"""Identification of a whole platform: 6 cylinders x 2 directions (Table 1).
+
+For each cylinder :math:`j` and direction :math:`d` a respond factory supplies the
+experiment ``respond = factory(j, d)`` (the other legs held by whoever implements it), the
+TSP rides on a ramp of the direction's sign (:meth:`~.signal.ExperimentDesign.for_direction`)
+and the loop gain :math:`K_{jd} = K_p K_{SV,jd}` converts :math:`(\omega_n, \zeta)` into
+:math:`(M_{TL}, C_{TL})` (Eq. 25). :func:`write_outputs` writes ``identification.toml``,
+the Table 1-style CSV and markdown tables and the figures.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..exceptions import ConfigurationError
+from ..nominal import DIRECTIONS, N_LEGS, NominalModel
+from .experiment import IdentificationResult, Respond, identify
+from .fit import FitOptions
+from .signal import ExperimentDesign
+
+__all__ = ["RespondFactory", "PlatformIdentification", "identify_platform", "write_outputs"]
+
+#: ``factory(j, direction) -> respond``: ``j`` the 0-based leg index, ``direction`` in
+#: :data:`~stewart_dyn.nominal.DIRECTIONS`; ``respond(u) -> y`` runs one experiment on leg j.
+RespondFactory = Callable[[int, str], Respond]
+
+
+@dataclass(frozen=True)
+class PlatformIdentification:
+    r"""Results of :func:`identify_platform`.
+
+    Attributes
+    ----------
+    results : dict
+        ``{(j, direction): IdentificationResult}`` (``j`` 0-based).
+    kp : float
+        Proportional gain :math:`K_p` of the identification loop (V/m).
+    k_sv : ndarray, shape (6, 2)
+        Spool constants :math:`K_{SV}` (N/V), columns ``[expansion, retraction]``.
+    design : ExperimentDesign
+        Base design (ramp sign set per direction).
+    ramp_speed : float
+        Ramp speed (m/s).
+    options : FitOptions
+        Fit settings.
+    system : str
+        What was identified (e.g. ``"table1"``, ``"simulation plant"``).
+    elapsed_s : float
+        Wall-clock time of the whole campaign (s).
+    notes : str
+        Free text stored with the test conditions (e.g. plant mode, noise level).
+    """
+
+    results: dict[tuple[int, str], IdentificationResult]
+    kp: float
+    k_sv: np.ndarray
+    design: ExperimentDesign
+    ramp_speed: float
+    options: FitOptions
+    system: str
+    elapsed_s: float = 0.0
+    notes: str = ""
+
+    def table(self, name: str) -> np.ndarray:
+        r"""A ``(6, 2)`` array of ``name`` in {"omega_n", "zeta", "m_tl", "c_tl", "ok"}
+        (``nan`` for cylinders not identified)."""
+        out = np.full((N_LEGS, 2), np.nan)
+        for (j, d), r in self.results.items():
+            value = {"omega_n": r.fit.omega_n, "zeta": r.fit.zeta, "ok": float(r.ok),
+                     "m_tl": r.physical.m_tl if r.physical else np.nan,
+                     "c_tl": r.physical.c_tl if r.physical else np.nan}[name]
+            out[j, DIRECTIONS.index(d)] = value
+        return out
+
+    def nominal_model(self) -> NominalModel:
+        """The identified :class:`~stewart_dyn.nominal.NominalModel` (all 12 entries needed)."""
+        missing = [f"leg{j + 1}.{d}" for j in range(N_LEGS) for d in DIRECTIONS
+                   if (j, d) not in self.results]
+        if missing:
+            raise ConfigurationError(f"nominal model needs all cylinders; missing {missing}")
+        return NominalModel(self.table("m_tl"), self.table("c_tl"), self.k_sv,
+                            source=f"identification ({self.system})")
+
+    def to_toml_dict(self) -> dict:
+        """The content of ``identification.toml`` (see :mod:`.store`)."""
+        conditions = {"system": self.system, "kp_v_per_m": float(self.kp),
+                      "ramp_speed_m_s": float(self.ramp_speed),
+                      "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+                      "elapsed_s": float(self.elapsed_s),
+                      "notes": self.notes, **self.design.to_dict(),
+                      **{f"fit_{k}": v for k, v in self.options.to_dict().items()}}
+        conditions.pop("ramp_rate_m_s")
+        out: dict = {"format": "stewart-dyn identification 1",
+                     "source": f"identification ({self.system})", "conditions": conditions}
+        for (j, d), r in sorted(self.results.items()):
+            entry = {"k_sv": float(self.k_sv[j, DIRECTIONS.index(d)]), **r.to_record()}
+            out.setdefault(f"leg{j + 1}", {})[d] = entry
+        return out
+
+
+def identify_platform(factory: RespondFactory, kp: float, k_sv: np.ndarray, *,
+                      design: ExperimentDesign = ExperimentDesign(),
+                      ramp_speed: float = 0.015, options: FitOptions = FitOptions(),
+                      legs: tuple[int, ...] = tuple(range(N_LEGS)),
+                      directions: tuple[str, ...] = DIRECTIONS, system: str = "unnamed",
+                      notes: str = "", progress: Callable[[str], None] | None = print) -> PlatformIdentification:
+    r"""Identify every requested cylinder and direction.
+
+    Parameters
+    ----------
+    factory : RespondFactory
+        ``factory(j, direction) -> respond`` (module docstring).
+    kp : float
+        :math:`K_p` (V/m) of the P loop that ``respond`` closes.
+    k_sv : array_like, shape (6, 2)
+        :math:`K_{SV}` (N/V) per leg and direction, giving :math:`K = K_p K_{SV}` (N/m).
+    design : ExperimentDesign
+        TSP experiment; its ramp sign is set per direction.
+    ramp_speed : float
+        Ramp speed (m/s); must exceed the rod velocity the TSP causes.
+    options : FitOptions
+        Fit settings.
+    legs : tuple of int
+        0-based legs to identify.
+    directions : tuple of str
+        Directions to identify.
+    system : str
+        Label stored with the results.
+    notes : str
+        Free text stored with the test conditions.
+    progress : callable or None
+        Receives one line per experiment (``print`` by default, None for silence).
+
+    Returns
+    -------
+    PlatformIdentification
+    """
+    k_sv = np.asarray(k_sv, dtype=float)
+    if k_sv.shape != (N_LEGS, 2) or not np.all(k_sv > 0):
+        raise ConfigurationError(f"k_sv must be a positive (6, 2) array, got {k_sv.tolist()}")
+    if not kp > 0:
+        raise ConfigurationError(f"kp must be > 0 V/m, got {kp!r}")
+    t0 = time.perf_counter()
+    results: dict[tuple[int, str], IdentificationResult] = {}
+    jobs = [(j, d) for j in legs for d in directions]
+    for i, (j, d) in enumerate(jobs, start=1):
+        if progress:
+            progress(f"[{i:2d}/{len(jobs)}] leg {j + 1} {d:<10s} running "
+                     f"{design.duration_s:.1f} s experiment ...")
+        result = identify(factory(j, d), design.for_direction(d, ramp_speed),
+                          loop_gain=kp * k_sv[j, DIRECTIONS.index(d)], direction=d,
+                          options=options)
+        results[(j, d)] = result
+        if progress:
+            progress(f"        {result.summary()}  [{result.elapsed_s:.2f} s]")
+    return PlatformIdentification(results, float(kp), k_sv, design, float(ramp_speed), options,
+                                  system, time.perf_counter() - t0, notes)
+
+
+def write_outputs(pid: PlatformIdentification, out_dir: str | Path, *,
+                  reference: dict[tuple[int, str], tuple[float, float, float, float]] | None = None,
+                  plots: bool = True,
+                  progress: Callable[[str], None] | None = print) -> dict[str, Path]:
+    """Write ``identification.toml``, ``table1.csv``, ``table1.md`` and the figures.
+
+    Parameters
+    ----------
+    pid : PlatformIdentification
+        Results.
+    out_dir : path
+        Output directory (created).
+    reference : dict, optional
+        ``{(leg 1..6, direction): (omega_n, zeta, M_TL, C_TL)}`` to compare with (e.g. the
+        true parameters of a test system); adds columns and ``comparison.md``.
+    plots : bool
+        Write ``figures/test_signal.png`` and ``figures/leg{j}_{direction}.png``.
+    progress : callable or None
+        Receives one line per file written.
+
+    Returns
+    -------
+    dict of Path
+        The files written, by role.
+    """
+    from .plots import plot_result, plot_test_signal
+    from .store import write_identification_toml, write_tables
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files = {"toml": write_identification_toml(pid.to_toml_dict(), out / "identification.toml")}
+    files.update(write_tables(pid, out, reference))
+    if plots:
+        figs = out / "figures"
+        figs.mkdir(exist_ok=True)
+        files["test_signal"] = plot_test_signal(pid.design.for_direction("expansion",
+                                                                         pid.ramp_speed),
+                                                figs / "test_signal.png")
+        for (j, d), r in sorted(pid.results.items()):
+            files[f"leg{j + 1}_{d}"] = plot_result(r, figs / f"leg{j + 1}_{d}.png",
+                                                   title=f"{pid.system}: leg {j + 1}, {d}")
+    if progress:
+        for role, path in files.items():
+            progress(f"wrote {role:<18s} {path}")
+    return files

@@ -1,0 +1,351 @@
+r"""Least-squares fit of the 2nd-order model to a compressed (or any) frequency response.
+
+Parameters :math:`\theta = (\ln\omega_n, \ln\zeta, g)`; the residual is either
+
+``"frequency"``
+    :math:`r_k = \hat H_k - H(e^{j\omega_k};\theta)` over the in-band bins
+    :math:`0 < f_k \le f_{max}` (real and imaginary parts stacked), or
+``"impulse"``
+    :math:`r_n = \hat h_n - h_n(\theta)` over the first :math:`L` samples of the equivalent
+    impulse response, :math:`L = \lceil c / (\zeta\omega_n) \cdot f_s \rceil` (``impulse_decay``
+    :math:`c` time constants), with :math:`h_n(\theta)` the model's periodic mean-removed
+    impulse response (:func:`~.model.impulse_response`).
+
+Start: a grid over :math:`(\omega_n, \zeta)` with the optimal :math:`g` in closed form;
+refinement: :func:`scipy.optimize.least_squares`; the band :math:`f_{max} = b\,\omega_n/2\pi`
+(``band_factor`` :math:`b`) follows the estimate. Standard errors come from
+:math:`\mathrm{Cov}\,\theta = s^2 (J^T J)^{-1}`, :math:`s^2` the residual variance.
+
+Quality measures and flags (a flagged fit is reported, never silently used):
+relative residual :math:`\|r\|/\|\hat H\|` in band; normalized residual
+:math:`\sum_k |r_k|^2 / \sum_k \sigma_k^2` (about 1 when the misfit is only noise);
+mean in-band coherence; bins below :math:`\omega_n`; 2-sigma relative uncertainty.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from ..exceptions import ConfigurationError
+from .compression import CompressedResponse
+from .model import LOOPS, frequency_response, impulse_response
+
+__all__ = ["FitOptions", "SecondOrderFit", "fit_second_order", "fit_frequency_response"]
+
+_METHODS = ("frequency", "impulse")
+
+
+@dataclass(frozen=True)
+class FitOptions:
+    r"""Settings of the 2nd-order fit and of its quality flags.
+
+    Attributes
+    ----------
+    method : {"frequency", "impulse"}
+        Residual in the frequency domain (in-band bins) or on the impulse response.
+    loop : {"continuous", "sampled"}
+        Model structure (:mod:`.model`): analog P loop or 100 Hz digital P controller.
+    delay : int
+        Known sensor delay (samples).
+    band_factor : float
+        Fit band :math:`f_{max} = b\,\omega_n / 2\pi`, capped at :math:`0.45 f_s`.
+    f_max_hz : float or None
+        Fixed upper band edge (Hz) instead of ``band_factor``.
+    impulse_decay : float
+        Impulse method: window length in time constants :math:`1/(\zeta\omega_n)`.
+    tolerance : float
+        Flag ``"uncertain"`` when the 2-sigma relative uncertainty of :math:`\omega_n` or
+        :math:`\zeta` exceeds it.
+    min_coherence : float
+        Flag ``"low_coherence"`` below this mean in-band coherence.
+    max_rel_residual : float
+        Flag ``"model_mismatch"`` above this relative residual when the normalized residual
+        also exceeds ``max_normalized_residual`` (misfit larger than the noise).
+    max_normalized_residual : float
+        See ``max_rel_residual``.
+    min_bins_below_omega_n : int
+        Flag ``"low_resolution"`` when fewer DFT bins lie below :math:`\omega_n`.
+    expected_gain, gain_tolerance : float or None, float
+        Flag ``"static_gain"`` when :math:`|g - g_0| > ` tolerance (P loop: :math:`g_0 = 1`);
+        ``None`` disables the check.
+    """
+
+    method: str = "frequency"
+    loop: str = "continuous"
+    delay: int = 0
+    band_factor: float = 4.0
+    f_max_hz: float | None = None
+    impulse_decay: float = 8.0
+    tolerance: float = 0.02
+    min_coherence: float = 0.9
+    max_rel_residual: float = 0.05
+    max_normalized_residual: float = 4.0
+    min_bins_below_omega_n: int = 4
+    expected_gain: float | None = 1.0
+    gain_tolerance: float = 0.1
+
+    def __post_init__(self) -> None:
+        if self.method not in _METHODS:
+            raise ConfigurationError(f"fit method must be one of {_METHODS}, got {self.method!r}")
+        if self.loop not in LOOPS:
+            raise ConfigurationError(f"loop must be one of {LOOPS}, got {self.loop!r}")
+        if self.band_factor <= 1.0:
+            raise ConfigurationError(f"band_factor must be > 1, got {self.band_factor!r}")
+        if self.f_max_hz is not None and self.f_max_hz <= 0.0:
+            raise ConfigurationError(f"f_max_hz must be > 0 Hz, got {self.f_max_hz!r}")
+
+    def to_dict(self) -> dict:
+        """TOML-ready dictionary (``None`` fields omitted)."""
+        return {k: v for k, v in self.__dict__.items() if v is not None}
+
+
+@dataclass(frozen=True)
+class SecondOrderFit:
+    r"""Result of the 2nd-order fit.
+
+    Attributes
+    ----------
+    omega_n : float
+        Natural frequency :math:`\omega_n` (rad/s).
+    zeta : float
+        Damping ratio :math:`\zeta` (-).
+    gain : float
+        Static gain :math:`g` (m/m).
+    omega_n_std, zeta_std, gain_std : float
+        Standard errors (same units).
+    log_covariance : ndarray, shape (3, 3)
+        Covariance of :math:`(\ln\omega_n, \ln\zeta, g)`.
+    band_hz : tuple of float
+        Frequency band of the quality measures (Hz).
+    n_bins : int
+        Bins in the band.
+    rel_residual, normalized_residual, mean_coherence : float
+        Quality measures (module docstring); ``nan`` when not available.
+    converged : bool
+        Whether the optimizer reported convergence.
+    flags : tuple of str
+        Reasons not to trust the fit; empty for a good fit.
+    options : FitOptions
+        Settings used.
+    """
+
+    omega_n: float
+    zeta: float
+    gain: float
+    omega_n_std: float
+    zeta_std: float
+    gain_std: float
+    log_covariance: np.ndarray
+    band_hz: tuple[float, float]
+    n_bins: int
+    rel_residual: float
+    normalized_residual: float
+    mean_coherence: float
+    converged: bool
+    flags: tuple[str, ...]
+    options: FitOptions
+
+    @property
+    def ok(self) -> bool:
+        """True when no quality flag is raised."""
+        return not self.flags
+
+    def frf(self, frequencies_hz: np.ndarray, fs: float) -> np.ndarray:
+        """Frequency response of the fitted model at ``frequencies_hz`` (Hz)."""
+        o = self.options
+        return frequency_response(self.omega_n, self.zeta, self.gain, frequencies_hz, fs,
+                                  o.loop, o.delay)
+
+
+def _initial_guess(freqs: np.ndarray, frf: np.ndarray, fs: float, opts: FitOptions
+                   ) -> np.ndarray:
+    """Best (ln omega_n, ln zeta, g) on a log grid, with g by linear least squares."""
+    df = freqs[1] - freqs[0] if freqs.size > 1 else freqs[0]
+    w_grid = np.geomspace(2 * np.pi * max(df, 1e-3), 2 * np.pi * 0.45 * fs, 90)
+    z_grid = np.geomspace(0.03, 4.0, 36)
+    ww, zz = np.meshgrid(w_grid, z_grid, indexing="ij")
+    shapes = frequency_response(ww.ravel(), zz.ravel(), 1.0, freqs, fs, opts.loop, opts.delay)
+    num = np.real(np.sum(np.conj(shapes) * frf, axis=1))
+    den = np.sum(np.abs(shapes) ** 2, axis=1)
+    g = num / den
+    cost = np.sum(np.abs(frf - g[:, None] * shapes) ** 2, axis=1)
+    i = int(np.argmin(cost))
+    return np.array([np.log(ww.ravel()[i]), np.log(zz.ravel()[i]), max(g[i], 1e-6)])
+
+
+def _solve(residual, theta0: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Run least_squares; return the solution and whether it converged."""
+    sol = least_squares(residual, theta0, x_scale=np.array([0.1, 0.1, 0.1]), method="lm",
+                        xtol=1e-12, ftol=1e-12, max_nfev=400)
+    return sol.x, bool(sol.success) and bool(np.all(np.isfinite(sol.x)))
+
+
+def _frequency_residual(fb: np.ndarray, hb: np.ndarray, fs: float, o: FitOptions):
+    """Stacked real/imaginary residual of the model on the band bins, scaled to O(1)."""
+    scale = 1.0 / max(np.max(np.abs(hb)), 1e-300)
+
+    def residual(p: np.ndarray) -> np.ndarray:
+        r = (frequency_response(np.exp(p[0]), np.exp(p[1]), p[2], fb, fs, o.loop, o.delay)
+             - hb) * scale
+        return np.concatenate([r.real, r.imag])
+
+    return residual
+
+
+def _covariance(residual, theta: np.ndarray) -> np.ndarray:
+    r""":math:`s^2 (J^T J)^{-1}` of the in-band frequency residual (central differences).
+
+    Used for both methods: the impulse-response residual of a band-limited TSP is
+    correlated from sample to sample, so its own :math:`J^T J` would understate the
+    uncertainty, while the DFT bins are independent.
+    """
+    r0 = residual(theta)
+    jac = np.empty((r0.size, theta.size))
+    for i in range(theta.size):
+        step = np.zeros_like(theta)
+        step[i] = 1e-6 * max(1.0, abs(theta[i]))
+        jac[:, i] = (residual(theta + step) - residual(theta - step)) / (2.0 * step[i])
+    s2 = float(r0 @ r0) / max(r0.size - theta.size, 1)
+    try:
+        return s2 * np.linalg.inv(jac.T @ jac)
+    except np.linalg.LinAlgError:
+        return np.full((theta.size, theta.size), np.inf)
+
+
+def _band(freqs: np.ndarray, valid: np.ndarray, omega_n: float, fs: float,
+          opts: FitOptions) -> np.ndarray:
+    """Valid bins in :math:`(0, \min(f_{max}, 0.45 f_s)]`, :math:`f_{max}` from the options."""
+    usable = valid & (freqs > 0.0) & (freqs <= 0.45 * fs)
+    f_max = opts.f_max_hz if opts.f_max_hz is not None else opts.band_factor * omega_n / (2 * np.pi)
+    mask = usable & (freqs <= f_max)
+    return mask if np.count_nonzero(mask) >= 4 else usable
+
+
+def fit_frequency_response(frequencies_hz: np.ndarray, frf: np.ndarray, fs: float, *,
+                           frf_var: np.ndarray | None = None,
+                           coherence: np.ndarray | None = None,
+                           valid: np.ndarray | None = None,
+                           options: FitOptions = FitOptions(),
+                           compressed: CompressedResponse | None = None) -> SecondOrderFit:
+    r"""Fit the 2nd-order model to a frequency response on any frequency grid.
+
+    Parameters
+    ----------
+    frequencies_hz : ndarray, shape (F,)
+        Frequencies (Hz); those at 0 Hz or above :math:`0.45 f_s` are ignored.
+    frf : ndarray, complex, shape (F,)
+        Measured frequency response (m/m).
+    fs : float
+        Sample rate of the experiment (Hz).
+    frf_var : ndarray, shape (F,), optional
+        Variance of ``frf`` (enables the normalized residual).
+    coherence : ndarray, shape (F,), optional
+        Coherence per frequency (enables the ``low_coherence`` flag).
+    valid : ndarray of bool, shape (F,), optional
+        Frequencies that carry data (the bins a band-limited TSP excites); default all.
+    options : FitOptions
+        Method, loop model and flag thresholds. ``method="impulse"`` needs ``compressed``.
+    compressed : CompressedResponse, optional
+        The compressed experiment (for the impulse method).
+
+    Returns
+    -------
+    SecondOrderFit
+
+    Raises
+    ------
+    ConfigurationError
+        Mismatched shapes, non-finite data, fewer than 4 usable frequencies, or the
+        impulse method without ``compressed``.
+    """
+    freqs = np.asarray(frequencies_hz, dtype=float)
+    h = np.asarray(frf, dtype=complex)
+    valid = np.ones(freqs.shape, bool) if valid is None else np.asarray(valid, bool)
+    if freqs.shape != h.shape or valid.shape != h.shape or not np.all(np.isfinite(h)):
+        raise ConfigurationError("frequencies, frf and valid must have the same shape and "
+                                 "the frf must be finite")
+    if options.method == "impulse" and compressed is None:
+        raise ConfigurationError("the impulse method needs the compressed response")
+    use = valid & (freqs > 0.0) & (freqs <= min(options.f_max_hz or np.inf, 0.45 * fs))
+    if np.count_nonzero(use) < 4:
+        raise ConfigurationError(f"fewer than 4 usable frequencies below {0.45 * fs:g} Hz")
+    o = options
+    theta = _initial_guess(freqs[use], h[use], fs, o)
+    for _ in range(3):  # the band follows omega_n
+        band = _band(freqs, valid, np.exp(theta[0]), fs, o)
+        if o.method == "impulse":
+            n_win = int(np.clip(np.ceil(o.impulse_decay / np.exp(theta[0] + theta[1]) * fs),
+                                8, compressed.n_period))
+            target = compressed.impulse[:n_win]
+            scale = 1.0 / max(np.max(np.abs(target)), 1e-300)
+
+            def residual(p, target=target, n_win=n_win, scale=scale):
+                model = impulse_response(np.exp(p[0]), np.exp(p[1]), p[2], compressed.n_period,
+                                         fs, o.loop, o.delay, compressed.excited)
+                return (model[:n_win] - target) * scale
+        else:
+            residual = _frequency_residual(freqs[band], h[band], fs, o)
+        theta, converged = _solve(residual, theta)
+    cov = _covariance(_frequency_residual(freqs[band], h[band], fs, o), theta)
+    return _assess(theta, cov, converged, freqs, h, band, fs, frf_var, coherence, o)
+
+
+def _assess(theta: np.ndarray, cov: np.ndarray, converged: bool, freqs: np.ndarray,
+            h: np.ndarray, band: np.ndarray, fs: float, frf_var: np.ndarray | None,
+            coherence: np.ndarray | None, o: FitOptions) -> SecondOrderFit:
+    """Quality measures and flags of a solved fit."""
+    omega_n, zeta, gain = float(np.exp(theta[0])), float(np.exp(theta[1])), float(theta[2])
+    model = frequency_response(omega_n, zeta, gain, freqs[band], fs, o.loop, o.delay)
+    misfit = np.abs(h[band] - model) ** 2
+    rel = float(np.sqrt(misfit.sum() / np.sum(np.abs(h[band]) ** 2)))
+    norm = np.nan
+    if frf_var is not None and np.sum(frf_var[band]) > 0.0:
+        norm = float(misfit.sum() / np.sum(frf_var[band]))
+    coh = float(np.mean(coherence[band])) if coherence is not None else np.nan
+    std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    flags = []
+    if not converged or not np.all(np.isfinite(cov)):
+        flags.append("not_converged")
+    df = freqs[freqs > 0].min()
+    if not (2 * np.pi * df <= omega_n <= 2 * np.pi * 0.4 * fs) or not (0.02 <= zeta <= 5.0):
+        flags.append("out_of_range")
+    if np.count_nonzero((freqs > 0) & (freqs < omega_n / (2 * np.pi))) < o.min_bins_below_omega_n:
+        flags.append("low_resolution")
+    if not np.all(2.0 * std[:2] <= o.tolerance):
+        flags.append("uncertain")
+    if rel > o.max_rel_residual and not (norm <= o.max_normalized_residual):
+        flags.append("model_mismatch")
+    if coh < o.min_coherence:
+        flags.append("low_coherence")
+    if o.expected_gain is not None and abs(gain - o.expected_gain) > o.gain_tolerance:
+        flags.append("static_gain")
+    return SecondOrderFit(
+        omega_n=omega_n, zeta=zeta, gain=gain, omega_n_std=omega_n * float(std[0]),
+        zeta_std=zeta * float(std[1]), gain_std=float(std[2]), log_covariance=cov,
+        band_hz=(float(freqs[band].min()), float(freqs[band].max())),
+        n_bins=int(np.count_nonzero(band)), rel_residual=rel, normalized_residual=norm,
+        mean_coherence=coh, converged=converged, flags=tuple(flags), options=o)
+
+
+def fit_second_order(compressed: CompressedResponse,
+                     options: FitOptions = FitOptions()) -> SecondOrderFit:
+    """Fit the 2nd-order model to a compressed experiment (:func:`~.compression.compress`).
+
+    Parameters
+    ----------
+    compressed : CompressedResponse
+        Output of the compression.
+    options : FitOptions
+        Fit settings.
+
+    Returns
+    -------
+    SecondOrderFit
+    """
+    return fit_frequency_response(compressed.frequencies_hz, compressed.frf, compressed.fs,
+                                  frf_var=compressed.frf_var, coherence=compressed.coherence,
+                                  valid=compressed.excited, options=options,
+                                  compressed=compressed)

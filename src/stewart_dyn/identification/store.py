@@ -1,0 +1,245 @@
+r"""``identification.toml``: the identified nominal model, its writer and validating loader.
+
+Layout (SI units; every entry also loads with
+:meth:`stewart_dyn.nominal.NominalModel.from_dict`)::
+
+    format = "stewart-dyn identification 1"
+    source = "identification (table1)"
+
+    [conditions]             # how the experiment was run
+    system = "table1"
+    kp_v_per_m = 100.0       # P gain of the identification loop
+    fs_hz = 100.0            # design of the TSP experiment ...
+    fit_method = "frequency" # ... and of the fit
+    ...
+
+    [leg1.expansion]         # leg1..leg6 x expansion/retraction, all 12 required
+    m_tl = 90.8              # M_TL (kg) = K / omega_n^2, K = kp * k_sv
+    c_tl = 2034.1            # C_TL (N s/m) = 2 zeta omega_n M_TL
+    k_sv = 232.45            # K_SV (N/V)
+    omega_n = 16.0           # rad/s
+    zeta = 0.70
+    ok = true                # no quality flag raised
+    flags = []               # e.g. ["model_mismatch"]
+    omega_n_std = 0.04       # optional fit quality: standard errors, residuals, ...
+
+Controller design (Eq. 18, :math:`\alpha_3` from :math:`M_{TL}`) and GA tuning read it with
+:func:`load_identification`, which rejects missing cylinders, non-positive values, unknown
+keys and (unless ``allow_flagged``) flagged entries, naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import tomli_w
+
+from ..exceptions import ConfigurationError
+from ..nominal import DIRECTIONS, N_LEGS, NominalModel
+
+__all__ = ["FORMAT", "IdentificationTable", "load_identification",
+           "write_identification_toml", "write_tables"]
+
+FORMAT = "stewart-dyn identification 1"
+_POSITIVE = {"m_tl": "kg", "c_tl": "N s/m", "k_sv": "N/V", "omega_n": "rad/s", "zeta": "-"}
+_REQUIRED = (*_POSITIVE, "ok")
+_OPTIONAL = {"flags", "static_gain", "omega_n_std", "zeta_std", "m_tl_std", "c_tl_std",
+             "loop_gain", "rel_residual", "normalized_residual", "mean_coherence",
+             "direction_fraction", "band_hz"}
+_CONDITIONS = {"system", "kp_v_per_m", "ramp_speed_m_s", "created", "elapsed_s", "notes",
+               "fs_hz", "n_period", "stretch", "amplitude_m", "n_periods", "n_settle",
+               "offset_m", "f_max_hz", "fit_method", "fit_loop", "fit_delay",
+               "fit_band_factor", "fit_f_max_hz", "fit_impulse_decay", "fit_tolerance",
+               "fit_min_coherence", "fit_max_rel_residual", "fit_max_normalized_residual",
+               "fit_min_bins_below_omega_n", "fit_expected_gain", "fit_gain_tolerance"}
+_TOP = {"format", "source", "conditions", *(f"leg{j + 1}" for j in range(N_LEGS))}
+
+
+@dataclass(frozen=True)
+class IdentificationTable:
+    """A validated ``identification.toml``.
+
+    Attributes
+    ----------
+    path : Path
+        The file read.
+    nominal : NominalModel
+        :math:`M_{TL}, C_{TL}, K_{SV}` per leg and direction (what controller design uses).
+    omega_n, zeta : ndarray, shape (6, 2)
+        Identified natural frequencies (rad/s) and damping ratios.
+    ok : ndarray of bool, shape (6, 2)
+        Whether each fit passed its quality checks.
+    flags : dict
+        ``{(j, direction): tuple of str}`` for flagged entries.
+    conditions : dict
+        The ``[conditions]`` table.
+    """
+
+    path: Path
+    nominal: NominalModel
+    omega_n: np.ndarray
+    zeta: np.ndarray
+    ok: np.ndarray
+    flags: dict[tuple[int, str], tuple[str, ...]]
+    conditions: dict
+
+
+def _unknown(where: str, table: dict, allowed: set | tuple) -> None:
+    extra = sorted(set(table) - set(allowed))
+    if extra:
+        raise ConfigurationError(f"{where}: unknown key(s) {', '.join(map(repr, extra))} "
+                                 f"(allowed: {', '.join(sorted(allowed))})")
+
+
+def _entry(path: Path, name: str, entry: object) -> dict:
+    if not isinstance(entry, dict):
+        raise ConfigurationError(f"{path}: missing table [{name}]")
+    _unknown(f"{path}: [{name}]", entry, set(_REQUIRED) | _OPTIONAL)
+    for key in _REQUIRED:
+        if key not in entry:
+            raise ConfigurationError(f"{path}: missing field {name}.{key}")
+    for key, unit in _POSITIVE.items():
+        value = entry[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigurationError(f"{path}: {name}.{key} must be a number ({unit}), "
+                                     f"got {value!r}")
+        if not (math.isfinite(value) and value > 0.0):
+            raise ConfigurationError(f"{path}: {name}.{key} must be finite and > 0 ({unit}), "
+                                     f"got {value!r}")
+    if not isinstance(entry["ok"], bool):
+        raise ConfigurationError(f"{path}: {name}.ok must be true or false, got {entry['ok']!r}")
+    return entry
+
+
+def load_identification(path: str | Path, *, allow_flagged: bool = False
+                        ) -> IdentificationTable:
+    """Read and validate ``identification.toml``.
+
+    Parameters
+    ----------
+    path : path
+        The file.
+    allow_flagged : bool
+        Accept entries whose fit was flagged (``ok = false``); by default they are an
+        error, so that a doubtful identification never reaches controller design silently.
+
+    Returns
+    -------
+    IdentificationTable
+
+    Raises
+    ------
+    ConfigurationError
+        Missing file, TOML syntax error, wrong ``format``, missing leg/direction/field,
+        non-positive or non-numeric value, unknown key, flagged entry.
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigurationError(f"identification file {path} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigurationError(f"{path}: not valid TOML: {exc}") from None
+    _unknown(f"{path}: top level", data, _TOP)
+    if data.get("format") != FORMAT:
+        raise ConfigurationError(f"{path}: field 'format' must be {FORMAT!r}, got "
+                                 f"{data.get('format')!r}")
+    conditions = data.get("conditions", {})
+    if not isinstance(conditions, dict):
+        raise ConfigurationError(f"{path}: [conditions] must be a table")
+    _unknown(f"{path}: [conditions]", conditions, _CONDITIONS)
+    tables = {k: np.zeros((N_LEGS, 2)) for k in ("omega_n", "zeta", "ok")}
+    flags: dict[tuple[int, str], tuple[str, ...]] = {}
+    for j in range(N_LEGS):
+        leg = data.get(f"leg{j + 1}")
+        if not isinstance(leg, dict):
+            raise ConfigurationError(f"{path}: missing table [leg{j + 1}] (all 6 cylinders "
+                                     f"are required)")
+        _unknown(f"{path}: [leg{j + 1}]", leg, DIRECTIONS)
+        for k, d in enumerate(DIRECTIONS):
+            name = f"leg{j + 1}.{d}"
+            entry = _entry(path, name, leg.get(d))
+            for key in tables:
+                tables[key][j, k] = entry[key]
+            if not entry["ok"]:
+                flags[(j, d)] = tuple(entry.get("flags", ()))
+                if not allow_flagged:
+                    raise ConfigurationError(
+                        f"{path}: {name} is flagged ({', '.join(flags[(j, d)]) or 'ok = false'}"
+                        f"): re-run the identification or load with allow_flagged=True")
+    nominal = NominalModel.from_dict(data, where=str(path))
+    return IdentificationTable(path, nominal, tables["omega_n"], tables["zeta"],
+                               tables["ok"].astype(bool), flags, conditions)
+
+
+def write_identification_toml(content: dict, path: str | Path) -> Path:
+    """Write ``content`` (e.g. :meth:`PlatformIdentification.to_toml_dict`) as TOML."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(tomli_w.dumps(content), encoding="utf-8")
+    return path
+
+
+def _rows(pid, reference) -> list[dict]:
+    rows = []
+    for (j, d), r in sorted(pid.results.items()):
+        f, p = r.fit, r.physical
+        row = {"leg": j + 1, "direction": d, "omega_n_rad_s": f.omega_n, "zeta": f.zeta,
+               "m_tl_kg": p.m_tl if p else np.nan, "c_tl_n_s_m": p.c_tl if p else np.nan,
+               "omega_n_std": f.omega_n_std, "zeta_std": f.zeta_std,
+               "m_tl_std": p.m_tl_std if p else np.nan, "c_tl_std": p.c_tl_std if p else np.nan,
+               "static_gain": f.gain, "rel_residual": f.rel_residual,
+               "normalized_residual": f.normalized_residual, "mean_coherence": f.mean_coherence,
+               "ok": r.ok, "flags": " ".join(r.flags)}
+        if reference is not None and (j + 1, d) in reference:
+            ref = reference[(j + 1, d)]
+            for key, value in zip(("omega_n", "zeta", "m_tl", "c_tl"), ref):
+                row[f"ref_{key}"] = value
+            for key, value, est in zip(("omega_n", "zeta", "m_tl", "c_tl"), ref,
+                                       (f.omega_n, f.zeta, row["m_tl_kg"], row["c_tl_n_s_m"])):
+                row[f"err_{key}_pct"] = 100.0 * (est / value - 1.0)
+        rows.append(row)
+    return rows
+
+
+def write_tables(pid, out_dir: str | Path,
+                 reference: dict[tuple[int, str], tuple[float, float, float, float]] | None = None
+                 ) -> dict[str, Path]:
+    """Write ``table1.csv`` and ``table1.md`` (and ``comparison.md`` with a reference)."""
+    out = Path(out_dir)
+    rows = _rows(pid, reference)
+    csv_path = out / "table1.csv"
+    with csv_path.open("w", newline="", encoding="utf-8") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v)
+                             for k, v in row.items()})
+    lines = [f"Estimation results, {pid.system} (cf. the paper's Table 1)", "",
+             "| Cylinder No. | Direction | omega_n (rad/s), zeta | M_TL (kg), C_TL (N s/m) "
+             "| fit |", "|---|---|---|---|---|"]
+    for row in rows:
+        verdict = "ok" if row["ok"] else row["flags"]
+        lines.append(f"| {row['leg']} | {row['direction']} | {row['omega_n_rad_s']:.2f}, "
+                     f"{row['zeta']:.3f} | {row['m_tl_kg']:.1f}, {row['c_tl_n_s_m']:.1f} | "
+                     f"{verdict} |")
+    md_path = out / "table1.md"
+    md_path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    files = {"table_csv": csv_path, "table_md": md_path}
+    if reference is not None:
+        lines = ["Identified vs reference (error in %)", "",
+                 "| leg | dir | omega_n ref / id / err | zeta ref / id / err | "
+                 "M_TL ref / id / err | C_TL ref / id / err |", "|---|---|---|---|---|---|"]
+        for row in rows:
+            cells = [f"{row['ref_' + k]:.4g} / {row[c]:.4g} / {row['err_' + k + '_pct']:+.2f}"
+                     for k, c in (("omega_n", "omega_n_rad_s"), ("zeta", "zeta"),
+                                  ("m_tl", "m_tl_kg"), ("c_tl", "c_tl_n_s_m"))]
+            lines.append(f"| {row['leg']} | {row['direction']} | " + " | ".join(cells) + " |")
+        files["comparison"] = out / "comparison.md"
+        files["comparison"].write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return files
