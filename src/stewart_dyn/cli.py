@@ -15,12 +15,26 @@ def _cmd_info(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export_mjcf(args: argparse.Namespace) -> int:
+    from .mjcf import export_mjcf
+    from .platform import Platform
+    path = export_mjcf(Platform.from_urdf(args.urdf), args.output, timestep=args.timestep)
+    print(f"wrote {path} (MuJoCo MJCF: free platform, 6 U-P legs, 6 connect constraints, "
+          "motors = leg forces in N)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="stewart-dyn", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     info = sub.add_parser("info", help="print the platform model summary")
     info.add_argument("--urdf", default=None, help="URDF file (default: the packaged model)")
     info.set_defaults(func=_cmd_info)
+    mj = sub.add_parser("export-mjcf", help="write the platform as MuJoCo MJCF")
+    mj.add_argument("output", nargs="?", default="stewart_platform.xml", help="output file")
+    mj.add_argument("--urdf", default=None, help="URDF file (default: the packaged model)")
+    mj.add_argument("--timestep", type=float, default=1e-3, help="MuJoCo time step (s)")
+    mj.set_defaults(func=_cmd_export_mjcf)
     return parser
 
 

@@ -153,7 +153,9 @@ class ClosedLoop:
         sensor = self.config.sensor
         noise = np.random.default_rng(seed).normal(0.0, sensor.noise_std, (n, T, 6))
         r = reference.stacked()
-        y0 = reference.position[:, 0] if q0 is None else self.platform.inverse_kinematics(x0[:, :6])
+        y0 = self.platform.inverse_kinematics(x0[:, :6])
+        if sensor.resolution > 0:
+            y0 = sensor.resolution * np.floor(y0 / sensor.resolution + 0.5)
         xc0 = np.stack([ctrl.initial_state(y0[k], r[k, 0], p[k]) for k in range(n)])
         s = np.concatenate([x0, xc0, y0, np.zeros((n, 2)), np.full((n, 1), reference.t[0]), p], axis=1)
         rw = np.concatenate([r, noise], axis=2)

@@ -1,0 +1,148 @@
+"""The compiled closed-loop plant: against a numpy/Pinocchio reference, statuses, sensors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stewart_dyn.control.leg_pd import leg_pd_controller
+from stewart_dyn.exceptions import InputError
+from stewart_dyn.hydraulics import NominalCylinder, ServoHydraulicCylinder
+from stewart_dyn.plant import PlantConfig, SensorModel
+from stewart_dyn.simulate import ClosedLoop
+from stewart_dyn.trajectory import LegReference, hold, pose_sine
+
+
+@pytest.fixture(scope="module")
+def hold_command(platform):
+    """Valve command (V) whose Eq. 23 force holds the home pose."""
+    return platform.leg_space_dynamics(platform.home_pose, np.zeros(6))[2] / NominalCylinder().k_sv_expansion
+
+
+@pytest.fixture(scope="module")
+def sim_loop(platform, hold_command):
+    return ClosedLoop(platform, PlantConfig.simulation(), leg_pd_controller(20.0, 0.5, feedforward=hold_command),
+                      chunk=25, block=4)
+
+
+def sine_reference(platform, seconds=1.0, n=1):
+    t = np.arange(0.0, seconds, 0.01)
+    amp = np.array([0.02, -0.01, 0.02, 0.04, 0.03, -0.03]) * np.linspace(1, 0.5, n)[:, None]
+    return pose_sine(platform, t, amp, np.full((n, 6), 0.5))
+
+
+def numpy_closed_loop(platform, controller, ref, n_samples):
+    """Reference implementation: Pinocchio dynamics + Eq. 23 cylinders, RK4 in numpy."""
+    cyl = NominalCylinder()
+
+    def f(x, u):
+        q, qd = x[:6], x[6:]
+        M, Cqd, G = __import__("stewart_dyn.dynamics", fromlist=["x"])._task_space_bias(platform, q, qd)
+        J = platform.jacobian(q)
+        force = np.where(u >= 0, cyl.k_sv_expansion, cyl.k_sv_retraction) * np.clip(u, -10, 10) - cyl.c_a * J @ qd
+        jd = platform.jacobian_dot_times_qd(q, qd)
+        qdd = np.linalg.solve(M + cyl.m_a * J.T @ J, J.T @ (force - cyl.m_a * jd) - Cqd - G)
+        return np.concatenate([qd, qdd])
+
+    q0 = platform.forward_kinematics(ref.position[0, 0])
+    x = np.concatenate([q0, np.linalg.solve(platform.jacobian(q0), ref.velocity[0, 0])])
+    r = ref.stacked()[0]
+    xc = controller.initial_state(ref.position[0, 0], r[0])
+    poses = []
+    for k in range(n_samples):
+        poses.append(x[:6].copy())
+        xc, u, _ = controller.simulate_step(xc, platform.inverse_kinematics(x[:6]), r[k])
+        for _ in range(10):
+            k1 = f(x, u); k2 = f(x + 5e-4 * k1, u); k3 = f(x + 5e-4 * k2, u); k4 = f(x + 1e-3 * k3, u)  # noqa: E702
+            x = x + 1e-3 / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return np.array(poses)
+
+
+def test_compiled_rollout_matches_numpy_pinocchio_reference(platform, sim_loop):
+    ref = sine_reference(platform, seconds=0.5)
+    res = sim_loop.run(ref)
+    expected = numpy_closed_loop(platform, sim_loop.controller, ref, 50)
+    np.testing.assert_allclose(res.x[0, :, :6], expected, atol=1e-9)
+    np.testing.assert_allclose(res.l[0], platform.inverse_kinematics(expected), atol=1e-9)
+
+
+def test_pd_tracks_a_sine_in_a_batch(platform, sim_loop):
+    ref = sine_reference(platform, seconds=2.0, n=6)
+    res = sim_loop.run(ref)
+    assert res.status.tolist() == [0] * 6
+    assert np.isnan(res.t_stop).all()
+    err = np.abs(res.error[:, 50:])
+    assert err.max() < 5e-3                               # mm-level tracking with a P-D loop
+    assert res.y.shape == res.u.shape == (6, 200, 6)
+    # the leg forces are the cylinder forces of Eq. 23 at the recorded states
+    assert np.all(np.abs(res.leg_force) < 5e3)
+
+
+def test_bad_trajectory_stops_alone(platform, hold_command):
+    """A trajectory driven out of the stroke, one diverging: the others are undisturbed."""
+    pd = leg_pd_controller(20.0, 0.5, feedforward=hold_command)
+    loop = ClosedLoop(platform, PlantConfig.simulation(), pd, chunk=25, block=4)
+    good = sine_reference(platform, seconds=1.0)
+    t = good.t
+    out = hold(platform, t)
+    out_pos = out.position.copy()
+    out_pos[0, 30:, 2] = platform.stroke[2, 1] + 0.1           # leg 3 ordered 10 cm past its end
+    out = LegReference(t, out_pos, out.velocity, out.acceleration)
+    batch = LegReference.concatenate([good, out, good])
+    p = np.tile(pd.params, (3, 1))
+    p[2, 0] = -400.0                                            # positive feedback: diverges
+    res = loop.run(batch, params=p)
+    assert res.status.tolist() == [0, 2, 2] or res.status.tolist() == [0, 2, 1]
+    assert 0.3 < res.t_stop[1] < 1.0 and 0.0 < res.t_stop[2] < 1.0
+    alone = loop.run(good)
+    np.testing.assert_array_equal(res.x[0], alone.x[0])
+    frozen = res.x[1, -1]
+    assert np.all(np.isfinite(res.x[2])) and np.all(res.x[1, -5:] == frozen)
+
+
+def test_bad_input_is_rejected_before_compiling(platform, hold_command):
+    pd = leg_pd_controller(20.0, 0.5, feedforward=hold_command)
+    loop = ClosedLoop(platform, PlantConfig.simulation(), pd)
+    ref = sine_reference(platform, seconds=0.2)
+    with pytest.raises(InputError, match="controller parameters has a non-finite entry"):
+        loop.run(ref, params=np.r_[np.nan, pd.params[1:]])
+    with pytest.raises(InputError, match="initial pose q0 has a non-finite entry"):
+        loop.run(ref, q0=np.full(6, np.inf))
+    with pytest.raises(InputError, match="reference position has non-finite"):
+        LegReference(ref.t, np.full_like(ref.position, np.nan), ref.velocity, ref.acceleration)
+    assert loop._compiled is None
+    with pytest.raises(InputError, match="samples at 0.02 s"):
+        ClosedLoop(platform, PlantConfig.simulation(), leg_pd_controller(dt=0.02))
+
+
+def test_sensor_noise_quantization_and_delay(platform, hold_command):
+    sensor = SensorModel(resolution=1e-5, noise_std=2e-5, delay_samples=1)
+    loop = ClosedLoop(platform, PlantConfig.simulation(sensor=sensor),
+                      leg_pd_controller(0.0, 0.0, feedforward=hold_command), chunk=50, block=2)
+    res = loop.run(hold(platform, np.arange(0, 2.0, 0.01)), seed=3)
+    steps = res.y / 1e-5
+    np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)
+    noise = res.y[0, 1:] - res.l[0, :-1]                       # delayed by one sample
+    assert abs(noise.std() - np.sqrt(2e-5**2 + 1e-5**2 / 12)) < 3e-6
+    assert abs(noise.mean()) < 3e-6
+
+
+def test_experiment_plant_holds_and_moves(platform):
+    """Servo-hydraulic plant: starts in equilibrium, follows, pressures in [tank, supply]."""
+    hyd = ServoHydraulicCylinder()
+    rest = hold(platform, np.arange(0, 0.5, 0.01))
+    probe = ClosedLoop(platform, PlantConfig.experiment(), leg_pd_controller(40.0, 0.0))
+    spool = probe.initial_states(rest, None)[0, 12::4]          # equilibrium spool offsets
+    assert np.all(np.abs(spool) < 0.01)                          # leakage only: < 1 % opening
+    loop = ClosedLoop(platform, PlantConfig.experiment(),
+                      leg_pd_controller(300.0, 0.0, feedforward=hyd.command_max * spool), chunk=50, block=2)
+    res_hold = loop.run(rest)
+    assert res_hold.status[0] == 0
+    assert np.abs(res_hold.l[0] - platform.mid_stroke_lengths).max() < 5e-5   # noise level
+    ref = sine_reference(platform, seconds=2.0)
+    res = loop.run(ref)
+    assert res.status[0] == 0
+    # a P loop on a flow-source valve lags by about v / (v_max kp / U_max) = 0.1 / 13.5 m
+    assert np.abs(res.error[0, 100:]).max() < 0.015
+    p = res.x[0, :, 12:].reshape(-1, 6, 4)[..., 2:]
+    assert p.min() >= hyd.tank_pressure - 1.0 and p.max() <= hyd.supply_pressure + 1.0

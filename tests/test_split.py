@@ -1,0 +1,91 @@
+"""Eq. 24 and the split of Eq. 25 against the Pinocchio model and first-order analysis."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from stewart_dyn.hydraulics import NominalCylinder, ServoHydraulicCylinder
+from stewart_dyn.plant import PlantConfig, continuous_dynamics
+from stewart_dyn.split import format_table, linear_split
+from stewart_dyn.symbolic import build_symbolic_model
+
+
+@pytest.fixture(scope="module")
+def sym(platform):
+    return build_symbolic_model(platform)
+
+
+@pytest.fixture(scope="module")
+def split(platform, sym):
+    return linear_split(platform, sym, NominalCylinder())
+
+
+def test_split_reproduces_eq24_at_home(platform, sym, split):
+    """Plant acceleration at home at rest satisfies M_TL ldd + C_TL ld + F = K_SV U_A."""
+    cyl = NominalCylinder()
+    f = continuous_dynamics(sym, platform, PlantConfig.simulation())
+    home, zero = platform.home_pose, np.zeros(6)
+    J = platform.jacobian(home)
+    for u in (np.full(6, 0.4), np.array([0.1, 0.9, 0.3, 0.5, 0.2, 0.7]), np.array([-0.2, 0.4, -0.5, 0.1, 0.3, -0.1])):
+        qdd = np.asarray(f(np.concatenate([home, zero]), u)[0]).ravel()[6:]
+        ldd = J @ qdd
+        k_sv = np.where(u >= 0, cyl.k_sv_expansion, cyl.k_sv_retraction)
+        col = (u < 0).astype(int)
+        lhs = (split.nominal.m_tl[np.arange(6), col] * ldd + np.asarray(split.F(home, zero, ldd)).ravel())
+        np.testing.assert_allclose(lhs, k_sv * u, rtol=1e-10)
+        # and the same with Pinocchio's Eq. 22 (independent formulation)
+        Mt, _, Gt = platform.leg_space_dynamics(home, zero)
+        np.testing.assert_allclose((Mt + cyl.m_a * np.eye(6)) @ ldd + Gt, k_sv * u, rtol=1e-9)
+
+
+def test_F_vanishes_to_first_order_apart_from_gravity(platform):
+    plat = copy.copy(platform)
+    plat.model = pin.Model(platform.model)
+    plat.model.gravity.linear[:] = 0.0
+    plat.data = plat.model.createData()
+    sp = linear_split(plat, build_symbolic_model(plat), NominalCylinder())
+    home, zero, eps = plat.home_pose, np.zeros(6), 1e-6
+    F = lambda q, qd, ldd: np.asarray(sp.F(q, qd, ldd)).ravel()  # noqa: E731
+    np.testing.assert_allclose(F(home, zero, zero), 0.0, atol=1e-12)
+    for k in range(6):
+        e = np.eye(6)[k] * eps
+        dq = (F(home + e, zero, zero) - F(home - e, zero, zero)) / (2 * eps)
+        dqd = (F(home, e, zero) - F(home, -e, zero)) / (2 * eps)
+        assert np.abs(dq).max() < 1e-6 and np.abs(dqd).max() < 1e-6
+    dldd = np.column_stack([(F(home, zero, e) - F(home, zero, -e)) / (2 * eps) for e in np.eye(6) * eps])
+    np.testing.assert_allclose(np.diag(dldd), 0.0, atol=1e-6)   # decoupled part is all in M_TL
+    np.testing.assert_allclose(dldd, sp.coupling_inertia, atol=1e-6)
+    assert np.abs(sp.coupling_inertia).max() > 10.0              # ...and the coupling is real
+
+
+def test_gravity_is_the_zeroth_order_term(platform, split):
+    home, zero = platform.home_pose, np.zeros(6)
+    _, _, Gt = platform.leg_space_dynamics(home, zero)
+    np.testing.assert_allclose(np.asarray(split.F(home, zero, zero)).ravel(), Gt, rtol=1e-10)
+
+
+def test_friction_enters_F(platform, sym):
+    hyd = ServoHydraulicCylinder()
+    with_friction = linear_split(platform, sym, NominalCylinder(), hyd)
+    home = platform.home_pose
+    qd = np.linalg.solve(platform.jacobian(home), np.full(6, 0.05))  # all legs at +5 cm/s
+    base = linear_split(platform, sym, NominalCylinder())
+    diff = np.asarray(with_friction.F(home, qd, np.zeros(6)) - base.F(home, qd, np.zeros(6))).ravel()
+    from stewart_dyn.hydraulics import friction_force
+    np.testing.assert_allclose(diff, friction_force(hyd, 0.05), rtol=1e-12)
+
+
+def test_table1_like_values(split):
+    rows = split.table()
+    omega = np.array([[r["omega_n"] for r in rows if r["direction"] == d] for d in ("expansion", "retraction")])
+    zeta = np.array([[r["zeta"] for r in rows if r["direction"] == d] for d in ("expansion", "retraction")])
+    assert np.all((omega[0] > 15.0) & (omega[0] < 16.5))     # paper: 15.0-16.0 rad/s
+    assert np.all((zeta[0] > 0.65) & (zeta[0] < 0.75))       # paper: 0.7
+    ratio = ServoHydraulicCylinder().area_ratio
+    np.testing.assert_allclose((omega[1] / omega[0]) ** 2, ratio, rtol=1e-12)
+    text = format_table(rows)
+    assert text.count("expansion") == 6 and "M_TL (kg), C_TL (N s/m)" in text
