@@ -208,6 +208,44 @@ class Gains:
         return cls.from_dict(data, where=str(path))
 
 
+def nominal_damping(nominal: NominalModel) -> float:
+    """Mean :math:`C_{TL}/M_{TL}` (1/s) over legs and directions."""
+    return float(np.mean(nominal.c_tl / nominal.m_tl))
+
+
+def observer_ratios(lambda_d: float, damping: float = 0.0) -> tuple[float, float, float]:
+    r"""Boundary-layer observer gains :math:`(L_1, L_2, \alpha_3)` placing the three
+    observer poles at :math:`-\lambda_d`, :math:`L_1 = k_1/\varepsilon_o`,
+    :math:`L_2 = k_2/\varepsilon_o`.
+
+    With the decoupling of Eqs. 4-5 evaluated at :math:`\hat x_2`, the perturbation contains
+    :math:`d\,\tilde x_2` with :math:`d = C_{TL}/M_{TL}` (1/s), and the error polynomial is
+    :math:`p^3 + (L_1 + d)p^2 + (L_2 + d L_1)p + \alpha_3^2 L_2`. Matching
+    :math:`(p+\lambda_d)^3`: :math:`L_1 = 3\lambda_d - d`, :math:`L_2 = 3\lambda_d^2 - d L_1`,
+    :math:`\alpha_3 = \sqrt{\lambda_d^3/L_2}`; ``damping = 0`` gives Eq. 18.
+    """
+    if not 0.0 <= damping < 3.0 * lambda_d:
+        raise ConfigurationError(
+            f"nominal damping C_TL/M_TL = {damping:.6g} 1/s must lie in [0, 3 lambda_d = "
+            f"{3 * lambda_d:.6g}) for the damping-compensated observer design")
+    l1 = 3.0 * lambda_d - damping
+    l2 = 3.0 * lambda_d ** 2 - damping * l1
+    return l1, l2, math.sqrt(lambda_d ** 3 / l2)
+
+
+def min_observer_layer(psi_step: float, lambda_d: float) -> float:
+    r"""Smallest :math:`\varepsilon_o` (m) keeping the SPO linear for a perturbation step.
+
+    For a step of :math:`\Psi` of size :math:`P` (m/s^2) the Eq. 18 observer error is
+    :math:`\tilde x_1(t) = -P t^2 e^{-\lambda_d t}/2`, whose peak is
+    :math:`2e^{-2}P/\lambda_d^2` at :math:`t = 2/\lambda_d`; a boundary layer at least this
+    wide keeps :math:`\mathrm{sat}` linear. Outside the layer the corrections are bounded
+    (:math:`|\dot{\hat\Psi}| \le \alpha_3^2 k_2 = \lambda_d^3\varepsilon_o`), and steps many
+    times larger than this bound can make the saturated SPO diverge.
+    """
+    return 2.0 * math.exp(-2.0) * abs(psi_step) / _positive("lambda_d", lambda_d) ** 2
+
+
 def _positive(name: str, value: float) -> float:
     if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0.0:
         raise ConfigurationError(f"'{name}' must be a finite number > 0, got {value!r}")
@@ -216,13 +254,20 @@ def _positive(name: str, value: float) -> float:
 
 def gains_from_lambda(lambda_d: float, eps_o: float, eps_s: float, beta: float,
                       nominal: NominalModel, dt: float = 0.01, *, u_max: float = 10.0,
-                      tau_v: float = 0.0, strict: bool = False) -> Gains:
+                      tau_v: float = 0.0, strict: bool = False,
+                      compensate_damping: bool = False) -> Gains:
     r"""Eq. 18: every observer and sliding pole at :math:`-\lambda_d`.
 
     .. math::
 
         k_1 = 3\lambda_d\varepsilon_o,\; k_2 = \lambda_d k_1,\; \alpha_3 = \sqrt{\lambda_d/3},\;
         c = \lambda_d,\; K = \lambda_d \varepsilon_s,\; \alpha_1 = \alpha_2 = 0.
+
+    With ``compensate_damping`` the observer gains come from :func:`observer_ratios` with
+    the nominal model's mean :math:`d = C_{TL}/M_{TL}`, so that the observer poles stay at
+    :math:`-\lambda_d` in spite of the damping coupling of the decoupling (Eqs. 4-5); the
+    paper's Eq. 18 (Table 2) is the default, whose observer has a slow pole
+    (about -3.8 rad/s for :math:`\lambda_d = 20`, :math:`d = 20` 1/s).
 
     Parameters
     ----------
@@ -242,6 +287,8 @@ def gains_from_lambda(lambda_d: float, eps_o: float, eps_s: float, beta: float,
         Valve limit (V) and SMC velocity-filter time constant (s).
     strict : bool
         Raise instead of warn when :math:`K < k_1^2/\varepsilon_o`.
+    compensate_damping : bool
+        Place the observer poles with the nominal damping (see above).
 
     Raises
     ------
@@ -255,9 +302,11 @@ def gains_from_lambda(lambda_d: float, eps_o: float, eps_s: float, beta: float,
     dt = _positive("dt", dt)
     if not isinstance(beta, (int, float)) or not math.isfinite(beta) or beta < 0.0:
         raise ConfigurationError(f"'beta' must be a finite number >= 0, got {beta!r}")
-    k1 = 3.0 * lam * eps_o
-    gains = Gains(lambda_d=lam, k1=k1, k2=lam * k1, alpha1=0.0, alpha2=0.0,
-                  alpha3=math.sqrt(lam / 3.0), eps_o=eps_o, K=lam * eps_s, eps_s=eps_s,
+    if not isinstance(nominal, NominalModel):
+        raise ConfigurationError(f"'nominal' must be a NominalModel, got {type(nominal).__name__}")
+    l1, l2, alpha3 = observer_ratios(lam, nominal_damping(nominal) if compensate_damping else 0.0)
+    gains = Gains(lambda_d=lam, k1=l1 * eps_o, k2=l2 * eps_o, alpha1=0.0, alpha2=0.0,
+                  alpha3=alpha3, eps_o=eps_o, K=lam * eps_s, eps_s=eps_s,
                   c=lam, beta=float(beta), u_max=u_max, tau_v=tau_v, dt=dt, nominal=nominal)
     gains.check_sampling()
     gains.check_robustness(strict=strict)
@@ -270,4 +319,5 @@ def table2_ratios(gains: Gains) -> dict[str, float]:
             "alpha3": gains.alpha3, "K/eps_s": gains.K / gains.eps_s, "c": gains.c}
 
 
-__all__ = ["Gains", "gains_from_lambda", "table2_ratios", "RobustnessWarning", "MAX_LAMBDA_DT"]
+__all__ = ["Gains", "gains_from_lambda", "table2_ratios", "RobustnessWarning", "MAX_LAMBDA_DT",
+           "observer_ratios", "nominal_damping", "min_observer_layer"]

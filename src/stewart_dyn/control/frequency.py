@@ -31,27 +31,34 @@ import numpy as np
 from scipy.optimize import brentq
 
 from ..exceptions import ConfigurationError
+from .design import observer_ratios
 
 
-def _ratios(lambda_d: float) -> dict[str, float]:
-    """Eq. 18 gain ratios for a given :math:`\\lambda_d` (rad/s)."""
+def _ratios(lambda_d: float, damping: float = 0.0, compensated: bool = False) -> dict[str, float]:
+    r"""Boundary-layer gains for a given :math:`\lambda_d` (rad/s): Eq. 18, or the
+    damping-compensated observer of :func:`stewart_dyn.control.design.observer_ratios`."""
     if not lambda_d > 0.0:
         raise ConfigurationError(f"lambda_d must be > 0 rad/s, got {lambda_d}")
-    return {"L1": 3.0 * lambda_d, "L2": 3.0 * lambda_d ** 2, "a3": math.sqrt(lambda_d / 3.0),
-            "c": lambda_d, "Ks": lambda_d}
+    l1, l2, a3 = observer_ratios(lambda_d, damping if compensated else 0.0)
+    return {"L1": l1, "L2": l2, "a3": a3, "c": lambda_d, "Ks": lambda_d}
 
 
-def observer_error_ss(L1: float, L2: float, a3: float, perturbation: bool) -> control.StateSpace:
-    r"""Estimation-error system of the SPO (``perturbation=True``) or SO, input :math:`\Psi`,
-    outputs :math:`[\tilde x_1, \tilde x_2, \hat\Psi, \tilde\Psi]` (SO: first two;
-    :math:`\tilde\Psi = \hat\Psi - \Psi`)."""
+def observer_error_ss(L1: float, L2: float, a3: float, perturbation: bool,
+                      damping: float = 0.0) -> control.StateSpace:
+    r"""Estimation-error system of the SPO (``perturbation=True``) or SO, input :math:`\Psi`
+    (the external perturbation), outputs :math:`[\tilde x_1, \tilde x_2, \hat\Psi,
+    \tilde\Psi]` (SO: first two; :math:`\tilde\Psi = \hat\Psi - \Psi`).
+
+    ``damping`` :math:`d = C_{TL}/M_{TL}` (1/s) adds the term :math:`-d\tilde x_2` that the
+    decoupling at :math:`\hat x_2` (Eqs. 4-5) puts into :math:`\dot{\tilde x}_2`.
+    """
     if perturbation:
-        A = [[-L1, 1.0, 0.0], [-L2, 0.0, 1.0], [-a3 ** 2 * L2, 0.0, 0.0]]
+        A = [[-L1, 1.0, 0.0], [-L2, -damping, 1.0], [-a3 ** 2 * L2, 0.0, 0.0]]
         B = [[0.0], [-1.0], [0.0]]
         C = [[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0], [0, 0, 1.0]]
         D = [[0.0], [0.0], [0.0], [-1.0]]
     else:
-        A, B = [[-L1, 1.0], [-L2, 0.0]], [[0.0], [-1.0]]
+        A, B = [[-L1, 1.0], [-L2, -damping]], [[0.0], [-1.0]]
         C, D = [[1.0, 0.0], [0.0, 1.0]], [[0.0], [0.0]]
     return control.ss(A, B, C, D)
 
@@ -63,14 +70,15 @@ def smc_ss(c: float, Ks: float) -> control.StateSpace:
     return control.ss(A, [[0.0], [1.0]], [[c, 1.0]], [[0.0]])
 
 
-def smcspo_ss(L1: float, L2: float, a3: float, c: float, Ks: float,
-              beta: float) -> control.StateSpace:
+def smcspo_ss(L1: float, L2: float, a3: float, c: float, Ks: float, beta: float,
+              damping: float = 0.0) -> control.StateSpace:
     r"""SMCSPO loop in the boundary layers, states :math:`(x_1, x_2, \hat x_1, \hat x_2,
     \hat x_3)`, input :math:`\Psi`, outputs :math:`[s, \hat s, \tilde x_1, \tilde x_2, \hat\Psi]`.
 
     Law (Eq. 15 inside the layers, zero reference): :math:`\hat s = \hat x_2 - L_1\tilde x_1
     + c\hat x_1`, :math:`\alpha_3\bar u = -K_s\hat s - c(\hat x_2 - L_1\tilde x_1) + (L_2 -
-    L_1^2)\tilde x_1 - \beta\hat\Psi`.
+    L_1^2)\tilde x_1 - \beta\hat\Psi`; with ``damping`` :math:`d` the plant sees
+    :math:`\ddot x_1 = \alpha_3\bar u + d(\hat x_2 - x_2) + \Psi` (Eqs. 4-5 at :math:`\hat x_2`).
     """
     # rows over z = (x1, x2, x1h, x2h, x3h)
     xt1 = np.array([-1.0, 0, 1.0, 0, 0])
@@ -80,7 +88,7 @@ def smcspo_ss(L1: float, L2: float, a3: float, c: float, Ks: float,
     acc = -Ks * s_hat - c * (x2h - L1 * xt1) + (L2 - L1 ** 2) * xt1 - beta * psih
     A = np.vstack([
         [0, 1.0, 0, 0, 0],
-        acc,
+        acc + damping * (x2h - np.array([0, 1.0, 0, 0, 0])),
         x2h - L1 * xt1,
         acc - L2 * xt1 + psih,
         a3 ** 2 * (-np.array([0, 0, 0, 0, 1.0]) + a3 * x2h) + a3 * acc,
@@ -99,20 +107,26 @@ def _tf(sys: control.StateSpace, output: int) -> control.TransferFunction:
     return control.minreal(control.tf(np.trim_zeros(num, "f"), den), tol=1e-7, verbose=False)
 
 
-def transfer_functions(lambda_d: float, beta: float = 1.0) -> dict[str, control.TransferFunction]:
-    r"""The boundary-layer transfer functions for the Eq. 18 design at :math:`\lambda_d`.
+def transfer_functions(lambda_d: float, beta: float = 1.0, damping: float = 0.0,
+                       compensated: bool = False) -> dict[str, control.TransferFunction]:
+    r"""The boundary-layer transfer functions of the Eq. 18 design at :math:`\lambda_d`.
 
     Keys: ``spo_x1_error`` (:math:`\tilde x_1/\Psi`, s^2), ``spo_x2_error``
     (:math:`\tilde x_2/\Psi`, s), ``spo_psi_hat`` (:math:`\hat\Psi/\Psi`), ``spo_psi_error``
     (:math:`\tilde\Psi/\Psi`), ``so_x1_error``, ``so_x2_error``, ``smc_s`` (:math:`s/\Psi`, s),
     ``smcspo_s`` (with compensation gain ``beta``), ``smcspo_s_hat`` (:math:`\hat s/\Psi`) and
     ``smcspo_s_beta0`` (:math:`s/\Psi` with :math:`\beta = 0`).
+
+    ``damping`` is the nominal :math:`d = C_{TL}/M_{TL}` (1/s) seen through the decoupling
+    (0: the paper's decoupled plant, Figs. 3-4); ``compensated`` uses the observer gains
+    that keep the poles at :math:`-\lambda_d` for that :math:`d`.
     """
-    g = _ratios(lambda_d)
-    spo = observer_error_ss(g["L1"], g["L2"], g["a3"], True)
-    so = observer_error_ss(g["L1"], g["L2"], g["a3"], False)
-    loop = smcspo_ss(g["L1"], g["L2"], g["a3"], g["c"], g["Ks"], beta)
-    loop0 = smcspo_ss(g["L1"], g["L2"], g["a3"], g["c"], g["Ks"], 0.0)
+    g = _ratios(lambda_d, damping, compensated)
+    obs = (g["L1"], g["L2"], g["a3"])
+    spo = observer_error_ss(*obs, True, damping)
+    so = observer_error_ss(*obs, False, damping)
+    loop = smcspo_ss(*obs, g["c"], g["Ks"], beta, damping)
+    loop0 = smcspo_ss(*obs, g["c"], g["Ks"], 0.0, damping)
     return {
         "spo_x1_error": _tf(spo, 0), "spo_x2_error": _tf(spo, 1),
         "spo_psi_hat": _tf(spo, 2), "spo_psi_error": _tf(spo, 3),
@@ -123,8 +137,8 @@ def transfer_functions(lambda_d: float, beta: float = 1.0) -> dict[str, control.
     }
 
 
-def frequency_responses(lambda_d: float, omega: np.ndarray,
-                        beta: float = 1.0) -> dict[str, np.ndarray]:
+def frequency_responses(lambda_d: float, omega: np.ndarray, beta: float = 1.0,
+                        damping: float = 0.0, compensated: bool = False) -> dict[str, np.ndarray]:
     r"""Complex frequency responses :math:`G(j\omega)` of :func:`transfer_functions`.
 
     Parameters
@@ -133,12 +147,12 @@ def frequency_responses(lambda_d: float, omega: np.ndarray,
         Design pole magnitude (rad/s).
     omega : array_like
         Angular frequencies (rad/s).
-    beta : float
-        Perturbation compensation gain of the SMCSPO.
+    beta, damping, compensated
+        As in :func:`transfer_functions`.
     """
     w = np.atleast_1d(np.asarray(omega, dtype=float))
     return {k: np.asarray(tf(1j * w), dtype=complex).reshape(w.shape)
-            for k, tf in transfer_functions(lambda_d, beta).items()}
+            for k, tf in transfer_functions(lambda_d, beta, damping, compensated).items()}
 
 
 def _db(x: np.ndarray) -> np.ndarray:
@@ -167,7 +181,7 @@ def crossover_frequencies(lambda_d: float, beta: float = 1.0, w_min: float = 1e-
         def gap(w: float) -> float:
             return float(_db(tfs[a](1j * w)) - _db(tfs[b](1j * w)))
 
-        vals = np.array([gap(w) for w in grid])
+        vals = _db(tfs[a](1j * grid)) - _db(tfs[b](1j * grid))
         idx = np.nonzero(np.sign(vals[:-1]) != np.sign(vals[1:]))[0]
         out[name] = brentq(gap, grid[idx[0]], grid[idx[0] + 1], xtol=1e-12) if idx.size else math.nan
     gap = _db(tfs["smcspo_s"](1j * grid)) - _db(tfs["smc_s"](1j * grid))

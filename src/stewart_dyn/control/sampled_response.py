@@ -54,14 +54,17 @@ def _phasor(t: np.ndarray, v: np.ndarray, omega: float) -> complex:
 
 def sampled_response(gains: Gains, name: str, omega: float, amplitude: float,
                      n_periods: int = 3, settle: float | None = None,
-                     substeps: int = 10) -> SampledResponse:
+                     substeps: int = 10, keep_damping: bool = False) -> SampledResponse:
     r"""Measure the responses of controller ``name`` to :math:`\Psi = A\sin\omega t`.
 
     Parameters
     ----------
     gains : Gains
         Design; its nominal masses and valve gains are kept, its damping replaced by a
-        negligible value (the plant is the nominal model, see the module docstring).
+        negligible value (the plant is the nominal model, see the module docstring)
+        unless ``keep_damping``: then plant and controller keep :math:`C_{TL}` and the
+        responses are those of :func:`~stewart_dyn.control.frequency.transfer_functions`
+        with ``damping`` :math:`= C_{TL}/M_{TL}`.
     name : str
         ``"so"``, ``"spo"``, ``"smc"`` or ``"smcspo"``.
     omega : float
@@ -75,15 +78,19 @@ def sampled_response(gains: Gains, name: str, omega: float, amplitude: float,
         Time discarded before the fit (s); default :math:`30/\lambda` of the design.
     """
     nom = gains.nominal
-    inertial = NominalModel(nom.m_tl, np.full_like(nom.c_tl, _INERTIAL_DAMPING), nom.k_sv,
-                            source="verification: nominal without damping")
-    g = gains.with_changes(nominal=inertial)
+    m_eq, b_eq = float(nom.m_tl[0, 0]), float(nom.c_tl[0, 0])
+    if not (np.allclose(nom.m_tl, m_eq) and np.allclose(nom.k_sv, nom.k_sv[:1])
+            and (np.allclose(nom.c_tl, b_eq) or not keep_damping)):
+        raise ConfigurationError("sampled_response needs one M_TL (and, with keep_damping, one "
+                                 "C_TL) for all legs and directions and the same K_SV columns "
+                                 "on every leg")
+    if not keep_damping:
+        b_eq = _INERTIAL_DAMPING
+        nom = NominalModel(nom.m_tl, np.full_like(nom.c_tl, b_eq), nom.k_sv,
+                           source="verification: nominal without damping")
+    g = gains.with_changes(nominal=nom)
     controller = build_controller(name, g)
-    m_eq = float(nom.m_tl[0, 0])
-    if not (np.allclose(nom.m_tl, m_eq) and np.allclose(nom.k_sv, nom.k_sv[:1])):
-        raise ConfigurationError("sampled_response needs one M_TL for all legs and directions "
-                                 "and the same K_SV columns on every leg")
-    plant = CylinderPlant(m_eq=m_eq, b_eq=_INERTIAL_DAMPING, k_sv_expansion=nom.k_sv[0, 0],
+    plant = CylinderPlant(m_eq=m_eq, b_eq=b_eq, k_sv_expansion=nom.k_sv[0, 0],
                           k_sv_retraction=nom.k_sv[0, 1], gravity_force=0.0, coulomb_force=0.0,
                           disturbance_amplitude=m_eq * amplitude, disturbance_frequency=omega,
                           sensor_resolution=0.0)
@@ -115,3 +122,38 @@ def sampled_response(gains: Gains, name: str, omega: float, amplitude: float,
         x1_tilde_peak=float(np.abs(x1t).max() / g.eps_o) if x1t is not None else 0.0,
         s_hat_peak=float(np.abs(s_hat).max() / g.eps_s) if s_hat is not None else 0.0,
         u_peak=float(np.abs(res.u).max() / g.u_max))
+
+
+def loop_matrix(gains: Gains, name: str) -> np.ndarray:
+    r"""Linearized one-sample map of the sampled loop (at rest, inside the boundary layers).
+
+    For ``"smc"`` / ``"smcspo"``: state :math:`z = (x_1, x_2, x_c)` of the nominal plant
+    (Eq. 26 with the design's nominal model, leg 1, exact zero-order hold over
+    :math:`\Delta t`) in closed loop with the controller; for ``"so"`` / ``"spo"`` the
+    observer's error map :math:`\partial\hat x_{k+1}/\partial\hat x_k`. The loop is stable
+    iff the spectral radius of this matrix is < 1.
+    """
+    import casadi as ca
+    from scipy.linalg import expm
+
+    controller = build_controller(name, gains)
+    p = controller.params
+    xc = ca.SX.sym("xc", controller.nx)
+    if name in ("so", "spo"):
+        x_next = controller.step(xc, ca.DM.zeros(6), ca.DM.zeros(18), p)[0]
+        return np.array(ca.Function("j", [xc], [ca.jacobian(x_next, xc)])(np.zeros(controller.nx)))
+    m, c, k = (float(getattr(gains.nominal, t)[0, 0]) for t in ("m_tl", "c_tl", "k_sv"))
+    ac = np.array([[0.0, 1.0, 0.0], [0.0, -c / m, k / m], [0.0, 0.0, 0.0]])
+    phi = expm(ac * controller.dt)  # augmented with the held command: exact ZOH
+    x = ca.SX.sym("x", 2, 6)
+    x_next, u, _ = controller.step(xc, x[0, :].T, ca.DM.zeros(18), p)
+    plant_next = [phi[i, 0] * x[0, :].T + phi[i, 1] * x[1, :].T + phi[i, 2] * u for i in (0, 1)]
+    z = ca.vertcat(ca.vec(x.T), xc)
+    z_next = ca.vertcat(*plant_next, x_next)
+    jac = ca.Function("j", [z], [ca.jacobian(z_next, z)])
+    return np.array(jac(np.zeros(z.numel())))
+
+
+def spectral_radius(gains: Gains, name: str) -> float:
+    """Largest eigenvalue magnitude of :func:`loop_matrix`."""
+    return float(np.max(np.abs(np.linalg.eigvals(loop_matrix(gains, name)))))

@@ -81,7 +81,7 @@ class CylinderPlant:
 
     def advance(self, t: float, x1: np.ndarray, x2: np.ndarray, u: np.ndarray, dt: float,
                 substeps: int) -> tuple[np.ndarray, np.ndarray]:
-        """Integrate over ``[t, t + dt]`` with the command ``u`` (V) held: ``substeps``
+        r"""Integrate over ``[t, t + dt]`` with the command ``u`` (V) held: ``substeps``
         classical RK4 steps of :math:`(\dot x_1, \dot x_2) = (x_2, \ddot x_1)`."""
         fv, h = self.valve_force(u), dt / substeps
         for i in range(substeps):
