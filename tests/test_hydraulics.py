@@ -264,10 +264,13 @@ def test_nominal_cylinder_direction_ratio_is_area_ratio() -> None:
     assert cyl.k_sv_retraction / cyl.k_sv_expansion == pytest.approx(ALPHA, rel=1e-12)
     assert cyl.k_sv_expansion == pytest.approx(P_S * A_A / 10.0, rel=1e-12)   # 6546 N/V
     u = np.array([4.0, -4.0, 0.0, 25.0])
-    force = nominal_force(cyl, u, np.zeros(4))
+    moving = np.array([0.05, -0.05, 0.05, 0.05])            # direction = that of the motion
+    force = nominal_force(cyl, u, moving) + 2000.0 * moving
     assert -force[1] / force[0] == pytest.approx(ALPHA, rel=1e-12)
     assert force[2] == 0.0 and force[3] == pytest.approx(P_S * A_A, rel=1e-12)  # saturated
     assert nominal_force(cyl, 0.0, 0.1) == pytest.approx(-2000.0 * 0.1)
+    # at rest the spool constant is the mean of the two directions (smooth switch)
+    assert nominal_force(cyl, 1.0, 0.0) == pytest.approx(0.5 * (1 + ALPHA) * P_S * A_A / 10.0, rel=1e-12)
     us, ls = ca.SX.sym("u", 4), ca.SX.sym("l", 4)
     fun = ca.Function("nominal", [us, ls], [nominal_force(cyl, us, ls)])
     np.testing.assert_allclose(np.array(fun(u, 0.3 * u)).ravel(),

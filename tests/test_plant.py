@@ -39,7 +39,10 @@ def numpy_closed_loop(platform, controller, ref, n_samples):
         q, qd = x[:6], x[6:]
         M, Cqd, G = __import__("stewart_dyn.dynamics", fromlist=["x"])._task_space_bias(platform, q, qd)
         J = platform.jacobian(q)
-        force = np.where(u >= 0, cyl.k_sv_expansion, cyl.k_sv_retraction) * np.clip(u, -10, 10) - cyl.c_a * J @ qd
+        ld = J @ qd
+        up = 0.5 * (1 + np.tanh(ld / 1e-3))             # expansion share, Eq. 23 by motion direction
+        k_sv = cyl.k_sv_retraction + (cyl.k_sv_expansion - cyl.k_sv_retraction) * up
+        force = k_sv * np.clip(u, -10, 10) - cyl.c_a * ld
         jd = platform.jacobian_dot_times_qd(q, qd)
         qdd = np.linalg.solve(M + cyl.m_a * J.T @ J, J.T @ (force - cyl.m_a * jd) - Cqd - G)
         return np.concatenate([qd, qdd])

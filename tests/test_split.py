@@ -24,22 +24,26 @@ def split(platform, sym):
     return linear_split(platform, sym, NominalCylinder())
 
 
-def test_split_reproduces_eq24_at_home(platform, sym, split):
-    """Plant acceleration at home at rest satisfies M_TL ldd + C_TL ld + F = K_SV U_A."""
+def test_split_reproduces_eq24(platform, sym, split):
+    """Plant accelerations satisfy M_TL ldd + C_TL ld + F = K_SV U_A (Eq. 25) at home, at rest
+    and moving out or in, and Pinocchio's Eq. 22 + Eq. 23 (an independent formulation)."""
     cyl = NominalCylinder()
     f = continuous_dynamics(sym, platform, PlantConfig.simulation())
-    home, zero = platform.home_pose, np.zeros(6)
+    home = platform.home_pose
     J = platform.jacobian(home)
-    for u in (np.full(6, 0.4), np.array([0.1, 0.9, 0.3, 0.5, 0.2, 0.7]), np.array([-0.2, 0.4, -0.5, 0.1, 0.3, -0.1])):
-        qdd = np.asarray(f(np.concatenate([home, zero]), u)[0]).ravel()[6:]
-        ldd = J @ qdd
-        k_sv = np.where(u >= 0, cyl.k_sv_expansion, cyl.k_sv_retraction)
-        col = (u < 0).astype(int)
-        lhs = (split.nominal.m_tl[np.arange(6), col] * ldd + np.asarray(split.F(home, zero, ldd)).ravel())
-        np.testing.assert_allclose(lhs, k_sv * u, rtol=1e-10)
-        # and the same with Pinocchio's Eq. 22 (independent formulation)
-        Mt, _, Gt = platform.leg_space_dynamics(home, zero)
-        np.testing.assert_allclose((Mt + cyl.m_a * np.eye(6)) @ ldd + Gt, k_sv * u, rtol=1e-9)
+    k_rest = 0.5 * (cyl.k_sv_expansion + cyl.k_sv_retraction)
+    for ld_all, k_sv, col in ((0.0, k_rest, 0), (0.05, cyl.k_sv_expansion, 0), (-0.05, cyl.k_sv_retraction, 1)):
+        qd = np.linalg.solve(J, np.full(6, ld_all))
+        for u in (np.full(6, 0.4), np.array([0.1, 0.9, 0.3, 0.5, 0.2, 0.7]), np.array([-0.2, 0.4, -0.5, 0.1, 0.3, -0.1])):
+            qdd = np.asarray(f(np.concatenate([home, qd]), u)[0]).ravel()[6:]
+            ldd = J @ qdd + platform.jacobian_dot_times_qd(home, qd)
+            ld = J @ qd
+            lhs = (split.nominal.m_tl[:, col] * ldd + split.nominal.c_tl[:, col] * ld
+                   + np.asarray(split.F(home, qd, ldd)).ravel())
+            np.testing.assert_allclose(lhs, k_sv * u, rtol=1e-8, atol=1e-6)
+            Mt, Ct, Gt = platform.leg_space_dynamics(home, qd)
+            np.testing.assert_allclose((Mt + cyl.m_a * np.eye(6)) @ ldd + (Ct + cyl.c_a * np.eye(6)) @ ld + Gt,
+                                       k_sv * u, rtol=1e-8, atol=1e-6)
 
 
 def test_F_vanishes_to_first_order_apart_from_gravity(platform):

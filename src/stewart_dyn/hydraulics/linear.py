@@ -60,6 +60,9 @@ class NominalCylinder:
         Table 1 implies about 2/3).
     command_max : float
         The valve amplifier saturates the command at :math:`\pm` this (V). 10.
+    direction_velocity : float
+        Velocity scale (m/s) of the smooth switch between the expansion and retraction
+        spool constants in :func:`nominal_force`. 1 mm/s.
 
     Notes
     -----
@@ -77,9 +80,11 @@ class NominalCylinder:
     k_sv_expansion: float = _DEFAULT_K_SV[0]
     k_sv_retraction: float = _DEFAULT_K_SV[1]
     command_max: float = _DEFAULT_SERVO.command_max
+    direction_velocity: float = 1.0e-3
 
     def __post_init__(self) -> None:
-        for name in ("m_a", "c_a", "k_sv_expansion", "k_sv_retraction", "command_max"):
+        for name in ("m_a", "c_a", "k_sv_expansion", "k_sv_retraction", "command_max",
+                     "direction_velocity"):
             value = getattr(self, name)
             positive = name not in ("m_a", "c_a")
             ok = (isinstance(value, (int, float)) and not isinstance(value, bool)
@@ -121,11 +126,17 @@ def nominal_force(cyl: NominalCylinder, u_cmd: Any, ldot: Any) -> Any:
 
     .. math::
 
-        U_P + M_A \ddot l = K_{SV}(U_A)\,\mathrm{sat}(U_A) - C_A \dot l,
-        \qquad K_{SV}(U_A) = \begin{cases} K_{SV,e} & U_A \ge 0 \\
-                                           K_{SV,r} & U_A < 0 \end{cases}
+        U_P + M_A \ddot l = K_{SV}(\dot l)\,\mathrm{sat}(U_A) - C_A \dot l,
+        \qquad K_{SV}(\dot l) = K_{SV,r} + (K_{SV,e} - K_{SV,r})\,
+        \tfrac12\big(1 + \tanh(\dot l / v_d)\big)
 
-    with :math:`\mathrm{sat}` the clip to :math:`\pm U_{max}`. The caller adds
+    with :math:`\mathrm{sat}` the clip to :math:`\pm U_{max}`. The direction is that of the
+    motion, as for a valve-controlled asymmetric cylinder, whose flow gain depends on
+    which chamber the oil enters: expansion (:math:`\dot l > 0`) works on the piston area,
+    retraction on the annulus. The blend over :math:`v_d` = ``direction_velocity``
+    (1 mm/s) keeps the force smooth through zero velocity; well outside it the spool
+    constant is that of the direction of motion, which is what signal-compression
+    identification measures when a cylinder moves one way only (Table 1). The caller adds
     :math:`M_A` to the leg-space mass matrix (paper Eq. 24, :math:`M_T = \tilde M_P + M_A`).
 
     Parameters
@@ -144,5 +155,6 @@ def nominal_force(cyl: NominalCylinder, u_cmd: Any, ldot: Any) -> Any:
     """
     ops = backend(u_cmd, ldot)
     u = ops.clip(u_cmd, -cyl.command_max, cyl.command_max)
-    k_sv = ops.where_nonneg(u, cyl.k_sv_expansion, cyl.k_sv_retraction)
+    blend = 0.5 * (1.0 + ops.tanh(ldot / cyl.direction_velocity))
+    k_sv = cyl.k_sv_retraction + (cyl.k_sv_expansion - cyl.k_sv_retraction) * blend
     return k_sv * u - cyl.c_a * ldot
