@@ -72,28 +72,66 @@ def chain_poses(model: pin.Model, joint_ids: list[int], values, base=None):
     return out
 
 
-def vee(W):
-    """The vector of a skew-symmetric 3x3 matrix."""
-    return ca.vertcat(W[2, 1], W[0, 2], W[1, 0])
+def chain_terms(model: pin.Model, joint_ids: list[int], values, rates, columns: list[int],
+                n_coords: int, gravity: np.ndarray, base=None):
+    r"""Mass matrix, velocity-product and gravity terms of a serial chain of 1-DOF joints.
 
+    Forward recursion in the world frame, per joint :math:`i` with world axis :math:`a_i`
+    (rotation axis or sliding direction) and origin :math:`o_i`:
+    :math:`\omega_i = \omega_{i-1} + a_i\dot\theta_i` (revolute), and, at
+    :math:`\ddot\theta = 0`, :math:`\dot\omega_i = \dot\omega_{i-1} + \omega_{i-1}\times a_i\dot\theta_i`,
+    :math:`\ddot o_i = \ddot o_{i-1} + \dot\omega_{i-1}\times r + \omega_{i-1}\times(\omega_{i-1}\times r)
+    + 2\,\omega_{i-1}\times a_i\dot\theta_i` (prismatic), :math:`r = o_i - o_{i-1}`.
+    Each body (centre of mass :math:`c`, inertia :math:`I` about it) contributes by virtual work
 
-def rigid_body_terms(x, xd, R, p, inertia: pin.Inertia, gravity: np.ndarray):
-    r"""Mass matrix, velocity-product and gravity terms of one body in coordinates ``x``.
+    .. math::
 
-    Returns :math:`(M_x, h_x, g_x)` with :math:`M_x\ddot x + h_x + g_x` the generalized
-    force of the body's inertia and weight (units of the coordinates: N, N m).
+        M \mathrel{+}= m J_v^T J_v + J_\omega^T I J_\omega,\quad
+        h \mathrel{+}= J_v^T m\,\ddot c + J_\omega^T(I\dot\omega + \omega\times I\omega),\quad
+        g \mathrel{+}= -J_v^T m\,g_0
+
+    with :math:`J_v[:,k] = a_k\times(c - o_k)` (revolute) or :math:`a_k` (prismatic) and
+    :math:`J_\omega[:,k] = a_k` (revolute) or 0. Joint :math:`i` of the chain drives
+    coordinate ``columns[i]`` of ``n_coords``.
     """
-    c = p + R @ ca.DM(inertia.lever)
-    Jv = ca.jacobian(c, x)
-    omega = vee(ca.jtimes(R, x, xd) @ R.T)
-    Jw = ca.jacobian(omega, xd)
-    Iw = R @ ca.DM(inertia.inertia) @ R.T
-    m = inertia.mass
-    M = m * Jv.T @ Jv + Jw.T @ Iw @ Jw
-    acc = ca.jtimes(Jv @ xd, x, xd)
-    alpha = ca.jtimes(omega, x, xd)
-    h = m * Jv.T @ acc + Jw.T @ (Iw @ alpha + ca.cross(omega, Iw @ omega))
-    g = -m * Jv.T @ ca.DM(gravity)
+    poses = chain_poses(model, joint_ids, values, base)
+    M = ca.SX.zeros(n_coords, n_coords)
+    h, g = ca.SX.zeros(n_coords), ca.SX.zeros(n_coords)
+    omega, alpha = ca.SX.zeros(3), ca.SX.zeros(3)
+    o_prev, v_o, a_o = (base[1] if base is not None else ca.SX.zeros(3)), ca.SX.zeros(3), ca.SX.zeros(3)
+    axes: list = []
+    for i, (jid, (R, o), rate) in enumerate(zip(joint_ids, poses, rates)):
+        short = model.joints[jid].shortname()
+        a = R[:, _AXES[short[-1]]]
+        r = o - o_prev
+        a_o = a_o + ca.cross(alpha, r) + ca.cross(omega, ca.cross(omega, r))
+        v_o = v_o + ca.cross(omega, r)
+        if short[-2] == "R":
+            alpha = alpha + ca.cross(omega, a) * rate
+            omega = omega + a * rate
+        else:
+            a_o = a_o + 2 * ca.cross(omega, a) * rate
+            v_o = v_o + a * rate
+        axes.append((short[-2], a, o))
+        o_prev = o
+        inertia = model.inertias[jid]
+        if inertia.mass <= 0.0:
+            continue
+        c = o + R @ ca.DM(inertia.lever)
+        rc = c - o
+        Jv, Jw = ca.SX.zeros(3, n_coords), ca.SX.zeros(3, n_coords)
+        for k, (kind, ak, ok) in enumerate(axes):
+            if kind == "R":
+                Jv[:, columns[k]] = ca.cross(ak, c - ok)
+                Jw[:, columns[k]] = ak
+            else:
+                Jv[:, columns[k]] = ak
+        Iw = R @ ca.DM(inertia.inertia) @ R.T
+        acc = a_o + ca.cross(alpha, rc) + ca.cross(omega, ca.cross(omega, rc))
+        m = inertia.mass
+        M = M + m * Jv.T @ Jv + Jw.T @ Iw @ Jw
+        h = h + m * Jv.T @ acc + Jw.T @ (Iw @ alpha + ca.cross(omega, Iw @ omega))
+        g = g - m * Jv.T @ ca.DM(gravity)
     return M, h, g
 
 
@@ -145,22 +183,21 @@ def leg_chain_function(plat, j: int, gravity: np.ndarray) -> ca.Function:
     model = plat.model
     th, thd = ca.SX.sym("theta", 3), ca.SX.sym("theta_dot", 3)
     ids = [int(i) for i in plat.leg_joint_ids[j]]
-    poses = chain_poses(model, ids, ca.vertsplit(th))
-    M, h, g = _body_sum([rigid_body_terms(th, thd, Rb, pb, model.inertias[jid], gravity)
-                         for jid, (Rb, pb) in zip(ids, poses)])
+    M, h, g = chain_terms(model, ids, ca.vertsplit(th), ca.vertsplit(thd), [0, 1, 2], 3, gravity)
     return ca.Function(f"leg{j + 1}_chain", [th, thd], [M, h, g])
 
 
 def _projected_leg_terms(plat, j, d, dd, Jd, q, qd, gravity):
     r"""Leg ``j`` in pose coordinates: :math:`S_j = J_\theta J_d`, :math:`\dot\theta = S_j\dot q`,
     :math:`\ddot\theta = S_j\ddot q + \dot S_j\dot q`, projected by :math:`S_j^T`."""
-    x = ca.SX.sym("d", 3)
+    x, xd = ca.SX.sym("d", 3), ca.SX.sym("d_dot", 3)
     theta_of_d = leg_joint_values(x, plat.anchor_rotations[j], plat.mid_stroke_lengths[j])
-    theta = ca.substitute(theta_of_d, x, d)
-    S = ca.substitute(ca.jacobian(theta_of_d, x), x, d) @ Jd
-    theta_dot = S @ qd
-    drift = ca.jtimes(theta_dot, q, qd)
-    M, h, g = leg_chain_function(plat, j, gravity)(theta, theta_dot)
+    J_theta = ca.jacobian(theta_of_d, x)
+    leg_map = ca.Function(f"leg{j + 1}_map", [x, xd], [theta_of_d, J_theta, ca.jtimes(J_theta @ xd, x, xd)])
+    theta, J_th, jdot_dd = leg_map(d, dd)
+    S = J_th @ Jd
+    drift = J_th @ ca.jtimes(dd, q, qd) + jdot_dd
+    M, h, g = leg_chain_function(plat, j, gravity)(theta, S @ qd)
     return S.T @ M @ S, S.T @ (M @ drift + h), S.T @ g
 
 
@@ -178,9 +215,8 @@ def build_symbolic_model(plat) -> SymbolicModel:
     q, qd, U = ca.SX.sym("q", 6), ca.SX.sym("qd", 6), ca.SX.sym("U", 6)
     R = euler_rotation(q)
     pose_ids, q_index = _pose_chain(model, plat)
-    poses = chain_poses(model, pose_ids, [q[k] for k in q_index])
-    terms = [rigid_body_terms(q, qd, Rb, pb, model.inertias[jid], gravity)
-             for jid, (Rb, pb) in zip(pose_ids, poses) if model.inertias[jid].mass > 0]
+    terms = [chain_terms(model, pose_ids, [q[k] for k in q_index], [qd[k] for k in q_index],
+                         q_index, 6, gravity)]
     d_all, lengths = [], []
     for j in range(6):
         d = q[:3] + R @ ca.DM(plat.platform_anchors[j]) - ca.DM(plat.base_anchors[j])
