@@ -24,12 +24,30 @@ def _cmd_export_mjcf(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_split(args: argparse.Namespace) -> int:
+    from .hydraulics import NominalCylinder
+    from .platform import Platform
+    from .split import IDENTIFICATION_GAIN, format_table, linear_split
+    from .symbolic import build_symbolic_model
+    plat = Platform.from_urdf(args.urdf)
+    split = linear_split(plat, build_symbolic_model(plat), NominalCylinder())
+    gain = IDENTIFICATION_GAIN if args.gain is None else args.gain
+    print(f"Eq. 25 split at the home pose; omega_n, zeta of a P loop with Kp = {gain} V/m")
+    print(format_table(split.table(gain)))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="stewart-dyn", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     info = sub.add_parser("info", help="print the platform model summary")
     info.add_argument("--urdf", default=None, help="URDF file (default: the packaged model)")
     info.set_defaults(func=_cmd_info)
+    sp = sub.add_parser("split", help="print the Eq. 25 nominal split as a Table 1-like table")
+    sp.add_argument("--urdf", default=None, help="URDF file (default: the packaged model)")
+    sp.add_argument("--gain", type=float, default=None,
+                    help="P gain of the loop (V/m); default: the identification gain, 3.55")
+    sp.set_defaults(func=_cmd_split)
     mj = sub.add_parser("export-mjcf", help="write the platform as MuJoCo MJCF")
     mj.add_argument("output", nargs="?", default="stewart_platform.xml", help="output file")
     mj.add_argument("--urdf", default=None, help="URDF file (default: the packaged model)")

@@ -18,10 +18,13 @@ with tangent map :math:`S = \partial\theta/\partial q`, :math:`\dot\theta = S\do
 Pinocchio's frame accelerations (the leg-top point must follow the platform anchor), not
 from :math:`\phi`, so it is an independent check of :mod:`stewart_dyn.symbolic`.
 
-Cost per call on the 2-core reference machine (``benchmarks/dynamics_speed.py``):
-about 0.1 ms for :func:`forward_dynamics`, 1 ms for :func:`task_space_dynamics`
-(it also builds the Coriolis matrix). Batches loop over states in Python: this module is
-the numeric reference; the compiled CasADi plant is the fast path.
+Cost per call on the 2-core reference machine (``python benchmarks/dynamics_speed.py``,
+which prints them beside Pinocchio's ``constraintDynamics``, 32 us): about 0.6 ms for
+:func:`forward_dynamics` and :func:`inverse_dynamics`, 1.2-2 ms for
+:func:`task_space_dynamics` (it also builds the Coriolis matrix from seven drift
+evaluations). Nearly all of it is Python and numpy overhead on 3x3 and 6x6 arrays; batches
+loop over states. This module is the numeric reference; the compiled CasADi plant
+(:mod:`stewart_dyn.simulate`) is the fast path.
 """
 
 from __future__ import annotations
