@@ -21,10 +21,11 @@ with Eq. 18 this reads :math:`\varepsilon_s \ge 9\lambda_d\varepsilon_o`.
 
 Sampling rule. The observer and the SMC/SMCSPO loops are discretized for the sample
 period :math:`\Delta t` (exact zero-order hold, :mod:`stewart_dyn.control.observers`).
-With Eq. 18 gains the sampled closed loops lose stability at :math:`\lambda_d\Delta t
-\approx 0.62` (SMCSPO) and :math:`\approx 0.70` (SMC); the design requires
-:math:`\lambda_d \Delta t \le 0.5` (:data:`MAX_LAMBDA_DT`; 50 rad/s at 100 Hz), which
-keeps the discrete spectral radius below 0.71 (SMCSPO) / 0.82 (SMC).
+With Eq. 18 gains and Table 2's nominal damping the sampled loops lose stability at
+:math:`\lambda_d\Delta t` = 0.667 (SO), 0.675 (SPO), 0.705 (SMCSPO) and 0.845 (SMC)
+(:func:`stewart_dyn.control.sampled_response.spectral_radius`); the design requires
+:math:`\lambda_d \Delta t \le 0.5` (:data:`MAX_LAMBDA_DT`; 50 rad/s at 100 Hz), where the
+spectral radii are 0.42 (SO), 0.70 (SPO), 0.87 (SMCSPO) and 0.75 (SMC).
 """
 
 from __future__ import annotations

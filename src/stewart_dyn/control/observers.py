@@ -29,9 +29,10 @@ exactly. :math:`A` is nilpotent (:math:`A^3 = 0`; SPO
         + (I\Delta t + \tfrac12 A\Delta t^2 + \tfrac16 A^2\Delta t^3)\,w_k .
 
 Between samples the observer thus extrapolates the measurement with its own model, which
-makes the sampled error dynamics independent of the plant's motion; with Eq. 18 gains its
-frequency responses agree with the continuous boundary-layer transfer functions within
-0.2 dB up to :math:`\omega = 0.7\lambda_d` at :math:`\lambda_d\Delta t = 0.2`.
+makes the sampled error dynamics independent of the plant's motion; with Eq. 18 gains at
+:math:`\lambda_d\Delta t = 0.2` the measured frequency responses agree with the continuous
+boundary-layer transfer functions within 0.1 dB up to :math:`\omega = 0.5\lambda_d`
+(:mod:`stewart_dyn.control.sampled_response`).
 
 The observer-only controllers ``"so"`` and ``"spo"`` command the model-inverse
 feed-forward :math:`\bar u = \ddot l_d/\alpha_3` (no feedback) so that an observer can be

@@ -16,7 +16,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
+from scipy.linalg import expm
 
 from ..exceptions import ConfigurationError
 from ..nominal import NominalModel
@@ -133,9 +135,6 @@ def loop_matrix(gains: Gains, name: str) -> np.ndarray:
     observer's error map :math:`\partial\hat x_{k+1}/\partial\hat x_k`. The loop is stable
     iff the spectral radius of this matrix is < 1.
     """
-    import casadi as ca
-    from scipy.linalg import expm
-
     controller = build_controller(name, gains)
     p = controller.params
     xc = ca.SX.sym("xc", controller.nx)
