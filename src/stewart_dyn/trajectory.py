@@ -97,3 +97,37 @@ def hold(plat, t, q=None, n: int = 1) -> LegReference:
     T = len(t)
     l = np.broadcast_to(plat.inverse_kinematics(q), (n, T, 6))
     return LegReference(np.asarray(t, dtype=float), l, np.zeros((n, T, 6)), np.zeros((n, T, 6)))
+
+
+def smooth_start(t: np.ndarray, ramp: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    r"""Window :math:`w(t)` rising from 0 to 1 over ``ramp`` s with zero rate and
+    acceleration at both ends (quintic :math:`10s^3 - 15s^4 + 6s^5`), and its derivatives."""
+    s = np.clip(t / ramp, 0.0, 1.0)
+    inside = (t > 0) & (t < ramp)
+    w = 10 * s**3 - 15 * s**4 + 6 * s**5
+    wd = np.where(inside, (30 * s**2 - 60 * s**3 + 30 * s**4) / ramp, 0.0)
+    wdd = np.where(inside, (60 * s - 180 * s**2 + 120 * s**3) / ramp**2, 0.0)
+    return w, wd, wdd
+
+
+def paper_roll_translation(plat, duration: float = 10.0, dt: float = 0.01, roll_deg: float = 6.0,
+                           roll_hz: float = 0.25, surge: float = 0.05, surge_hz: float = 0.2,
+                           heave: float = 0.03, heave_hz: float = 0.4, ramp: float = 1.0) -> LegReference:
+    r"""The reference of the paper's Fig. 6: roll combined with translation.
+
+    The paper shows the motion only as a plot; this is our reading of it: roll
+    :math:`\alpha` of ``roll_deg`` at ``roll_hz``, surge :math:`x` and heave :math:`z` sines,
+    each faded in by :func:`smooth_start` over ``ramp`` s so that the platform starts at
+    rest at home. Sampled every ``dt`` s (the controller's 100 Hz).
+    """
+    t = np.arange(0.0, duration + 0.5 * dt, dt)
+    w, wd, wdd = smooth_start(t, ramp)
+    q, qd, qdd = (np.zeros((len(t), 6)) for _ in range(3))
+    q[:] = plat.home_pose
+    for k, amp, f in ((0, surge, surge_hz), (2, heave, heave_hz), (3, np.deg2rad(roll_deg), roll_hz)):
+        om = 2 * np.pi * f
+        s, c = np.sin(om * t), np.cos(om * t)
+        q[:, k] += amp * w * s
+        qd[:, k] = amp * (wd * s + w * om * c)
+        qdd[:, k] = amp * (wdd * s + 2 * wd * om * c - w * om**2 * s)
+    return from_pose_trajectory(plat, t, q, qd, qdd)
