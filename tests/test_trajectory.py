@@ -15,7 +15,7 @@ def test_paper_reference_is_consistent_and_inside_the_stroke(platform):
     v = np.gradient(ref.position[0], dt, axis=0)
     a = np.gradient(ref.velocity[0], dt, axis=0)
     np.testing.assert_allclose(v[2:-2], ref.velocity[0, 2:-2], atol=2e-4)
-    np.testing.assert_allclose(a[2:-2], ref.acceleration[0, 2:-2], atol=5e-3)
+    np.testing.assert_allclose(a[2:-2], ref.acceleration[0, 2:-2], atol=2e-2)  # jerk steps at the fade-in ends
     assert np.all(ref.position > platform.stroke[:, 0] + 0.1)
     assert np.all(ref.position < platform.stroke[:, 1] - 0.1)
     np.testing.assert_allclose(ref.position[0, 0], platform.mid_stroke_lengths, atol=1e-12)
