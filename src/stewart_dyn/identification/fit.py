@@ -46,6 +46,10 @@ class FitOptions:
     ----------
     method : {"frequency", "impulse"}
         Residual in the frequency domain (in-band bins) or on the impulse response.
+    weighting : {"uniform", "variance"}
+        Frequency residual weights: uniform (maximum likelihood for white sensor noise
+        and a flat TSP) or :math:`1/\bar\sigma_k` with :math:`\bar\sigma_k^2` the
+        ``frf_var`` averaged over 5 neighbouring bins (colored noise, non-flat excitation).
     loop : {"continuous", "sampled"}
         Model structure (:mod:`.model`): analog P loop or 100 Hz digital P controller.
     delay : int
@@ -74,6 +78,7 @@ class FitOptions:
     """
 
     method: str = "frequency"
+    weighting: str = "uniform"
     loop: str = "continuous"
     delay: int = 0
     band_factor: float = 4.0
@@ -90,6 +95,9 @@ class FitOptions:
     def __post_init__(self) -> None:
         if self.method not in _METHODS:
             raise ConfigurationError(f"fit method must be one of {_METHODS}, got {self.method!r}")
+        if self.weighting not in ("uniform", "variance"):
+            raise ConfigurationError(f"weighting must be 'uniform' or 'variance', got "
+                                     f"{self.weighting!r}")
         if self.loop not in LOOPS:
             raise ConfigurationError(f"loop must be one of {LOOPS}, got {self.loop!r}")
         if self.band_factor <= 1.0:
@@ -183,9 +191,16 @@ def _solve(residual, theta0: np.ndarray) -> tuple[np.ndarray, bool]:
     return sol.x, bool(sol.success) and bool(np.all(np.isfinite(sol.x)))
 
 
-def _frequency_residual(fb: np.ndarray, hb: np.ndarray, fs: float, o: FitOptions):
-    """Stacked real/imaginary residual of the model on the band bins, scaled to O(1)."""
-    scale = 1.0 / max(np.max(np.abs(hb)), 1e-300)
+def _frequency_residual(fb: np.ndarray, hb: np.ndarray, fs: float, o: FitOptions,
+                        var_b: np.ndarray | None = None):
+    """Stacked real/imaginary residual on the band bins, scaled to O(1) or by 1/sigma."""
+    if o.weighting == "variance":
+        kernel = np.ones(5)
+        smooth = np.convolve(var_b, kernel, "same") / np.convolve(np.ones_like(var_b), kernel,
+                                                                  "same")
+        scale = 1.0 / np.sqrt(np.maximum(smooth, 1e-30 * max(smooth.max(), 1e-300)))
+    else:
+        scale = 1.0 / max(np.max(np.abs(hb)), 1e-300)
 
     def residual(p: np.ndarray) -> np.ndarray:
         r = (frequency_response(np.exp(p[0]), np.exp(p[1]), p[2], fb, fs, o.loop, o.delay)
@@ -273,6 +288,12 @@ def fit_frequency_response(frequencies_hz: np.ndarray, frf: np.ndarray, fs: floa
     if np.count_nonzero(use) < 4:
         raise ConfigurationError(f"fewer than 4 usable frequencies below {0.45 * fs:g} Hz")
     o = options
+    if o.weighting == "variance" and frf_var is None:
+        raise ConfigurationError("weighting='variance' needs frf_var")
+
+    def var_of(mask: np.ndarray) -> np.ndarray | None:
+        return None if frf_var is None else np.asarray(frf_var, dtype=float)[mask]
+
     theta = _initial_guess(freqs[use], h[use], fs, o)
     for _ in range(3):  # the band follows omega_n
         band = _band(freqs, valid, np.exp(theta[0]), fs, o)
@@ -287,9 +308,9 @@ def fit_frequency_response(frequencies_hz: np.ndarray, frf: np.ndarray, fs: floa
                                          fs, o.loop, o.delay, compressed.excited)
                 return (model[:n_win] - target) * scale
         else:
-            residual = _frequency_residual(freqs[band], h[band], fs, o)
+            residual = _frequency_residual(freqs[band], h[band], fs, o, var_of(band))
         theta, converged = _solve(residual, theta)
-    cov = _covariance(_frequency_residual(freqs[band], h[band], fs, o), theta)
+    cov = _covariance(_frequency_residual(freqs[band], h[band], fs, o, var_of(band)), theta)
     return _assess(theta, cov, converged, freqs, h, band, fs, frf_var, coherence, o)
 
 

@@ -32,8 +32,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
-
 from ..exceptions import ConfigurationError
 
 __all__ = ["LOOPS", "frequency_response", "impulse_response", "PhysicalParameters",
@@ -43,17 +41,60 @@ __all__ = ["LOOPS", "frequency_response", "impulse_response", "PhysicalParameter
 LOOPS: tuple[str, str] = ("continuous", "sampled")
 
 
+def _phi1(x: np.ndarray) -> np.ndarray:
+    r""":math:`\varphi_1(x) = (e^x - 1)/x`, accurate near 0 (complex allowed)."""
+    small = np.abs(x) < 1e-8
+    safe = np.where(small, 1.0, x)
+    return np.where(small, 1.0 + x / 2.0, np.expm1(safe) / safe)
+
+
+def _phi2(x: np.ndarray) -> np.ndarray:
+    r""":math:`\varphi_2(x) = (e^x - 1 - x)/x^2`, accurate near 0."""
+    small = np.abs(x) < 1e-3
+    safe = np.where(small, 1.0, x)
+    return np.where(small, 0.5 + x / 6.0 + x**2 / 24.0, (np.expm1(safe) - safe) / safe**2)
+
+
 def _zoh_state_space(omega_n: np.ndarray, zeta: np.ndarray, stiffness: bool, fs: float
                      ) -> tuple[np.ndarray, np.ndarray]:
-    """ZOH discretization of the companion form; returns ``Ad (..., 2, 2)``, ``Bd (..., 2)``."""
-    w2 = omega_n**2
-    a = np.zeros(omega_n.shape + (3, 3))
-    a[..., 0, 1] = 1.0
-    a[..., 1, 0] = -w2 if stiffness else 0.0
-    a[..., 1, 1] = -2.0 * zeta * omega_n
-    a[..., 1, 2] = w2
-    phi = expm(a / fs)
-    return phi[..., :2, :2], phi[..., :2, 2]
+    r"""Exact ZOH discretization :math:`A_d = e^{AT}`, :math:`B_d = \int_0^T e^{A\tau}d\tau\,B`.
+
+    Closed forms (vectorized over parameter stacks), state :math:`[y, \dot y]`:
+
+    - ``stiffness=True`` (closed loop :math:`\ddot y + 2\zeta\omega_n\dot y
+      + \omega_n^2 y = \omega_n^2 r`): Putzer's formula
+      :math:`e^{AT} = e^{\lambda_1 T} I + T e^{\lambda_2 T}\varphi_1((\lambda_1 - \lambda_2)T)
+      (A - \lambda_1 I)` with the (possibly complex) poles :math:`\lambda_{1,2}`, and, since
+      the static gain is 1, :math:`B_d = (I - A_d)[1, 0]^T`;
+    - ``stiffness=False`` (open loop :math:`\ddot y + a\dot y = \omega_n^2 e`,
+      :math:`a = 2\zeta\omega_n`): :math:`A_d = [[1, T\varphi_1(-aT)], [0, e^{-aT}]]`,
+      :math:`B_d = \omega_n^2 [T^2\varphi_2(-aT), T\varphi_1(-aT)]^T`.
+
+    Returns ``Ad (..., 2, 2)`` and ``Bd (..., 2)``.
+    """
+    T = 1.0 / fs
+    w2, a = omega_n**2, 2.0 * zeta * omega_n
+    ad = np.zeros(omega_n.shape + (2, 2))
+    bd = np.zeros(omega_n.shape + (2,))
+    if stiffness:
+        root = omega_n * np.sqrt(zeta.astype(complex) ** 2 - 1.0)
+        lam1, lam2 = -zeta * omega_n + root, -zeta * omega_n - root
+        r1 = np.exp(lam1 * T)
+        r2 = T * np.exp(lam2 * T) * _phi1((lam1 - lam2) * T)
+        ad[..., 0, 0] = np.real(r1 - r2 * lam1)
+        ad[..., 0, 1] = np.real(r2)
+        ad[..., 1, 0] = np.real(-r2 * w2)
+        ad[..., 1, 1] = np.real(r1 + r2 * (-a - lam1))
+        bd[..., 0] = 1.0 - ad[..., 0, 0]
+        bd[..., 1] = -ad[..., 1, 0]
+    else:
+        x = -a * T
+        ad[..., 0, 0] = 1.0
+        ad[..., 0, 1] = T * _phi1(x)
+        ad[..., 1, 1] = np.exp(x)
+        bd[..., 0] = w2 * T**2 * _phi2(x)
+        bd[..., 1] = w2 * T * _phi1(x)
+    return ad, bd
 
 
 def _transfer(ad: np.ndarray, bd: np.ndarray, z: np.ndarray) -> np.ndarray:

@@ -28,7 +28,7 @@ Format (UTF-8 text, one sample per row, comma separated)::
 from __future__ import annotations
 
 import csv
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -55,7 +55,8 @@ class RecordedExperiment:
     time_s, command, position_m : ndarray, shape (n,)
         Sample instants (s), command (m) and measured position (m).
     fs : float
-        Sample rate (Hz), from the time column (checked against ``fs_hz`` metadata).
+        Sample rate (Hz): the ``fs_hz`` metadata if present (checked against the time
+        column), else the inverse median time step.
     metadata : dict of str
         ``# key = value`` lines.
     extra : dict of ndarray
@@ -159,16 +160,17 @@ def read_recorded_csv(path: str | Path) -> RecordedExperiment:
         k = int(np.argmax(np.abs(dt - step)))
         raise ConfigurationError(f"{path}:{rows[k + 1][0]}: time_s is not uniformly sampled "
                                  f"(step {dt[k]:.6g} s vs median {step:.6g} s)")
-    fs = 1.0 / step
     rec = RecordedExperiment(path, t, data[:, header.index("command")],
-                             data[:, header.index("position_m")], fs, metadata,
+                             data[:, header.index("position_m")], 1.0 / step, metadata,
                              {h: data[:, j] for j, h in enumerate(header)
                               if h not in REQUIRED_COLUMNS})
     fs_meta = rec.meta_float("fs_hz")
-    if fs_meta is not None and abs(fs_meta - fs) > 1e-3 * fs:
+    if fs_meta is None:
+        return rec
+    if abs(fs_meta * step - 1.0) > 1e-3:
         raise ConfigurationError(f"{path}: metadata fs_hz = {fs_meta:g} but time_s is "
-                                 f"sampled at {fs:g} Hz")
-    return rec
+                                 f"sampled at {1.0 / step:g} Hz")
+    return replace(rec, fs=fs_meta)
 
 
 def write_recorded_csv(path: str | Path, time_s: np.ndarray, command: np.ndarray,

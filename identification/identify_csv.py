@@ -1,0 +1,63 @@
+"""Signal-compression identification of a recorded experiment (CSV).
+
+    python identification/identify_csv.py identification/data/example_leg1_expansion.csv
+    python identification/identify_csv.py run.csv --n-period 256 --loop-gain 23245 \
+        --direction expansion --out results/run
+
+The CSV format (columns ``time_s, command, position_m, ...`` and ``# key = value``
+metadata) is documented in :mod:`stewart_dyn.identification.recorded`; options given here
+override the metadata. Prints the identified parameters and writes ``<stem>.toml`` (one
+direction entry with its fit quality and the test conditions) and ``<stem>.png`` to
+``--out`` (default ``identification/results/csv/``). Exit status 1 if the fit is flagged.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from stewart_dyn.identification import FitOptions, identify_recorded, read_recorded_csv
+from stewart_dyn.identification.plots import plot_result
+from stewart_dyn.identification.store import write_identification_toml
+
+HERE = Path(__file__).resolve().parent
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("csv", type=Path)
+    parser.add_argument("--n-period", type=int, default=None, help="TSP period (samples)")
+    parser.add_argument("--n-settle", type=int, default=None, help="settling periods")
+    parser.add_argument("--loop-gain", type=float, default=None, help="K = Kp K_SV (N/m)")
+    parser.add_argument("--direction", choices=("expansion", "retraction"), default=None)
+    parser.add_argument("--method", choices=("frequency", "impulse"), default="frequency")
+    parser.add_argument("--loop", choices=("continuous", "sampled"), default="continuous")
+    parser.add_argument("--delay", type=int, default=0, help="sensor delay (samples)")
+    parser.add_argument("--out", type=Path, default=HERE / "results" / "csv")
+    args = parser.parse_args(argv)
+
+    print(f"reading {args.csv}")
+    rec = read_recorded_csv(args.csv)
+    print(f"  {rec.time_s.size} samples at {rec.fs:g} Hz, metadata: "
+          + ", ".join(f"{k}={v}" for k, v in rec.metadata.items()))
+    result = identify_recorded(rec, n_period=args.n_period, n_settle=args.n_settle,
+                               loop_gain=args.loop_gain, direction=args.direction,
+                               options=FitOptions(method=args.method, loop=args.loop,
+                                                  delay=args.delay))
+    print(f"  {result.summary()}")
+    args.out.mkdir(parents=True, exist_ok=True)
+    content = {"source": str(args.csv), "conditions": {"n_period": result.n_period,
+                                                       "n_settle": result.n_settle,
+                                                       "fs_hz": result.fs,
+                                                       "fit_method": args.method,
+                                                       "fit_loop": args.loop},
+               "metadata": rec.metadata, "result": result.to_record()}
+    toml_path = write_identification_toml(content, args.out / f"{args.csv.stem}.toml")
+    png = plot_result(result, args.out / f"{args.csv.stem}.png", title=str(args.csv.name))
+    print(f"wrote {toml_path}\nwrote {png}")
+    return 0 if result.ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,131 @@
+"""Identify M_TL and C_TL of all 6 cylinders x 2 directions (the paper's Table 1).
+
+    python identification/identify_platform.py --system table1            # built-in test system
+    python identification/identify_platform.py --system table1 --loop sampled --noise-mm 0.05
+
+Writes ``identification.toml``, ``table1.csv``, ``table1.md`` (and ``comparison.md`` when
+the system knows its true parameters) and ``figures/`` under ``--out`` (default
+``identification/results/<system>``), printing progress as it goes.
+
+A system is a function ``(args) -> SystemSetup`` registered in :data:`SYSTEMS`; it supplies
+the respond factory ``factory(j, direction) -> respond``, the identification loop's gain
+``kp`` (V/m), the spool constants ``k_sv`` (6, 2) (N/V) and, optionally, reference values to
+compare with. Wiring the project's plant is one such function (see the report of issue 5).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from stewart_dyn.identification import (ExperimentDesign, FitOptions, RespondFactory,
+                                        identify_platform, write_outputs)
+from stewart_dyn.identification.testsystems import (TABLE1, TABLE1_K_SV, TABLE1_KP,
+                                                    table1_factory, table1_parameters)
+from stewart_dyn.nominal import DIRECTIONS, N_LEGS
+
+HERE = Path(__file__).resolve().parent
+
+
+@dataclass(frozen=True)
+class SystemSetup:
+    """What a system contributes to the identification campaign.
+
+    Attributes
+    ----------
+    factory : RespondFactory
+        ``factory(j, direction) -> respond(u) -> y`` for 0-based leg ``j``.
+    kp : float
+        Proportional gain of the position loop that ``respond`` closes (V/m).
+    k_sv : ndarray, shape (6, 2)
+        Spool constants (N/V), columns [expansion, retraction].
+    reference : dict or None
+        ``{(leg 1..6, direction): (omega_n, zeta, M_TL, C_TL)}`` to compare with.
+    loop : str
+        ``"continuous"`` (analog P loop) or ``"sampled"`` (digital P at fs).
+    delay : int
+        Sensor delay (samples) inside the loop.
+    notes : str
+        Stored in ``[conditions].notes``.
+    """
+
+    factory: RespondFactory
+    kp: float
+    k_sv: np.ndarray
+    reference: dict | None
+    loop: str = "continuous"
+    delay: int = 0
+    notes: str = ""
+
+
+def table1_system(args: argparse.Namespace) -> SystemSetup:
+    """Asymmetric P-controlled cylinders with Table 1's expansion and retraction rows."""
+    factory = table1_factory(parametrization=args.parametrization, fs=args.fs,
+                             noise_rms=1e-3 * args.noise_mm, loop=args.loop, delay=args.delay,
+                             seed=args.seed)
+    k_sv = np.tile([TABLE1_K_SV[d] for d in DIRECTIONS], (N_LEGS, 1))
+    reference = {}
+    for leg, d in TABLE1:
+        p = table1_parameters(leg, d, args.parametrization)
+        reference[(leg, d)] = (p.omega_n, p.zeta, p.mass, p.damping)
+    notes = (f"built-in Table 1 test system ({args.parametrization} parametrization), "
+             f"{args.loop} P loop, {args.noise_mm:g} mm RMS position noise, seed {args.seed}")
+    return SystemSetup(factory, TABLE1_KP, k_sv, reference, args.loop, args.delay, notes)
+
+
+#: Systems selectable with ``--system``; the project's plants register here.
+SYSTEMS: dict[str, Callable[[argparse.Namespace], SystemSetup]] = {"table1": table1_system}
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--system", choices=sorted(SYSTEMS), default="table1")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="output directory (default identification/results/<system>)")
+    parser.add_argument("--parametrization", choices=("physical", "modal"), default="physical",
+                        help="table1: build the cylinders from the printed (M_TL, C_TL) or "
+                             "(omega_n, zeta)")
+    parser.add_argument("--loop", choices=("continuous", "sampled"), default="continuous",
+                        help="table1: analog P loop or digital P controller at fs")
+    parser.add_argument("--delay", type=int, default=0, help="sensor delay (samples)")
+    parser.add_argument("--noise-mm", type=float, default=0.02, help="position noise, mm RMS")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--fs", type=float, default=100.0, help="sample rate (Hz)")
+    parser.add_argument("--n-period", type=int, default=256, help="TSP period (samples)")
+    parser.add_argument("--periods", type=int, default=6, help="averaged periods")
+    parser.add_argument("--settle", type=int, default=1, help="settling periods")
+    parser.add_argument("--amplitude-mm", type=float, default=1.0, help="TSP peak (mm)")
+    parser.add_argument("--f-max-hz", type=float, default=10.0, help="TSP band edge (Hz)")
+    parser.add_argument("--ramp-mm-s", type=float, default=15.0, help="ramp speed (mm/s)")
+    parser.add_argument("--method", choices=("frequency", "impulse"), default="frequency")
+    parser.add_argument("--no-plots", action="store_true")
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    setup = SYSTEMS[args.system](args)
+    design = ExperimentDesign(fs=args.fs, n_period=args.n_period, amplitude=1e-3 * args.amplitude_mm,
+                              n_periods=args.periods, n_settle=args.settle,
+                              f_max_hz=args.f_max_hz)
+    options = FitOptions(method=args.method, loop=setup.loop, delay=setup.delay)
+    print(f"identifying '{args.system}': {N_LEGS} cylinders x {len(DIRECTIONS)} directions, "
+          f"{design.duration_s:.1f} s per experiment, ramp {args.ramp_mm_s:g} mm/s")
+    pid = identify_platform(setup.factory, setup.kp, setup.k_sv, design=design,
+                            ramp_speed=1e-3 * args.ramp_mm_s, options=options,
+                            system=args.system, notes=setup.notes)
+    out = args.out if args.out is not None else HERE / "results" / args.system
+    write_outputs(pid, out, reference=setup.reference, plots=not args.no_plots)
+    flagged = [f"leg{j + 1}.{d}" for (j, d), r in pid.results.items() if not r.ok]
+    print(f"done in {pid.elapsed_s:.1f} s; " +
+          (f"FLAGGED: {', '.join(flagged)}" if flagged else "all 12 fits ok"))
+    return 1 if flagged else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
