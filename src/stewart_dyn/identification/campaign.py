@@ -1,8 +1,11 @@
 r"""Identification of a whole platform: 6 cylinders x 2 directions (Table 1).
 
 For each cylinder :math:`j` and direction :math:`d` a respond factory supplies the
-experiment ``respond = factory(j, d)`` (the other legs held by whoever implements it), the
-TSP rides on a ramp of the direction's sign (:meth:`~.signal.ExperimentDesign.for_direction`)
+experiment ``respond = factory(j, d)`` (the other legs held by whoever implements it; the
+command starts at 0 and rises, for expansion, or falls, for retraction, by
+:attr:`~.signal.ExperimentDesign.travel_m`, so the factory should start leg :math:`j` that
+far inside its stroke, e.g. half of it below home for expansion), the TSP rides on a ramp
+of the direction's sign (:meth:`~.signal.ExperimentDesign.for_direction`)
 and the loop gain :math:`K_{jd} = K_p K_{SV,jd}` converts :math:`(\omega_n, \zeta)` into
 :math:`(M_{TL}, C_{TL})` (Eq. 25). :func:`write_outputs` writes ``identification.toml``,
 the Table 1-style CSV and markdown tables and the figures.

@@ -232,7 +232,7 @@ def _covariance(residual, theta: np.ndarray) -> np.ndarray:
 
 def _band(freqs: np.ndarray, valid: np.ndarray, omega_n: float, fs: float,
           opts: FitOptions) -> np.ndarray:
-    """Valid bins in :math:`(0, \min(f_{max}, 0.45 f_s)]`, :math:`f_{max}` from the options."""
+    r"""Valid bins in :math:`(0, \min(f_{max}, 0.45 f_s)]`, :math:`f_{max}` from the options."""
     usable = valid & (freqs > 0.0) & (freqs <= 0.45 * fs)
     f_max = opts.f_max_hz if opts.f_max_hz is not None else opts.band_factor * omega_n / (2 * np.pi)
     mask = usable & (freqs <= f_max)

@@ -97,12 +97,12 @@ def _zoh_state_space(omega_n: np.ndarray, zeta: np.ndarray, stiffness: bool, fs:
     return ad, bd
 
 
-def _transfer(ad: np.ndarray, bd: np.ndarray, z: np.ndarray) -> np.ndarray:
-    r""":math:`[1, 0](zI - A_d)^{-1}B_d` for stacks of 2x2 systems (closed-form inverse)."""
+def _transfer(ad: np.ndarray, bd: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    r"""Numerator and denominator of :math:`[1, 0](zI - A_d)^{-1}B_d` (closed-form 2x2 inverse)."""
     a11, a12 = ad[..., 0, 0, None], ad[..., 0, 1, None]
     a21, a22 = ad[..., 1, 0, None], ad[..., 1, 1, None]
     b1, b2 = bd[..., 0, None], bd[..., 1, None]
-    return ((z - a22) * b1 + a12 * b2) / ((z - a11) * (z - a22) - a12 * a21)
+    return (z - a22) * b1 + a12 * b2, (z - a11) * (z - a22) - a12 * a21
 
 
 def _check_loop(loop: str, delay: int) -> None:
@@ -139,10 +139,10 @@ def frequency_response(omega_n, zeta, gain, frequencies_hz: np.ndarray, fs: floa
     z = np.exp(2j * np.pi * np.asarray(frequencies_hz, dtype=float) / fs)
     ad, bd = _zoh_state_space(w, zt, loop == "continuous", fs)
     lag = z ** (-delay)
-    h = _transfer(ad, bd, z)
+    num, den = _transfer(ad, bd, z)
     if loop == "continuous":
-        return g[..., None] * lag * h
-    return g[..., None] * lag * h / (1.0 + lag * h)
+        return g[..., None] * lag * num / den
+    return g[..., None] * lag * num / (den + lag * num)  # L/(1+L), finite at z = 1
 
 
 def impulse_response(omega_n: float, zeta: float, gain: float, n_period: int, fs: float,

@@ -118,6 +118,6 @@ def plot_result(result: IdentificationResult, path: str | Path, title: str = "")
     summary += "  [ok]" if r.ok else f"  [FLAGGED: {', '.join(r.flags)}]"
     fig.suptitle(f"{title}\n{summary}", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    fig.savefig(path, dpi=80)
     plt.close(fig)
     return path

@@ -208,7 +208,7 @@ class ExperimentDesign:
 
     @property
     def n_band(self) -> int:
-        """Highest excited bin :math:`k_{max} = \min(\lfloor f_{max} N / f_s \rfloor, N/2)`."""
+        r"""Highest excited bin :math:`k_{max} = \min(\lfloor f_{max} N / f_s \rfloor, N/2)`."""
         if self.f_max_hz is None:
             return self.n_period // 2
         return min(int(self.f_max_hz * self.n_period / self.fs), self.n_period // 2)
@@ -222,6 +222,11 @@ class ExperimentDesign:
     def duration_s(self) -> float:
         """Total experiment duration (s), settling periods included."""
         return self.n_samples / self.fs
+
+    @property
+    def travel_m(self) -> float:
+        """Stroke the ramp uses, :math:`|v|` times the duration (m), plus the TSP peak-to-peak."""
+        return abs(self.ramp_rate) * self.duration_s + 2.0 * self.amplitude
 
     @property
     def direction(self) -> str | None:

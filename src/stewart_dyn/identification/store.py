@@ -33,7 +33,7 @@ from __future__ import annotations
 import csv
 import math
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +41,8 @@ import tomli_w
 
 from ..exceptions import ConfigurationError
 from ..nominal import DIRECTIONS, N_LEGS, NominalModel
+from .fit import FitOptions
+from .signal import ExperimentDesign
 
 __all__ = ["FORMAT", "IdentificationTable", "load_identification",
            "write_identification_toml", "write_tables"]
@@ -52,11 +54,8 @@ _OPTIONAL = {"flags", "static_gain", "omega_n_std", "zeta_std", "m_tl_std", "c_t
              "loop_gain", "rel_residual", "normalized_residual", "mean_coherence",
              "direction_fraction", "band_hz"}
 _CONDITIONS = {"system", "kp_v_per_m", "ramp_speed_m_s", "created", "elapsed_s", "notes",
-               "fs_hz", "n_period", "stretch", "amplitude_m", "n_periods", "n_settle",
-               "offset_m", "f_max_hz", "fit_method", "fit_loop", "fit_delay",
-               "fit_band_factor", "fit_f_max_hz", "fit_impulse_decay", "fit_tolerance",
-               "fit_min_coherence", "fit_max_rel_residual", "fit_max_normalized_residual",
-               "fit_min_bins_below_omega_n", "fit_expected_gain", "fit_gain_tolerance"}
+               *ExperimentDesign().to_dict(), *(f"fit_{f.name}" for f in fields(FitOptions))}
+_CONDITIONS.discard("ramp_rate_m_s")  # per direction: the sign of ramp_speed_m_s
 _TOP = {"format", "source", "conditions", *(f"leg{j + 1}" for j in range(N_LEGS))}
 
 
