@@ -125,9 +125,13 @@ def test_sensor_noise_quantization_and_delay(platform, hold_command):
     res = loop.run(hold(platform, np.arange(0, 2.0, 0.01)), seed=3)
     steps = res.y / 1e-5
     np.testing.assert_allclose(steps, np.round(steps), atol=1e-6)
-    noise = res.y[0, 1:] - res.l[0, :-1]                       # delayed by one sample
+    noise = res.y[0] - res.l[0]                                 # the reading at each instant
     assert abs(noise.std() - np.sqrt(2e-5**2 + 1e-5**2 / 12)) < 3e-6
     assert abs(noise.mean()) < 3e-6
+    # with the delay the controller acted on the previous reading: its velocity estimate is
+    # the backward difference of the readings one sample late
+    vel = res.diag["velocity"][0]
+    np.testing.assert_allclose(vel[2:], (res.y[0, 1:-1] - res.y[0, :-2]) / 0.01, atol=1e-9)
 
 
 def test_experiment_plant_holds_and_moves(platform):

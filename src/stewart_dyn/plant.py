@@ -191,7 +191,8 @@ def control_period(sym, plat, config: PlantConfig, controller, f: ca.Function) -
     """One controller sample: measure, control, hold the command over the plant steps.
 
     ``(s, [r (18); noise (6)]) -> (s_next, record)`` with ``record = [y (6), l (6),
-    u (6), U_P (6), diag (nd), x (nx)]`` at the sample instant. A trajectory whose new
+    u (6), U_P (6), diag (nd), x (nx)]`` at the sample instant: ``y`` is the sensor
+    reading taken there (with a one-sample delay the controller acts on the previous one). A trajectory whose new
     state is not finite (or beyond :data:`DIVERGENCE_BOUND`) or whose legs leave the
     stroke by more than ``stroke_margin`` is frozen with its status and time.
     """
@@ -217,5 +218,5 @@ def control_period(sym, plat, config: PlantConfig, controller, f: ca.Function) -
     t_event = ca.if_else(ca.logic_and(running, ca.logic_not(ok)), t_next, s[sl["t_event"]])
     s_next = ca.vertcat(ca.if_else(ok, x_next, x), ca.if_else(ok, xc_next, xc), y_now,
                         new_status, t_event, t_next, s[sl["p"]])
-    record = ca.vertcat(y, sym["ik"](x[:6]), u, f(x, u)[1], diag, x)
+    record = ca.vertcat(y_now, sym["ik"](x[:6]), u, f(x, u)[1], diag, x)
     return ca.Function("control_period", [s, rw], [s_next, record])
