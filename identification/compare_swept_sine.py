@@ -1,6 +1,6 @@
 """Signal compression (TSP) vs a plain swept sine with Welch/CSD: accuracy and test duration.
 
-    python identification/compare_swept_sine.py [--runs 50] [--out identification/results/comparison]
+    python identification/compare_swept_sine.py [--runs 50] [--out DIR]
 
 Both methods drive the same asymmetric P-controlled cylinders (Table 1 rows, 100 Hz,
 0.02 mm RMS noise, 1 mm peak command on a 15 mm/s ramp) and feed the same 2nd-order fit

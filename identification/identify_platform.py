@@ -24,7 +24,7 @@ from typing import Callable
 import numpy as np
 
 from stewart_dyn.identification import (ExperimentDesign, FitOptions, RespondFactory,
-                                        identify_platform, write_outputs)
+                                        run_platform_identification)
 from stewart_dyn.identification.testsystems import (TABLE1, TABLE1_K_SV, TABLE1_KP,
                                                     table1_factory, table1_parameters)
 from stewart_dyn.nominal import DIRECTIONS, N_LEGS
@@ -110,17 +110,17 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     setup = SYSTEMS[args.system](args)
-    design = ExperimentDesign(fs=args.fs, n_period=args.n_period, amplitude=1e-3 * args.amplitude_mm,
-                              n_periods=args.periods, n_settle=args.settle,
-                              f_max_hz=args.f_max_hz)
+    design = ExperimentDesign(fs=args.fs, n_period=args.n_period,
+                              amplitude=1e-3 * args.amplitude_mm, n_periods=args.periods,
+                              n_settle=args.settle, f_max_hz=args.f_max_hz)
     options = FitOptions(method=args.method, loop=setup.loop, delay=setup.delay)
     print(f"identifying '{args.system}': {N_LEGS} cylinders x {len(DIRECTIONS)} directions, "
           f"{design.duration_s:.1f} s per experiment, ramp {args.ramp_mm_s:g} mm/s")
-    pid = identify_platform(setup.factory, setup.kp, setup.k_sv, design=design,
-                            ramp_speed=1e-3 * args.ramp_mm_s, options=options,
-                            system=args.system, notes=setup.notes)
     out = args.out if args.out is not None else HERE / "results" / args.system
-    write_outputs(pid, out, reference=setup.reference, plots=not args.no_plots)
+    pid = run_platform_identification(setup.factory, setup.kp, setup.k_sv, out,
+                                      reference=setup.reference, plots=not args.no_plots,
+                                      design=design, ramp_speed=1e-3 * args.ramp_mm_s,
+                                      options=options, system=args.system, notes=setup.notes)
     flagged = [f"leg{j + 1}.{d}" for (j, d), r in pid.results.items() if not r.ok]
     print(f"done in {pid.elapsed_s:.1f} s; " +
           (f"FLAGGED: {', '.join(flagged)}" if flagged else "all 12 fits ok"))

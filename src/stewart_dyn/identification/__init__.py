@@ -12,9 +12,9 @@ Entry points
     one experiment on any ``respond(u) -> y`` callable;
 :func:`identify_recorded` / :func:`read_recorded_csv`
     recorded data (CSV format in :mod:`.recorded`);
-:func:`identify_platform` / :func:`write_outputs`
+:func:`run_platform_identification` (= :func:`identify_platform` + :func:`write_outputs`)
     6 cylinders x 2 directions from a respond factory, writing ``identification.toml``,
-    Table 1-style tables and figures;
+    Table 1-style tables and figures, with progress output;
 :func:`load_identification`
     the validating loader that controller design and tuning use (:mod:`.store`).
 
@@ -22,7 +22,8 @@ Test systems with Table 1's values live in :mod:`.testsystems`; the swept-sine
 alternative used for comparison in :mod:`.swept_sine`.
 """
 
-from .campaign import PlatformIdentification, RespondFactory, identify_platform, write_outputs
+from .campaign import (PlatformIdentification, RespondFactory, identify_platform,
+                       run_platform_identification, write_outputs)
 from .compression import CompressedResponse, compress
 from .experiment import IdentificationResult, Respond, analyze, identify
 from .fit import FitOptions, SecondOrderFit, fit_frequency_response, fit_second_order
@@ -34,9 +35,9 @@ from .store import IdentificationTable, load_identification
 __all__ = [
     "CompressedResponse", "ExperimentDesign", "FitOptions", "IdentificationResult",
     "IdentificationTable", "PhysicalParameters", "PlatformIdentification", "RecordedExperiment",
-    "Respond", "RespondFactory", "SecondOrderFit", "analyze", "compress", "fit_frequency_response",
-    "fit_second_order", "frequency_response", "identify", "identify_platform",
-    "identify_recorded", "impulse_response", "load_identification", "physical_parameters",
-    "read_recorded_csv", "time_stretched_pulse", "tsp_spectrum", "write_outputs",
-    "write_recorded_csv",
+    "Respond", "RespondFactory", "SecondOrderFit", "analyze", "compress",
+    "fit_frequency_response", "fit_second_order", "frequency_response", "identify",
+    "identify_platform", "identify_recorded", "impulse_response", "load_identification",
+    "physical_parameters", "read_recorded_csv", "run_platform_identification",
+    "time_stretched_pulse", "tsp_spectrum", "write_outputs", "write_recorded_csv",
 ]

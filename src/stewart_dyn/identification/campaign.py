@@ -26,7 +26,8 @@ from .experiment import IdentificationResult, Respond, identify
 from .fit import FitOptions
 from .signal import ExperimentDesign
 
-__all__ = ["RespondFactory", "PlatformIdentification", "identify_platform", "write_outputs"]
+__all__ = ["RespondFactory", "PlatformIdentification", "identify_platform", "write_outputs",
+           "run_platform_identification"]
 
 #: ``factory(j, direction) -> respond``: ``j`` the 0-based leg index, ``direction`` in
 #: :data:`~stewart_dyn.nominal.DIRECTIONS`; ``respond(u) -> y`` runs one experiment on leg j.
@@ -111,7 +112,8 @@ def identify_platform(factory: RespondFactory, kp: float, k_sv: np.ndarray, *,
                       ramp_speed: float = 0.015, options: FitOptions = FitOptions(),
                       legs: tuple[int, ...] = tuple(range(N_LEGS)),
                       directions: tuple[str, ...] = DIRECTIONS, system: str = "unnamed",
-                      notes: str = "", progress: Callable[[str], None] | None = print) -> PlatformIdentification:
+                      notes: str = "", progress: Callable[[str], None] | None = print
+                      ) -> PlatformIdentification:
     r"""Identify every requested cylinder and direction.
 
     Parameters
@@ -210,3 +212,18 @@ def write_outputs(pid: PlatformIdentification, out_dir: str | Path, *,
         for role, path in files.items():
             progress(f"wrote {role:<18s} {path}")
     return files
+
+
+def run_platform_identification(factory: RespondFactory, kp: float, k_sv: np.ndarray,
+                                out_dir: str | Path, *,
+                                reference: dict | None = None, plots: bool = True,
+                                progress: Callable[[str], None] | None = print,
+                                **kwargs) -> PlatformIdentification:
+    """:func:`identify_platform` followed by :func:`write_outputs` (one call for scripts).
+
+    ``kwargs`` go to :func:`identify_platform` (design, ramp_speed, options, legs,
+    directions, system, notes); ``reference`` and ``plots`` to :func:`write_outputs`.
+    """
+    pid = identify_platform(factory, kp, k_sv, progress=progress, **kwargs)
+    write_outputs(pid, out_dir, reference=reference, plots=plots, progress=progress)
+    return pid

@@ -3,8 +3,10 @@ r"""Least-squares fit of the 2nd-order model to a compressed (or any) frequency 
 Parameters :math:`\theta = (\ln\omega_n, \ln\zeta, g)`; the residual is either
 
 ``"frequency"``
-    :math:`r_k = \hat H_k - H(e^{j\omega_k};\theta)` over the in-band bins
-    :math:`0 < f_k \le f_{max}` (real and imaginary parts stacked), or
+    :math:`r_k = w_k(\hat H_k - H(e^{j\omega_k};\theta))` over the in-band bins
+    :math:`0 < f_k \le f_{max}` (real and imaginary parts stacked; :math:`w_k` uniform, the
+    maximum-likelihood choice for white sensor noise under a flat TSP, or
+    :math:`1/\bar\sigma_k`), or
 ``"impulse"``
     :math:`r_n = \hat h_n - h_n(\theta)` over the first :math:`L` samples of the equivalent
     impulse response, :math:`L = \lceil c / (\zeta\omega_n) \cdot f_s \rceil` (``impulse_decay``
@@ -14,12 +16,18 @@ Parameters :math:`\theta = (\ln\omega_n, \ln\zeta, g)`; the residual is either
 Start: a grid over :math:`(\omega_n, \zeta)` with the optimal :math:`g` in closed form;
 refinement: :func:`scipy.optimize.least_squares`; the band :math:`f_{max} = b\,\omega_n/2\pi`
 (``band_factor`` :math:`b`) follows the estimate. Standard errors come from
-:math:`\mathrm{Cov}\,\theta = s^2 (J^T J)^{-1}`, :math:`s^2` the residual variance.
+:math:`\mathrm{Cov}\,\theta = s^2 (J^T J)^{-1}` of the frequency residual (for both methods:
+the DFT bins are independent, the samples of a band-limited impulse response are not),
+:math:`s^2` the residual variance; they propagate to :math:`M_{TL}, C_{TL}` in
+:func:`~.model.physical_parameters`.
 
 Quality measures and flags (a flagged fit is reported, never silently used):
 relative residual :math:`\|r\|/\|\hat H\|` in band; normalized residual
 :math:`\sum_k |r_k|^2 / \sum_k \sigma_k^2` (about 1 when the misfit is only noise);
 mean in-band coherence; bins below :math:`\omega_n`; 2-sigma relative uncertainty.
+Flags: ``not_converged``, ``out_of_range`` (:math:`\omega_n` outside the measured band or
+:math:`\zeta \notin [0.02, 5]`), ``low_resolution``, ``uncertain``, ``model_mismatch``,
+``low_coherence``, ``static_gain`` (thresholds in :class:`FitOptions`).
 """
 
 from __future__ import annotations
@@ -210,6 +218,22 @@ def _frequency_residual(fb: np.ndarray, hb: np.ndarray, fs: float, o: FitOptions
     return residual
 
 
+def _impulse_residual(compressed: CompressedResponse, theta: np.ndarray, o: FitOptions):
+    """Residual on the first ``impulse_decay / (zeta omega_n)`` seconds of the impulse response."""
+    fs = compressed.fs
+    n_win = int(np.clip(np.ceil(o.impulse_decay / np.exp(theta[0] + theta[1]) * fs), 8,
+                        compressed.n_period))
+    target = compressed.impulse[:n_win]
+    scale = 1.0 / max(np.max(np.abs(target)), 1e-300)
+
+    def residual(p: np.ndarray) -> np.ndarray:
+        model = impulse_response(np.exp(p[0]), np.exp(p[1]), p[2], compressed.n_period, fs,
+                                 o.loop, o.delay, compressed.excited)
+        return (model[:n_win] - target) * scale
+
+    return residual
+
+
 def _covariance(residual, theta: np.ndarray) -> np.ndarray:
     r""":math:`s^2 (J^T J)^{-1}` of the in-band frequency residual (central differences).
 
@@ -298,26 +322,20 @@ def fit_frequency_response(frequencies_hz: np.ndarray, frf: np.ndarray, fs: floa
     for _ in range(3):  # the band follows omega_n
         band = _band(freqs, valid, np.exp(theta[0]), fs, o)
         if o.method == "impulse":
-            n_win = int(np.clip(np.ceil(o.impulse_decay / np.exp(theta[0] + theta[1]) * fs),
-                                8, compressed.n_period))
-            target = compressed.impulse[:n_win]
-            scale = 1.0 / max(np.max(np.abs(target)), 1e-300)
-
-            def residual(p, target=target, n_win=n_win, scale=scale):
-                model = impulse_response(np.exp(p[0]), np.exp(p[1]), p[2], compressed.n_period,
-                                         fs, o.loop, o.delay, compressed.excited)
-                return (model[:n_win] - target) * scale
+            residual = _impulse_residual(compressed, theta, o)
         else:
             residual = _frequency_residual(freqs[band], h[band], fs, o, var_of(band))
         theta, converged = _solve(residual, theta)
     cov = _covariance(_frequency_residual(freqs[band], h[band], fs, o, var_of(band)), theta)
-    return _assess(theta, cov, converged, freqs, h, band, fs, frf_var, coherence, o)
+    return _assess(theta, cov, converged, freqs, freqs[valid], h, band, fs, frf_var,
+                   coherence, o)
 
 
 def _assess(theta: np.ndarray, cov: np.ndarray, converged: bool, freqs: np.ndarray,
-            h: np.ndarray, band: np.ndarray, fs: float, frf_var: np.ndarray | None,
-            coherence: np.ndarray | None, o: FitOptions) -> SecondOrderFit:
-    """Quality measures and flags of a solved fit."""
+            valid_freqs: np.ndarray, h: np.ndarray, band: np.ndarray, fs: float,
+            frf_var: np.ndarray | None, coherence: np.ndarray | None,
+            o: FitOptions) -> SecondOrderFit:
+    """Quality measures and flags of a solved fit (``valid_freqs``: frequencies with data)."""
     omega_n, zeta, gain = float(np.exp(theta[0])), float(np.exp(theta[1])), float(theta[2])
     model = frequency_response(omega_n, zeta, gain, freqs[band], fs, o.loop, o.delay)
     misfit = np.abs(h[band] - model) ** 2
@@ -330,10 +348,12 @@ def _assess(theta: np.ndarray, cov: np.ndarray, converged: bool, freqs: np.ndarr
     flags = []
     if not converged or not np.all(np.isfinite(cov)):
         flags.append("not_converged")
-    df = freqs[freqs > 0].min()
-    if not (2 * np.pi * df <= omega_n <= 2 * np.pi * 0.4 * fs) or not (0.02 <= zeta <= 5.0):
+    data_freqs = valid_freqs[valid_freqs > 0]
+    f_n = omega_n / (2 * np.pi)
+    if not (data_freqs.min() <= f_n <= min(0.4 * fs, data_freqs.max())) \
+            or not (0.02 <= zeta <= 5.0):
         flags.append("out_of_range")
-    if np.count_nonzero((freqs > 0) & (freqs < omega_n / (2 * np.pi))) < o.min_bins_below_omega_n:
+    if np.count_nonzero(data_freqs < f_n) < o.min_bins_below_omega_n:
         flags.append("low_resolution")
     if not np.all(2.0 * std[:2] <= o.tolerance):
         flags.append("uncertain")

@@ -21,8 +21,8 @@ A band-limited variant keeps the flat magnitude and the linear sweep on bins
 would spend 80 % of its energy; for the same peak amplitude (hence the same rod velocity)
 the band-limited pulse has :math:`\sqrt{N/2k_{max}}` times the in-band magnitude.
 
-The DC bin is zero so the pulse has zero mean: the operating point, a gravity sag of the P loop or a slow ramp only move the
-DC bin, which identification never uses.
+The DC bin is zero so the pulse has zero mean: the operating point, a gravity sag of the
+P loop or a slow ramp only move the DC bin, which identification never uses.
 
 The experiment (:class:`ExperimentDesign`) repeats the TSP periodically; the first
 ``n_settle`` periods let the transient die out (periodic steady state, so the DFT of one

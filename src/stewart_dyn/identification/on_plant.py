@@ -1,0 +1,79 @@
+r"""Signal-compression identification on the project's simulated platforms.
+
+Each experiment closes a digital P loop (100 Hz, zero-order hold) on every leg,
+
+.. math:: U_{A,j} = K_p\,(r_j - y_j) + U_{ff,j},
+
+with a constant feed-forward :math:`U_{ff}` that holds the platform's weight at the start
+(so the operating point is the reference, not a droop). Only the leg under test follows
+the test signal (offset + ramp + TSP, :class:`~.signal.ExperimentDesign`); the other five
+hold their lengths. Its measured length is the response. The leg starts ``start_offset``
+from mid-stroke, on the side the ramp leaves from, so that the ramp stays in the stroke.
+The identified :math:`M_{TL}, C_{TL}` therefore include what the held legs and the
+configuration change along the ramp add to the leg's apparent inertia and damping.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..control.leg_pd import leg_pd_controller
+from ..exceptions import SimulationError
+from ..nominal import DIRECTIONS
+from ..plant import PlantConfig
+from ..simulate import ClosedLoop
+from ..trajectory import LegReference
+from .campaign import RespondFactory
+
+
+def hold_command(platform, config: PlantConfig, lengths: np.ndarray) -> np.ndarray:
+    """Valve commands (V) that hold the platform at rest with leg lengths ``lengths``."""
+    q = platform.forward_kinematics(lengths)
+    zero = np.zeros(6)
+    if config.kind == "simulation":
+        cyl = config.cylinder
+        k_rest = 0.5 * (cyl.k_sv_expansion + cyl.k_sv_retraction)   # Eq. 23 at zero velocity
+        return platform.inverse_dynamics(q, zero, zero) / k_rest
+    from ..hydraulics import equilibrium_state
+    hold = platform.inverse_dynamics(q, zero, zero)
+    return config.hydraulics.command_max * equilibrium_state(config.hydraulics, hold)[0]
+
+
+def spool_constants(config: PlantConfig) -> np.ndarray:
+    """``(6, 2)`` :math:`K_{SV}` (N/V) used to turn the loop gain into N/m (Eq. 23's)."""
+    cyl = config.cylinder
+    return np.tile([cyl.k_sv_expansion, cyl.k_sv_retraction], (6, 1))
+
+
+def plant_respond_factory(platform, config: PlantConfig, kp: float, *, start_offset: float = 0.13,
+                          seed: int = 0, verbose: bool = False) -> RespondFactory:
+    """``factory(j, direction) -> respond(u) -> y`` on the plant ``config`` (see module doc).
+
+    ``u`` is the reference of leg ``j`` relative to its start (m) at the controller's rate;
+    ``y`` the sensor reading of leg ``j`` (m) at the same instants.
+    """
+    loop = ClosedLoop(platform, config, leg_pd_controller(kp, 0.0), block=1, verbose=verbose)
+    mid = platform.mid_stroke_lengths
+
+    def factory(j: int, direction: str):
+        start = mid.copy()
+        start[j] -= start_offset if direction == DIRECTIONS[0] else -start_offset
+        params = np.concatenate([[kp, 0.0, config.cylinder.command_max],
+                                 hold_command(platform, config, start)])
+
+        def respond(u: np.ndarray) -> np.ndarray:
+            n = len(u)
+            pos = np.tile(start, (n, 1))
+            pos[:, j] += u - u[0]
+            t = np.arange(n) * config.control_dt
+            zeros = np.zeros((n, 6))
+            ref = LegReference(t, pos, zeros, zeros)
+            res = loop.run(ref, params=params, q0=platform.forward_kinematics(start), seed=seed + 7 * j)
+            if res.status[0] != 0:
+                raise SimulationError(f"identification of leg{j + 1} ({direction}) stopped at "
+                                      f"t = {res.t_stop[0]:.2f} s: {res.status_text()[0]}")
+            return res.y[0, :, j] - start[j] + u[0]
+
+        return respond
+
+    return factory
