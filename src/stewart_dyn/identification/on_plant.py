@@ -5,12 +5,15 @@ Each experiment closes a digital P loop (100 Hz, zero-order hold) on every leg,
 .. math:: U_{A,j} = K_p\,(r_j - y_j) + U_{ff,j},
 
 with a constant feed-forward :math:`U_{ff}` that holds the platform's weight at the start
-(so the operating point is the reference, not a droop). Only the leg under test follows
-the test signal (offset + ramp + TSP, :class:`~.signal.ExperimentDesign`); the other five
-hold their lengths. Its measured length is the response. The leg starts ``start_offset``
-from mid-stroke, on the side the ramp leaves from, so that the ramp stays in the stroke.
-The identified :math:`M_{TL}, C_{TL}` therefore include what the held legs and the
-configuration change along the ramp add to the leg's apparent inertia and damping.
+(so the operating point is the reference, not a droop). The whole platform heaves slowly
+in the direction under test (every leg follows the ramp, so that every cylinder moves
+one way only and none sits at the zero-velocity switch between its two spool
+constants); the leg under test also carries the TSP (:class:`~.signal.ExperimentDesign`)
+and its measured length is the response. All legs start ``start_offset`` from
+mid-stroke, on the side the ramp leaves from, so that the ramp stays in the stroke. The
+identified :math:`M_{TL}, C_{TL}` include what the other legs (closed by their own P
+loops) and the configuration change along the ramp add to the leg's apparent inertia and
+damping.
 """
 
 from __future__ import annotations
@@ -45,27 +48,29 @@ def spool_constants(config: PlantConfig) -> np.ndarray:
     return np.tile([cyl.k_sv_expansion, cyl.k_sv_retraction], (6, 1))
 
 
-def plant_respond_factory(platform, config: PlantConfig, kp: float, *, start_offset: float = 0.13,
-                          seed: int = 0, verbose: bool = False) -> RespondFactory:
+def plant_respond_factory(platform, config: PlantConfig, kp: float, *, ramp_speed: float = 0.015,
+                          start_offset: float = 0.13, seed: int = 0,
+                          verbose: bool = False) -> RespondFactory:
     """``factory(j, direction) -> respond(u) -> y`` on the plant ``config`` (see module doc).
 
     ``u`` is the reference of leg ``j`` relative to its start (m) at the controller's rate;
-    ``y`` the sensor reading of leg ``j`` (m) at the same instants.
+    ``y`` the sensor reading of leg ``j`` (m) at the same instants. ``ramp_speed`` (m/s)
+    must be the one the experiment design uses (the other legs follow that ramp).
     """
     loop = ClosedLoop(platform, config, leg_pd_controller(kp, 0.0), block=1, verbose=verbose)
     mid = platform.mid_stroke_lengths
 
     def factory(j: int, direction: str):
-        start = mid.copy()
-        start[j] -= start_offset if direction == DIRECTIONS[0] else -start_offset
+        sign = 1.0 if direction == DIRECTIONS[0] else -1.0
+        start = mid - sign * start_offset
         params = np.concatenate([[kp, 0.0, config.cylinder.command_max],
                                  hold_command(platform, config, start)])
 
         def respond(u: np.ndarray) -> np.ndarray:
             n = len(u)
-            pos = np.tile(start, (n, 1))
-            pos[:, j] += u - u[0]
             t = np.arange(n) * config.control_dt
+            pos = start + sign * ramp_speed * t[:, None] * np.ones(6)
+            pos[:, j] = start[j] + u - u[0]
             zeros = np.zeros((n, 6))
             ref = LegReference(t, pos, zeros, zeros)
             res = loop.run(ref, params=params, q0=platform.forward_kinematics(start), seed=seed + 7 * j)

@@ -69,10 +69,12 @@ def plot_result(result: IdentificationResult, path: str | Path, title: str = "")
         detrended = sig - trend * t
         a.plot(t, 1e3 * (detrended - detrended[r.n_settle * r.n_period:].mean()), lw=0.5)
         a.axvspan(0, settle, color="0.9")
-        a.set(xlabel="t (s)", ylabel=f"{name} - {1e3 * trend:.3g} mm/s * t (mm)")
+        label = f"{name} - {1e3 * trend:.3g} mm/s * t" if abs(trend) > 1e-6 else name
+        a.set(xlabel="t (s)", ylabel=f"{label} (mm)")
     ax[0, 0].set_title("(a) test signal, ramp removed (grey: settling)")
-    ax[0, 1].set_title(f"(b) measured response, trend removed\n"
-                       f"direction fraction {r.direction_fraction:.3f}")
+    moved = ("direction not checked" if r.direction is None
+             else f"moving in {r.direction}: {100 * r.direction_fraction:.1f} % of samples")
+    ax[0, 1].set_title(f"(b) measured response, trend removed\n{moved}")
     n_show = int(min(c.n_period, np.ceil(10.0 / (f.zeta * f.omega_n) * r.fs)))
     tn = np.arange(n_show) / r.fs
     model = impulse_response(f.omega_n, f.zeta, f.gain, c.n_period, r.fs, f.options.loop,
