@@ -18,7 +18,7 @@ import pytest
 from stewart_dyn.exceptions import ConfigurationError
 from stewart_dyn.hydraulics import (NominalCylinder, ServoHydraulicCylinder, equilibrium_state,
                                     friction_force, hydraulic_derivatives,
-                                    mass_load_derivatives, nominal_force, rk4_max_step,
+                                    mass_load_derivatives, next_direction, nominal_force, rk4_max_step,
                                     steady_motion, stiffness_hint, valve_flows)
 
 # Hand values for the default cylinder: 63 mm bore, 36 mm rod, 40 L/min at 3.5 MPa per land.
@@ -264,17 +264,25 @@ def test_nominal_cylinder_direction_ratio_is_area_ratio() -> None:
     assert cyl.k_sv_retraction / cyl.k_sv_expansion == pytest.approx(ALPHA, rel=1e-12)
     assert cyl.k_sv_expansion == pytest.approx(P_S * A_A / 10.0, rel=1e-12)   # 6546 N/V
     u = np.array([4.0, -4.0, 0.0, 25.0])
-    moving = np.array([0.05, -0.05, 0.05, 0.05])            # direction = that of the motion
-    force = nominal_force(cyl, u, moving) + 2000.0 * moving
+    direction = np.array([1.0, 0.0, 1.0, 1.0])               # expanding, retracting, ...
+    force = nominal_force(cyl, u, np.zeros(4), direction)
     assert -force[1] / force[0] == pytest.approx(ALPHA, rel=1e-12)
     assert force[2] == 0.0 and force[3] == pytest.approx(P_S * A_A, rel=1e-12)  # saturated
-    assert nominal_force(cyl, 0.0, 0.1) == pytest.approx(-2000.0 * 0.1)
-    # at rest the spool constant is the mean of the two directions (smooth switch)
-    assert nominal_force(cyl, 1.0, 0.0) == pytest.approx(0.5 * (1 + ALPHA) * P_S * A_A / 10.0, rel=1e-12)
-    us, ls = ca.SX.sym("u", 4), ca.SX.sym("l", 4)
-    fun = ca.Function("nominal", [us, ls], [nominal_force(cyl, us, ls)])
-    np.testing.assert_allclose(np.array(fun(u, 0.3 * u)).ravel(),
-                               nominal_force(cyl, u, 0.3 * u), rtol=1e-14)
+    assert nominal_force(cyl, 0.0, 0.1, 1.0) == pytest.approx(-2000.0 * 0.1)
+    us, ls, ds = ca.SX.sym("u", 4), ca.SX.sym("l", 4), ca.SX.sym("d", 4)
+    fun = ca.Function("nominal", [us, ls, ds], [nominal_force(cyl, us, ls, ds)])
+    np.testing.assert_allclose(np.array(fun(u, 0.3 * u, direction)).ravel(),
+                               nominal_force(cyl, u, 0.3 * u, direction), rtol=1e-14)
+
+
+def test_direction_latch_has_hysteresis() -> None:
+    cyl = NominalCylinder()                                   # v_h = 2 mm/s
+    v = np.array([0.0025, -0.0025, 0.0015, -0.0015, 0.0])
+    np.testing.assert_array_equal(next_direction(cyl, np.zeros(5), v), [1, 0, 0, 0, 0])
+    np.testing.assert_array_equal(next_direction(cyl, np.ones(5), v), [1, 0, 1, 1, 1])
+    d, vs = ca.SX.sym("d", 5), ca.SX.sym("v", 5)
+    fun = ca.Function("latch", [d, vs], [next_direction(cyl, d, vs)])
+    np.testing.assert_array_equal(np.array(fun(np.ones(5), v)).ravel(), [1, 0, 1, 1, 1])
     with pytest.raises(ConfigurationError, match="k_sv_expansion"):
         NominalCylinder(k_sv_expansion=0.0)
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from stewart_dyn.control.leg_pd import leg_pd_controller
+from stewart_dyn.dynamics import _task_space_bias
 from stewart_dyn.exceptions import InputError
 from stewart_dyn.hydraulics import NominalCylinder, ServoHydraulicCylinder
 from stewart_dyn.plant import PlantConfig, SensorModel
@@ -36,19 +37,19 @@ def numpy_closed_loop(platform, controller, ref, n_samples):
     cyl = NominalCylinder()
 
     def f(x, u):
-        q, qd = x[:6], x[6:]
-        M, Cqd, G = __import__("stewart_dyn.dynamics", fromlist=["x"])._task_space_bias(platform, q, qd)
+        q, qd = x[:6], x[6:12]
+        M, Cqd, G = _task_space_bias(platform, q, qd)
         J = platform.jacobian(q)
         ld = J @ qd
-        up = 0.5 * (1 + np.tanh(ld / 1e-3))             # expansion share, Eq. 23 by motion direction
-        k_sv = cyl.k_sv_retraction + (cyl.k_sv_expansion - cyl.k_sv_retraction) * up
+        k_sv = np.where(x[12:] > 0.5, cyl.k_sv_expansion, cyl.k_sv_retraction)  # Eq. 23 latch
         force = k_sv * np.clip(u, -10, 10) - cyl.c_a * ld
         jd = platform.jacobian_dot_times_qd(q, qd)
         qdd = np.linalg.solve(M + cyl.m_a * J.T @ J, J.T @ (force - cyl.m_a * jd) - Cqd - G)
-        return np.concatenate([qd, qdd])
+        return np.concatenate([qd, qdd, np.zeros(6)])
 
     q0 = platform.forward_kinematics(ref.position[0, 0])
-    x = np.concatenate([q0, np.linalg.solve(platform.jacobian(q0), ref.velocity[0, 0])])
+    qd0 = np.linalg.solve(platform.jacobian(q0), ref.velocity[0, 0])
+    x = np.concatenate([q0, qd0, np.where(ref.velocity[0, 0] < 0, 0.0, 1.0)])
     r = ref.stacked()[0]
     xc = controller.initial_state(ref.position[0, 0], r[0])
     poses = []
@@ -58,6 +59,8 @@ def numpy_closed_loop(platform, controller, ref, n_samples):
         for _ in range(10):
             k1 = f(x, u); k2 = f(x + 5e-4 * k1, u); k3 = f(x + 5e-4 * k2, u); k4 = f(x + 1e-3 * k3, u)  # noqa: E702
             x = x + 1e-3 / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            ld = platform.jacobian(x[:6]) @ x[6:12]             # direction latch, 2 mm/s
+            x[12:] = np.where(ld > 2e-3, 1.0, np.where(ld < -2e-3, 0.0, x[12:]))
     return np.array(poses)
 
 

@@ -31,11 +31,12 @@ def test_split_reproduces_eq24(platform, sym, split):
     f = continuous_dynamics(sym, platform, PlantConfig.simulation())
     home = platform.home_pose
     J = platform.jacobian(home)
-    k_rest = 0.5 * (cyl.k_sv_expansion + cyl.k_sv_retraction)
-    for ld_all, k_sv, col in ((0.0, k_rest, 0), (0.05, cyl.k_sv_expansion, 0), (-0.05, cyl.k_sv_retraction, 1)):
+    for ld_all, k_sv, col in ((0.0, cyl.k_sv_expansion, 0), (0.05, cyl.k_sv_expansion, 0),
+                              (-0.05, cyl.k_sv_retraction, 1), (0.0, cyl.k_sv_retraction, 1)):
         qd = np.linalg.solve(J, np.full(6, ld_all))
         for u in (np.full(6, 0.4), np.array([0.1, 0.9, 0.3, 0.5, 0.2, 0.7]), np.array([-0.2, 0.4, -0.5, 0.1, 0.3, -0.1])):
-            qdd = np.asarray(f(np.concatenate([home, qd]), u)[0]).ravel()[6:]
+            latch = np.full(6, 1.0 - col)                     # 1 expansion, 0 retraction
+            qdd = np.asarray(f(np.concatenate([home, qd, latch]), u)[0]).ravel()[6:12]
             ldd = J @ qdd + platform.jacobian_dot_times_qd(home, qd)
             ld = J @ qd
             lhs = (split.nominal.m_tl[:, col] * ldd + split.nominal.c_tl[:, col] * ld

@@ -27,7 +27,7 @@ import numpy as np
 
 from .exceptions import ConfigurationError
 from .hydraulics import (N_HYDRAULIC_STATES, NominalCylinder, ServoHydraulicCylinder,
-                         hydraulic_derivatives, nominal_force)
+                         hydraulic_derivatives, next_direction, nominal_force)
 
 #: Status codes of a trajectory in a rollout.
 STATUS = {0: "ok", 1: "diverged", 2: "stroke exceeded"}
@@ -119,14 +119,17 @@ class PlantConfig:
 
     @property
     def n_cylinder_states(self) -> int:
-        return 0 if self.kind == "simulation" else 6 * N_HYDRAULIC_STATES
+        """Direction latches (simulation) or spool and pressures (experiment), all legs."""
+        return 6 if self.kind == "simulation" else 6 * N_HYDRAULIC_STATES
 
 
 def continuous_dynamics(sym, plat, config: PlantConfig) -> ca.Function:
     r"""``xdot = f(x, u)``: plant state derivative for valve commands ``u`` (V).
 
-    State ``x = [q (6), qd (6), cylinder states (0 or 24, leg-major)]``; output also the
-    leg forces :math:`U_P` (N).
+    State ``x = [q (6), qd (6), cylinder states]``: the direction latches :math:`\sigma`
+    (6, constant between steps, see :func:`latch_directions`) of the nominal cylinders,
+    or the 4 servo-hydraulic states per leg (24, leg-major). Output also the leg forces
+    :math:`U_P` (N).
     """
     nz = config.n_cylinder_states
     x, u = ca.SX.sym("x", 12 + nz), ca.SX.sym("u", 6)
@@ -136,11 +139,11 @@ def continuous_dynamics(sym, plat, config: PlantConfig) -> ca.Function:
     ld = J @ qd
     if config.kind == "simulation":
         cyl = config.cylinder
-        U_P = nominal_force(cyl, u, ld)
+        U_P = nominal_force(cyl, u, ld, x[12:])
         rhs = J.T @ (U_P - cyl.m_a * jd) - h - G
         qdd = ca.solve(M + cyl.m_a * J.T @ J, rhs)
         U_P = U_P - cyl.m_a * (J @ qdd + jd)
-        xdot = ca.vertcat(qd, qdd)
+        xdot = ca.vertcat(qd, qdd, ca.SX.zeros(6))
     else:
         l = sym["ik"](q)
         zdot, U_P = hydraulic_derivatives(config.hydraulics, x[12:], u,
@@ -149,6 +152,14 @@ def continuous_dynamics(sym, plat, config: PlantConfig) -> ca.Function:
         xdot = ca.vertcat(qd, qdd, zdot)
     out = ca.cse(ca.vertcat(xdot, U_P))
     return ca.Function("plant_dynamics", [x, u], [out[:-6], out[-6:]], ["x", "u"], ["xdot", "U_P"])
+
+
+def latch_directions(sym, config: PlantConfig, x):
+    """After a plant step: update the nominal cylinders' direction latches from ``ldot``."""
+    if config.kind != "simulation":
+        return x
+    ld = sym["jacobian"](x[:6]) @ x[6:12]
+    return ca.vertcat(x[:12], next_direction(config.cylinder, x[12:], ld))
 
 
 def rk4_step(f: ca.Function, dt: float) -> ca.Function:
@@ -206,7 +217,7 @@ def control_period(sym, plat, config: PlantConfig, controller, f: ca.Function) -
     step = rk4_step(f, config.plant_dt)
     x_next = x
     for _ in range(config.substeps):
-        x_next = step(x_next, u)
+        x_next = latch_directions(sym, config, step(x_next, u))
     l_next = sym["ik"](x_next[:6])
     finite = ca.mmax(ca.fabs(ca.vertcat(x_next, xc_next))) < DIVERGENCE_BOUND
     lo, hi = plat.stroke[:, 0] - config.stroke_margin, plat.stroke[:, 1] + config.stroke_margin

@@ -125,7 +125,9 @@ class ClosedLoop:
         J = plat.jacobian(q0)
         qd0 = np.linalg.solve(J, reference.velocity[:, 0][..., None])[..., 0]
         x0 = [np.concatenate([q0, qd0], axis=1)]
-        if self.config.kind == "experiment":
+        if self.config.kind == "simulation":     # direction latches: expansion, or moving in
+            x0.append(np.where(np.einsum("nij,nj->ni", J, qd0) < 0.0, 0.0, 1.0))
+        else:
             hold = plat.inverse_dynamics(q0, qd0, np.zeros((n, 6)))
             z = np.stack([equilibrium_state(self.config.hydraulics, h).T.reshape(-1) for h in hold])
             x0.append(z)

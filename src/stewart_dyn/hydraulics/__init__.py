@@ -13,7 +13,7 @@ r"""Cylinder models: the nominal linear cylinder (paper Eq. 23 / 26) and a servo
 Every model function accepts numpy values or CasADi ``SX``/``MX``/``DM`` expressions.
 """
 
-from .linear import NominalCylinder, nominal_force
+from .linear import NominalCylinder, next_direction, nominal_force
 from .operating import (PLANT_PERIOD, SteadyMotion, StiffnessHint, equilibrium_state,
                         rk4_max_step, steady_motion, stiffness_hint)
 from .parameters import DEFAULT_TABLE, ServoHydraulicCylinder
@@ -24,5 +24,5 @@ __all__ = [
     "DEFAULT_TABLE", "N_HYDRAULIC_STATES", "PLANT_PERIOD", "NominalCylinder",
     "ServoHydraulicCylinder", "SteadyMotion", "StiffnessHint", "end_stop_force",
     "equilibrium_state", "friction_force", "hydraulic_derivatives", "mass_load_derivatives",
-    "nominal_force", "rk4_max_step", "steady_motion", "stiffness_hint", "valve_flows",
+    "next_direction", "nominal_force", "rk4_max_step", "steady_motion", "stiffness_hint", "valve_flows",
 ]

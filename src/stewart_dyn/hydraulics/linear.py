@@ -60,9 +60,10 @@ class NominalCylinder:
         Table 1 implies about 2/3).
     command_max : float
         The valve amplifier saturates the command at :math:`\pm` this (V). 10.
-    direction_velocity : float
-        Velocity scale (m/s) of the smooth switch between the expansion and retraction
-        spool constants in :func:`nominal_force`. 1 mm/s.
+    direction_hysteresis : float
+        Velocity (m/s) beyond which the cylinder's direction flips (:func:`next_direction`):
+        it becomes expansion when :math:`\dot l > v_h`, retraction when
+        :math:`\dot l < -v_h`, and keeps its last value in between. 2 mm/s.
 
     Notes
     -----
@@ -80,11 +81,11 @@ class NominalCylinder:
     k_sv_expansion: float = _DEFAULT_K_SV[0]
     k_sv_retraction: float = _DEFAULT_K_SV[1]
     command_max: float = _DEFAULT_SERVO.command_max
-    direction_velocity: float = 1.0e-3
+    direction_hysteresis: float = 2.0e-3
 
     def __post_init__(self) -> None:
         for name in ("m_a", "c_a", "k_sv_expansion", "k_sv_retraction", "command_max",
-                     "direction_velocity"):
+                     "direction_hysteresis"):
             value = getattr(self, name)
             positive = name not in ("m_a", "c_a")
             ok = (isinstance(value, (int, float)) and not isinstance(value, bool)
@@ -121,23 +122,25 @@ class NominalCylinder:
                    command_max=servo.command_max)
 
 
-def nominal_force(cyl: NominalCylinder, u_cmd: Any, ldot: Any) -> Any:
+def nominal_force(cyl: NominalCylinder, u_cmd: Any, ldot: Any, direction: Any) -> Any:
     r"""Rod force of Eq. 23 without the inertia term (N).
 
     .. math::
 
-        U_P + M_A \ddot l = K_{SV}(\dot l)\,\mathrm{sat}(U_A) - C_A \dot l,
-        \qquad K_{SV}(\dot l) = K_{SV,r} + (K_{SV,e} - K_{SV,r})\,
-        \tfrac12\big(1 + \tanh(\dot l / v_d)\big)
+        U_P + M_A \ddot l = K_{SV}(\sigma)\,\mathrm{sat}(U_A) - C_A \dot l,
+        \qquad K_{SV}(\sigma) = \sigma K_{SV,e} + (1 - \sigma) K_{SV,r}
 
-    with :math:`\mathrm{sat}` the clip to :math:`\pm U_{max}`. The direction is that of the
-    motion, as for a valve-controlled asymmetric cylinder, whose flow gain depends on
-    which chamber the oil enters: expansion (:math:`\dot l > 0`) works on the piston area,
-    retraction on the annulus. The blend over :math:`v_d` = ``direction_velocity``
-    (1 mm/s) keeps the force smooth through zero velocity; well outside it the spool
-    constant is that of the direction of motion, which is what signal-compression
-    identification measures when a cylinder moves one way only (Table 1). The caller adds
-    :math:`M_A` to the leg-space mass matrix (paper Eq. 24, :math:`M_T = \tilde M_P + M_A`).
+    with :math:`\mathrm{sat}` the clip to :math:`\pm U_{max}` and :math:`\sigma` the
+    cylinder's direction (1 expansion, 0 retraction), a state kept by
+    :func:`next_direction`. The direction is that of the motion, as for a
+    valve-controlled asymmetric cylinder whose flow gain depends on the chamber the oil
+    enters (piston area when expanding, annulus when retracting), and it is what
+    signal-compression identification measures when a cylinder moves one way only
+    (Table 1). It flips with hysteresis: a switch that followed the sign of the velocity
+    at rest would make the force grow with the velocity there (negative damping
+    :math:`U_A\,\Delta K_{SV}/(2 v)`) and chatter; the latch holds the spool constant
+    fixed near rest and steps it once per reversal. The caller adds :math:`M_A` to the
+    leg-space mass matrix (paper Eq. 24, :math:`M_T = \tilde M_P + M_A`).
 
     Parameters
     ----------
@@ -147,14 +150,26 @@ def nominal_force(cyl: NominalCylinder, u_cmd: Any, ldot: Any) -> Any:
         Valve command :math:`U_A` (V), e.g. one entry per leg.
     ldot : same kind and shape as ``u_cmd``
         Leg extension rate :math:`\dot l` (m/s).
+    direction : same kind and shape as ``u_cmd``
+        :math:`\sigma` (1 expansion, 0 retraction; values in between blend).
 
     Returns
     -------
     float, ndarray or casadi expression
         :math:`K_{SV} U_A - C_A \dot l` (N), elementwise; CasADi in, CasADi out.
     """
-    ops = backend(u_cmd, ldot)
+    ops = backend(u_cmd, ldot, direction)
     u = ops.clip(u_cmd, -cyl.command_max, cyl.command_max)
-    blend = 0.5 * (1.0 + ops.tanh(ldot / cyl.direction_velocity))
-    k_sv = cyl.k_sv_retraction + (cyl.k_sv_expansion - cyl.k_sv_retraction) * blend
+    k_sv = cyl.k_sv_retraction + (cyl.k_sv_expansion - cyl.k_sv_retraction) * direction
     return k_sv * u - cyl.c_a * ldot
+
+
+def next_direction(cyl: NominalCylinder, direction: Any, ldot: Any) -> Any:
+    r"""The direction latch of :func:`nominal_force` after a step at velocity ``ldot``.
+
+    :math:`\sigma^+ = 1` if :math:`\dot l > v_h`, 0 if :math:`\dot l < -v_h`, else
+    :math:`\sigma` (:math:`v_h` = ``direction_hysteresis``, m/s).
+    """
+    ops = backend(direction, ldot)
+    v = cyl.direction_hysteresis
+    return ops.where_nonneg(ldot - v, 1.0, ops.where_nonneg(-ldot - v, 0.0, direction))

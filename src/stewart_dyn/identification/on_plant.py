@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..control.leg_pd import leg_pd_controller
+from ..control.leg_pd import leg_pd_controller, pd_params
 from ..exceptions import SimulationError
 from ..nominal import DIRECTIONS
 from ..plant import PlantConfig
@@ -34,9 +34,8 @@ def hold_command(platform, config: PlantConfig, lengths: np.ndarray) -> np.ndarr
     q = platform.forward_kinematics(lengths)
     zero = np.zeros(6)
     if config.kind == "simulation":
-        cyl = config.cylinder
-        k_rest = 0.5 * (cyl.k_sv_expansion + cyl.k_sv_retraction)   # Eq. 23 at zero velocity
-        return platform.inverse_dynamics(q, zero, zero) / k_rest
+        # at rest the direction latches start on expansion (Eq. 23, simulate.initial_states)
+        return platform.inverse_dynamics(q, zero, zero) / config.cylinder.k_sv_expansion
     from ..hydraulics import equilibrium_state
     hold = platform.inverse_dynamics(q, zero, zero)
     return config.hydraulics.command_max * equilibrium_state(config.hydraulics, hold)[0]
@@ -49,6 +48,7 @@ def spool_constants(config: PlantConfig) -> np.ndarray:
 
 
 def plant_respond_factory(platform, config: PlantConfig, kp: float, *, ramp_speed: float = 0.015,
+                          hold_gain: float | None = None, hold_damping: float = 0.0,
                           start_offset: float = 0.13, seed: int = 0,
                           verbose: bool = False) -> RespondFactory:
     """``factory(j, direction) -> respond(u) -> y`` on the plant ``config`` (see module doc).
@@ -56,15 +56,22 @@ def plant_respond_factory(platform, config: PlantConfig, kp: float, *, ramp_spee
     ``u`` is the reference of leg ``j`` relative to its start (m) at the controller's rate;
     ``y`` the sensor reading of leg ``j`` (m) at the same instants. ``ramp_speed`` (m/s)
     must be the one the experiment design uses (the other legs follow that ramp).
+    ``hold_gain`` (V/m, default ``kp``) and ``hold_damping`` (V s/m) close the loops of
+    the other legs: stiffer holding legs make the leg under test see the decoupled
+    inertia of Eq. 25 (the analytic :math:`M_{TL}` is the diagonal of :math:`M_T` with the
+    other legs locked).
     """
     loop = ClosedLoop(platform, config, leg_pd_controller(kp, 0.0), block=1, verbose=verbose)
+    hold_gain = kp if hold_gain is None else hold_gain
     mid = platform.mid_stroke_lengths
 
     def factory(j: int, direction: str):
         sign = 1.0 if direction == DIRECTIONS[0] else -1.0
         start = mid - sign * start_offset
-        params = np.concatenate([[kp, 0.0, config.cylinder.command_max],
-                                 hold_command(platform, config, start)])
+        gains, damping = np.full(6, hold_gain), np.full(6, hold_damping)
+        gains[j], damping[j] = kp, 0.0
+        params = pd_params(gains, damping, config.cylinder.command_max,
+                           hold_command(platform, config, start))
 
         def respond(u: np.ndarray) -> np.ndarray:
             n = len(u)
