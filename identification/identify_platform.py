@@ -2,6 +2,8 @@
 
     python identification/identify_platform.py --system table1            # built-in test system
     python identification/identify_platform.py --system table1 --loop sampled --noise-mm 0.05
+    python identification/identify_platform.py --system simulation   # the project's plants
+    python identification/identify_platform.py --system experiment
 
 Writes ``identification.toml``, ``table1.csv``, ``table1.md`` (and ``comparison.md`` when
 the system knows its true parameters) and ``figures/`` under ``--out`` (default
@@ -78,8 +80,50 @@ def table1_system(args: argparse.Namespace) -> SystemSetup:
     return SystemSetup(factory, TABLE1_KP, k_sv, reference, args.loop, args.delay, notes)
 
 
+def plant_system(args: argparse.Namespace) -> SystemSetup:
+    """The project's simulated platform: ``simulation`` (Eq. 23 cylinders, ideal sensors)
+    or ``experiment`` (servo-hydraulics, 20 um noise, 1 um resolution, one-sample delay)."""
+    from stewart_dyn import Platform
+    from stewart_dyn.hydraulics import NominalCylinder
+    from stewart_dyn.identification.on_plant import plant_respond_factory
+    from stewart_dyn.plant import PlantConfig
+    from stewart_dyn.split import IDENTIFICATION_GAIN, linear_split
+    from stewart_dyn.symbolic import build_symbolic_model
+
+    plat = Platform.from_urdf()
+    if args.system == "simulation":
+        config = PlantConfig.simulation()
+        kp = IDENTIFICATION_GAIN if args.kp is None else args.kp
+        hold = 60.0 if args.hold_gain is None else args.hold_gain
+        cylinder = config.cylinder
+    else:
+        config = PlantConfig.experiment()
+        kp = 300.0 if args.kp is None else args.kp
+        hold = kp if args.hold_gain is None else args.hold_gain
+        # a flow-source valve: express the loop gain with the Eq. 23 cylinder whose no-load
+        # velocity matches the servo-hydraulic one (NominalCylinder.from_servo, "velocity")
+        cylinder = NominalCylinder.from_servo(config.hydraulics, basis="velocity")
+    factory = plant_respond_factory(plat, config, kp, ramp_speed=1e-3 * args.ramp_mm_s,
+                                    hold_gain=hold, hold_damping=args.hold_damping, seed=args.seed,
+                                    start_offset=0.5e-3 * args.ramp_mm_s * _design(args).duration_s)
+    k_sv = np.tile([cylinder.k_sv_expansion, cylinder.k_sv_retraction], (N_LEGS, 1))
+    split = linear_split(plat, build_symbolic_model(plat), cylinder)
+    reference = {(r["cylinder"], r["direction"]): (r["omega_n"], r["zeta"], r["m_tl"], r["c_tl"])
+                 for r in split.table(kp)}
+    notes = (f"{args.system} plant; digital P loop {kp:g} V/m on the leg under test, "
+             f"{hold:g} V/m + {args.hold_damping:g} V s/m on the holding legs; reference: the "
+             "analytic Eq. 25 split at home")
+    return SystemSetup(factory, kp, k_sv, reference, "sampled", config.sensor.delay_samples, notes)
+
+
 #: Systems selectable with ``--system``; the project's plants register here.
-SYSTEMS: dict[str, Callable[[argparse.Namespace], SystemSetup]] = {"table1": table1_system}
+SYSTEMS: dict[str, Callable[[argparse.Namespace], SystemSetup]] = {
+    "table1": table1_system, "simulation": plant_system, "experiment": plant_system}
+
+
+def _design(args: argparse.Namespace) -> ExperimentDesign:
+    return ExperimentDesign(fs=args.fs, n_period=args.n_period, amplitude=1e-3 * args.amplitude_mm,
+                            n_periods=args.periods, n_settle=args.settle, f_max_hz=args.f_max_hz)
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -103,6 +147,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--f-max-hz", type=float, default=10.0, help="TSP band edge (Hz)")
     parser.add_argument("--ramp-mm-s", type=float, default=15.0, help="ramp speed (mm/s)")
     parser.add_argument("--method", choices=("frequency", "impulse"), default="frequency")
+    parser.add_argument("--kp", type=float, default=None,
+                        help="plants: P gain of the leg under test (V/m); default 3.55 "
+                             "(simulation) or 300 (experiment)")
+    parser.add_argument("--hold-gain", type=float, default=None,
+                        help="plants: P gain of the holding legs (V/m); default 60 / kp")
+    parser.add_argument("--hold-damping", type=float, default=0.6,
+                        help="plants: D gain of the holding legs (V s/m)")
     parser.add_argument("--no-plots", action="store_true")
     return parser.parse_args(argv)
 

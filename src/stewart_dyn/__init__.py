@@ -6,14 +6,14 @@
 [1.2003, 1.2003, 1.2003, 1.2003, 1.2003, 1.2003]
 """
 
-from .exceptions import (ConfigurationError, ForwardKinematicsError, InputError, ModelError,
+from .exceptions import (ConfigurationError, ForwardKinematicsError, IdentificationError, InputError, ModelError,
                          SimulationError, SingularityError, StewartDynError, WorkspaceError)
 from .nominal import NominalModel
 from .platform import Platform
 
 __all__ = [
     "Platform", "NominalModel", "StewartDynError", "ModelError", "ConfigurationError",
-    "InputError", "WorkspaceError", "SingularityError", "ForwardKinematicsError",
+    "IdentificationError", "InputError", "WorkspaceError", "SingularityError", "ForwardKinematicsError",
     "SimulationError",
 ]
 __version__ = "0.1.0"

@@ -39,3 +39,7 @@ class SimulationError(StewartDynError, RuntimeError):
 
 class InputError(StewartDynError, ValueError):
     """An array argument has the wrong shape or non-finite entries."""
+
+
+class IdentificationError(StewartDynError, ValueError):
+    """Identification data are unusable: wrong length, non-finite samples, no excitation."""

@@ -29,14 +29,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..exceptions import ConfigurationError, StewartDynError
+from ..exceptions import ConfigurationError, IdentificationError
 
 __all__ = ["CompressedResponse", "compress", "data_error", "detrend_periodic"]
 
 
-def data_error(message: str) -> StewartDynError:
+def data_error(message: str) -> IdentificationError:
     """The exception raised for unusable measured data (wrong length, NaN, no excitation)."""
-    return StewartDynError(message)
+    return IdentificationError(message)
 
 
 @dataclass(frozen=True)
@@ -151,7 +151,7 @@ def compress(command: np.ndarray, response: np.ndarray, n_period: int, n_settle:
 
     Raises
     ------
-    StewartDynError
+    IdentificationError
         Different lengths, non-finite samples, fewer than 2 periods after settling, a
         non-periodic command, or a command that excites fewer than 8 bins.
     ConfigurationError

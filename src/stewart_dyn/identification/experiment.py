@@ -154,7 +154,7 @@ def analyze(command: np.ndarray, response: np.ndarray, fs: float, n_period: int,
 
     Raises
     ------
-    StewartDynError
+    IdentificationError
         Unusable data (see :func:`~.compression.compress`).
     """
     t0 = time.perf_counter()
@@ -214,7 +214,7 @@ def identify(respond: Respond, design: ExperimentDesign, *, loop_gain: float | N
     ------
     ConfigurationError
         The design is too short for ``resolution_hz``.
-    StewartDynError
+    IdentificationError
         ``respond`` returned the wrong length or non-finite samples.
     """
     if resolution_hz is not None:

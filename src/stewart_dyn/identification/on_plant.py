@@ -89,3 +89,56 @@ def plant_respond_factory(platform, config: PlantConfig, kp: float, *, ramp_spee
         return respond
 
     return factory
+
+
+def gravity_stiffness(platform, lengths: np.ndarray | None = None, step: float = 1e-5) -> np.ndarray:
+    r""":math:`\partial\tilde G_P/\partial l` (N/m, 6x6) at rest: the first-order gravity
+    term of F (Eq. 25) that a position experiment sees as a (negative) spring."""
+    l0 = platform.mid_stroke_lengths if lengths is None else np.asarray(lengths, dtype=float)
+    zero = np.zeros(6)
+
+    def g(l):
+        return platform.leg_space_dynamics(platform.forward_kinematics(l), zero)[2]
+
+    return np.column_stack([(g(l0 + step * e) - g(l0 - step * e)) / (2 * step) for e in np.eye(6)])
+
+
+def coupled_loop_prediction(platform, config: PlantConfig, kp: float, leg: int, direction: str, *,
+                            hold_gain: float, hold_damping: float = 0.0,
+                            band_hz: tuple[float, float] = (0.39, 10.0)) -> tuple[float, float]:
+    r"""``(omega_n, zeta)`` that the experiment of :func:`plant_respond_factory` should find.
+
+    The platform linearized at home, every leg in its (continuous-time) loop:
+
+    .. math::
+
+        (M_T s^2 + (C_A + K_d) s + K_p + \partial\tilde G_P/\partial l)\,\delta l = K_p e_j r_j
+
+    with :math:`M_T = \tilde M_P + M_A` (Eq. 24) and :math:`K_p, K_d` diagonal in N/m,
+    N s/m (leg ``leg`` at ``kp`` times its direction's :math:`K_{SV}`, the others at the
+    holding gains), and the least-squares 2nd-order fit of :math:`\delta l_j / r_j` over
+    ``band_hz``. With locked holding legs and no gravity this is :math:`M_{TL}, C_{TL}` of
+    Eq. 25 exactly; the holding legs' compliance and the gravity stiffness shift it.
+    """
+    from scipy.optimize import least_squares
+
+    cyl = config.cylinder
+    k_sv = cyl.k_sv_expansion if direction == DIRECTIONS[0] else cyl.k_sv_retraction
+    zero = np.zeros(6)
+    Mt = platform.leg_space_dynamics(platform.home_pose, zero)[0] + cyl.m_a * np.eye(6)
+    stiff = np.full(6, hold_gain * k_sv)
+    damp = np.full(6, cyl.c_a + hold_damping * k_sv)
+    stiff[leg], damp[leg] = kp * k_sv, cyl.c_a
+    Kg = gravity_stiffness(platform)
+    w = 2 * np.pi * np.linspace(band_hz[0], band_hz[1], 200)
+    H = np.array([np.linalg.solve(-wi**2 * Mt + 1j * wi * np.diag(damp) + np.diag(stiff) + Kg,
+                                  np.eye(6)[leg] * stiff[leg])[leg] for wi in w])
+
+    def residual(theta):
+        wn, z, g = theta
+        r = g * wn**2 / (wn**2 - w**2 + 2j * z * wn * w) - H
+        return np.concatenate([r.real, r.imag])
+
+    wn0 = np.sqrt(stiff[leg] / Mt[leg, leg])
+    wn, z, _ = least_squares(residual, [wn0, damp[leg] / (2 * wn0 * Mt[leg, leg]), 1.0]).x
+    return float(wn), float(z)

@@ -1,0 +1,75 @@
+"""Signal-compression identification on the project's simulation plant (issue 5)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stewart_dyn.hydraulics import NominalCylinder
+from stewart_dyn.identification import ExperimentDesign, FitOptions, identify_platform
+from stewart_dyn.identification.on_plant import (coupled_loop_prediction, gravity_stiffness,
+                                                 plant_respond_factory, spool_constants)
+from stewart_dyn.plant import PlantConfig
+from stewart_dyn.split import IDENTIFICATION_GAIN, linear_split
+from stewart_dyn.symbolic import build_symbolic_model
+
+HOLD_GAIN, HOLD_DAMPING, RAMP = 60.0, 0.6, 0.015
+
+
+def identify_legs(platform, legs):
+    config = PlantConfig.simulation()
+    design = ExperimentDesign()
+    factory = plant_respond_factory(platform, config, IDENTIFICATION_GAIN, ramp_speed=RAMP,
+                                    hold_gain=HOLD_GAIN, hold_damping=HOLD_DAMPING,
+                                    start_offset=0.5 * RAMP * design.duration_s)
+    return identify_platform(factory, IDENTIFICATION_GAIN, spool_constants(config), design=design,
+                             ramp_speed=RAMP, options=FitOptions(loop="sampled"), legs=legs,
+                             system="simulation", progress=None), config
+
+
+def check(platform, pid, config):
+    split = linear_split(platform, build_symbolic_model(platform), NominalCylinder())
+    omega = pid.table("omega_n")
+    for (j, d), result in pid.results.items():
+        col = ("expansion", "retraction").index(d)
+        wn, z = coupled_loop_prediction(platform, config, IDENTIFICATION_GAIN, j, d,
+                                        hold_gain=HOLD_GAIN, hold_damping=HOLD_DAMPING)
+        # the experiment identifies what the linearized coupled platform predicts ...
+        assert result.fit.omega_n == pytest.approx(wn, rel=0.03)
+        assert result.fit.zeta == pytest.approx(z, rel=0.04)
+        # ... which is Eq. 25's decoupled model shifted by the gravity stiffness of F and
+        # the holding legs' compliance: C_TL within 8 %, M_TL 10-15 % above the split
+        assert result.physical.c_tl == pytest.approx(split.nominal.c_tl[j, col], rel=0.08)
+        assert 1.10 < result.physical.m_tl / split.nominal.m_tl[j, col] < 1.15
+    for j in {j for j, _ in pid.results}:
+        ratio = (omega[j, 1] / omega[j, 0]) ** 2      # K_SV,r / K_SV,e at the same mass
+        assert ratio == pytest.approx(NominalCylinder().k_sv_retraction / NominalCylinder().k_sv_expansion,
+                                      rel=0.03)
+
+
+def test_identification_on_simulation_plant_one_leg(platform):
+    pid, config = identify_legs(platform, (2,))
+    check(platform, pid, config)
+
+
+@pytest.mark.slow
+def test_identification_on_simulation_plant_all_legs(platform):
+    pid, config = identify_legs(platform, tuple(range(6)))
+    check(platform, pid, config)
+
+
+def test_locked_legs_without_gravity_give_the_split(platform):
+    """The prediction's limit (locked holding legs, no gravity) is Eq. 25's M_TL, C_TL."""
+    import copy
+    import pinocchio as pin
+    plat = copy.copy(platform)
+    plat.model = pin.Model(platform.model)
+    plat.model.gravity.linear[:] = 0.0
+    plat.data = plat.model.createData()
+    assert np.abs(gravity_stiffness(plat)).max() < 1e-6
+    config = PlantConfig.simulation()
+    wn, z = coupled_loop_prediction(plat, config, IDENTIFICATION_GAIN, 0, "expansion", hold_gain=1e5)
+    K = IDENTIFICATION_GAIN * config.cylinder.k_sv_expansion
+    split = linear_split(plat, build_symbolic_model(plat), config.cylinder)
+    assert K / wn**2 == pytest.approx(split.nominal.m_tl[0, 0], rel=2e-3)
+    assert 2 * z * wn * K / wn**2 == pytest.approx(split.nominal.c_tl[0, 0], rel=2e-3)
