@@ -48,11 +48,13 @@ def time_plant(plat, config, ref, n_steps: int) -> tuple[float, float]:
     return run_s / (n_steps * ref.n_trajectories) * 1e6, compile_s
 
 
-def time_mujoco(plat, n: int, n_steps: int, threads: int = 2) -> float:
+def time_mujoco(plat, n: int, n_steps: int, threads: int = 2, tolerance: float | None = None) -> float:
     import mujoco
     from mujoco import rollout
     from stewart_dyn.mjcf import mjcf_string
     model = mujoco.MjModel.from_xml_string(mjcf_string(plat, timestep=1e-3, integrator="RK4"))
+    if tolerance is not None:
+        model.opt.tolerance = tolerance
     data = [mujoco.MjData(model) for _ in range(threads)]
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state0 = np.zeros(mujoco.mj_stateSize(model, spec))
@@ -75,9 +77,14 @@ def main() -> None:
     ref = reference(plat, args.trajectories, args.seconds)
     n_steps = int(round(args.seconds * 1000))
     mj = time_mujoco(plat, args.trajectories, n_steps)
+    mj_default = time_mujoco(plat, args.trajectories, n_steps, tolerance=1e-8)
     print(f"batch: {args.trajectories} trajectories x {args.seconds:g} s at 1 kHz "
           f"({n_steps} steps each), {os.cpu_count()} cores")
-    print(f"MuJoCo rollout (RK4, 2 threads, open loop): {mj:8.2f} us/step/trajectory")
+    print(f"MuJoCo rollout (RK4, 2 threads, open loop), exported MJCF (tolerance 1e-12): "
+          f"{mj:8.2f} us/step/trajectory")
+    print(f"MuJoCo rollout, MuJoCo's default solver tolerance 1e-8:                    "
+          f"{mj_default:8.2f} us/step/trajectory (ratios below use this one)")
+    mj = mj_default
     for config in (PlantConfig.simulation(), PlantConfig.experiment()):
         us, compile_s = time_plant(plat, config, ref, n_steps)
         sub = config.substeps // 10
