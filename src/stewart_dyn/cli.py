@@ -37,12 +37,23 @@ def _cmd_split(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from .reproduce import run
+    run(args.out, args.config, skip_tuning=args.skip_tuning)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="stewart-dyn", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     info = sub.add_parser("info", help="print the platform model summary")
     info.add_argument("--urdf", default=None, help="URDF file (default: the packaged model)")
     info.set_defaults(func=_cmd_info)
+    rp = sub.add_parser("reproduce", help="identify -> tune -> evaluate -> report (the paper)")
+    rp.add_argument("--out", default="results", help="output folder (default results/)")
+    rp.add_argument("--config", default=None, help="TOML scenario (default: the packaged paper.toml)")
+    rp.add_argument("--skip-tuning", action="store_true", help="do not run the GA")
+    rp.set_defaults(func=_cmd_reproduce)
     sp = sub.add_parser("split", help="print the Eq. 25 nominal split as a Table 1-like table")
     sp.add_argument("--urdf", default=None, help="URDF file (default: the packaged model)")
     sp.add_argument("--gain", type=float, default=None,

@@ -48,6 +48,7 @@ class RolloutResult:
     status: np.ndarray
     t_stop: np.ndarray
     reference: LegReference
+    platform: object = None
 
     @property
     def error(self) -> np.ndarray:
@@ -192,4 +193,4 @@ class ClosedLoop:
         t_stop = np.where(status != 0, s_final[:, sl["t_event"]][:, 0], np.nan)
         return RolloutResult(t=reference.t, y=y, l=l, u=u, leg_force=f,
                              diag=self.controller.diag_dict(d), x=x, status=status,
-                             t_stop=t_stop, reference=reference)
+                             t_stop=t_stop, reference=reference, platform=self.platform)

@@ -1,0 +1,57 @@
+"""TOML scenarios: the packaged default (``data/paper.toml``) and user overrides.
+
+A scenario has the tables ``[design]``, ``[identification]``, ``[reference]`` and
+``[tuning]`` (see ``data/paper.toml`` for every field, its unit and its default). A user
+file may give any subset; unknown tables or fields, and values of the wrong type, raise
+:class:`~stewart_dyn.exceptions.ConfigurationError` naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+from .exceptions import ConfigurationError
+
+
+def default_scenario_path() -> Path:
+    return Path(str(resources.files("stewart_dyn") / "data" / "paper.toml"))
+
+
+def _read(path: Path) -> dict:
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise ConfigurationError(f"scenario file not found: {path}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigurationError(f"{path}: not valid TOML: {exc}") from None
+
+
+def load_scenario(path: str | Path | None = None) -> dict:
+    """The default scenario, updated with the tables of ``path`` (validated)."""
+    base = _read(default_scenario_path())
+    if path is None:
+        return base
+    path = Path(path)
+    user = _read(path)
+    out = copy.deepcopy(base)
+    for table, fields in user.items():
+        if table not in base:
+            raise ConfigurationError(f"{path}: unknown table [{table}]; allowed: {sorted(base)}")
+        if not isinstance(fields, dict):
+            raise ConfigurationError(f"{path}: [{table}] must be a table")
+        for key, value in fields.items():
+            if key not in base[table]:
+                raise ConfigurationError(f"{path}: unknown field {table}.{key}; allowed: "
+                                         f"{sorted(base[table])}")
+            expected = type(base[table][key])
+            if expected is float and isinstance(value, int) and not isinstance(value, bool):
+                value = float(value)
+            if not isinstance(value, expected) or (expected is not bool and isinstance(value, bool)):
+                raise ConfigurationError(f"{path}: {table}.{key} = {value!r} must be "
+                                         f"{expected.__name__} (default {base[table][key]!r})")
+            out[table][key] = value
+    return out

@@ -1,0 +1,113 @@
+"""The paper's figures from our runs: Fig. 6 (reference), Fig. 7-8 (simulation), Fig. 9-10
+("experiment"). Every figure is written as PNG and SVG; functions return the PNG path."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .evaluation import PlantEvaluation, actual_perturbation, true_leg_velocity  # noqa: E402
+from .trajectory import LegReference  # noqa: E402
+
+LEG_COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"][:6]
+
+
+def save(fig: plt.Figure, out: Path, name: str) -> Path:
+    """Write ``name``.png and ``name``.svg under ``out``; close the figure."""
+    out.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    png = out / f"{name}.png"
+    fig.savefig(png, dpi=110)
+    fig.savefig(out / f"{name}.svg")
+    plt.close(fig)
+    return png
+
+
+def _legs(ax, t, values, scale=1.0, ylabel="", title=""):
+    for j in range(6):
+        ax.plot(t, scale * values[:, j], color=LEG_COLORS[j], lw=1.0, label=f"leg {j + 1}")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    ax.grid(alpha=0.3)
+
+
+def fig6_reference(ref: LegReference, out: Path) -> Path:
+    fig, axes = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+    _legs(axes[0], ref.t, ref.position[0], 1e3, "leg length (mm)", "(a) reference trajectory for position")
+    _legs(axes[1], ref.t, ref.velocity[0], 1e3, "leg rate (mm/s)", "(b) reference trajectory for velocity")
+    axes[0].legend(fontsize=7, ncol=3)
+    axes[1].set_xlabel("t (s)")
+    return save(fig, out, "fig6_reference")
+
+
+def fig7_simulation(ev: PlantEvaluation, out: Path, label: str = "SMCSPO") -> Path:
+    res, g = ev.results[label], ev.gains[label]
+    t = res.t
+    fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
+    ld = true_leg_velocity(res)[0]
+    _legs(axes[0, 0], t, res.error[0], 1e3, "error (mm)", "(a) position tracking error")
+    _legs(axes[0, 1], t, ld - res.reference.velocity[0], 1e3, "error (mm/s)", "(b) velocity tracking error")
+    _legs(axes[1, 0], t, res.u[0], 1.0, "U_A (V)", "(c) input of the system")
+    _legs(axes[1, 1], t, res.diag["psi_hat"][0], 1.0, "m/s^2", "(d) perturbation estimate")
+    _legs(axes[2, 0], t, actual_perturbation(res, g.alpha3), 1.0, "m/s^2", "(e) actual nonlinear term")
+    _legs(axes[2, 1], t, res.diag["s_hat"][0], 1.0, "m/s", "(f) sliding surface (estimated)")
+    axes[0, 0].legend(fontsize=7, ncol=3)
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    fig.suptitle(f"Fig. 7: SMCSPO on the {ev.plant} plant, lambda_d = {g.lambda_d:g}")
+    return save(fig, out, f"fig7_{ev.plant}_smcspo")
+
+
+def fig8_compensation(ev: PlantEvaluation, out: Path) -> Path:
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for label, style in (("SMCSPO", "-"), ("SMCSPO beta=0", "--")):
+        res = ev.results[label]
+        axes[0].plot(res.t, 1e3 * res.error[0, :, 0], style, label=f"{label} (leg 1)")
+        axes[1].plot(res.t, res.u[0, :, 0], style, label=f"{label} (leg 1)")
+    axes[0].set_ylabel("position error (mm)")
+    axes[0].set_title("(a) comparison of position error", fontsize=10)
+    axes[1].set_ylabel("U_A (V)")
+    axes[1].set_title("(b) comparison of input", fontsize=10)
+    axes[1].set_xlabel("t (s)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"Fig. 8: with (beta = 1) and without (beta = 0) perturbation compensation, {ev.plant} plant")
+    return save(fig, out, f"fig8_{ev.plant}_compensation")
+
+
+def fig_experiment(ev: PlantEvaluation, label: str, number: int, out: Path) -> Path:
+    res = ev.results[label]
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    _legs(axes[0], res.t, res.error[0], 1e3, "error (mm)", "(a) position tracking error")
+    _legs(axes[1], res.t, res.u[0], 1.0, "U_A (V)", "(b) input of the system")
+    axes[0].legend(fontsize=7, ncol=3)
+    axes[1].set_xlabel("t (s)")
+    fig.suptitle(f"Fig. {number}: {label} on the {ev.plant} plant")
+    return save(fig, out, f"fig{number}_{ev.plant}_{label.lower().replace(' ', '_').replace('=', '')}")
+
+
+def metrics_table(evaluations: list[PlantEvaluation]) -> list[dict]:
+    """Rows ``{plant, controller, metric...}`` of every run."""
+    return [{"plant": ev.plant, "controller": label, **{k: round(v, 4) for k, v in m.items()}}
+            for ev in evaluations for label, m in ev.metrics.items()]
+
+
+def write_csv(rows: list[dict], path: Path) -> Path:
+    import csv
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    return path
+
+
+def leg_error_summary(ev: PlantEvaluation) -> dict[str, np.ndarray]:
+    """Per-leg RMS error (mm) of each run."""
+    return {label: 1e3 * np.sqrt(np.mean(r.error[0] ** 2, axis=0)) for label, r in ev.results.items()}

@@ -1,0 +1,84 @@
+"""The scenario loader, the SMC/SMCSPO evaluation and the reproduce pipeline."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stewart_dyn.config import load_scenario
+from stewart_dyn.evaluation import actual_perturbation, evaluate_plant
+from stewart_dyn.exceptions import ConfigurationError
+from stewart_dyn.figures import fig7_simulation, metrics_table
+from stewart_dyn.hydraulics import NominalCylinder
+from stewart_dyn.plant import PlantConfig
+from stewart_dyn.split import linear_split
+from stewart_dyn.symbolic import build_symbolic_model
+from stewart_dyn.trajectory import paper_roll_translation
+
+
+def test_default_scenario_is_the_paper():
+    s = load_scenario()
+    assert s["design"]["lambda_d"] == 20.0 and s["design"]["beta"] == 1.0
+
+
+def test_scenario_override_and_errors(tmp_path):
+    good = tmp_path / "s.toml"
+    good.write_text("[design]\nlambda_d = 21\n")
+    assert load_scenario(good)["design"]["lambda_d"] == 21.0
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[design]\nlambda = 21\n")
+    with pytest.raises(ConfigurationError, match=r"bad.toml: unknown field design.lambda"):
+        load_scenario(bad)
+    bad.write_text("[design]\nbeta = 'one'\n")
+    with pytest.raises(ConfigurationError, match=r"design.beta = 'one' must be float"):
+        load_scenario(bad)
+    bad.write_text("[gains]\nk = 1\n")
+    with pytest.raises(ConfigurationError, match=r"unknown table \[gains\]"):
+        load_scenario(bad)
+    with pytest.raises(ConfigurationError, match="scenario file not found"):
+        load_scenario(tmp_path / "none.toml")
+
+
+@pytest.fixture(scope="module")
+def evaluation(platform):
+    sym = build_symbolic_model(platform)
+    nominal = linear_split(platform, sym, NominalCylinder()).nominal
+    ref = paper_roll_translation(platform, duration=3.0)
+    return evaluate_plant(platform, PlantConfig.simulation(), nominal, load_scenario()["design"], ref,
+                          progress=None)
+
+
+def test_smcspo_beats_smc_on_the_simulation_plant(evaluation):
+    m = evaluation.metrics
+    assert all(v["status"] == 0 for v in m.values())
+    assert m["SMCSPO"]["rms_error_mm"] < 0.5 * m["SMC"]["rms_error_mm"]
+    assert m["SMCSPO"]["rms_error_mm"] < m["SMCSPO beta=0"]["rms_error_mm"]
+
+
+def test_perturbation_estimate_follows_the_actual_perturbation(evaluation):
+    """Fig. 7(d) vs 7(e): after the initial transient the SPO estimate tracks Psi."""
+    res, gains = evaluation.results["SMCSPO"], evaluation.gains["SMCSPO"]
+    psi = actual_perturbation(res, gains.alpha3)
+    late = res.t > 1.5
+    est = res.diag["psi_hat"][0][late]
+    # gravity makes the mean perturbation about -4 m/s^2 per leg; the estimate finds it
+    assert np.mean(psi[late]) == pytest.approx(np.mean(est), abs=0.3)
+    assert np.corrcoef(psi[late].ravel(), est.ravel())[0, 1] > 0.6
+
+
+def test_figures_and_table(evaluation, tmp_path):
+    png = fig7_simulation(evaluation, tmp_path)
+    assert png.exists() and png.with_suffix(".svg").exists()
+    rows = metrics_table([evaluation])
+    assert {r["controller"] for r in rows} == {"SMC", "SMCSPO", "SMCSPO beta=0"}
+
+
+@pytest.mark.slow
+def test_reproduce_writes_everything(tmp_path):
+    from stewart_dyn.reproduce import run
+    report = run(tmp_path, skip_tuning=True, log=None)
+    text = report.read_text()
+    for name in ("Table 1", "Table 2", "Fig. 3", "Fig. 4", "Fig. 6", "Fig. 7", "Fig. 8", "Fig. 9", "Fig. 10"):
+        assert name in text
+    assert (tmp_path / "identification.toml").exists()
+    assert (tmp_path / "tables" / "tracking.csv").exists()
