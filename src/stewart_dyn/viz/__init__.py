@@ -1,0 +1,18 @@
+"""Visualization: the platform in meshcat, live (:func:`view`) or recorded to HTML.
+
+>>> from stewart_dyn import Platform
+>>> from stewart_dyn.viz import PlatformScene
+>>> sorted({s.link for s in PlatformScene(Platform.from_urdf()).shapes})[:3]
+['base_link', 'cockpit', 'leg1_cross']
+"""
+
+from .recording import DEFAULT_FPS, OfflineWindow, record_animation
+from .scene import ROOT, PlatformScene, VisualShape, resample, set_camera
+from .viewer import (add_animate_arguments, add_view_arguments, demo_poses, load_poses, main, main_animate,
+                     rollout_poses, run_animate, run_view, view, write_results_animation)
+
+__all__ = [
+    "DEFAULT_FPS", "OfflineWindow", "record_animation", "ROOT", "PlatformScene", "VisualShape", "resample",
+    "set_camera", "add_animate_arguments", "add_view_arguments", "demo_poses", "load_poses", "main",
+    "main_animate", "rollout_poses", "run_animate", "run_view", "view", "write_results_animation",
+]
