@@ -1,0 +1,362 @@
+r"""GA tuning of the SMCSPO pole :math:`\lambda_d` (Sec. 3.2, Fig. 5, Eqs. 18-20).
+
+Each individual is a design :math:`(\lambda_d[, \beta, \varepsilon_o, \varepsilon_s])`;
+Eq. 18 turns it into gains, the closed loop tracks the Fig. 6 reference, and its fitness is
+:math:`f = W/(1 + S_e)` with :math:`S_e = \sum_k\sum_j|\hat s_j(t_k)|`
+(:mod:`stewart_dyn.tuning_fitness`). pymoo's GA (float random sampling, tournament
+selection, SBX crossover, polynomial mutation, duplicate elimination, elitist survival)
+*minimizes*, so the objective handed to it is :math:`F = -f`; unlike :math:`1/f` it stays
+finite for the failed runs (:math:`f = 0`), which rank last.
+
+Every generation's population is evaluated as one batch (one
+:meth:`~stewart_dyn.simulate.ClosedLoop.run`, or chunks on dask workers), then the whole GA
+state (pymoo algorithm with its seeded ``numpy.random.Generator``, and the history) is
+pickled to a checkpoint by an atomic write (temporary file + ``os.replace``), so a killed
+run resumed with ``resume=True`` ends with exactly the result of an uninterrupted one.
+Checkpoints are pickles: load only your own.
+
+>>> result = run_tuning(TuningSettings(generations=4), out_dir="results")   # doctest: +SKIP
+>>> write_outputs(result, "results")     # tuning.toml, tuning_convergence.png/.svg  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import os
+import pickle
+import sys
+import time
+import tomllib
+import types
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import tomli_w
+from pymoo.algorithms.soo.nonconvex.ga import GA
+from pymoo.core.problem import Problem
+
+from .exceptions import ConfigurationError, StewartDynError
+from .tuning_fitness import (STATUS, DaskFitness, Evaluation, RolloutFitness, fitness_values,
+                             sliding_error, split_population)
+from .tuning_settings import VARIABLES, TuningSettings
+
+__all__ = ["STATUS", "DaskFitness", "Evaluation", "GenerationRecord", "RolloutFitness",
+           "TuningResult", "TuningSettings", "fitness_values", "load_checkpoint", "main",
+           "plot_convergence", "reproduce_stage", "run_tuning", "save_checkpoint",
+           "sliding_error", "split_population", "write_outputs"]
+
+CHECKPOINT_NAME = "tuning_checkpoint.pkl"
+CHECKPOINT_FORMAT = 1
+#: The paper's design values of :math:`\lambda_d` (rad/s): Table 2 and the GA result.
+PAPER_LAMBDAS = {"Table 2": 20.0, "paper GA": 21.43}
+
+Fitness = Callable[[np.ndarray], np.ndarray]
+
+
+class _Problem(Problem):
+    """The vectorized pymoo problem: ``F = -f`` of the whole population in one call."""
+
+    def __init__(self, settings: TuningSettings, fitness: Fitness | None) -> None:
+        lo, hi = settings.bounds
+        super().__init__(n_var=len(lo), n_obj=1, xl=np.array(lo), xu=np.array(hi))
+        self.fitness = fitness
+
+    def _evaluate(self, X: np.ndarray, out: dict, *args: Any, **kwargs: Any) -> None:
+        f = np.asarray(self.fitness(X), dtype=float).reshape(len(X))
+        out["F"] = -np.where(np.isfinite(f), f, 0.0)[:, None]
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "fitness": None}   # the evaluator is re-attached on resume
+
+
+@dataclass(frozen=True)
+class GenerationRecord:
+    """One generation: best design so far (all four variables, SI units) and its fitness,
+    the individuals evaluated in it (``x``: free variables, ``f``: Eq. 20), wall time (s)."""
+
+    generation: int
+    evaluations: int
+    best: dict[str, float]
+    best_fitness: float
+    mean_fitness: float
+    failures: int
+    seconds: float
+    x: list[list[float]] = field(default_factory=list)
+    f: list[float] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class TuningResult:
+    """Best design, its fitness (Eq. 20) and the per-generation history of a GA run."""
+
+    settings: TuningSettings
+    best: dict[str, float]
+    best_fitness: float
+    history: list[GenerationRecord]
+
+    @property
+    def best_sliding_error(self) -> float:
+        """:math:`S_e` (m/s, Eq. 19) of the best design, from :math:`f = W/(1+S_e)`."""
+        return self.settings.weight / self.best_fitness - 1.0 if self.best_fitness > 0 else float("inf")
+
+    def to_toml(self, path: str | Path) -> Path:
+        """Write ``[best]``, ``[tuning]`` (the settings) and ``[[history]]``; returns the path."""
+        data = {"best": {**self.best, "fitness": self.best_fitness,
+                         "sliding_error": self.best_sliding_error},
+                "tuning": self.settings.to_dict(), "history": [asdict(r) for r in self.history]}
+        path = Path(path)
+        path.write_text(tomli_w.dumps(data), encoding="utf-8")
+        return path
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "TuningResult":
+        """Read a file written by :meth:`to_toml`."""
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+            best = {n: float(data["best"][n]) for n in VARIABLES}
+            history = [GenerationRecord(**r) for r in data.get("history", [])]
+            fitness = float(data["best"]["fitness"])
+        except (OSError, tomllib.TOMLDecodeError, KeyError, TypeError) as exc:
+            raise ConfigurationError(f"cannot read tuning result '{path}': {exc!r}") from None
+        settings = TuningSettings.from_dict(data.get("tuning", {}), where=f"{path} [tuning]")
+        return cls(settings, best, fitness, history)
+
+
+# -- checkpoints ---------------------------------------------------------------------
+def _module_attr(module: str, qualname: str) -> Any:
+    obj: Any = importlib.import_module(module)
+    for part in qualname.split("."):
+        obj = getattr(obj, part, None)
+    return obj
+
+
+class _Pickler(pickle.Pickler):
+    """Pickles pymoo's module-level functions wrapped by its ``default_random_state``
+    decorator (closures pickle cannot name) as references to their module attribute."""
+
+    def reducer_override(self, obj: Any) -> Any:
+        if isinstance(obj, types.FunctionType) and "<locals>" in obj.__qualname__:
+            for cell in obj.__closure__ or ():
+                inner = cell.cell_contents
+                if (isinstance(inner, types.FunctionType)
+                        and _module_attr(inner.__module__, inner.__qualname__) is obj):
+                    return _module_attr, (inner.__module__, inner.__qualname__)
+        return NotImplemented
+
+
+def save_checkpoint(path: str | Path, state: dict) -> Path:
+    """Pickle ``state`` to ``path`` atomically (temporary file, fsync, ``os.replace``)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "wb") as fh:
+        _Pickler(fh, protocol=pickle.HIGHEST_PROTOCOL).dump(state)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+    return path
+
+
+def load_checkpoint(path: str | Path) -> dict:
+    """Read a checkpoint written by :func:`run_tuning` (a pickle: trusted files only)."""
+    try:
+        with open(path, "rb") as fh:
+            state = pickle.load(fh)
+    except (OSError, pickle.UnpicklingError, EOFError, AttributeError) as exc:
+        raise ConfigurationError(f"cannot read tuning checkpoint '{path}': {exc!r}") from None
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        raise ConfigurationError(f"'{path}' is not a tuning checkpoint of format {CHECKPOINT_FORMAT}")
+    return state
+
+
+def _resumable(state: dict, settings: TuningSettings, path: Path) -> None:
+    saved, now = state["settings"], settings.search_key()
+    diff = sorted(k for k in set(saved) | set(now) if saved.get(k) != now.get(k))
+    if diff:
+        raise ConfigurationError(f"checkpoint '{path}' was written for other settings: "
+                                 + ", ".join(f"{k} = {saved.get(k)!r} (now {now.get(k)!r})" for k in diff))
+    if len(state["history"]) > settings.generations:
+        raise ConfigurationError(f"checkpoint '{path}' already holds {len(state['history'])} "
+                                 f"generations; generations = {settings.generations} must be >= that")
+
+
+# -- the GA --------------------------------------------------------------------------
+def _progress_line(rec: GenerationRecord, settings: TuningSettings) -> str:
+    extra = "".join(f", {n} = {rec.best[n]:.4g}" for n in settings.free_variables[1:])
+    return (f"generation {rec.generation}/{settings.generations}: best lambda_d = "
+            f"{rec.best['lambda_d']:.3f} rad/s{extra}, f = {rec.best_fitness:.6g}, "
+            f"mean f = {rec.mean_fitness:.4g}, {rec.failures} failed, {rec.seconds:.1f} s")
+
+
+def run_tuning(settings: TuningSettings, *, out_dir: str | Path | None = None, resume: bool = False,
+               fitness: Fitness | None = None,
+               progress: Callable[[str], None] | None = print) -> TuningResult:
+    r"""Run (or resume) the GA of Sec. 3.2 over the free variables of ``settings``.
+
+    Parameters
+    ----------
+    settings : TuningSettings
+    out_dir : path, optional
+        Folder of the default checkpoint (``tuning_checkpoint.pkl``) when
+        ``settings.checkpoint`` is not set; without either, no checkpoints are written.
+    resume : bool
+        Continue from the checkpoint if it exists (its search settings must equal these;
+        ``generations`` may grow). Without a checkpoint file the run starts afresh.
+    fitness : callable, optional
+        ``X (N, n_free) -> f (N,)``, one call per generation; default
+        :class:`RolloutFitness` (or :class:`DaskFitness` with ``settings.scheduler``).
+    progress : callable, optional
+        Receives one line per generation (generation, best design, fitness, time).
+    """
+    ckpt = Path(settings.checkpoint) if settings.checkpoint else (
+        Path(out_dir) / CHECKPOINT_NAME if out_dir is not None else None)
+    if resume and ckpt is None:
+        raise ConfigurationError("resume needs a checkpoint: set 'checkpoint' or an output folder")
+    state = load_checkpoint(ckpt) if resume and ckpt.exists() else None
+    if state is not None:
+        _resumable(state, settings, ckpt)
+    say = progress or (lambda _line: None)
+    owned = fitness is None
+    if owned:
+        fitness = DaskFitness(settings, settings.scheduler) if settings.scheduler else RolloutFitness(settings)
+    problem = _Problem(settings, fitness)
+    if state is None:
+        algorithm = GA(pop_size=settings.population, eliminate_duplicates=True)
+        algorithm.setup(problem, seed=settings.seed)
+        history: list[GenerationRecord] = []
+    else:
+        algorithm, history = state["algorithm"], list(state["history"])
+        algorithm.problem = problem
+        say(f"resumed from {ckpt} after generation {len(history)}")
+    try:
+        while len(history) < settings.generations:
+            t0 = time.perf_counter()
+            infill = algorithm.ask()
+            algorithm.evaluator.eval(problem, infill)
+            algorithm.tell(infills=infill)
+            f = -infill.get("F")[:, 0]
+            opt = algorithm.opt[0]
+            history.append(GenerationRecord(
+                generation=len(history) + 1, evaluations=int(algorithm.evaluator.n_eval),
+                best=settings.decode(opt.X), best_fitness=float(-opt.F[0]),
+                mean_fitness=float(f.mean()), failures=int(np.sum(f <= 0.0)),
+                seconds=time.perf_counter() - t0, x=infill.get("X").tolist(), f=f.tolist()))
+            if ckpt is not None:
+                save_checkpoint(ckpt, {"format": CHECKPOINT_FORMAT, "settings": settings.search_key(),
+                                       "algorithm": algorithm, "history": history})
+            say(_progress_line(history[-1], settings))
+    finally:
+        if owned and isinstance(fitness, DaskFitness):
+            fitness.close()
+    last = history[-1]
+    return TuningResult(settings, dict(last.best), last.best_fitness, history)
+
+
+# -- outputs -------------------------------------------------------------------------
+def plot_convergence(result: TuningResult, out_dir: str | Path, name: str = "tuning_convergence") -> Path:
+    """Best and mean fitness and best :math:`\\lambda_d` per generation, and every evaluated
+    individual's fitness against :math:`\\lambda_d`; PNG and SVG, returns the PNG path."""
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
+
+    from .figures import save
+
+    hist = result.history
+    gen = [r.generation for r in hist]
+    fig, (ax, ax_l) = plt.subplots(1, 2, figsize=(11, 4.2))
+    ax.plot(gen, [r.best_fitness for r in hist], "o-", color="C0", label="best f (elitist)")
+    ax.plot(gen, [r.mean_fitness for r in hist], "s--", color="C2", ms=4, label="mean f of the evaluated")
+    ax.set_xlabel("generation")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_ylabel(f"fitness f = W/(1+S_e), W = {result.settings.weight:g}")
+    ax.grid(alpha=0.3)
+    twin = ax.twinx()
+    twin.plot(gen, [r.best["lambda_d"] for r in hist], "^:", color="C3", label="best lambda_d")
+    twin.set_ylabel("best lambda_d (rad/s)", color="C3")
+    lines = ax.get_legend_handles_labels()
+    tl = twin.get_legend_handles_labels()
+    ax.legend(lines[0] + tl[0], lines[1] + tl[1], fontsize=8, loc="lower right")
+    ax.set_title("convergence (Eq. 20)", fontsize=10)
+    lam = np.concatenate([np.asarray(r.x)[:, 0] for r in hist])
+    fit = np.concatenate([np.asarray(r.f) for r in hist])
+    gens = np.concatenate([np.full(len(r.f), r.generation) for r in hist])
+    sc = ax_l.scatter(lam, fit, c=gens, cmap="viridis", s=18)
+    fig.colorbar(sc, ax=ax_l, label="generation", ticks=MaxNLocator(integer=True))
+    ax_l.plot(result.best["lambda_d"], result.best_fitness, "r*", ms=14,
+              label=f"best: lambda_d = {result.best['lambda_d']:.2f} rad/s")
+    for (label, value), style in zip(PAPER_LAMBDAS.items(), (":", "--")):
+        ax_l.axvline(value, color="gray", ls=style, label=f"{label}: {value:g} rad/s")
+    ax_l.set_xlim(*result.settings.lambda_d)
+    ax_l.set_xlabel("lambda_d (rad/s)")
+    ax_l.set_ylabel("fitness f")
+    ax_l.grid(alpha=0.3)
+    ax_l.legend(fontsize=8, loc="best")
+    ax_l.set_title(f"evaluated individuals ({result.settings.plant} plant, "
+                   f"{result.settings.duration:g} s reference)", fontsize=10)
+    return save(fig, Path(out_dir), name)
+
+
+def write_outputs(result: TuningResult, out_dir: str | Path) -> dict[str, Path]:
+    """``tuning.toml`` and the convergence plot (PNG, SVG) under ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    png = plot_convergence(result, out)
+    return {"toml": result.to_toml(out / "tuning.toml"), "png": png, "svg": png.with_suffix(".svg")}
+
+
+def reproduce_stage(platform: Any, nominal: Any, scenario: dict, reference: Any, out: str | Path,
+                    log: Callable[[str], None] | None = print) -> TuningResult:
+    """The tuning stage of ``stewart-dyn reproduce``: the scenario's ``[tuning]`` (GA) and
+    ``[design]`` (fixed eps_o, eps_s, beta) tables, the given nominal model and reference,
+    outputs (and checkpoint, resumed if present) under ``out``."""
+    t, d = scenario["tuning"], scenario["design"]
+    settings = TuningSettings(lambda_d=(t["lambda_min"], t["lambda_max"]), beta=d["beta"],
+                              eps_o=d["eps_o"], eps_s=d["eps_s"], population=t["population"],
+                              generations=t["generations"], seed=t["seed"],
+                              duration=float(reference.t[-1] - reference.t[0]),
+                              compensate_damping=d["compensate_damping"])
+    fitness = RolloutFitness(settings, platform=platform, nominal=nominal, reference=reference)
+    result = run_tuning(settings, out_dir=out, resume=True, fitness=fitness, progress=log)
+    write_outputs(result, out)
+    return result
+
+
+# -- command line --------------------------------------------------------------------
+def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    """The arguments of ``stewart-dyn tune`` (added to ``parser`` if given)."""
+    parser = parser or argparse.ArgumentParser(prog="stewart-dyn tune",
+                                               description="GA tuning of lambda_d (Eqs. 19-20)")
+    parser.add_argument("--config", default=None, help="TOML file with a [tuning] table")
+    parser.add_argument("--out", default="results", help="output folder (default: results)")
+    parser.add_argument("--resume", action="store_true", help="continue from the checkpoint")
+    parser.add_argument("--scheduler", default=None, help="dask scheduler address")
+    parser.add_argument("--generations", type=int, default=None, help="override the generations")
+    parser.add_argument("--population", type=int, default=None, help="override the population size")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``stewart-dyn tune``: run the GA, write ``tuning.toml`` and the convergence plot."""
+    args = build_parser().parse_args(argv)
+    try:
+        settings = TuningSettings.from_toml(args.config) if args.config else TuningSettings()
+        changes = {k: getattr(args, k) for k in ("generations", "population", "scheduler")
+                   if getattr(args, k) is not None}
+        settings = settings.with_changes(**changes)
+        result = run_tuning(settings, out_dir=args.out, resume=args.resume)
+        paths = write_outputs(result, args.out)
+    except StewartDynError as exc:
+        print(f"stewart-dyn tune: error: {exc}", file=sys.stderr)
+        return 2
+    best = ", ".join(f"{n} = {result.best[n]:.6g}" for n in settings.free_variables)
+    print(f"best {best}: f = {result.best_fitness:.6g} (S_e = {result.best_sliding_error:.6g} m/s); "
+          f"wrote {paths['toml']}, {paths['png']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,242 @@
+r"""The GA fitness of Sec. 3.2 (Eqs. 19-20), evaluated for a whole population at once.
+
+.. math::
+
+    S_e = \sum_{k=0}^{T-1} \sum_{j=1}^{6} |\hat s_j(t_k)| \quad (19), \qquad
+    f_{GA} = \frac{W}{1 + S_e} \quad (20)
+
+with :math:`\hat s_j` the estimated sliding function of leg ``j`` (Eq. 10, the SMCSPO
+diagnostic ``s_hat``, m/s) at every controller instant of the reference. :math:`S_e` is a
+plain sum over samples (not multiplied by :math:`\Delta t`), so it has units of m/s and
+grows with the reference length. A run that diverges, leaves the stroke, yields a
+non-finite :math:`S_e`, or whose gains are rejected by Eq. 18's design checks gets
+:math:`f = 0`, never an exception (a stopped run is frozen, so its :math:`S_e` alone
+would flatter it).
+
+:class:`RolloutFitness` evaluates every individual in one batched
+:class:`~stewart_dyn.simulate.ClosedLoop` call; :class:`DaskFitness` splits the population
+into chunks evaluated by the workers of a dask cluster (each worker builds and keeps its own
+``ClosedLoop``; the compiled library comes from the on-disk cache).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .control import RobustnessWarning, build_controller, gains_from_lambda
+from .control.design import Gains
+from .exceptions import ConfigurationError
+from .hydraulics import NominalCylinder
+from .nominal import NominalModel
+from .platform import Platform
+from .simulate import ClosedLoop
+from .split import linear_split
+from .symbolic import build_symbolic_model
+from .trajectory import LegReference, paper_roll_translation
+from .tuning_settings import TuningSettings, plant_config
+
+#: Status codes of an evaluation: the plant's (:data:`stewart_dyn.plant.STATUS`) and ours.
+STATUS = {0: "ok", 1: "diverged", 2: "stroke exceeded", 3: "non-finite S_e", 4: "invalid gains"}
+NON_FINITE, INVALID_GAINS = 3, 4
+#: Trajectories per compiled call of the rollout (chunks sent to dask are multiples of it).
+BLOCK = 8
+
+
+def sliding_error(s_hat: np.ndarray) -> np.ndarray:
+    r"""Eq. 19: :math:`S_e = \sum_k \sum_j |\hat s_j(t_k)|` (m/s) of each trajectory.
+
+    ``s_hat`` has shape ``(N, T, 6)`` (or ``(T, 6)``); returns ``(N,)`` (or a scalar array).
+    """
+    return np.abs(np.asarray(s_hat, dtype=float)).sum(axis=(-2, -1))
+
+
+def fitness_values(s_hat: np.ndarray, status: np.ndarray, weight: float = 1.0) -> np.ndarray:
+    r"""Eq. 20: :math:`f = W/(1 + S_e)`, and 0 where ``status != 0`` or :math:`S_e` is not finite.
+
+    Parameters
+    ----------
+    s_hat : ndarray (N, T, 6)
+        Estimated sliding functions (m/s).
+    status : ndarray (N,)
+        Rollout status codes (0 = ran to the end).
+    weight : float
+        :math:`W` (> 0).
+    """
+    se = sliding_error(s_hat)
+    ok = (np.asarray(status) == 0) & np.isfinite(se)
+    with np.errstate(invalid="ignore", over="ignore"):
+        return np.where(ok, weight / (1.0 + np.where(ok, se, 0.0)), 0.0)
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Fitness ``(N,)`` (Eq. 20), sliding error ``(N,)`` (Eq. 19, m/s; ``nan`` when not run)
+    and status ``(N,)`` (:data:`STATUS`) of ``N`` individuals."""
+
+    fitness: np.ndarray
+    sliding_error: np.ndarray
+    status: np.ndarray
+
+    @classmethod
+    def concatenate(cls, parts: list["Evaluation"]) -> "Evaluation":
+        return cls(*(np.concatenate([getattr(p, k) for p in parts])
+                     for k in ("fitness", "sliding_error", "status")))
+
+
+def default_nominal(platform: Platform, sym: Any, kind: str) -> NominalModel:
+    """The Eq. 25 nominal model of the plant ``kind`` (the cylinders' Eq. 23 parameters)."""
+    config = plant_config(kind)
+    cylinder = (config.cylinder if kind == "simulation"
+                else NominalCylinder.from_servo(config.hydraulics, basis="velocity"))
+    return linear_split(platform, sym, cylinder).nominal
+
+
+class RolloutFitness:
+    r"""Eqs. 19-20 of a population from one batched closed-loop run of the SMCSPO.
+
+    Parameters
+    ----------
+    settings : TuningSettings
+        Plant, fixed/free variables, reference duration, :math:`W`, seed.
+    platform : Platform, optional
+        Default: the packaged URDF.
+    nominal : NominalModel, optional
+        Nominal model of the decoupling (Eqs. 4-5, 25). Default: ``settings.identification``
+        if given, else the Eq. 25 split of the plant's cylinders.
+    reference : LegReference, optional
+        One trajectory to track; default: the Fig. 6 motion of ``settings.duration`` s.
+    loop : ClosedLoop, optional
+        A rollout built before for the same plant kind (it is reused; gains are inputs).
+
+    Notes
+    -----
+    Eq. 18 designs with the default boundary layers violate :math:`K \ge k_1^2/\varepsilon_o`;
+    the resulting :class:`~stewart_dyn.control.RobustnessWarning` is silenced here (the GA
+    judges the closed loop by its fitness).
+    """
+
+    def __init__(self, settings: TuningSettings, *, platform: Platform | None = None,
+                 nominal: NominalModel | None = None, reference: LegReference | None = None,
+                 loop: ClosedLoop | None = None) -> None:
+        self.settings = settings
+        self.config = plant_config(settings.plant)
+        self.platform = platform or (loop.platform if loop is not None else Platform.from_urdf())
+        if nominal is None and settings.identification is not None:
+            from .identification import load_identification
+            nominal = load_identification(settings.identification, allow_flagged=True).nominal
+        if nominal is None:
+            sym = loop.sym if loop is not None else build_symbolic_model(self.platform)
+            nominal = default_nominal(self.platform, sym, settings.plant)
+        self.nominal = nominal
+        if loop is None:
+            middle = [0.5 * (lo + hi) for lo, hi in zip(*settings.bounds)]
+            controller = build_controller("smcspo", self.gains(settings.decode(middle)))
+            loop = ClosedLoop(self.platform, self.config, controller, block=BLOCK)
+        self.loop = loop
+        self.reference = reference if reference is not None else paper_roll_translation(
+            self.platform, duration=settings.duration, dt=self.config.control_dt)
+
+    def gains(self, values: dict[str, float]) -> Gains:
+        """Eq. 18 gains of one individual (``values``: lambda_d, beta, eps_o, eps_s)."""
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RobustnessWarning)
+            return gains_from_lambda(values["lambda_d"], values["eps_o"], values["eps_s"],
+                                     values["beta"], self.nominal, dt=self.config.control_dt,
+                                     compensate_damping=self.settings.compensate_damping)
+
+    def evaluate(self, X: np.ndarray) -> Evaluation:
+        """Fitness, :math:`S_e` and status of the individuals ``X`` (N, n_free)."""
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        n = len(X)
+        status = np.zeros(n, dtype=int)
+        fit, se = np.zeros(n), np.full(n, math.nan)
+        params, valid = [], []
+        for k, x in enumerate(X):
+            try:
+                params.append(self.gains(self.settings.decode(x)).param_vector())
+                valid.append(k)
+            except ConfigurationError:
+                status[k] = INVALID_GAINS
+        if valid:
+            res = self.loop.run(LegReference.concatenate([self.reference] * len(valid)),
+                                params=np.stack(params), seed=self.settings.seed)
+            s_hat = res.diag["s_hat"]
+            se[valid] = sliding_error(s_hat)
+            fit[valid] = fitness_values(s_hat, res.status, self.settings.weight)
+            status[valid] = np.where((res.status == 0) & ~np.isfinite(se[valid]), NON_FINITE, res.status)
+        return Evaluation(fit, se, status)
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        return self.evaluate(X).fitness
+
+
+def split_population(n: int, workers: int, block: int = BLOCK) -> list[slice]:
+    """Contiguous chunks of ``n`` individuals, one per worker at most, each a multiple of
+    ``block`` (but the last) so that no compiled call runs padding it could avoid."""
+    per = -(-n // max(1, workers))
+    per = -(-per // block) * block
+    return [slice(a, min(a + per, n)) for a in range(0, n, per)]
+
+
+_WORKER_LOOPS: dict[str, ClosedLoop] = {}
+
+
+def worker_evaluate(payload: tuple[dict, NominalModel | None, LegReference | None],
+                    X: np.ndarray) -> Evaluation:
+    """Evaluate a chunk on a dask worker; the worker's ``ClosedLoop`` is built once per
+    plant kind and kept for later calls."""
+    settings = TuningSettings.from_dict(payload[0])
+    fitness = RolloutFitness(settings, nominal=payload[1], reference=payload[2],
+                             loop=_WORKER_LOOPS.get(settings.plant))
+    _WORKER_LOOPS[settings.plant] = fitness.loop
+    return fitness.evaluate(X)
+
+
+class DaskFitness:
+    """:class:`RolloutFitness` of a population split over the workers of a dask cluster.
+
+    Parameters
+    ----------
+    settings : TuningSettings
+    address : str
+        Scheduler address, e.g. ``tcp://127.0.0.1:8786``.
+    nominal, reference : optional
+        As for :class:`RolloutFitness` (sent to the workers once).
+
+    Raises
+    ------
+    ConfigurationError
+        dask.distributed missing, or the scheduler cannot be reached.
+    """
+
+    def __init__(self, settings: TuningSettings, address: str, *, nominal: NominalModel | None = None,
+                 reference: LegReference | None = None) -> None:
+        try:
+            from distributed import Client
+        except ImportError:
+            raise ConfigurationError(f"scheduler = {address!r} needs dask.distributed: "
+                                     "pip install 'stewart-dyn[distributed]'") from None
+        try:
+            self.client = Client(address, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            raise ConfigurationError(f"cannot reach the dask scheduler {address!r}: {exc}") from None
+        payload = (settings.to_dict(), nominal, reference)
+        self._payload = self.client.scatter([payload], broadcast=True)[0]
+
+    def evaluate(self, X: np.ndarray) -> Evaluation:
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        workers = len(self.client.scheduler_info()["workers"])
+        chunks = [X[s] for s in split_population(len(X), workers)]
+        futures = self.client.map(worker_evaluate, [self._payload] * len(chunks), chunks, pure=False)
+        return Evaluation.concatenate(self.client.gather(futures))
+
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        return self.evaluate(X).fitness
+
+    def close(self) -> None:
+        self.client.close()
