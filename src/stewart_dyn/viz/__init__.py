@@ -9,10 +9,11 @@
 from .recording import DEFAULT_FPS, OfflineWindow, record_animation
 from .scene import ROOT, PlatformScene, VisualShape, resample, set_camera
 from .viewer import (add_animate_arguments, add_view_arguments, demo_poses, load_poses, main, main_animate,
-                     rollout_poses, run_animate, run_view, view, write_results_animation)
+                     rollout_poses, run_animate, run_view, stop_server, view, write_results_animation)
 
 __all__ = [
     "DEFAULT_FPS", "OfflineWindow", "record_animation", "ROOT", "PlatformScene", "VisualShape", "resample",
     "set_camera", "add_animate_arguments", "add_view_arguments", "demo_poses", "load_poses", "main",
-    "main_animate", "rollout_poses", "run_animate", "run_view", "view", "write_results_animation",
+    "main_animate", "rollout_poses", "run_animate", "run_view", "stop_server", "view",
+    "write_results_animation",
 ]

@@ -1,23 +1,25 @@
 r"""The platform as a meshcat scene: the URDF's visual geometry placed by Pinocchio.
 
 The shapes and colours come from the URDF's ``<visual>`` elements, read by Pinocchio's
-``buildGeomFromUrdf(model, path, GeometryType.VISUAL)`` (coal primitives); their
-placements for a pose :math:`q` come from forward kinematics on the closed-loop tree
-configuration :math:`\theta = [q; \phi(q)]` of :func:`stewart_dyn.dynamics.tree_configuration`.
+``buildGeomFromUrdf(model, path, GeometryType.VISUAL)``: boxes, cylinders, spheres and
+STL/OBJ/DAE meshes. Their placements for a pose :math:`q` come from forward kinematics
+on the closed-loop tree configuration :math:`\theta = [q; \phi(q)]` of
+:func:`stewart_dyn.dynamics.tree_configuration`.
 
 Scene layout (below the visualizer's root ``/meshcat``)::
 
     /stewart_platform/<geometry name>          transform = Pinocchio's oMg (world placement)
-    /stewart_platform/<geometry name>/shape    fixed meshcat-to-URDF shape transform + object
+    /stewart_platform/<geometry name>/shape    fixed shape transform + meshcat object
 
 Geometry names are Pinocchio's, ``<link>_<k>`` (``base_link_0``, ``leg3_rod_0``, ...).
-The ``shape`` child absorbs the one convention difference: three.js cylinders run along
-their y axis, URDF (coal) cylinders along z.
+The ``shape`` transform absorbs the convention differences: three.js cylinders run along
+their y axis, URDF (coal) cylinders along z; meshes carry their URDF scale.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import meshcat
 import meshcat.geometry as mg
@@ -32,6 +34,8 @@ from ..platform import Platform
 
 #: Scene node that holds the platform's shapes.
 ROOT = "stewart_platform"
+#: meshcat loaders of the mesh file formats the viewer draws.
+MESH_LOADERS = {".stl": mg.StlMeshGeometry, ".obj": mg.ObjMeshGeometry, ".dae": mg.DaeMeshGeometry}
 #: Root of every meshcat.Visualizer's paths.
 _VISUALIZER_ROOT = ("meshcat",)
 #: Rotation taking a three.js cylinder (axis y) onto a URDF cylinder (axis z): Rx(+pi/2).
@@ -51,13 +55,16 @@ class VisualShape:
     link : str
         URDF link the visual belongs to.
     kind : str
-        ``"box"``, ``"cylinder"`` or ``"sphere"``.
+        ``"box"``, ``"cylinder"``, ``"sphere"`` or ``"mesh"``.
     size : tuple of float
-        Box edge lengths (sx, sy, sz), cylinder (radius, length) or sphere (radius,), m.
+        Box edge lengths (sx, sy, sz), cylinder (radius, length) or sphere (radius,), m;
+        for a mesh its scale factors (sx, sy, sz).
     rgba : ndarray (4,)
         Colour and opacity of the URDF material, each in [0, 1].
     fixed : bool
         True if the visual is attached to the base (never moves).
+    mesh_path : str
+        Mesh file (STL, OBJ or DAE) of a ``"mesh"`` shape, else empty.
     """
 
     name: str
@@ -66,6 +73,7 @@ class VisualShape:
     size: tuple
     rgba: np.ndarray
     fixed: bool
+    mesh_path: str = ""
 
     def meshcat_geometry(self) -> mg.Geometry:
         """The meshcat geometry of the shape (before the :data:`CYLINDER_TO_Z` turn)."""
@@ -73,6 +81,8 @@ class VisualShape:
             return mg.Box(list(self.size))
         if self.kind == "cylinder":
             return mg.Cylinder(height=self.size[1], radius=self.size[0])
+        if self.kind == "mesh":
+            return MESH_LOADERS[Path(self.mesh_path).suffix.lower()].from_file(self.mesh_path)
         return mg.Sphere(self.size[0])
 
     def meshcat_material(self) -> mg.Material:
@@ -83,7 +93,9 @@ class VisualShape:
 
     def shape_transform(self) -> np.ndarray:
         """Transform (4, 4) from the shape's URDF frame to its meshcat object."""
-        return CYLINDER_TO_Z if self.kind == "cylinder" else np.eye(4)
+        if self.kind == "cylinder":
+            return CYLINDER_TO_Z
+        return np.diag([*self.size, 1.0]) if self.kind == "mesh" else np.eye(4)
 
 
 def _visual_shape(model: pin.Model, obj: pin.GeometryObject, path: str) -> VisualShape:
@@ -95,12 +107,14 @@ def _visual_shape(model: pin.Model, obj: pin.GeometryObject, path: str) -> Visua
         size = (float(geom.radius), 2.0 * float(geom.halfLength))
     elif kind == "Sphere":
         size = (float(geom.radius),)
+    elif Path(obj.meshPath).suffix.lower() in MESH_LOADERS:
+        kind, size = "mesh", tuple(float(s) for s in obj.meshScale)
     else:
-        raise ModelError(f"{path}: visual '{obj.name}' is a {kind}; the viewer draws boxes, "
-                         "cylinders and spheres only")
+        raise ModelError(f"{path}: visual '{obj.name}' is a {kind} ({obj.meshPath or 'no file'}); "
+                         f"the viewer draws boxes, cylinders, spheres and {'/'.join(MESH_LOADERS)} meshes")
     return VisualShape(name=obj.name, link=model.frames[obj.parentFrame].name, kind=kind.lower(),
                        size=size, rgba=np.array(obj.meshColor, dtype=float),
-                       fixed=obj.parentJoint == 0)
+                       fixed=obj.parentJoint == 0, mesh_path=obj.meshPath if kind == "mesh" else "")
 
 
 def as_pose_trajectory(t: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -149,14 +163,19 @@ class PlatformScene:
     Raises
     ------
     ModelError
-        The URDF has no visuals, or a visual that is not a box, cylinder or sphere.
+        The URDF has no visuals, a visual that is not a box, cylinder, sphere or
+        STL/OBJ/DAE mesh, or a mesh file that cannot be read.
     """
 
     def __init__(self, platform: Platform, root: str = ROOT) -> None:
         self.platform = platform
         self.root = root
         path = str(platform.urdf_path)
-        self.geometry = pin.buildGeomFromUrdf(platform.model, path, pin.GeometryType.VISUAL)
+        try:
+            self.geometry = pin.buildGeomFromUrdf(platform.model, path, pin.GeometryType.VISUAL,
+                                                  package_dirs=[str(Path(path).parent)])
+        except (ValueError, RuntimeError) as exc:  # e.g. a mesh file that cannot be found
+            raise ModelError(f"{path}: could not read the visual geometry: {exc}") from exc
         if self.geometry.ngeoms == 0:
             raise ModelError(f"{path}: no <visual> elements to draw")
         self.shapes = tuple(_visual_shape(platform.model, obj, path)

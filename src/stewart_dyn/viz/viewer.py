@@ -170,7 +170,7 @@ def run_view(args: argparse.Namespace) -> int:
     platform = Platform.from_urdf(args.urdf)
     motion = _poses_from_args(args, platform)
     t, q = motion if motion is not None else (None, None)
-    view(platform, q, t, open_browser=args.open, fps=args.fps, repetitions=args.repetitions)
+    vis = view(platform, q, t, open_browser=args.open, fps=args.fps, repetitions=args.repetitions)
     deadline = np.inf if args.seconds is None else time.monotonic() + args.seconds
     print("serving; press Ctrl+C to stop" if args.seconds is None else f"serving for {args.seconds:g} s",
           flush=True)
@@ -179,7 +179,17 @@ def run_view(args: argparse.Namespace) -> int:
             time.sleep(min(0.2, max(0.0, deadline - time.monotonic())))
     except KeyboardInterrupt:
         pass
+    finally:
+        stop_server(vis)
     return 0
+
+
+def stop_server(vis: meshcat.Visualizer) -> None:
+    """Stop the meshcat server that ``vis`` started (nothing if it connected to one)."""
+    proc = getattr(vis.window, "server_proc", None)
+    if proc is not None and proc.poll() is None:
+        proc.kill()
+        proc.wait()
 
 
 def write_results_animation(out_dir: str | Path, platform: Platform | None = None, rollout=None,
