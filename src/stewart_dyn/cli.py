@@ -43,6 +43,15 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_view(args: argparse.Namespace) -> int:
+    try:
+        from .viz.viewer import run_view
+    except ImportError as exc:
+        print(f"stewart-dyn view needs meshcat: pip install 'stewart-dyn[viz]' ({exc})", file=sys.stderr)
+        return 2
+    return run_view(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="stewart-dyn", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -54,6 +63,13 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--config", default=None, help="TOML scenario (default: the packaged paper.toml)")
     rp.add_argument("--skip-tuning", action="store_true", help="do not run the GA")
     rp.set_defaults(func=_cmd_reproduce)
+    vw = sub.add_parser("view", help="live meshcat viewer of the platform (optionally a motion)")
+    try:
+        from .viz.viewer import add_view_arguments
+        add_view_arguments(vw)
+    except ImportError:  # meshcat not installed: the command explains itself when run
+        pass
+    vw.set_defaults(func=_cmd_view)
     sp = sub.add_parser("split", help="print the Eq. 25 nominal split as a Table 1-like table")
     sp.add_argument("--urdf", default=None, help="URDF file (default: the packaged model)")
     sp.add_argument("--gain", type=float, default=None,

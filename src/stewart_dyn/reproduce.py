@@ -43,7 +43,7 @@ def identify_stage(plat, sym, scenario: dict, out: Path, log=print):
     pid = identify_platform(factory, idn["kp"], spool_constants(cfg), design=design, ramp_speed=ramp,
                             options=FitOptions(loop="sampled"), system="simulation plant",
                             notes="stewart-dyn reproduce", progress=log)
-    files = write_outputs(pid, out / "identification", reference=reference, plots=True)
+    files = write_outputs(pid, out / "identification", reference=reference, plots=True, progress=log)
     shutil.copy(files["toml"], out / "identification.toml")
     return load_identification(out / "identification.toml", allow_flagged=True), split
 
