@@ -207,6 +207,8 @@ class DaskFitness:
         Scheduler address, e.g. ``tcp://127.0.0.1:8786``.
     nominal, reference : optional
         As for :class:`RolloutFitness` (sent to the workers once).
+    timeout : float
+        Seconds to wait for the scheduler.
 
     Raises
     ------
@@ -215,14 +217,14 @@ class DaskFitness:
     """
 
     def __init__(self, settings: TuningSettings, address: str, *, nominal: NominalModel | None = None,
-                 reference: LegReference | None = None) -> None:
+                 reference: LegReference | None = None, timeout: float = 20.0) -> None:
         try:
             from distributed import Client
         except ImportError:
             raise ConfigurationError(f"scheduler = {address!r} needs dask.distributed: "
                                      "pip install 'stewart-dyn[distributed]'") from None
         try:
-            self.client = Client(address, timeout="20s")
+            self.client = Client(address, timeout=f"{timeout}s")
         except (OSError, TimeoutError) as exc:
             raise ConfigurationError(f"cannot reach the dask scheduler {address!r}: {exc}") from None
         payload = (settings.to_dict(), nominal, reference)
