@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from stewart_dyn.exceptions import ConfigurationError
+from stewart_dyn.trajectory import paper_roll_translation
 from stewart_dyn.tuning import (CHECKPOINT_NAME, STATUS, DaskFitness, GenerationRecord, RolloutFitness,
                                 TuningResult, TuningSettings, fitness_values, load_checkpoint, main,
                                 run_tuning, sliding_error, split_population, write_outputs)
@@ -128,6 +129,7 @@ def test_resume_after_a_kill_gives_the_uninterrupted_result(rollout, straight, t
             raise KeyboardInterrupt("killed")
         return rollout(X)
 
+    dies_in_generation_3.fingerprint = rollout.fingerprint       # the same fitness, as a resumed run checks
     with pytest.raises(KeyboardInterrupt):
         run_tuning(FAST, out_dir=tmp_path, fitness=dies_in_generation_3, progress=None)
     assert len(load_checkpoint(tmp_path / CHECKPOINT_NAME)["history"]) == 2
@@ -137,6 +139,9 @@ def test_resume_after_a_kill_gives_the_uninterrupted_result(rollout, straight, t
     assert lines[0].startswith("resumed from") and len(lines) == 3
     assert resumed.best == straight.best and resumed.best_fitness == straight.best_fitness
     assert comparable(resumed) == comparable(straight)
+    other = RolloutFitness(FAST, loop=rollout.loop, reference=paper_roll_translation(rollout.platform, 1.5))
+    with pytest.raises(ConfigurationError, match="another fitness"):
+        run_tuning(FAST.with_changes(generations=5), out_dir=tmp_path, resume=True, fitness=other)
 
 
 def test_resume_extends_a_finished_run_and_checks_settings(tmp_path):
@@ -283,3 +288,21 @@ def test_sigkill_and_resume_from_the_command_line(straight, tmp_path):
     assert subprocess.run(argv + ["--resume"], capture_output=True).returncode == 0
     resumed = TuningResult.from_toml(Path(tmp_path) / "tuning.toml")
     assert resumed.best == straight.best and comparable(resumed) == comparable(straight)
+
+
+def test_reproduce_stage_resumes_compatible_checkpoints_only(rollout, tmp_path):
+    from stewart_dyn.config import load_scenario
+    from stewart_dyn.tuning import reproduce_stage
+    scenario = load_scenario()
+    scenario["tuning"].update(generations=1, population=8)
+    lines = []
+    args = (rollout.platform, rollout.nominal, scenario, rollout.reference, tmp_path)
+    first = reproduce_stage(*args, log=lines.append)
+    assert first.settings.lambda_d == (scenario["tuning"]["lambda_min"], scenario["tuning"]["lambda_max"])
+    assert first.settings.eps_o == scenario["design"]["eps_o"] and (tmp_path / "tuning.toml").exists()
+    scenario["tuning"]["generations"] = 2
+    second = reproduce_stage(*args, log=lines.append)
+    assert second.history[0] == first.history[0] and any(x.startswith("resumed from") for x in lines)
+    scenario["tuning"]["lambda_max"] = 30.0
+    third = reproduce_stage(*args, log=lines.append)
+    assert "starting afresh" in lines[-3] and third.best["lambda_d"] <= 30.0

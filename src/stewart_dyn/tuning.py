@@ -45,7 +45,7 @@ from .tuning_settings import VARIABLES, TuningSettings
 
 __all__ = ["STATUS", "DaskFitness", "Evaluation", "GenerationRecord", "RolloutFitness",
            "TuningResult", "TuningSettings", "fitness_values", "load_checkpoint", "main",
-           "plot_convergence", "reproduce_stage", "run_tuning", "save_checkpoint",
+           "plot_convergence", "reproduce_stage", "resume_conflict", "run_tuning", "save_checkpoint",
            "sliding_error", "split_population", "write_outputs"]
 
 CHECKPOINT_NAME = "tuning_checkpoint.pkl"
@@ -173,15 +173,20 @@ def load_checkpoint(path: str | Path) -> dict:
     return state
 
 
-def _resumable(state: dict, settings: TuningSettings, path: Path) -> None:
+def resume_conflict(state: dict, settings: TuningSettings, fitness_key: str | None) -> str | None:
+    """Why the checkpoint ``state`` cannot continue with ``settings`` and a fitness whose
+    fingerprint is ``fitness_key``; ``None`` if it can (only ``generations`` may grow)."""
     saved, now = state["settings"], settings.search_key()
     diff = sorted(k for k in set(saved) | set(now) if saved.get(k) != now.get(k))
     if diff:
-        raise ConfigurationError(f"checkpoint '{path}' was written for other settings: "
-                                 + ", ".join(f"{k} = {saved.get(k)!r} (now {now.get(k)!r})" for k in diff))
+        return "was written for other settings: " + ", ".join(
+            f"{k} = {saved.get(k)!r} (now {now.get(k)!r})" for k in diff)
+    if state["fitness"] != fitness_key:
+        return "was written for another fitness (nominal model, reference or plant differ)"
     if len(state["history"]) > settings.generations:
-        raise ConfigurationError(f"checkpoint '{path}' already holds {len(state['history'])} "
-                                 f"generations; generations = {settings.generations} must be >= that")
+        return (f"already holds {len(state['history'])} generations; generations = "
+                f"{settings.generations} must be >= that")
+    return None
 
 
 # -- the GA --------------------------------------------------------------------------
@@ -204,10 +209,12 @@ def run_tuning(settings: TuningSettings, *, out_dir: str | Path | None = None, r
         Folder of the default checkpoint (``tuning_checkpoint.pkl``) when
         ``settings.checkpoint`` is not set; without either, no checkpoints are written.
     resume : bool
-        Continue from the checkpoint if it exists (its search settings must equal these;
-        ``generations`` may grow). Without a checkpoint file the run starts afresh.
+        Continue from the checkpoint if it exists (its search settings and fitness
+        fingerprint must equal these; ``generations`` may grow). Without a checkpoint file,
+        or without ``resume``, the run starts afresh and replaces the checkpoint.
     fitness : callable, optional
-        ``X (N, n_free) -> f (N,)``, one call per generation; default
+        ``X (N, n_free) -> f (N,)``, one call per generation (its ``fingerprint``
+        attribute, if any, is checked on resume); default
         :class:`RolloutFitness` (or :class:`DaskFitness` with ``settings.scheduler``).
     progress : callable, optional
         Receives one line per generation (generation, best design, fitness, time).
@@ -216,13 +223,24 @@ def run_tuning(settings: TuningSettings, *, out_dir: str | Path | None = None, r
         Path(out_dir) / CHECKPOINT_NAME if out_dir is not None else None)
     if resume and ckpt is None:
         raise ConfigurationError("resume needs a checkpoint: set 'checkpoint' or an output folder")
-    state = load_checkpoint(ckpt) if resume and ckpt.exists() else None
-    if state is not None:
-        _resumable(state, settings, ckpt)
-    say = progress or (lambda _line: None)
     owned = fitness is None
     if owned:
         fitness = DaskFitness(settings, settings.scheduler) if settings.scheduler else RolloutFitness(settings)
+    try:
+        return _run(settings, fitness, ckpt, resume, progress or (lambda _line: None))
+    finally:
+        if owned and isinstance(fitness, DaskFitness):
+            fitness.close()
+
+
+def _run(settings: TuningSettings, fitness: Fitness, ckpt: Path | None, resume: bool,
+         say: Callable[[str], None]) -> TuningResult:
+    """The generation loop of :func:`run_tuning` (ask, one batch evaluation, tell, checkpoint)."""
+    key = getattr(fitness, "fingerprint", None)
+    state = load_checkpoint(ckpt) if resume and ckpt.exists() else None
+    conflict = resume_conflict(state, settings, key) if state is not None else None
+    if conflict:
+        raise ConfigurationError(f"checkpoint '{ckpt}' {conflict}")
     problem = _Problem(settings, fitness)
     if state is None:
         algorithm = GA(pop_size=settings.population, eliminate_duplicates=True)
@@ -232,26 +250,22 @@ def run_tuning(settings: TuningSettings, *, out_dir: str | Path | None = None, r
         algorithm, history = state["algorithm"], list(state["history"])
         algorithm.problem = problem
         say(f"resumed from {ckpt} after generation {len(history)}")
-    try:
-        while len(history) < settings.generations:
-            t0 = time.perf_counter()
-            infill = algorithm.ask()
-            algorithm.evaluator.eval(problem, infill)
-            algorithm.tell(infills=infill)
-            f = -infill.get("F")[:, 0]
-            opt = algorithm.opt[0]
-            history.append(GenerationRecord(
-                generation=len(history) + 1, evaluations=int(algorithm.evaluator.n_eval),
-                best=settings.decode(opt.X), best_fitness=float(-opt.F[0]),
-                mean_fitness=float(f.mean()), failures=int(np.sum(f <= 0.0)),
-                seconds=time.perf_counter() - t0, x=infill.get("X").tolist(), f=f.tolist()))
-            if ckpt is not None:
-                save_checkpoint(ckpt, {"format": CHECKPOINT_FORMAT, "settings": settings.search_key(),
-                                       "algorithm": algorithm, "history": history})
-            say(_progress_line(history[-1], settings))
-    finally:
-        if owned and isinstance(fitness, DaskFitness):
-            fitness.close()
+    while len(history) < settings.generations:
+        t0 = time.perf_counter()
+        infill = algorithm.ask()
+        algorithm.evaluator.eval(problem, infill)
+        algorithm.tell(infills=infill)
+        f = -infill.get("F")[:, 0]
+        opt = algorithm.opt[0]
+        history.append(GenerationRecord(
+            generation=len(history) + 1, evaluations=int(algorithm.evaluator.n_eval),
+            best=settings.decode(opt.X), best_fitness=float(-opt.F[0]),
+            mean_fitness=float(f.mean()), failures=int(np.sum(f <= 0.0)),
+            seconds=time.perf_counter() - t0, x=infill.get("X").tolist(), f=f.tolist()))
+        if ckpt is not None:
+            save_checkpoint(ckpt, {"format": CHECKPOINT_FORMAT, "settings": settings.search_key(),
+                                   "fitness": key, "algorithm": algorithm, "history": history})
+        say(_progress_line(history[-1], settings))
     last = history[-1]
     return TuningResult(settings, dict(last.best), last.best_fitness, history)
 
@@ -312,7 +326,7 @@ def reproduce_stage(platform: Any, nominal: Any, scenario: dict, reference: Any,
                     log: Callable[[str], None] | None = print) -> TuningResult:
     """The tuning stage of ``stewart-dyn reproduce``: the scenario's ``[tuning]`` (GA) and
     ``[design]`` (fixed eps_o, eps_s, beta) tables, the given nominal model and reference,
-    outputs (and checkpoint, resumed if present) under ``out``."""
+    outputs and checkpoint under ``out`` (a compatible checkpoint is resumed)."""
     t, d = scenario["tuning"], scenario["design"]
     settings = TuningSettings(lambda_d=(t["lambda_min"], t["lambda_max"]), beta=d["beta"],
                               eps_o=d["eps_o"], eps_s=d["eps_s"], population=t["population"],
@@ -320,7 +334,11 @@ def reproduce_stage(platform: Any, nominal: Any, scenario: dict, reference: Any,
                               duration=float(reference.t[-1] - reference.t[0]),
                               compensate_damping=d["compensate_damping"])
     fitness = RolloutFitness(settings, platform=platform, nominal=nominal, reference=reference)
-    result = run_tuning(settings, out_dir=out, resume=True, fitness=fitness, progress=log)
+    ckpt = Path(out) / CHECKPOINT_NAME
+    conflict = resume_conflict(load_checkpoint(ckpt), settings, fitness.fingerprint) if ckpt.exists() else None
+    if conflict and log:
+        log(f"checkpoint {ckpt} {conflict}: starting afresh")
+    result = run_tuning(settings, out_dir=out, resume=not conflict, fitness=fitness, progress=log)
     write_outputs(result, out)
     return result
 

@@ -21,6 +21,7 @@ into chunks evaluated by the workers of a dask cluster (each worker builds and k
 
 from __future__ import annotations
 
+import hashlib
 import math
 import warnings
 from dataclasses import dataclass
@@ -96,6 +97,35 @@ def default_nominal(platform: Platform, sym: Any, kind: str) -> NominalModel:
     return linear_split(platform, sym, cylinder).nominal
 
 
+def problem_inputs(settings: TuningSettings, platform: Platform, nominal: NominalModel | None = None,
+                   reference: LegReference | None = None, sym: Any = None
+                   ) -> tuple[NominalModel, LegReference]:
+    """The nominal model and the reference of the fitness, defaults filled in.
+
+    Nominal: ``settings.identification`` if given, else :func:`default_nominal`; reference:
+    the Fig. 6 motion of ``settings.duration`` s at the controller rate.
+    """
+    if nominal is None and settings.identification is not None:
+        from .identification import load_identification
+        nominal = load_identification(settings.identification, allow_flagged=True).nominal
+    if nominal is None:
+        nominal = default_nominal(platform, sym if sym is not None else build_symbolic_model(platform),
+                                  settings.plant)
+    if reference is None:
+        reference = paper_roll_translation(platform, duration=settings.duration,
+                                           dt=plant_config(settings.plant).control_dt)
+    return nominal, reference
+
+
+def fingerprint(settings: TuningSettings, nominal: NominalModel, reference: LegReference) -> str:
+    """Hash of what the fitness depends on besides the settings' fields: the nominal tables,
+    the reference arrays and the plant (a resumed run must see the same)."""
+    h = hashlib.sha256(settings.plant.encode())
+    for arr in (nominal.m_tl, nominal.c_tl, nominal.k_sv, reference.t, reference.stacked()):
+        h.update(np.ascontiguousarray(arr, dtype=float).tobytes())
+    return h.hexdigest()[:20]
+
+
 class RolloutFitness:
     r"""Eqs. 19-20 of a population from one batched closed-loop run of the SMCSPO.
 
@@ -104,12 +134,10 @@ class RolloutFitness:
     settings : TuningSettings
         Plant, fixed/free variables, reference duration, :math:`W`, seed.
     platform : Platform, optional
-        Default: the packaged URDF.
-    nominal : NominalModel, optional
-        Nominal model of the decoupling (Eqs. 4-5, 25). Default: ``settings.identification``
-        if given, else the Eq. 25 split of the plant's cylinders.
-    reference : LegReference, optional
-        One trajectory to track; default: the Fig. 6 motion of ``settings.duration`` s.
+        Default: the packaged URDF (or the one of ``loop``).
+    nominal, reference : optional
+        Nominal model of the decoupling (Eqs. 4-5, 25) and the one trajectory to track
+        (defaults: :func:`problem_inputs`).
     loop : ClosedLoop, optional
         A rollout built before for the same plant kind (it is reused; gains are inputs).
 
@@ -117,7 +145,9 @@ class RolloutFitness:
     -----
     Eq. 18 designs with the default boundary layers violate :math:`K \ge k_1^2/\varepsilon_o`;
     the resulting :class:`~stewart_dyn.control.RobustnessWarning` is silenced here (the GA
-    judges the closed loop by its fitness).
+    judges the closed loop by its fitness). On the experiment plant the sensor noise of an
+    individual depends on its position in the batch (:meth:`ClosedLoop.run` draws one
+    stream for the batch).
     """
 
     def __init__(self, settings: TuningSettings, *, platform: Platform | None = None,
@@ -126,20 +156,14 @@ class RolloutFitness:
         self.settings = settings
         self.config = plant_config(settings.plant)
         self.platform = platform or (loop.platform if loop is not None else Platform.from_urdf())
-        if nominal is None and settings.identification is not None:
-            from .identification import load_identification
-            nominal = load_identification(settings.identification, allow_flagged=True).nominal
-        if nominal is None:
-            sym = loop.sym if loop is not None else build_symbolic_model(self.platform)
-            nominal = default_nominal(self.platform, sym, settings.plant)
-        self.nominal = nominal
+        self.nominal, self.reference = problem_inputs(settings, self.platform, nominal, reference,
+                                                      sym=loop.sym if loop is not None else None)
         if loop is None:
             middle = [0.5 * (lo + hi) for lo, hi in zip(*settings.bounds)]
             controller = build_controller("smcspo", self.gains(settings.decode(middle)))
             loop = ClosedLoop(self.platform, self.config, controller, block=BLOCK)
         self.loop = loop
-        self.reference = reference if reference is not None else paper_roll_translation(
-            self.platform, duration=settings.duration, dt=self.config.control_dt)
+        self.fingerprint = fingerprint(settings, self.nominal, self.reference)
 
     def gains(self, values: dict[str, float]) -> Gains:
         """Eq. 18 gains of one individual (``values``: lambda_d, beta, eps_o, eps_s)."""
@@ -186,8 +210,7 @@ def split_population(n: int, workers: int, block: int = BLOCK) -> list[slice]:
 _WORKER_LOOPS: dict[str, ClosedLoop] = {}
 
 
-def worker_evaluate(payload: tuple[dict, NominalModel | None, LegReference | None],
-                    X: np.ndarray) -> Evaluation:
+def worker_evaluate(payload: tuple[dict, NominalModel, LegReference], X: np.ndarray) -> Evaluation:
     """Evaluate a chunk on a dask worker; the worker's ``ClosedLoop`` is built once per
     plant kind and kept for later calls."""
     settings = TuningSettings.from_dict(payload[0])
@@ -200,13 +223,16 @@ def worker_evaluate(payload: tuple[dict, NominalModel | None, LegReference | Non
 class DaskFitness:
     """:class:`RolloutFitness` of a population split over the workers of a dask cluster.
 
+    The population is cut into one chunk per worker process (:func:`split_population`);
+    workers should run one thread each (``--nthreads 1``), their rollout being compiled C.
+
     Parameters
     ----------
     settings : TuningSettings
     address : str
         Scheduler address, e.g. ``tcp://127.0.0.1:8786``.
-    nominal, reference : optional
-        As for :class:`RolloutFitness` (sent to the workers once).
+    platform, nominal, reference : optional
+        As for :class:`RolloutFitness`; nominal and reference are sent to the workers once.
     timeout : float
         Seconds to wait for the scheduler.
 
@@ -216,8 +242,9 @@ class DaskFitness:
         dask.distributed missing, or the scheduler cannot be reached.
     """
 
-    def __init__(self, settings: TuningSettings, address: str, *, nominal: NominalModel | None = None,
-                 reference: LegReference | None = None, timeout: float = 20.0) -> None:
+    def __init__(self, settings: TuningSettings, address: str, *, platform: Platform | None = None,
+                 nominal: NominalModel | None = None, reference: LegReference | None = None,
+                 timeout: float = 20.0) -> None:
         try:
             from distributed import Client
         except ImportError:
@@ -227,13 +254,14 @@ class DaskFitness:
             self.client = Client(address, timeout=f"{timeout}s")
         except (OSError, TimeoutError) as exc:
             raise ConfigurationError(f"cannot reach the dask scheduler {address!r}: {exc}") from None
-        payload = (settings.to_dict(), nominal, reference)
-        self._payload = self.client.scatter([payload], broadcast=True)[0]
+        nominal, reference = problem_inputs(settings, platform or Platform.from_urdf(), nominal, reference)
+        self.fingerprint = fingerprint(settings, nominal, reference)
+        self._payload = self.client.scatter([(settings.to_dict(), nominal, reference)], broadcast=True)[0]
 
     def evaluate(self, X: np.ndarray) -> Evaluation:
+        """As :meth:`RolloutFitness.evaluate`, one task per worker."""
         X = np.atleast_2d(np.asarray(X, dtype=float))
-        workers = len(self.client.scheduler_info()["workers"])
-        chunks = [X[s] for s in split_population(len(X), workers)]
+        chunks = [X[s] for s in split_population(len(X), len(self.client.nthreads()))]
         futures = self.client.map(worker_evaluate, [self._payload] * len(chunks), chunks, pure=False)
         return Evaluation.concatenate(self.client.gather(futures))
 
