@@ -148,7 +148,8 @@ def test_resume_extends_a_finished_run_and_checks_settings(tmp_path):
     full = run_tuning(FAST.with_changes(generations=6), fitness=interior_optimum, progress=None)
     short = FAST.with_changes(generations=3, checkpoint=str(tmp_path / "ga.pkl"))
     run_tuning(short, fitness=interior_optimum, progress=None)
-    longer = run_tuning(short.with_changes(generations=6), resume=True, fitness=interior_optimum, progress=None)
+    longer = run_tuning(short.with_changes(generations=6), resume=True, fitness=interior_optimum,
+                        progress=None)
     assert comparable(longer) == comparable(full)
     with pytest.raises(ConfigurationError, match=r"other settings: population = 8 \(now 10\)"):
         run_tuning(short.with_changes(population=10), resume=True, fitness=interior_optimum)
@@ -178,7 +179,8 @@ def test_settings_toml_round_trip_and_relative_paths(tmp_path):
 
 
 @pytest.mark.parametrize("body, pattern", [
-    ("lambda_d = [5.0, 60.0]", r"field 'lambda_d' = \(5.0, 60.0\) lies outside the allowed range \(0, 50\] rad/s"),
+    ("lambda_d = [5.0, 60.0]",
+     r"field 'lambda_d' = \(5.0, 60.0\) lies outside the allowed range \(0, 50\] rad/s"),
     ("lambda_d = [30.0, 20.0]", r"'lambda_d'.*lo < hi"),
     ("lambda_d = 20.0", r"'lambda_d' = 20.0 must be bounds"),
     ("lambda_d = [1, 2, 3]", r"'lambda_d'.*pair"),
@@ -274,8 +276,8 @@ def test_unreachable_scheduler_is_a_configuration_error():
 def test_sigkill_and_resume_from_the_command_line(straight, tmp_path):
     cfg = tmp_path / "cfg.toml"
     FAST.to_toml(cfg)
-    argv = [sys.executable, "-c", "import sys; from stewart_dyn.tuning import main; sys.exit(main(sys.argv[1:]))",
-            "--config", str(cfg), "--out", str(tmp_path)]
+    code = "import sys; from stewart_dyn.tuning import main; sys.exit(main(sys.argv[1:]))"
+    argv = [sys.executable, "-c", code, "--config", str(cfg), "--out", str(tmp_path)]
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     ckpt = tmp_path / CHECKPOINT_NAME
     deadline = time.monotonic() + 300

@@ -225,7 +225,8 @@ def run_tuning(settings: TuningSettings, *, out_dir: str | Path | None = None, r
         raise ConfigurationError("resume needs a checkpoint: set 'checkpoint' or an output folder")
     owned = fitness is None
     if owned:
-        fitness = DaskFitness(settings, settings.scheduler) if settings.scheduler else RolloutFitness(settings)
+        fitness = (DaskFitness(settings, settings.scheduler) if settings.scheduler
+                   else RolloutFitness(settings))
     try:
         return _run(settings, fitness, ckpt, resume, progress or (lambda _line: None))
     finally:
@@ -291,6 +292,7 @@ def plot_convergence(result: TuningResult, out_dir: str | Path, name: str = "tun
     twin = ax.twinx()
     twin.plot(gen, [r.best["lambda_d"] for r in hist], "^:", color="C3", label="best lambda_d")
     twin.set_ylabel("best lambda_d (rad/s)", color="C3")
+    twin.set_ylim(*result.settings.lambda_d)
     lines = ax.get_legend_handles_labels()
     tl = twin.get_legend_handles_labels()
     ax.legend(lines[0] + tl[0], lines[1] + tl[1], fontsize=8, loc="lower right")
@@ -335,7 +337,8 @@ def reproduce_stage(platform: Any, nominal: Any, scenario: dict, reference: Any,
                               compensate_damping=d["compensate_damping"])
     fitness = RolloutFitness(settings, platform=platform, nominal=nominal, reference=reference)
     ckpt = Path(out) / CHECKPOINT_NAME
-    conflict = resume_conflict(load_checkpoint(ckpt), settings, fitness.fingerprint) if ckpt.exists() else None
+    conflict = (resume_conflict(load_checkpoint(ckpt), settings, fitness.fingerprint)
+                if ckpt.exists() else None)
     if conflict and log:
         log(f"checkpoint {ckpt} {conflict}: starting afresh")
     result = run_tuning(settings, out_dir=out, resume=not conflict, fitness=fitness, progress=log)
