@@ -298,7 +298,8 @@ def test_reproduce_stage_resumes_compatible_checkpoints_only(rollout, tmp_path):
     scenario = load_scenario()
     scenario["tuning"].update(generations=1, population=8)
     lines = []
-    args = (rollout.platform, rollout.nominal, scenario, rollout.reference, tmp_path)
+    short = paper_roll_translation(rollout.platform, duration=1.0)
+    args = (rollout.platform, rollout.nominal, scenario, short, tmp_path)
     first = reproduce_stage(*args, log=lines.append)
     assert first.settings.lambda_d == (scenario["tuning"]["lambda_min"], scenario["tuning"]["lambda_max"])
     assert first.settings.eps_o == scenario["design"]["eps_o"] and (tmp_path / "tuning.toml").exists()
