@@ -70,6 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
     except ImportError:  # meshcat not installed: the command explains itself when run
         pass
     vw.set_defaults(func=_cmd_view)
+    sub.add_parser("tune", help="GA tuning of lambda_d (Eqs. 19-20); see stewart-dyn tune --help")
     sp = sub.add_parser("split", help="print the Eq. 25 nominal split as a Table 1-like table")
     sp.add_argument("--urdf", default=None, help="URDF file (default: the packaged model)")
     sp.add_argument("--gain", type=float, default=None,
@@ -84,6 +85,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["tune"]:           # the tuning module owns its arguments
+        from .tuning import main as tune_main
+        return tune_main(argv[1:])
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

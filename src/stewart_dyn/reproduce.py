@@ -15,7 +15,7 @@ from pathlib import Path
 from .config import load_scenario
 from .control.design import table2_ratios
 from .control.plots import plot_fig3, plot_fig4
-from .evaluation import evaluate_plant
+from .evaluation import RUNS, evaluate_plant
 from .figures import (fig6_reference, fig7_simulation, fig8_compensation, fig_experiment,
                       metrics_table, save, write_csv)
 from .hydraulics import NominalCylinder
@@ -75,14 +75,23 @@ def run(out: str | Path = "results", config: str | Path | None = None, skip_tuni
     ref = paper_roll_translation(plat, **scenario["reference"])
     say("1/4 identification (signal compression, simulation plant)")
     table, split = identify_stage(plat, sym, scenario, out, log)
-    say("2/4 tuning (GA over lambda_d)")
-    tuned = tune_stage(plat, table.nominal, scenario, ref, out, log)
+    exp_cfg = PlantConfig.experiment()
+    exp_nominal = linear_split(plat, sym, NominalCylinder.from_servo(exp_cfg.hydraulics, basis="velocity")).nominal
+    nominals = {"simulation": table.nominal, "experiment": exp_nominal}
+    say(f"2/4 tuning (GA over lambda_d, {scenario['tuning']['plant']} plant)")
+    tuned = tune_stage(plat, nominals[scenario["tuning"]["plant"]], scenario, ref, out, log)
     design = scenario["design"]
     say(f"3/4 evaluation: SMC vs SMCSPO, lambda_d = {design['lambda_d']:g}")
     sim = evaluate_plant(plat, PlantConfig.simulation(), table.nominal, design, ref, progress=log)
-    exp_cfg = PlantConfig.experiment()
-    exp_nominal = linear_split(plat, sym, NominalCylinder.from_servo(exp_cfg.hydraulics, basis="velocity")).nominal
     exp = evaluate_plant(plat, exp_cfg, exp_nominal, design, ref, progress=log)
+    if tuned is not None:
+        ga_design = {**design, "lambda_d": tuned.best["lambda_d"]}
+        ga_runs = {f"SMCSPO, GA lambda_d = {tuned.best['lambda_d']:.2f}": ("smcspo", design["beta"])}
+        for ev, cfg, nominal in ((sim, PlantConfig.simulation(), table.nominal), (exp, exp_cfg, exp_nominal)):
+            extra = evaluate_plant(plat, cfg, nominal, ga_design, ref, runs=ga_runs, progress=log)
+            ev.results.update(extra.results)
+            ev.metrics.update(extra.metrics)
+            ev.gains.update(extra.gains)
     say("4/4 figures, tables, report")
     lam = design["lambda_d"]
     f3 = save(plot_fig3(lam), figs, "fig3_spo_vs_so")
@@ -118,7 +127,13 @@ def run(out: str | Path = "results", config: str | Path | None = None, skip_tuni
         section("Fig. 10: 'experiment', SMCSPO", "fig10", [f10, f7e]),
     ]
     if tuned is not None:
-        sections.insert(2, tuned.report_section() if hasattr(tuned, "report_section") else "")
+        sections.insert(2, section(
+            "GA tuning of lambda_d (Fig. 5, Eqs. 19-20)", None, [out / "tuning_convergence.png"],
+            notes=f"{tuned.settings.generations} generations of {tuned.settings.population} on the "
+                  f"{tuned.settings.plant} plant: best lambda_d = {tuned.best['lambda_d']:.2f} rad/s, "
+                  f"f = {tuned.best_fitness:.4g} (paper: 500 generations, 21.43). On the simulation "
+                  "plant the fitness keeps rising up to the sampling limit lambda_d dt = 0.5; the noisy, "
+                  "delayed experiment plant has an interior optimum."))
     anim = _animation(plat, exp, out)
     preamble = (f"stewart-dyn reproduce, {time.strftime('%Y-%m-%d %H:%M')}, {time.perf_counter() - t0:.0f} s. "
                 "Simulation plant: multibody (Pinocchio-checked CasADi model) + Eq. 23 cylinders; "

@@ -147,14 +147,16 @@ class ClosedLoop:
         q0 : ndarray (6,) or (N, 6), optional
             Initial poses (default: forward kinematics of the first reference sample).
         seed : int
-            Seed of the sensor noise.
+            Seed of the sensor noise; trajectory ``k`` draws from the stream ``(seed, k)``.
         """
         ctrl, lay, n, T = self.controller, self.layout, reference.n_trajectories, reference.n_samples
         p = np.broadcast_to(_finite("controller parameters", ctrl.params if params is None else params),
                             (n, lay.npar))
         x0 = _finite("initial plant state", self.initial_states(reference, q0))
         sensor = self.config.sensor
-        noise = np.random.default_rng(seed).normal(0.0, sensor.noise_std, (n, T, 6))
+        # one noise stream per trajectory, so a run does not depend on its place in the batch
+        noise = np.stack([np.random.default_rng([seed, k]).normal(0.0, sensor.noise_std, (T, 6))
+                          for k in range(n)])
         r = reference.stacked()
         y0 = self.platform.inverse_kinematics(x0[:, :6])
         if sensor.resolution > 0:

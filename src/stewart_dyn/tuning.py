@@ -334,7 +334,7 @@ def reproduce_stage(platform: Any, nominal: Any, scenario: dict, reference: Any,
                               eps_o=d["eps_o"], eps_s=d["eps_s"], population=t["population"],
                               generations=t["generations"], seed=t["seed"],
                               duration=float(reference.t[-1] - reference.t[0]),
-                              compensate_damping=d["compensate_damping"])
+                              compensate_damping=d["compensate_damping"], plant=t["plant"])
     fitness = RolloutFitness(settings, platform=platform, nominal=nominal, reference=reference)
     ckpt = Path(out) / CHECKPOINT_NAME
     conflict = (resume_conflict(load_checkpoint(ckpt), settings, fitness.fingerprint)
