@@ -107,7 +107,3 @@ def write_csv(rows: list[dict], path: Path) -> Path:
         w.writerows(rows)
     return path
 
-
-def leg_error_summary(ev: PlantEvaluation) -> dict[str, np.ndarray]:
-    """Per-leg RMS error (mm) of each run."""
-    return {label: 1e3 * np.sqrt(np.mean(r.error[0] ** 2, axis=0)) for label, r in ev.results.items()}

@@ -111,7 +111,12 @@ class PlantConfig:
     @classmethod
     def experiment(cls, **kw) -> "PlantConfig":
         """The stand-in for the real platform: servo-hydraulics at 4 kHz, 20 um RMS noise,
-        1 um resolution, one-sample delay, end stops (runs stop 20 mm beyond the stroke)."""
+        1 um resolution, one-sample delay, end stops (runs stop 20 mm beyond the stroke).
+
+        The 0.25 ms step is inside the RK4 stability limit of every smooth mode of the
+        hydraulics, but above the 0.20 ms limit of a cylinder stalled against its end stop
+        at full valve opening (:func:`stewart_dyn.hydraulics.stiffness_hint`): there it
+        stays bounded but overshoots; use ``plant_dt=1e-4`` for end-stop studies."""
         kw.setdefault("plant_dt", 2.5e-4)
         kw.setdefault("sensor", SensorModel(resolution=1e-6, noise_std=2e-5, delay_samples=1))
         kw.setdefault("stroke_margin", 0.02)
