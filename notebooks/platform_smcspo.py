@@ -1,0 +1,74 @@
+# ---
+# jupyter:
+#   jupytext:
+#     formats: py:percent
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+# ---
+
+# %% [markdown]
+# # The platform, its nominal split and SMCSPO in the compiled closed loop
+#
+# From the URDF to a closed-loop run: kinematics and Eq. 22 at home, the Eq. 25 split
+# (the Table 1-like values), and SMC vs SMCSPO on the "experiment" plant (servo-hydraulic
+# cylinders, noisy delayed position sensors) for the first seconds of the Fig. 6 motion.
+
+# %%
+import warnings
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from stewart_dyn import Platform  # noqa: E402
+from stewart_dyn.control import build_controller, gains_from_lambda  # noqa: E402
+from stewart_dyn.hydraulics import NominalCylinder  # noqa: E402
+from stewart_dyn.plant import PlantConfig  # noqa: E402
+from stewart_dyn.simulate import ClosedLoop  # noqa: E402
+from stewart_dyn.split import format_table, linear_split  # noqa: E402
+from stewart_dyn.symbolic import build_symbolic_model  # noqa: E402
+from stewart_dyn.trajectory import paper_roll_translation  # noqa: E402
+
+plat = Platform.from_urdf()
+Mt, Ct, Gt = plat.leg_space_dynamics(plat.home_pose, np.zeros(6))
+print("home pose", plat.home_pose.round(6), "\nequivalent mass per leg (kg)", np.diag(Mt).round(1))
+
+# %% [markdown]
+# ## Eq. 25 at home (the analytic counterpart of Table 1)
+
+# %%
+sym = build_symbolic_model(plat)
+split = linear_split(plat, sym, NominalCylinder())
+print(format_table(split.table()))
+
+# %% [markdown]
+# ## SMC vs SMCSPO on the experiment plant
+# The nominal model for a flow-source valve: the Eq. 23 cylinder matched to its no-load
+# velocity. Same Eq. 18 gains (lambda_d = 20) for both controllers.
+
+# %%
+config = PlantConfig.experiment()
+nominal = linear_split(plat, sym, NominalCylinder.from_servo(config.hydraulics, basis="velocity")).nominal
+reference = paper_roll_translation(plat, duration=4.0)
+results = {}
+for name in ("smc", "smcspo"):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        gains = gains_from_lambda(20.0, 0.0135, 0.5, 1.0, nominal)
+    results[name] = ClosedLoop(plat, config, build_controller(name, gains), block=1).run(reference)
+    e = results[name].error[0]
+    print(f"{name:7s} RMS error {1e3 * np.sqrt(np.mean(e**2)):.2f} mm, peak {1e3 * np.abs(e).max():.2f} mm")
+
+# %%
+fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
+for col, name in enumerate(results):
+    r = results[name]
+    axes[0, col].plot(r.t, 1e3 * r.error[0])
+    axes[0, col].set_title(f"{name}: leg errors (mm)")
+    axes[1, col].plot(r.t, r.u[0])
+    axes[1, col].set_title(f"{name}: valve commands (V)")
+    axes[1, col].set_xlabel("t (s)")
+fig.tight_layout()
