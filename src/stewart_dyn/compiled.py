@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -21,7 +22,20 @@ import casadi as ca
 
 from .exceptions import SimulationError
 
-CFLAGS = ("-O2", "-fPIC", "-shared", "-fopenmp")
+#: -O3 -march=native: 1.4x faster rollouts than -O2 (benchmarks/plant_speed.py); the
+#: libraries are built on, and cached for, the machine that runs them (key: CPU model).
+CFLAGS = ("-O3", "-march=native", "-fno-math-errno", "-fPIC", "-shared", "-fopenmp")
+
+
+def _cpu_model() -> str:
+    """The CPU model name, so that a cache moved to another machine recompiles."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 def cache_dir() -> Path:
@@ -37,6 +51,7 @@ def function_key(fn: ca.Function, extra: str = "") -> str:
     h.update(fn.serialize().encode())
     h.update(" ".join(CFLAGS).encode())
     h.update(ca.__version__.encode())
+    h.update(_cpu_model().encode())
     h.update(extra.encode())
     return h.hexdigest()[:20]
 
