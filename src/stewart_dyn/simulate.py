@@ -13,6 +13,9 @@ once per block of trajectories and chunk of time, never once per step.
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 import time
 from dataclasses import dataclass
 
@@ -57,6 +60,20 @@ class RolloutResult:
 
     def status_text(self) -> list[str]:
         return [STATUS[int(s)] for s in self.status]
+
+
+@contextlib.contextmanager
+def _silenced_stderr():
+    """Silence the process's file descriptor 2 (C++ warnings) for the ``with`` body."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with open(os.devnull, "w") as null:
+        os.dup2(null.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
 
 
 def _finite(name: str, arr: np.ndarray) -> np.ndarray:
@@ -105,7 +122,11 @@ class ClosedLoop:
         s0, rw = ca.MX.sym("s0", self.layout.size), ca.MX.sym("rw", 24, self.chunk)
         S, rec = acc(s0, rw)
         one = ca.Function("rollout_chunk_one", [s0, rw], [S[:, -1], rec])
-        return one.map(f"rollout_{self.config.kind}_{self.controller.name}", "openmp", self.block, [], [])
+        # the OpenMP map is for the generated C (compiled with -fopenmp); the CasADi wheel
+        # itself has no OpenMP and says so on stderr, which is noise here
+        with _silenced_stderr():
+            return one.map(f"rollout_{self.config.kind}_{self.controller.name}", "openmp",
+                           self.block, [], [])
 
     @property
     def compiled(self) -> ca.Function:
