@@ -72,67 +72,65 @@ def chain_poses(model: pin.Model, joint_ids: list[int], values, base=None):
     return out
 
 
-def chain_terms(model: pin.Model, joint_ids: list[int], values, rates, columns: list[int],
-                n_coords: int, gravity: np.ndarray, base=None):
+def chain_terms(model: pin.Model, joint_ids: list[int], values, rates, x, xd,
+                gravity: np.ndarray):
     r"""Mass matrix, velocity-product and gravity terms of a serial chain of 1-DOF joints.
 
-    Forward recursion in the world frame, per joint :math:`i` with world axis :math:`a_i`
-    (rotation axis or sliding direction) and origin :math:`o_i`:
-    :math:`\omega_i = \omega_{i-1} + a_i\dot\theta_i` (revolute), and, at
-    :math:`\ddot\theta = 0`, :math:`\dot\omega_i = \dot\omega_{i-1} + \omega_{i-1}\times a_i\dot\theta_i`,
-    :math:`\ddot o_i = \ddot o_{i-1} + \dot\omega_{i-1}\times r + \omega_{i-1}\times(\omega_{i-1}\times r)
-    + 2\,\omega_{i-1}\times a_i\dot\theta_i` (prismatic), :math:`r = o_i - o_{i-1}`.
-    Each body (centre of mass :math:`c`, inertia :math:`I` about it) contributes by virtual work
+    The chain's joint values and rates are expressions (``values``, ``rates``) of the
+    coordinates ``x`` and their rates ``xd``. Velocities are propagated in the body
+    frames, where the inertias are constant: with :math:`R_i, r_i` the rotation and
+    offset of joint :math:`i`'s frame in its parent's (placement times joint motion) and
+    :math:`a_i` its axis,
 
     .. math::
 
-        M \mathrel{+}= m J_v^T J_v + J_\omega^T I J_\omega,\quad
-        h \mathrel{+}= J_v^T m\,\ddot c + J_\omega^T(I\dot\omega + \omega\times I\omega),\quad
-        g \mathrel{+}= -J_v^T m\,g_0
+        \omega_i = R_i^T\omega_{i-1} + a_i\dot\theta_i\ (\text{revolute}),\qquad
+        v_i = R_i^T(v_{i-1} + \omega_{i-1}\times r_i) + a_i\dot\theta_i\ (\text{prismatic}),
 
-    with :math:`J_v[:,k] = a_k\times(c - o_k)` (revolute) or :math:`a_k` (prismatic) and
-    :math:`J_\omega[:,k] = a_k` (revolute) or 0. Joint :math:`i` of the chain drives
-    coordinate ``columns[i]`` of ``n_coords``.
+    the kinetic energy is :math:`T = \sum_b \tfrac12 m_b\lVert v_b + \omega_b\times c_b
+    \rVert^2 + \tfrac12\omega_b^T I_b\omega_b` (centre of mass :math:`c_b`, inertia
+    :math:`I_b` about it, both in the body frame) and the potential
+    :math:`V = -\sum_b m_b\,g_0^T c_b^{world}`. Lagrange's equations give
+
+    .. math::
+
+        M = \partial^2 T/\partial\dot x^2,\qquad
+        h = \dot M\dot x - \partial T/\partial x
+          = \tfrac{\partial (M\dot x)}{\partial x}\dot x - \partial T/\partial x,\qquad
+        g = \partial V/\partial x
+
+    so that :math:`M\ddot x + h + g` is the generalized force of the chain's inertia and
+    weight (N, N m), by algorithmic differentiation of two scalars.
     """
-    poses = chain_poses(model, joint_ids, values, base)
-    M = ca.SX.zeros(n_coords, n_coords)
-    h, g = ca.SX.zeros(n_coords), ca.SX.zeros(n_coords)
-    omega, alpha = ca.SX.zeros(3), ca.SX.zeros(3)
-    o_prev, v_o, a_o = (base[1] if base is not None else ca.SX.zeros(3)), ca.SX.zeros(3), ca.SX.zeros(3)
-    axes: list = []
-    for i, (jid, (R, o), rate) in enumerate(zip(joint_ids, poses, rates)):
+    poses = chain_poses(model, joint_ids, values)
+    omega, v = ca.SX.zeros(3), ca.SX.zeros(3)
+    kinetic, potential = 0, 0
+    for i, (jid, value, rate) in enumerate(zip(joint_ids, values, rates)):
         short = model.joints[jid].shortname()
-        a = R[:, _AXES[short[-1]]]
-        r = o - o_prev
-        a_o = a_o + ca.cross(alpha, r) + ca.cross(omega, ca.cross(omega, r))
-        v_o = v_o + ca.cross(omega, r)
+        R_joint, t_joint = _joint_motion(short, value)
+        M = model.jointPlacements[jid]
+        R_place = ca.DM(M.rotation)
+        R_rel = R_place @ R_joint
+        v = R_rel.T @ (v + ca.cross(omega, ca.DM(M.translation) + R_place @ t_joint))
+        omega = R_rel.T @ omega
+        axis_rate = ca.SX.zeros(3)
+        axis_rate[_AXES[short[-1]]] = rate
         if short[-2] == "R":
-            alpha = alpha + ca.cross(omega, a) * rate
-            omega = omega + a * rate
+            omega = omega + axis_rate
         else:
-            a_o = a_o + 2 * ca.cross(omega, a) * rate
-            v_o = v_o + a * rate
-        axes.append((short[-2], a, o))
-        o_prev = o
+            v = v + axis_rate
         inertia = model.inertias[jid]
         if inertia.mass <= 0.0:
             continue
-        c = o + R @ ca.DM(inertia.lever)
-        rc = c - o
-        Jv, Jw = ca.SX.zeros(3, n_coords), ca.SX.zeros(3, n_coords)
-        for k, (kind, ak, ok) in enumerate(axes):
-            if kind == "R":
-                Jv[:, columns[k]] = ca.cross(ak, c - ok)
-                Jw[:, columns[k]] = ak
-            else:
-                Jv[:, columns[k]] = ak
-        Iw = R @ ca.DM(inertia.inertia) @ R.T
-        acc = a_o + ca.cross(alpha, rc) + ca.cross(omega, ca.cross(omega, rc))
-        m = inertia.mass
-        M = M + m * Jv.T @ Jv + Jw.T @ Iw @ Jw
-        h = h + m * Jv.T @ acc + Jw.T @ (Iw @ alpha + ca.cross(omega, Iw @ omega))
-        g = g - m * Jv.T @ ca.DM(gravity)
-    return M, h, g
+        lever = ca.DM(inertia.lever)
+        v_com = v + ca.cross(omega, lever)
+        kinetic = kinetic + 0.5 * inertia.mass * ca.dot(v_com, v_com) \
+            + 0.5 * ca.dot(omega, ca.DM(inertia.inertia) @ omega)
+        R_world, p_world = poses[i]
+        potential = potential - inertia.mass * ca.dot(ca.DM(gravity), p_world + R_world @ lever)
+    M = ca.hessian(kinetic, xd)[0]
+    h = ca.jtimes(M @ xd, x, xd) - ca.gradient(kinetic, x)
+    return M, h, ca.gradient(potential, x)
 
 
 def leg_joint_values(d, R0: np.ndarray, l_mid: float):
@@ -183,7 +181,7 @@ def leg_chain_function(plat, j: int, gravity: np.ndarray) -> ca.Function:
     model = plat.model
     th, thd = ca.SX.sym("theta", 3), ca.SX.sym("theta_dot", 3)
     ids = [int(i) for i in plat.leg_joint_ids[j]]
-    M, h, g = chain_terms(model, ids, ca.vertsplit(th), ca.vertsplit(thd), [0, 1, 2], 3, gravity)
+    M, h, g = chain_terms(model, ids, ca.vertsplit(th), ca.vertsplit(thd), th, thd, gravity)
     return ca.Function(f"leg{j + 1}_chain", [th, thd], [M, h, g])
 
 
@@ -216,7 +214,7 @@ def build_symbolic_model(plat) -> SymbolicModel:
     R = euler_rotation(q)
     pose_ids, q_index = _pose_chain(model, plat)
     terms = [chain_terms(model, pose_ids, [q[k] for k in q_index], [qd[k] for k in q_index],
-                         q_index, 6, gravity)]
+                         q, qd, gravity)]
     d_all, lengths = [], []
     for j in range(6):
         d = q[:3] + R @ ca.DM(plat.platform_anchors[j]) - ca.DM(plat.base_anchors[j])
