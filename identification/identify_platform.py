@@ -108,8 +108,7 @@ def plant_system(args: argparse.Namespace) -> SystemSetup:
                                     start_offset=0.5e-3 * args.ramp_mm_s * _design(args).duration_s)
     k_sv = np.tile([cylinder.k_sv_expansion, cylinder.k_sv_retraction], (N_LEGS, 1))
     split = linear_split(plat, build_symbolic_model(plat), cylinder)
-    reference = {(r["cylinder"], r["direction"]): (r["omega_n"], r["zeta"], r["m_tl"], r["c_tl"])
-                 for r in split.table(kp)}
+    reference = split.reference(kp)
     notes = (f"{args.system} plant; digital P loop {kp:g} V/m on the leg under test, "
              f"{hold:g} V/m + {args.hold_damping:g} V s/m on the holding legs; reference: the "
              "analytic Eq. 25 split at home")

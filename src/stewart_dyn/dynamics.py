@@ -108,16 +108,19 @@ def _task_space_bias(plat, q, qd):
     return S.T @ M @ S, S.T @ (M @ sdot_qd + nle - g), S.T @ g
 
 
-def _sdot_matrix(plat, theta, S, qd):
-    r""":math:`\dot S` by polarization of the quadratic form :math:`h(\dot q) = \dot S(\dot q)\dot q`.
+def _polarized(h, qd) -> np.ndarray:
+    r""":math:`\dot A(\dot q)` from the quadratic form :math:`h(\dot q) = \dot A(\dot q)\dot q`.
 
-    :math:`S = \partial\phi/\partial q` is a Hessian-symmetric map, so
-    :math:`\dot S(\dot q)e_k = \tfrac12\,(h(\dot q + e_k) - h(\dot q) - h(e_k))` exactly.
+    For a Jacobian :math:`A = \partial f/\partial q` (Hessian-symmetric),
+    :math:`\dot A(\dot q)e_k = \tfrac12\,(h(\dot q + e_k) - h(\dot q) - h(e_k))` exactly.
     """
-    h = lambda w: _leg_drift(plat, theta, S @ w)  # noqa: E731
     h0 = h(qd)
-    eye = np.eye(6)
-    return np.column_stack([0.5 * (h(qd + e) - h0 - h(e)) for e in eye])
+    return np.column_stack([0.5 * (h(qd + e) - h0 - h(e)) for e in np.eye(len(qd))])
+
+
+def _sdot_matrix(plat, theta, S, qd):
+    r""":math:`\dot S` of the loop closure, by :func:`_polarized` of the leg drift."""
+    return _polarized(lambda w: _leg_drift(plat, theta, S @ w), qd)
 
 
 def _task_space_dynamics_one(plat, q, qd):
@@ -147,10 +150,8 @@ def task_space_dynamics(plat, q, qd):
 
 
 def _jdot_matrix(plat, q, qd):
-    r""":math:`\dot J` by polarization of :math:`\dot J\dot q` (J is a Hessian-symmetric map)."""
-    h = lambda w: jacobian_dot_times_qd(plat, q, w)  # noqa: E731
-    h0 = h(qd)
-    return np.column_stack([0.5 * (h(qd + e) - h0 - h(e)) for e in np.eye(6)])
+    r""":math:`\dot J` by :func:`_polarized` of :math:`\dot J\dot q`."""
+    return _polarized(lambda w: jacobian_dot_times_qd(plat, q, w), qd)
 
 
 def _leg_space_one(plat, q, qd):

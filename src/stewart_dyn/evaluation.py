@@ -51,12 +51,11 @@ def tracking_metrics(result: RolloutResult, settle: float = 2.0) -> dict[str, fl
             "status": float(result.status[0])}
 
 
-def true_leg_velocity(result: RolloutResult, platform=None) -> np.ndarray:
+def true_leg_velocity(result: RolloutResult) -> np.ndarray:
     r""":math:`\dot l = J(q)\dot q` (m/s) of every sample, ``(N, T, 6)``."""
     from .kinematics import jacobian
-    plat = platform if platform is not None else result.platform
     q, qd = result.x[..., :6], result.x[..., 6:12]
-    J = jacobian(plat, q.reshape(-1, 6)).reshape(q.shape + (6,))
+    J = jacobian(result.platform, q.reshape(-1, 6)).reshape(q.shape + (6,))
     return np.einsum("ntij,ntj->nti", J, qd)
 
 

@@ -195,9 +195,9 @@ class StateLayout:
         return {n: slice(int(a), int(b)) for n, a, b in zip(names, o[:-1], o[1:])}
 
 
-def measurement(sym, q, noise, sensor: SensorModel):
-    """Measured leg lengths: true length + noise, quantized to the resolution (m)."""
-    y = sym["ik"](q) + noise
+def measurement(lengths, noise, sensor: SensorModel):
+    """Measured leg lengths: true ``lengths`` + noise, quantized to the resolution (m)."""
+    y = lengths + noise
     if sensor.resolution > 0:
         y = sensor.resolution * ca.floor(y / sensor.resolution + 0.5)
     return y
@@ -216,7 +216,8 @@ def control_period(sym, plat, config: PlantConfig, controller, f: ca.Function) -
     sl = lay.slices()
     s, rw = ca.MX.sym("s", lay.size), ca.MX.sym("rw", 24)
     x, xc, y_prev, status, t = s[sl["x"]], s[sl["xc"]], s[sl["y_prev"]], s[sl["status"]], s[sl["t"]]
-    y_now = measurement(sym, x[:6], rw[18:], config.sensor)
+    l_now = sym["ik"](x[:6])
+    y_now = measurement(l_now, rw[18:], config.sensor)
     y = y_prev if config.sensor.delay_samples else y_now
     xc_next, u, diag = controller.step(xc, y, rw[:18], s[sl["p"]])
     step = rk4_step(f, config.plant_dt)
@@ -234,5 +235,5 @@ def control_period(sym, plat, config: PlantConfig, controller, f: ca.Function) -
     t_event = ca.if_else(ca.logic_and(running, ca.logic_not(ok)), t_next, s[sl["t_event"]])
     s_next = ca.vertcat(ca.if_else(ok, x_next, x), ca.if_else(ok, xc_next, xc), y_now,
                         new_status, t_event, t_next, s[sl["p"]])
-    record = ca.vertcat(y_now, sym["ik"](x[:6]), u, f(x, u)[1], diag, x)
+    record = ca.vertcat(y_now, l_now, u, f(x, u)[1], diag, x)
     return ca.Function("control_period", [s, rw], [s_next, record])

@@ -38,8 +38,7 @@ def identify_stage(plat, sym, scenario: dict, out: Path, log=print):
     factory = plant_respond_factory(plat, cfg, idn["kp"], ramp_speed=ramp, hold_gain=idn["hold_gain"],
                                     hold_damping=idn["hold_damping"], start_offset=0.5 * ramp * design.duration_s)
     split = linear_split(plat, sym, cfg.cylinder)
-    reference = {(r["cylinder"], r["direction"]): (r["omega_n"], r["zeta"], r["m_tl"], r["c_tl"])
-                 for r in split.table(idn["kp"])}
+    reference = split.reference(idn["kp"])
     pid = identify_platform(factory, idn["kp"], spool_constants(cfg), design=design, ramp_speed=ramp,
                             options=FitOptions(loop="sampled"), system="simulation plant",
                             notes="stewart-dyn reproduce", progress=log)
@@ -53,10 +52,7 @@ def tune_stage(plat, nominal, scenario: dict, reference, out: Path, log=print):
     tuning = scenario["tuning"]
     if not tuning["enabled"]:
         return None
-    try:
-        from . import tuning as ga
-    except ImportError:  # pragma: no cover - the module ships with the package
-        return None
+    from . import tuning as ga
     return ga.reproduce_stage(plat, nominal, scenario, reference, out, log=log)
 
 

@@ -25,7 +25,8 @@ import numpy as np
 from .compiled import compile_function
 from .exceptions import InputError
 from .hydraulics import equilibrium_state
-from .plant import STATUS, PlantConfig, StateLayout, continuous_dynamics, control_period
+from .plant import (STATUS, PlantConfig, StateLayout, continuous_dynamics, control_period,
+                    measurement)
 from .symbolic import build_symbolic_model
 from .trajectory import LegReference
 
@@ -179,9 +180,7 @@ class ClosedLoop:
         noise = np.stack([np.random.default_rng([seed, k]).normal(0.0, sensor.noise_std, (T, 6))
                           for k in range(n)])
         r = reference.stacked()
-        y0 = self.platform.inverse_kinematics(x0[:, :6])
-        if sensor.resolution > 0:
-            y0 = sensor.resolution * np.floor(y0 / sensor.resolution + 0.5)
+        y0 = np.asarray(measurement(self.platform.inverse_kinematics(x0[:, :6]), 0.0, sensor))
         xc0 = np.stack([ctrl.initial_state(y0[k], r[k, 0], p[k]) for k in range(n)])
         s = np.concatenate([x0, xc0, y0, np.zeros((n, 2)), np.full((n, 1), reference.t[0]), p], axis=1)
         rw = np.concatenate([r, noise], axis=2)

@@ -65,6 +65,12 @@ class LinearSplit:
     F: ca.Function
     coupling_inertia: np.ndarray
 
+    def reference(self, gain: float = IDENTIFICATION_GAIN) -> dict:
+        """``{(cylinder 1..6, direction): (omega_n, zeta, M_TL, C_TL)}`` of :meth:`table`:
+        what an identification at loop gain ``gain`` should find (its comparison input)."""
+        return {(r["cylinder"], r["direction"]): (r["omega_n"], r["zeta"], r["m_tl"], r["c_tl"])
+                for r in self.table(gain)}
+
     def table(self, gain: float = IDENTIFICATION_GAIN) -> list[dict]:
         r"""Rows like the paper's Table 1 for a P loop of gain ``gain`` (V/m):
         :math:`\omega_n = \sqrt{K/M_{TL}}`, :math:`\zeta = C_{TL}/(2\sqrt{K M_{TL}})`,
