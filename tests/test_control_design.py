@@ -125,14 +125,14 @@ def test_toml_round_trip(tmp_path, table1):
 def test_parameter_vector_layout(table1):
     g = gains_from_lambda(20.0, 0.01, 2.0, 1.0, table1, u_max=7.5)
     p = g.param_vector()
-    assert p.shape == (len(PARAM_NAMES),) == (48,)
-    for name in ("k1", "k2", "alpha3", "eps_o", "K", "eps_s", "c", "beta", "u_max", "tau_v"):
+    assert p.shape == (len(PARAM_NAMES),) == (49,)
+    for name in ("k1", "k2", "alpha3", "eps_o", "K", "eps_s", "c", "beta", "u_max", "tau_v", "v_h"):
         assert p[PARAM_NAMES.index(name)] == getattr(g, name)
     for j in range(6):
         for d in range(2):
-            assert p[12 + 2 * j + d] == TABLE1_M[j][d]
+            assert p[13 + 2 * j + d] == TABLE1_M[j][d]
             assert p[PARAM_NAMES.index(f"c_tl[{j},{d}]")] == TABLE1_C[j][d]
-            assert p[36 + 2 * j + d] == (3000.0, 2000.0)[d]
+            assert p[37 + 2 * j + d] == (3000.0, 2000.0)[d]
 
 
 def test_min_observer_layer_formula():

@@ -47,7 +47,7 @@ def test_so_does_not_estimate_the_perturbation():
     steady-state biases x~1 = -Psi/L2, x~2 = -L1 Psi/L2 = -Psi/lambda_d."""
     g = inertial_gains()
     c = sliding_observer(g)
-    assert "psi_hat" not in c.diag_names and c.nx == 12
+    assert "psi_hat" not in c.diag_names and c.nx == 18   # x1_hat, x2_hat, sigma_hat
     res = run(c)
     l1, l2 = g.k1 / g.eps_o, g.k2 / g.eps_o
     np.testing.assert_allclose(res.diag["x1_tilde"][-1], -PSI / l2, rtol=1e-8)
@@ -128,24 +128,34 @@ def test_step_function_interface(name):
 
 
 def test_command_mapping_direction_and_saturation():
-    """Eq. 5: U_A = (M a3 ubar + C x2_hat)/K_SV with K_SV of the force's direction; the
-    observer is driven by the applied (saturated) ubar."""
+    """Eq. 5: U_A = (M a3 ubar + C x2_hat)/K_SV with K_SV of the estimated direction of
+    motion (the one criterion, with hysteresis, kept as the last six states); the observer
+    is driven by the applied (saturated) ubar."""
     nom = NominalModel.uniform(100.0, 2000.0, 3000.0, 2000.0)
     g = gains_from_lambda(LAM, 0.01, 2.0, 1.0, nom, u_max=10.0)
     c = sliding_perturbation_observer(g)   # ubar = ldd_d / alpha3 (feed-forward)
-    x = np.zeros(18)
-    for acc, k_sv in ((2.0, 3000.0), (-2.0, 2000.0)):
-        r = np.zeros(18)
-        r[12:] = acc
-        _, u, diag = c.simulate_step(x, np.zeros(6), r)
-        np.testing.assert_allclose(u, 100.0 * acc / k_sv, rtol=1e-12)
-        np.testing.assert_allclose(c.diag_dict(diag)["ubar"], acc / g.alpha3, rtol=1e-12)
+    assert c.nx == 24
     r = np.zeros(18)
+    r[12:] = 2.0
+    # (previous direction, x2_hat) -> column: inside the hysteresis band the state is kept
+    for sigma, x2, k_sv in ((1.0, 0.0, 3000.0), (0.0, 0.0, 2000.0), (0.0, 1.5e-3, 2000.0),
+                            (0.0, 3e-3, 3000.0), (1.0, -3e-3, 2000.0)):
+        x = np.zeros(24)
+        x[6:12], x[18:] = x2, sigma
+        x_next, u, diag = c.simulate_step(x, np.zeros(6), r)
+        np.testing.assert_allclose(u, (100.0 * 2.0 + 2000.0 * x2) / k_sv, rtol=1e-12)
+        np.testing.assert_array_equal(x_next[18:], k_sv == 3000.0)
+        np.testing.assert_allclose(c.diag_dict(diag)["ubar"], 2.0 / g.alpha3, rtol=1e-12)
     r[12:] = 1000.0                          # 100 kN demanded > 30 kN available
-    x[6:12] = 0.1                            # x2_hat = 0.1 m/s
+    x = np.zeros(24)
+    x[6:12], x[18:] = 0.1, 1.0               # x2_hat = 0.1 m/s, expanding
     _, u, diag = c.simulate_step(x, np.zeros(6), r)
     np.testing.assert_allclose(u, 10.0)
     np.testing.assert_allclose(c.diag_dict(diag)["ubar"], (3000.0 * 10 - 2000.0 * 0.1) / (100.0 * g.alpha3))
+    # the initial direction follows the reference's first rate
+    r0 = np.zeros(18)
+    r0[6:12] = [-0.1, 0.1, 0, -0.1, 0.1, 0]
+    np.testing.assert_array_equal(c.initial_state(np.zeros(6), r0)[18:], [0, 1, 1, 0, 1, 1])
 
 
 def test_unknown_controller_and_bad_params():

@@ -56,11 +56,11 @@ def numpy_closed_loop(platform, controller, ref, n_samples):
     for k in range(n_samples):
         poses.append(x[:6].copy())
         xc, u, _ = controller.simulate_step(xc, platform.inverse_kinematics(x[:6]), r[k])
+        ld = platform.jacobian(x[:6]) @ x[6:12]   # direction at the controller instant, 2 mm/s
+        x[12:] = np.where(ld > 2e-3, 1.0, np.where(ld < -2e-3, 0.0, x[12:]))
         for _ in range(10):
             k1 = f(x, u); k2 = f(x + 5e-4 * k1, u); k3 = f(x + 5e-4 * k2, u); k4 = f(x + 1e-3 * k3, u)  # noqa: E702
             x = x + 1e-3 / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            ld = platform.jacobian(x[:6]) @ x[6:12]             # direction latch, 2 mm/s
-            x[12:] = np.where(ld > 2e-3, 1.0, np.where(ld < -2e-3, 0.0, x[12:]))
     return np.array(poses)
 
 

@@ -131,8 +131,8 @@ class PlantConfig:
 def continuous_dynamics(sym, plat, config: PlantConfig) -> ca.Function:
     r"""``xdot = f(x, u)``: plant state derivative for valve commands ``u`` (V).
 
-    State ``x = [q (6), qd (6), cylinder states]``: the direction latches :math:`\sigma`
-    (6, constant between steps, see :func:`latch_directions`) of the nominal cylinders,
+    State ``x = [q (6), qd (6), cylinder states]``: the directions :math:`\sigma`
+    (6, constant over a controller period, see :func:`latch_directions`) of the nominal cylinders,
     or the 4 servo-hydraulic states per leg (24, leg-major). Output also the leg forces
     :math:`U_P` (N).
     """
@@ -160,7 +160,9 @@ def continuous_dynamics(sym, plat, config: PlantConfig) -> ca.Function:
 
 
 def latch_directions(sym, config: PlantConfig, x):
-    """After a plant step: update the nominal cylinders' direction latches from ``ldot``."""
+    r"""At a controller instant: the nominal cylinders' directions from the leg rates
+    :math:`\dot l = J\dot q` (:mod:`stewart_dyn.hydraulics.direction`), held until the next
+    instant; the experiment plant's state is returned unchanged."""
     if config.kind != "simulation":
         return x
     ld = sym["jacobian"](x[:6]) @ x[6:12]
@@ -207,10 +209,14 @@ def control_period(sym, plat, config: PlantConfig, controller, f: ca.Function) -
     """One controller sample: measure, control, hold the command over the plant steps.
 
     ``(s, [r (18); noise (6)]) -> (s_next, record)`` with ``record = [y (6), l (6),
-    u (6), U_P (6), diag (nd), x (nx)]`` at the sample instant: ``y`` is the sensor
-    reading taken there (with a one-sample delay the controller acts on the previous one). A trajectory whose new
-    state is not finite (or beyond :data:`DIVERGENCE_BOUND`) or whose legs leave the
-    stroke by more than ``stroke_margin`` is frozen with its status and time.
+    u (6), U_P (6), diag (nd), x (nx), status, t_event]`` at the sample instant: ``y`` is
+    the sensor reading taken there (with a one-sample delay the controller acts on the
+    previous one); ``status`` and ``t_event`` are those the trajectory has reached this
+    instant with, so that a run's outcome is read from its last real sample, never from
+    steps beyond it. The nominal cylinders' directions are updated here, once per
+    period (:func:`latch_directions`). A trajectory whose new state is not finite (or
+    beyond :data:`DIVERGENCE_BOUND`) or whose legs leave the stroke by more than
+    ``stroke_margin`` is frozen with its status and time.
     """
     lay = StateLayout(f.size1_in(0), controller.nx, controller.params.size)
     sl = lay.slices()
@@ -221,9 +227,10 @@ def control_period(sym, plat, config: PlantConfig, controller, f: ca.Function) -
     y = y_prev if config.sensor.delay_samples else y_now
     xc_next, u, diag = controller.step(xc, y, rw[:18], s[sl["p"]])
     step = rk4_step(f, config.plant_dt)
+    x = latch_directions(sym, config, x)
     x_next = x
     for _ in range(config.substeps):
-        x_next = latch_directions(sym, config, step(x_next, u))
+        x_next = step(x_next, u)
     l_next = sym["ik"](x_next[:6])
     finite = ca.mmax(ca.fabs(ca.vertcat(x_next, xc_next))) < DIVERGENCE_BOUND
     lo, hi = plat.stroke[:, 0] - config.stroke_margin, plat.stroke[:, 1] + config.stroke_margin
@@ -235,5 +242,5 @@ def control_period(sym, plat, config: PlantConfig, controller, f: ca.Function) -
     t_event = ca.if_else(ca.logic_and(running, ca.logic_not(ok)), t_next, s[sl["t_event"]])
     s_next = ca.vertcat(ca.if_else(ok, x_next, x), ca.if_else(ok, xc_next, xc), y_now,
                         new_status, t_event, t_next, s[sl["p"]])
-    record = ca.vertcat(y_now, l_now, u, f(x, u)[1], diag, x)
+    record = ca.vertcat(y_now, l_now, u, f(x, u)[1], diag, x, status, s[sl["t_event"]])
     return ca.Function("control_period", [s, rw], [s_next, record])

@@ -25,6 +25,7 @@ import numpy as np
 from .compiled import compile_function
 from .exceptions import InputError
 from .hydraulics import equilibrium_state
+from .hydraulics.direction import initial_direction
 from .plant import (STATUS, PlantConfig, StateLayout, continuous_dynamics, control_period,
                     measurement)
 from .symbolic import build_symbolic_model
@@ -148,8 +149,8 @@ class ClosedLoop:
         J = plat.jacobian(q0)
         qd0 = np.linalg.solve(J, reference.velocity[:, 0][..., None])[..., 0]
         x0 = [np.concatenate([q0, qd0], axis=1)]
-        if self.config.kind == "simulation":     # direction latches: expansion, or moving in
-            x0.append(np.where(np.einsum("nij,nj->ni", J, qd0) < 0.0, 0.0, 1.0))
+        if self.config.kind == "simulation":     # Eq. 23 directions: expansion, or moving in
+            x0.append(initial_direction(np.einsum("nij,nj->ni", J, qd0)))
         else:
             hold = plat.inverse_dynamics(q0, qd0, np.zeros((n, 6)))
             z = np.stack([equilibrium_state(self.config.hydraulics, h).T.reshape(-1) for h in hold])
@@ -201,18 +202,17 @@ class ClosedLoop:
                 if progress:
                     print(f"\r  trajectories {b + 1}-{min(b + self.block, n)} of {n}: "
                           f"t = {reference.t[0] + (c + self.chunk) * ctrl.dt:.2f} s", end="", flush=True)
-            s[b:b + self.block] = sb.T
         if progress:
             print()
-        return self._result(reference, records[:n, :T], s[:n])
+        return self._result(reference, records[:n, :T])
 
-    def _result(self, reference, rec, s_final) -> RolloutResult:
-        sl = self.layout.slices()
+    def _result(self, reference, rec) -> RolloutResult:
         nd = self.controller.nd
-        cols = np.cumsum([0, 6, 6, 6, 6, nd, self.layout.nx])
-        y, l, u, f, d, x = (rec[..., a:b] for a, b in zip(cols[:-1], cols[1:]))
-        status = s_final[:, sl["status"]][:, 0].astype(int)
-        t_stop = np.where(status != 0, s_final[:, sl["t_event"]][:, 0], np.nan)
+        cols = np.cumsum([0, 6, 6, 6, 6, nd, self.layout.nx, 1, 1])
+        y, l, u, f, d, x, st, te = (rec[..., a:b] for a, b in zip(cols[:-1], cols[1:]))
+        # the outcome at the last real sample: padded steps beyond the reference never count
+        status = st[:, -1, 0].astype(int)
+        t_stop = np.where(status != 0, te[:, -1, 0], np.nan)
         return RolloutResult(t=reference.t, y=y, l=l, u=u, leg_force=f,
                              diag=self.controller.diag_dict(d), x=x, status=status,
                              t_stop=t_stop, reference=reference, platform=self.platform)

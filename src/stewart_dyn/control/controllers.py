@@ -43,7 +43,7 @@ import casadi as ca
 
 from ..exceptions import ConfigurationError
 from .base import N_LEGS, DiscreteController, make_controller, sat, split
-from .decoupling import valve_command
+from .decoupling import estimated_direction, reference_direction, valve_command
 from .design import Gains
 from .observers import observer_controller, sliding_observer, sliding_perturbation_observer
 
@@ -62,38 +62,40 @@ def _smcspo_law(xh, inn, psi, r, pv):
 def smcspo(gains: Gains) -> DiscreteController:
     """SMC with sliding perturbation observer (Eqs. 8-15), compensation gain ``gains.beta``.
 
-    State ``[x1_hat, x2_hat, x3_hat]`` (18); diag
-    ``("s_hat", "psi_hat", "x2_hat", "ubar", "x1_tilde")``.
+    State ``[x1_hat, x2_hat, x3_hat, sigma_hat]`` (24); diag
+    ``("s_hat", "psi_hat", "x2_hat", "ubar", "x1_tilde", "sigma_hat")``.
     """
     return observer_controller("smcspo", gains, True, _smcspo_law,
-                               ("s_hat", "psi_hat", "x2_hat", "ubar", "x1_tilde"))
+                               ("s_hat", "psi_hat", "x2_hat", "ubar", "x1_tilde", "sigma_hat"))
 
 
 def sliding_mode_controller(gains: Gains) -> DiscreteController:
     """SMC of Eq. 27 on the measured position (see the module docstring).
 
-    State ``[y_prev(6), v(6)]`` (previous measurement in m, filtered velocity in m/s),
-    initialised to ``[y0, 0]`` (plant at rest); diag ``("s_hat", "x2_hat", "ubar")`` with
-    ``s_hat`` the measured sliding variable (m/s).
+    State ``[y_prev(6), v(6), sigma_hat(6)]`` (previous measurement in m, filtered
+    velocity in m/s, direction of the nominal column), initialised to
+    ``[y0, 0, sigma(r0)]`` (plant at rest); diag ``("s_hat", "x2_hat", "ubar",
+    "sigma_hat")`` with ``s_hat`` the measured sliding variable (m/s).
     """
     dt = gains.dt
 
     def body(x, y, r, pv):
-        y_prev, v_prev = split(x, 2)
+        y_prev, v_prev, sigma_prev = split(x, 3)
         l_d, ld_d, ldd_d = split(r, 3)
         a = ca.if_else(pv.tau_v > 0, ca.exp(-dt / ca.fmax(pv.tau_v, 1e-300)), 0.0)
         v = a * v_prev + (1 - a) * (y - y_prev) / dt
         de = v - ld_d
         s = de + pv.c * (y - l_d)
         ubar = (-pv.K * sat(s / pv.eps_s) - pv.c * de + ldd_d) / pv.alpha3
-        u, ubar_app = valve_command(ubar, v, pv)
-        return ca.vertcat(y, v), u, ca.vertcat(s, v, ubar_app)
+        sigma = estimated_direction(sigma_prev, v, pv)
+        u, ubar_app = valve_command(ubar, v, sigma, pv)
+        return ca.vertcat(y, v, sigma), u, ca.vertcat(s, v, ubar_app, sigma)
 
     def init_body(y0, r0, pv):
-        return ca.vertcat(y0, ca.SX.zeros(N_LEGS))
+        return ca.vertcat(y0, ca.SX.zeros(N_LEGS), reference_direction(r0))
 
-    return make_controller("smc", 2 * N_LEGS, body, init_body, gains.param_vector(), dt,
-                           ("s_hat", "x2_hat", "ubar"))
+    return make_controller("smc", 3 * N_LEGS, body, init_body, gains.param_vector(), dt,
+                           ("s_hat", "x2_hat", "ubar", "sigma_hat"))
 
 
 #: Builders by name.

@@ -13,12 +13,13 @@ so that the leg obeys Eq. 6, :math:`\ddot x_1 = \alpha_3 \bar u + \Psi`, with ev
 nominal model misses (the load :math:`F`, model errors, and
 :math:`C_{TL}(\hat x_2 - x_2)/M_{TL}`) lumped into the perturbation :math:`\Psi` (Eq. 2).
 
-Direction choice. The valve moves the spool towards expansion for :math:`U_A > 0`, so the
-direction column ``d`` must agree with the sign of the demanded force
-:math:`F_d = M_{TL}\alpha_3\bar u + C_{TL}\hat x_2` (N). Because :math:`F_d` itself depends on
-``d``, the sign is taken from the direction-averaged model,
-:math:`\bar F_d = \bar M_{TL}\alpha_3\bar u + \bar C_{TL}\hat x_2`: expansion (column 0) if
-:math:`\bar F_d \ge 0`, retraction (column 1) otherwise.
+Direction choice. The column ``d`` of the nominal tables (expansion or retraction, Table 1)
+is the cylinder's direction by the one criterion of the project,
+:func:`~stewart_dyn.hydraulics.direction.motion_direction`: the direction of motion, with
+hysteresis :math:`v_h`, evaluated at the sample instant. The controller sees only
+positions, so it applies the criterion to its velocity estimate :math:`\hat x_2`
+(:func:`estimated_direction`) and keeps :math:`\hat\sigma` as a state; the simulation plant
+applies it to the true :math:`\dot l` at the same instants.
 
 Saturation. :math:`U_A` is clipped to :math:`\pm u_{max}`; the observers are driven by the
 *applied* decoupled input
@@ -30,11 +31,24 @@ from __future__ import annotations
 
 import casadi as ca
 
+from ..hydraulics.direction import initial_direction, motion_direction
 from .base import ParamView
 
 
-def valve_command(ubar: ca.SX, x2_hat: ca.SX, pv: ParamView) -> tuple[ca.SX, ca.SX]:
-    r"""Eq. 5 per leg with direction selection and saturation.
+def estimated_direction(sigma_prev: ca.SX, x2_hat: ca.SX, pv: ParamView) -> ca.SX:
+    r""":math:`\hat\sigma_k` from :math:`\hat\sigma_{k-1}` and :math:`\hat x_{2,k}` (m/s):
+    :func:`~stewart_dyn.hydraulics.direction.motion_direction` with hysteresis ``pv.v_h``."""
+    return motion_direction(sigma_prev, x2_hat, pv.v_h)
+
+
+def reference_direction(r0: ca.SX) -> ca.SX:
+    r""":math:`\hat\sigma_0` of a run that starts moving with the reference
+    :math:`r_0 = [l_d, \dot l_d, \ddot l_d]` (expansion at rest)."""
+    return initial_direction(r0[6:12])
+
+
+def valve_command(ubar: ca.SX, x2_hat: ca.SX, sigma: ca.SX, pv: ParamView) -> tuple[ca.SX, ca.SX]:
+    r"""Eq. 5 per leg with the nominal column of the direction ``sigma`` and saturation.
 
     Parameters
     ----------
@@ -43,6 +57,9 @@ def valve_command(ubar: ca.SX, x2_hat: ca.SX, pv: ParamView) -> tuple[ca.SX, ca.
         :math:`\alpha_3 \bar u` is an acceleration in m/s\ :sup:`2`).
     x2_hat : SX, shape (6,)
         Velocity estimate :math:`\hat x_2` (m/s) used for the damping compensation.
+    sigma : SX, shape (6,)
+        Direction :math:`\hat\sigma` (1 expansion, 0 retraction), from
+        :func:`estimated_direction`.
     pv : ParamView
         Parameters (``alpha3``, ``u_max``, ``m_tl``, ``c_tl``, ``k_sv``).
 
@@ -55,8 +72,7 @@ def valve_command(ubar: ca.SX, x2_hat: ca.SX, pv: ParamView) -> tuple[ca.SX, ca.
     """
     (m_e, m_r), (c_e, c_r), (k_e, k_r) = pv.m_tl, pv.c_tl, pv.k_sv
     a3 = pv.alpha3
-    force_mean = 0.5 * (m_e + m_r) * a3 * ubar + 0.5 * (c_e + c_r) * x2_hat
-    expand = force_mean >= 0
+    expand = sigma > 0.5
     m = ca.if_else(expand, m_e, m_r)
     c = ca.if_else(expand, c_e, c_r)
     k = ca.if_else(expand, k_e, k_r)

@@ -40,6 +40,7 @@ import numpy as np
 import tomli_w
 
 from ..exceptions import ConfigurationError
+from ..hydraulics.direction import DEFAULT_HYSTERESIS
 from ..nominal import NominalModel
 from .base import PARAM_SCALARS
 
@@ -52,7 +53,7 @@ class RobustnessWarning(UserWarning):
 
 
 _POSITIVE = ("k1", "k2", "alpha3", "eps_o", "K", "eps_s", "c", "u_max", "dt")
-_NONNEGATIVE = ("alpha1", "alpha2", "beta", "tau_v")
+_NONNEGATIVE = ("alpha1", "alpha2", "beta", "tau_v", "v_h")
 
 
 @dataclass(frozen=True)
@@ -83,6 +84,9 @@ class Gains:
         Valve command limit (V).
     tau_v : float
         Time constant (s) of the SMC's first-order velocity filter; 0 = raw backward difference.
+    v_h : float
+        Hysteresis (m/s) of the direction estimate that selects the nominal column
+        (:func:`~stewart_dyn.control.decoupling.estimated_direction`); 2 mm/s.
     dt : float
         Sample period (s).
     nominal : NominalModel
@@ -102,6 +106,7 @@ class Gains:
     beta: float
     u_max: float = 10.0
     tau_v: float = 0.0
+    v_h: float = DEFAULT_HYSTERESIS
     dt: float = 0.01
     nominal: NominalModel = field(default_factory=lambda: NominalModel.uniform(
         100.0, 2000.0, 3000.0, 2000.0, source="Table 2 (M_eq, B_eq), K_SV 3000/2000 N/V"))
@@ -159,7 +164,7 @@ class Gains:
                 f"{MAX_LAMBDA_DT / self.bandwidth:.6g} s")
 
     def param_vector(self) -> np.ndarray:
-        """The parameter vector ``p`` of :mod:`stewart_dyn.control.base` (48 entries)."""
+        """The parameter vector ``p`` of :mod:`stewart_dyn.control.base` (49 entries)."""
         head = [getattr(self, n) for n in PARAM_SCALARS]
         tables = [getattr(self.nominal, t).reshape(-1) for t in ("m_tl", "c_tl", "k_sv")]
         return np.concatenate([np.asarray(head, dtype=float), *tables])

@@ -47,7 +47,7 @@ from typing import Callable, NamedTuple
 import casadi as ca
 
 from .base import N_LEGS, DiscreteController, ParamView, make_controller, sat, split
-from .decoupling import valve_command
+from .decoupling import estimated_direction, reference_direction, valve_command
 from .design import Gains
 
 
@@ -115,33 +115,37 @@ def observer_controller(name: str, gains: Gains, with_perturbation: bool, law: O
                         diag_names: tuple[str, ...]) -> DiscreteController:
     r"""Assemble an observer (SO or SPO) with a control law into a DiscreteController.
 
-    State layout: ``[x1_hat(6), x2_hat(6)]`` (SO) or ``[x1_hat(6), x2_hat(6), x3_hat(6)]``
-    (SPO), SI units (m, m/s, m/s^1.5 for :math:`\hat x_3`). Initial state: the plant is
+    State layout: ``[x1_hat(6), x2_hat(6), sigma_hat(6)]`` (SO) or ``[x1_hat(6), x2_hat(6),
+    x3_hat(6), sigma_hat(6)]`` (SPO), SI units (m, m/s, m/s^1.5 for :math:`\hat x_3`;
+    :math:`\hat\sigma` the direction of the nominal column, 1 expansion, 0 retraction,
+    :func:`~stewart_dyn.control.decoupling.estimated_direction`). Initial state: the plant is
     assumed at rest at the first measurement, :math:`\hat x_1 = y_0`,
-    :math:`\hat x_2 = \hat x_3 = 0` (:math:`\hat\Psi = 0`).
+    :math:`\hat x_2 = \hat x_3 = 0` (:math:`\hat\Psi = 0`), :math:`\hat\sigma` from the
+    reference's first rate.
 
     Available diagnostics: ``x1_tilde``, ``x2_hat``, ``psi_hat`` (SPO), ``ubar`` (the applied
-    decoupled input), plus the law's extras.
+    decoupled input), ``sigma_hat``, plus the law's extras.
     """
     n_states = 3 if with_perturbation else 2
     dt = gains.dt
 
     def body(x, y, r, pv):
-        xh = split(x, n_states)
+        *xh, sigma_prev = split(x, n_states + 1)
         inn = innovation(xh[0], y, pv)
         psi = psi_hat(xh[1], xh[2], pv.alpha3) if with_perturbation else ca.SX.zeros(N_LEGS)
         ubar, extra = law(xh, inn, psi, split(r, 3), pv)
-        u, ubar_app = valve_command(ubar, xh[1], pv)
+        sigma = estimated_direction(sigma_prev, xh[1], pv)
+        u, ubar_app = valve_command(ubar, xh[1], sigma, pv)
         update = spo_update if with_perturbation else so_update
         x_next = update(xh, ubar_app, inn, pv, dt)
         diag = {"x1_tilde": inn.x1_tilde, "x2_hat": xh[1], "psi_hat": psi, "ubar": ubar_app,
-                **extra}
-        return ca.vertcat(*x_next), u, ca.vertcat(*[diag[n] for n in diag_names])
+                "sigma_hat": sigma, **extra}
+        return ca.vertcat(*x_next, sigma), u, ca.vertcat(*[diag[n] for n in diag_names])
 
     def init_body(y0, r0, pv):
-        return ca.vertcat(y0, ca.SX.zeros(N_LEGS * (n_states - 1)))
+        return ca.vertcat(y0, ca.SX.zeros(N_LEGS * (n_states - 1)), reference_direction(r0))
 
-    return make_controller(name, N_LEGS * n_states, body, init_body, gains.param_vector(),
+    return make_controller(name, N_LEGS * (n_states + 1), body, init_body, gains.param_vector(),
                            dt, diag_names)
 
 

@@ -22,6 +22,7 @@ from scipy.linalg import expm
 
 from ..exceptions import ConfigurationError
 from ..nominal import NominalModel
+from .base import N_DIRECTION_STATES
 from .controllers import build_controller
 from .design import Gains
 from .single_cylinder import CylinderPlant, simulate
@@ -62,7 +63,9 @@ def sampled_response(gains: Gains, name: str, omega: float, amplitude: float,
     Parameters
     ----------
     gains : Gains
-        Design; its nominal masses and valve gains are kept, its damping replaced by a
+        Design; its nominal masses and expansion valve gain are kept (for both directions:
+        the switch of Eq. 23's direction is a nonlinearity the transfer functions do not
+        describe, and a verification of them must not contain it), its damping replaced by a
         negligible value (the plant is the nominal model, see the module docstring)
         unless ``keep_damping``: then plant and controller keep :math:`C_{TL}` and the
         responses are those of :func:`~stewart_dyn.control.frequency.transfer_functions`
@@ -88,12 +91,14 @@ def sampled_response(gains: Gains, name: str, omega: float, amplitude: float,
                                  "on every leg")
     if not keep_damping:
         b_eq = _INERTIAL_DAMPING
-        nom = NominalModel(nom.m_tl, np.full_like(nom.c_tl, b_eq), nom.k_sv,
-                           source="verification: nominal without damping")
+    k_sv = nom.k_sv[0, 0]
+    nom = NominalModel(nom.m_tl, np.full_like(nom.c_tl, b_eq), np.full_like(nom.k_sv, k_sv),
+                       source="verification: one spool constant" + ("" if keep_damping else
+                                                                   ", nominal without damping"))
     g = gains.with_changes(nominal=nom)
     controller = build_controller(name, g)
-    plant = CylinderPlant(m_eq=m_eq, b_eq=b_eq, k_sv_expansion=nom.k_sv[0, 0],
-                          k_sv_retraction=nom.k_sv[0, 1], gravity_force=0.0, coulomb_force=0.0,
+    plant = CylinderPlant(m_eq=m_eq, b_eq=b_eq, k_sv_expansion=k_sv,
+                          k_sv_retraction=k_sv, gravity_force=0.0, coulomb_force=0.0,
                           disturbance_amplitude=m_eq * amplitude, disturbance_frequency=omega,
                           sensor_resolution=0.0)
     settle = 30.0 / gains.bandwidth if settle is None else settle
@@ -134,18 +139,23 @@ def loop_matrix(gains: Gains, name: str) -> np.ndarray:
     :math:`\Delta t`) in closed loop with the controller; for ``"so"`` / ``"spo"`` the
     observer's error map :math:`\partial\hat x_{k+1}/\partial\hat x_k`. The loop is stable
     iff the spectral radius of this matrix is < 1.
+    The direction estimate :math:`\hat\sigma` (the last :data:`~.base.N_DIRECTION_STATES`
+    controller states, piecewise constant) is held at expansion.
     """
     controller = build_controller(name, gains)
     p = controller.params
-    xc = ca.SX.sym("xc", controller.nx)
+    n_cont = controller.nx - N_DIRECTION_STATES
+    xc = ca.SX.sym("xc", n_cont)
+    xc_full = ca.vertcat(xc, ca.DM.ones(N_DIRECTION_STATES))
     if name in ("so", "spo"):
-        x_next = controller.step(xc, ca.DM.zeros(6), ca.DM.zeros(18), p)[0]
-        return np.array(ca.Function("j", [xc], [ca.jacobian(x_next, xc)])(np.zeros(controller.nx)))
+        x_next = controller.step(xc_full, ca.DM.zeros(6), ca.DM.zeros(18), p)[0][:n_cont]
+        return np.array(ca.Function("j", [xc], [ca.jacobian(x_next, xc)])(np.zeros(n_cont)))
     m, c, k = (float(getattr(gains.nominal, t)[0, 0]) for t in ("m_tl", "c_tl", "k_sv"))
     ac = np.array([[0.0, 1.0, 0.0], [0.0, -c / m, k / m], [0.0, 0.0, 0.0]])
     phi = expm(ac * controller.dt)  # augmented with the held command: exact ZOH
     x = ca.SX.sym("x", 2, 6)
-    x_next, u, _ = controller.step(xc, x[0, :].T, ca.DM.zeros(18), p)
+    x_next, u, _ = controller.step(xc_full, x[0, :].T, ca.DM.zeros(18), p)
+    x_next = x_next[:n_cont]
     plant_next = [phi[i, 0] * x[0, :].T + phi[i, 1] * x[1, :].T + phi[i, 2] * u for i in (0, 1)]
     z = ca.vertcat(ca.vec(x.T), xc)
     z_next = ca.vertcat(*plant_next, x_next)

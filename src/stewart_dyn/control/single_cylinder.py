@@ -8,8 +8,9 @@ unchanged), Eq. 26 with an external load:
     M_{eq}\ddot x_1 = -B_{eq}\dot x_1 + K_{sv}(U_A)\,U_A - F_g - F_c\tanh(\dot x_1/v_c)
         + F_d\sin(\omega_d t),
 
-:math:`K_{sv} = K_{sv,e}` for :math:`U_A \ge 0` (expansion) else :math:`K_{sv,r}`
-(ratio 2/3, DESIGN.md), gravity load :math:`F_g`, Coulomb friction :math:`F_c` (smoothed
+:math:`K_{sv} = K_{sv,e}` in expansion, :math:`K_{sv,r}` in retraction (ratio 2/3,
+DESIGN.md), the direction by the project's one criterion (the motion's, with hysteresis,
+at the controller instants: :mod:`stewart_dyn.hydraulics.direction`), gravity load :math:`F_g`, Coulomb friction :math:`F_c` (smoothed
 over :math:`v_c`), sinusoidal disturbance :math:`F_d`. Defaults: Table 2's
 :math:`M_{eq} = 100` kg, :math:`B_{eq} = 2000` N s/m, and our choice
 :math:`K_{sv,e} = 3000` N/V, :math:`K_{sv,r} = 2000` N/V (30 kN / 20 kN at 10 V).
@@ -28,6 +29,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..exceptions import SimulationError
+from ..hydraulics.direction import DEFAULT_HYSTERESIS, initial_direction, motion_direction
 from ..nominal import NominalModel
 from .base import N_LEGS, PARAM_SCALARS, DiscreteController
 from .controllers import sliding_mode_controller, smcspo
@@ -42,7 +44,8 @@ class CylinderPlant:
     N/V, ``gravity_force`` N (opposes expansion), ``coulomb_force`` N, ``coulomb_velocity``
     m/s, ``disturbance_amplitude`` N, ``disturbance_frequency`` rad/s,
     ``sensor_resolution`` m (0: no rounding), ``sensor_noise`` m (standard deviation of
-    white Gaussian measurement noise, generator seeded by ``seed``).
+    white Gaussian measurement noise, generator seeded by ``seed``), ``direction_hysteresis``
+    m/s (:func:`~stewart_dyn.hydraulics.direction.motion_direction`).
     """
 
     m_eq: float = 100.0
@@ -57,6 +60,7 @@ class CylinderPlant:
     sensor_resolution: float = 1e-5
     sensor_noise: float = 0.0
     seed: int = 0
+    direction_hysteresis: float = DEFAULT_HYSTERESIS
 
     def nominal(self) -> NominalModel:
         """The plant's own linear part as a nominal model (no model error)."""
@@ -71,19 +75,24 @@ class CylinderPlant:
             force = force - self.coulomb_force * np.tanh(v / self.coulomb_velocity)
         return force
 
-    def valve_force(self, u: np.ndarray) -> np.ndarray:
-        """:math:`K_{sv}(U_A) U_A` (N), direction by the sign of the command."""
-        return np.where(u >= 0.0, self.k_sv_expansion, self.k_sv_retraction) * u
+    def valve_force(self, u: np.ndarray, direction: np.ndarray) -> np.ndarray:
+        r""":math:`K_{sv}(\sigma) U_A` (N) for the direction ``direction`` (1 expansion, 0
+        retraction)."""
+        return np.where(direction > 0.5, self.k_sv_expansion, self.k_sv_retraction) * u
+
+    def direction(self, previous: np.ndarray, x2: np.ndarray) -> np.ndarray:
+        """The direction at a controller instant from the rod velocity ``x2`` (m/s)."""
+        return motion_direction(previous, x2, self.direction_hysteresis)
 
     def acceleration(self, t: float, x2: np.ndarray, valve_force: np.ndarray) -> np.ndarray:
         """Right-hand side of Eq. 26 (m/s^2) for a valve force :math:`K_{sv}U_A` (N)."""
         return (valve_force - self.b_eq * x2 + self.external_force(t, x2)) / self.m_eq
 
     def advance(self, t: float, x1: np.ndarray, x2: np.ndarray, u: np.ndarray, dt: float,
-                substeps: int) -> tuple[np.ndarray, np.ndarray]:
-        r"""Integrate over ``[t, t + dt]`` with the command ``u`` (V) held: ``substeps``
-        classical RK4 steps of :math:`(\dot x_1, \dot x_2) = (x_2, \ddot x_1)`."""
-        fv, h = self.valve_force(u), dt / substeps
+                substeps: int, direction: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        r"""Integrate over ``[t, t + dt]`` with the command ``u`` (V) and the direction held:
+        ``substeps`` classical RK4 steps of :math:`(\dot x_1, \dot x_2) = (x_2, \ddot x_1)`."""
+        fv, h = self.valve_force(u, direction), dt / substeps
         for i in range(substeps):
             ti = t + i * h
             a1 = self.acceleration(ti, x2, fv)
@@ -172,6 +181,7 @@ def simulate(controller: DiscreteController, plant: CylinderPlant, reference,
     rec = {k: np.zeros((n, w)) for k, w in
            (("l", N_LEGS), ("ld", N_LEGS), ("r", 3 * N_LEGS), ("u", N_LEGS),
             ("diag", controller.nd), ("psi", N_LEGS))}
+    direction = initial_direction(x2)
     for k in range(n):
         t = k * dt
         r = reference(t)
@@ -179,8 +189,9 @@ def simulate(controller: DiscreteController, plant: CylinderPlant, reference,
         ubar = controller.diag_dict(diag)["ubar"]
         for name, val in (("l", x1), ("ld", x2), ("r", r), ("u", u), ("diag", diag)):
             rec[name][k] = val
-        rec["psi"][k] = plant.acceleration(t, x2, plant.valve_force(u)) - a3 * ubar
-        x1, x2 = plant.advance(t, x1, x2, u, dt, substeps)
+        direction = plant.direction(direction, x2)
+        rec["psi"][k] = plant.acceleration(t, x2, plant.valve_force(u, direction)) - a3 * ubar
+        x1, x2 = plant.advance(t, x1, x2, u, dt, substeps, direction)
         if not (np.all(np.isfinite(x1)) and np.all(np.isfinite(x2))):
             raise SimulationError(f"controller '{controller.name}': plant state diverged at t = {t:.3f} s")
     return SimulationResult(t=np.arange(n) * dt, l=rec["l"], ld=rec["ld"], r=rec["r"], u=rec["u"],

@@ -2,14 +2,16 @@ r"""The nominal (linear) cylinder of the paper's Eq. 23.
 
 .. math::
 
-    M_A \ddot l + C_A \dot l + U_P = K_{SV}(U_A)\, U_A
+    M_A \ddot l + C_A \dot l + U_P = K_{SV}(\sigma)\, U_A
 
 :math:`U_P` is the force the rod exerts on the mechanism (N), :math:`U_A` the valve command
-(V). The spool constant depends on the motion direction the command asks for:
-:math:`K_{SV} = K_{SV,e}` for :math:`U_A \ge 0` (expansion, valve port P→A) and
-:math:`K_{SV,r}` for :math:`U_A < 0` (retraction). Both give zero at :math:`U_A = 0`, so the
-force is continuous in the command. Per leg, with the inertia of the mechanism added,
-this is the model of the paper's Eq. 26 with :math:`M_{eq} = M_{TL}`, :math:`B_{eq} = C_{TL}`.
+(V). The spool constant depends on the cylinder's direction :math:`\sigma`:
+:math:`K_{SV} = K_{SV,e}` in expansion (oil into the piston chamber) and :math:`K_{SV,r}`
+in retraction (oil into the annulus). The direction is the one criterion of
+:mod:`stewart_dyn.hydraulics.direction`: that of the motion, with hysteresis, evaluated at
+the controller instants. Both spool constants give zero force at :math:`U_A = 0`. Per
+leg, with the inertia of the mechanism added, this is the model of the paper's Eq. 26 with
+:math:`M_{eq} = M_{TL}`, :math:`B_{eq} = C_{TL}`.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from typing import Any
 
 from ..exceptions import ConfigurationError
 from ._ops import backend
+from .direction import DEFAULT_HYSTERESIS, motion_direction
 from .operating import steady_motion
 from .parameters import ServoHydraulicCylinder
 
@@ -61,8 +64,8 @@ class NominalCylinder:
     command_max : float
         The valve amplifier saturates the command at :math:`\pm` this (V). 10.
     direction_hysteresis : float
-        Velocity (m/s) beyond which the cylinder's direction flips (:func:`next_direction`):
-        it becomes expansion when :math:`\dot l > v_h`, retraction when
+        :math:`v_h` (m/s) of :func:`~stewart_dyn.hydraulics.direction.motion_direction`:
+        the direction becomes expansion when :math:`\dot l > v_h`, retraction when
         :math:`\dot l < -v_h`, and keeps its last value in between. 2 mm/s.
 
     Notes
@@ -81,7 +84,7 @@ class NominalCylinder:
     k_sv_expansion: float = _DEFAULT_K_SV[0]
     k_sv_retraction: float = _DEFAULT_K_SV[1]
     command_max: float = _DEFAULT_SERVO.command_max
-    direction_hysteresis: float = 2.0e-3
+    direction_hysteresis: float = DEFAULT_HYSTERESIS
 
     def __post_init__(self) -> None:
         for name in ("m_a", "c_a", "k_sv_expansion", "k_sv_retraction", "command_max",
@@ -131,15 +134,9 @@ def nominal_force(cyl: NominalCylinder, u_cmd: Any, ldot: Any, direction: Any) -
         \qquad K_{SV}(\sigma) = \sigma K_{SV,e} + (1 - \sigma) K_{SV,r}
 
     with :math:`\mathrm{sat}` the clip to :math:`\pm U_{max}` and :math:`\sigma` the
-    cylinder's direction (1 expansion, 0 retraction), a state kept by
-    :func:`next_direction`. The direction is that of the motion, as for a
-    valve-controlled asymmetric cylinder whose flow gain depends on the chamber the oil
-    enters (piston area when expanding, annulus when retracting), and it is what
-    signal-compression identification measures when a cylinder moves one way only
-    (Table 1). It flips with hysteresis: a switch that followed the sign of the velocity
-    at rest would make the force grow with the velocity there (negative damping
-    :math:`U_A\,\Delta K_{SV}/(2 v)`) and chatter; the latch holds the spool constant
-    fixed near rest and steps it once per reversal. The caller adds :math:`M_A` to the
+    cylinder's direction (1 expansion, 0 retraction), the state kept by
+    :func:`next_direction` at the controller instants (the physics of that choice:
+    :mod:`stewart_dyn.hydraulics.direction`). The caller adds :math:`M_A` to the
     leg-space mass matrix (paper Eq. 24, :math:`M_T = \tilde M_P + M_A`).
 
     Parameters
@@ -165,11 +162,9 @@ def nominal_force(cyl: NominalCylinder, u_cmd: Any, ldot: Any, direction: Any) -
 
 
 def next_direction(cyl: NominalCylinder, direction: Any, ldot: Any) -> Any:
-    r"""The direction latch of :func:`nominal_force` after a step at velocity ``ldot``.
+    r"""The direction of :func:`nominal_force` after observing the leg rate ``ldot`` (m/s).
 
-    :math:`\sigma^+ = 1` if :math:`\dot l > v_h`, 0 if :math:`\dot l < -v_h`, else
-    :math:`\sigma` (:math:`v_h` = ``direction_hysteresis``, m/s).
+    :func:`~stewart_dyn.hydraulics.direction.motion_direction` with this cylinder's
+    hysteresis ``direction_hysteresis``.
     """
-    ops = backend(direction, ldot)
-    v = cyl.direction_hysteresis
-    return ops.where_nonneg(ldot - v, 1.0, ops.where_nonneg(-ldot - v, 0.0, direction))
+    return motion_direction(direction, ldot, cyl.direction_hysteresis)
