@@ -63,7 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--config", default=None, help="TOML scenario (default: the packaged paper.toml)")
     rp.add_argument("--skip-tuning", action="store_true", help="do not run the GA")
     rp.set_defaults(func=_cmd_reproduce)
-    vw = sub.add_parser("view", help="live meshcat viewer of the platform (optionally a motion)")
+    vw = sub.add_parser("view", help="live meshcat viewer of the platform (optionally a motion); "
+                        "serves on 127.0.0.1 unless --host is given")
     try:
         from .viz.viewer import add_view_arguments
         add_view_arguments(vw)

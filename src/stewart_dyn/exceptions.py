@@ -43,3 +43,12 @@ class InputError(StewartDynError, ValueError):
 
 class IdentificationError(StewartDynError, ValueError):
     """Identification data are unusable: wrong length, non-finite samples, no excitation."""
+
+
+class StewartDynWarning(UserWarning):
+    """Base class of every warning issued by stewart-dyn."""
+
+
+class CacheWarning(StewartDynWarning):
+    """A cached compiled library was missing, corrupted or did not match its stored
+    sha256; it was rebuilt (never loaded)."""

@@ -1,5 +1,8 @@
 """The paper's figures from our runs: Fig. 6 (reference), Fig. 7-8 (simulation), Fig. 9-10
-("experiment"). Every figure is written as PNG and SVG; functions return the PNG path."""
+("experiment"). Every figure is written as PNG and SVG; functions return the PNG path.
+
+Closed-loop figures show the motion, ``t >= 0``; the hold at home before it (the
+evaluation protocol, :mod:`stewart_dyn.evaluation`) is named in each title."""
 
 from __future__ import annotations
 
@@ -11,6 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .atomic import atomic_savefig  # noqa: E402
 from .evaluation import PlantEvaluation, actual_perturbation, true_leg_velocity  # noqa: E402
 from .trajectory import LegReference  # noqa: E402
 
@@ -22,8 +26,8 @@ def save(fig: plt.Figure, out: Path, name: str) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
     png = out / f"{name}.png"
-    fig.savefig(png, dpi=110)
-    fig.savefig(out / f"{name}.svg")
+    atomic_savefig(fig, png, dpi=110)
+    atomic_savefig(fig, out / f"{name}.svg")
     plt.close(fig)
     return png
 
@@ -36,10 +40,17 @@ def _legs(ax, t, values, scale=1.0, ylabel="", title=""):
     ax.grid(alpha=0.3)
 
 
+def _protocol(res) -> str:
+    """Title suffix naming the hold before the motion."""
+    hold = res.reference.hold_duration
+    return f" (after a {hold:g} s hold at home)" if hold > 0 else ""
+
+
 def fig6_reference(ref: LegReference, out: Path) -> Path:
     fig, axes = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
-    _legs(axes[0], ref.t, ref.position[0], 1e3, "leg length (mm)", "(a) reference trajectory for position")
-    _legs(axes[1], ref.t, ref.velocity[0], 1e3, "leg rate (mm/s)", "(b) reference trajectory for velocity")
+    m = ref.motion
+    _legs(axes[0], ref.t[m], ref.position[0][m], 1e3, "leg length (mm)", "(a) reference trajectory for position")
+    _legs(axes[1], ref.t[m], ref.velocity[0][m], 1e3, "leg rate (mm/s)", "(b) reference trajectory for velocity")
     axes[0].legend(fontsize=7, ncol=3)
     axes[1].set_xlabel("t (s)")
     return save(fig, out, "fig6_reference")
@@ -47,19 +58,21 @@ def fig6_reference(ref: LegReference, out: Path) -> Path:
 
 def fig7_simulation(ev: PlantEvaluation, out: Path, label: str = "SMCSPO") -> Path:
     res, g = ev.results[label], ev.gains[label]
-    t = res.t
+    m = res.reference.motion
+    t = res.t[m]
     fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
     ld = true_leg_velocity(res)[0]
-    _legs(axes[0, 0], t, res.error[0], 1e3, "error (mm)", "(a) position tracking error")
-    _legs(axes[0, 1], t, ld - res.reference.velocity[0], 1e3, "error (mm/s)", "(b) velocity tracking error")
-    _legs(axes[1, 0], t, res.u[0], 1.0, "U_A (V)", "(c) input of the system")
-    _legs(axes[1, 1], t, res.diag["psi_hat"][0], 1.0, "m/s^2", "(d) perturbation estimate")
-    _legs(axes[2, 0], t, actual_perturbation(res, g.alpha3), 1.0, "m/s^2", "(e) actual nonlinear term")
-    _legs(axes[2, 1], t, res.diag["s_hat"][0], 1.0, "m/s", "(f) sliding surface (estimated)")
+    _legs(axes[0, 0], t, res.error[0][m], 1e3, "error (mm)", "(a) position tracking error")
+    _legs(axes[0, 1], t, (ld - res.reference.velocity[0])[m], 1e3, "error (mm/s)",
+          "(b) velocity tracking error")
+    _legs(axes[1, 0], t, res.u[0][m], 1.0, "U_A (V)", "(c) input of the system")
+    _legs(axes[1, 1], t, res.diag["psi_hat"][0][m], 1.0, "m/s^2", "(d) perturbation estimate")
+    _legs(axes[2, 0], t, actual_perturbation(res, g.alpha3)[m], 1.0, "m/s^2", "(e) actual nonlinear term")
+    _legs(axes[2, 1], t, res.diag["s_hat"][0][m], 1.0, "m/s", "(f) sliding surface (estimated)")
     axes[0, 0].legend(fontsize=7, ncol=3)
     for ax in axes[-1]:
         ax.set_xlabel("t (s)")
-    fig.suptitle(f"Fig. 7: SMCSPO on the {ev.plant} plant, lambda_d = {g.lambda_d:g}")
+    fig.suptitle(f"Fig. 7: SMCSPO on the {ev.plant} plant, lambda_d = {g.lambda_d:g}{_protocol(res)}")
     return save(fig, out, f"fig7_{ev.plant}_smcspo")
 
 
@@ -67,8 +80,9 @@ def fig8_compensation(ev: PlantEvaluation, out: Path) -> Path:
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     for label, style in (("SMCSPO", "-"), ("SMCSPO beta=0", "--")):
         res = ev.results[label]
-        axes[0].plot(res.t, 1e3 * res.error[0, :, 0], style, label=f"{label} (leg 1)")
-        axes[1].plot(res.t, res.u[0, :, 0], style, label=f"{label} (leg 1)")
+        m = res.reference.motion
+        axes[0].plot(res.t[m], 1e3 * res.error[0, m, 0], style, label=f"{label} (leg 1)")
+        axes[1].plot(res.t[m], res.u[0, m, 0], style, label=f"{label} (leg 1)")
     axes[0].set_ylabel("position error (mm)")
     axes[0].set_title("(a) comparison of position error", fontsize=10)
     axes[1].set_ylabel("U_A (V)")
@@ -77,18 +91,20 @@ def fig8_compensation(ev: PlantEvaluation, out: Path) -> Path:
     for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    fig.suptitle(f"Fig. 8: with (beta = 1) and without (beta = 0) perturbation compensation, {ev.plant} plant")
+    fig.suptitle(f"Fig. 8: with (beta = 1) and without (beta = 0) perturbation compensation, "
+                 f"{ev.plant} plant{_protocol(res)}", fontsize=10)
     return save(fig, out, f"fig8_{ev.plant}_compensation")
 
 
 def fig_experiment(ev: PlantEvaluation, label: str, number: int, out: Path) -> Path:
     res = ev.results[label]
+    m = res.reference.motion
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    _legs(axes[0], res.t, res.error[0], 1e3, "error (mm)", "(a) position tracking error")
-    _legs(axes[1], res.t, res.u[0], 1.0, "U_A (V)", "(b) input of the system")
+    _legs(axes[0], res.t[m], res.error[0][m], 1e3, "error (mm)", "(a) position tracking error")
+    _legs(axes[1], res.t[m], res.u[0][m], 1.0, "U_A (V)", "(b) input of the system")
     axes[0].legend(fontsize=7, ncol=3)
     axes[1].set_xlabel("t (s)")
-    fig.suptitle(f"Fig. {number}: {label} on the {ev.plant} plant")
+    fig.suptitle(f"Fig. {number}: {label} on the {ev.plant} plant{_protocol(res)}", fontsize=10)
     return save(fig, out, f"fig{number}_{ev.plant}_{label.lower().replace(' ', '_').replace('=', '')}")
 
 

@@ -10,10 +10,13 @@ finite for the failed runs (:math:`f = 0`), which rank last.
 
 Every generation's population is evaluated as one batch (one
 :meth:`~stewart_dyn.simulate.ClosedLoop.run`, or chunks on dask workers), then the whole GA
-state (pymoo algorithm with its seeded ``numpy.random.Generator``, and the history) is
-pickled to a checkpoint by an atomic write (temporary file + ``os.replace``), so a killed
-run resumed with ``resume=True`` ends with exactly the result of an uninterrupted one.
-Checkpoints are pickles: load only your own.
+state (pymoo set-up, counters, population and the state of its seeded
+``numpy.random.Generator``, and the history) is written to a data-only checkpoint (JSON and
+float arrays in an ``.npz``, never a pickle) by an atomic write (temporary file +
+``os.replace``); on resume the GA is rebuilt by replaying the stored generations
+(:mod:`stewart_dyn.tuning_checkpoint`), so a killed run resumed with ``resume=True`` ends
+with exactly the result of an uninterrupted one, and a corrupted or foreign checkpoint is
+a clear error.
 
 >>> result = run_tuning(TuningSettings(generations=4), out_dir="results")   # doctest: +SKIP
 >>> write_outputs(result, "results")     # tuning.toml, tuning_convergence.png/.svg  # doctest: +SKIP
@@ -22,13 +25,9 @@ Checkpoints are pickles: load only your own.
 from __future__ import annotations
 
 import argparse
-import importlib
-import os
-import pickle
 import sys
 import time
 import tomllib
-import types
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -39,6 +38,7 @@ from pymoo.algorithms.soo.nonconvex.ga import GA
 from pymoo.core.problem import Problem
 
 from .exceptions import ConfigurationError, StewartDynError
+from .tuning_checkpoint import read_checkpoint, write_checkpoint
 from .tuning_fitness import (STATUS, DaskFitness, Evaluation, RolloutFitness, fitness_values,
                              sliding_error, split_population)
 from .tuning_settings import VARIABLES, TuningSettings
@@ -48,7 +48,7 @@ __all__ = ["STATUS", "DaskFitness", "Evaluation", "GenerationRecord", "RolloutFi
            "plot_convergence", "reproduce_stage", "resume_conflict", "run_tuning", "save_checkpoint",
            "sliding_error", "split_population", "write_outputs"]
 
-CHECKPOINT_NAME = "tuning_checkpoint.pkl"
+CHECKPOINT_NAME = "tuning_checkpoint.npz"
 CHECKPOINT_FORMAT = 1
 #: The paper's design values of :math:`\lambda_d` (rad/s): Table 2 and the GA result.
 PAPER_LAMBDAS = {"Table 2": 20.0, "paper GA": 21.43}
@@ -127,50 +127,23 @@ class TuningResult:
 
 
 # -- checkpoints ---------------------------------------------------------------------
-def _module_attr(module: str, qualname: str) -> Any:
-    obj: Any = importlib.import_module(module)
-    for part in qualname.split("."):
-        obj = getattr(obj, part, None)
-    return obj
-
-
-class _Pickler(pickle.Pickler):
-    """Pickles pymoo's module-level functions wrapped by its ``default_random_state``
-    decorator (closures pickle cannot name) as references to their module attribute."""
-
-    def reducer_override(self, obj: Any) -> Any:
-        if isinstance(obj, types.FunctionType) and "<locals>" in obj.__qualname__:
-            for cell in obj.__closure__ or ():
-                inner = cell.cell_contents
-                if (isinstance(inner, types.FunctionType)
-                        and _module_attr(inner.__module__, inner.__qualname__) is obj):
-                    return _module_attr, (inner.__module__, inner.__qualname__)
-        return NotImplemented
-
-
 def save_checkpoint(path: str | Path, state: dict) -> Path:
-    """Pickle ``state`` to ``path`` atomically (temporary file, fsync, ``os.replace``)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as fh:
-        _Pickler(fh, protocol=pickle.HIGHEST_PROTOCOL).dump(state)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-    return path
+    """Write ``state`` to ``path`` as a data-only ``.npz`` (JSON + float arrays, no pickle)
+    atomically (temporary file, fsync, ``os.replace``); layout: :mod:`.tuning_checkpoint`."""
+    return write_checkpoint(Path(path), state)
 
 
 def load_checkpoint(path: str | Path) -> dict:
-    """Read a checkpoint written by :func:`run_tuning` (a pickle: trusted files only)."""
-    try:
-        with open(path, "rb") as fh:
-            state = pickle.load(fh)
-    except (OSError, pickle.UnpicklingError, EOFError, AttributeError) as exc:
-        raise ConfigurationError(f"cannot read tuning checkpoint '{path}': {exc!r}") from None
-    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
-        raise ConfigurationError(f"'{path}' is not a tuning checkpoint of format {CHECKPOINT_FORMAT}")
-    return state
+    """Read a checkpoint written by :func:`run_tuning`; its GA is rebuilt from the data.
+
+    Raises
+    ------
+    ConfigurationError
+        A corrupted, truncated or foreign file (e.g. a pickle, which is never loaded),
+        naming the file.
+    """
+    state = read_checkpoint(path, CHECKPOINT_FORMAT)
+    return {**state, "history": [GenerationRecord(**r) for r in state["history"]]}
 
 
 def resume_conflict(state: dict, settings: TuningSettings, fitness_key: str | None) -> str | None:
@@ -206,7 +179,7 @@ def run_tuning(settings: TuningSettings, *, out_dir: str | Path | None = None, r
     ----------
     settings : TuningSettings
     out_dir : path, optional
-        Folder of the default checkpoint (``tuning_checkpoint.pkl``) when
+        Folder of the default checkpoint (``tuning_checkpoint.npz``) when
         ``settings.checkpoint`` is not set; without either, no checkpoints are written.
     resume : bool
         Continue from the checkpoint if it exists (its search settings and fitness
@@ -333,7 +306,8 @@ def reproduce_stage(platform: Any, nominal: Any, scenario: dict, reference: Any,
     settings = TuningSettings(lambda_d=(t["lambda_min"], t["lambda_max"]), beta=d["beta"],
                               eps_o=d["eps_o"], eps_s=d["eps_s"], population=t["population"],
                               generations=t["generations"], seed=t["seed"],
-                              duration=float(reference.t[-1] - reference.t[0]),
+                              duration=float(reference.t[-1]), hold=reference.hold_duration,
+                              delay_samples=scenario["plant"]["delay_samples"],
                               compensate_damping=d["compensate_damping"], plant=t["plant"])
     fitness = RolloutFitness(settings, platform=platform, nominal=nominal, reference=reference)
     ckpt = Path(out) / CHECKPOINT_NAME

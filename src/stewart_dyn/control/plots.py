@@ -16,6 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ..atomic import atomic_savefig  # noqa: E402
 from .frequency import crossover_frequencies, frequency_responses  # noqa: E402
 
 if TYPE_CHECKING:
@@ -48,7 +49,7 @@ def _bode_panels(lambda_d: float, panels: Sequence[tuple[str, Sequence[tuple[str
     axes[0, 0].set_title(title)
     fig.tight_layout()
     if path is not None:
-        fig.savefig(path, dpi=120)
+        atomic_savefig(fig, path, dpi=120)
     return fig
 
 
@@ -102,5 +103,5 @@ def plot_runs(runs: Mapping[str, SimulationResult], leg: int = 0,
     axes[0].set_title("single cylinder (Eq. 26) with gravity, Coulomb friction, sinusoidal load")
     fig.tight_layout()
     if path is not None:
-        fig.savefig(path, dpi=110)
+        atomic_savefig(fig, path, dpi=110)
     return fig

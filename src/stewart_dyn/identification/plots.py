@@ -10,6 +10,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ..atomic import atomic_savefig  # noqa: E402
 from .experiment import IdentificationResult  # noqa: E402
 from .model import impulse_response  # noqa: E402
 from .signal import ExperimentDesign, tsp_spectrum  # noqa: E402
@@ -51,7 +52,7 @@ def plot_test_signal(design: ExperimentDesign, path: str | Path) -> Path:
                  f"stretch {design.stretch:g}, band 0-{design.n_band * design.resolution_hz:.3g}"
                  f" Hz, peak {1e3 * design.amplitude:g} mm")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    atomic_savefig(fig, path, dpi=110)
     plt.close(fig)
     return path
 
@@ -120,6 +121,6 @@ def plot_result(result: IdentificationResult, path: str | Path, title: str = "")
     summary += "  [ok]" if r.ok else f"  [FLAGGED: {', '.join(r.flags)}]"
     fig.suptitle(f"{title}\n{summary}", fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=80)
+    atomic_savefig(fig, path, dpi=80)
     plt.close(fig)
     return path

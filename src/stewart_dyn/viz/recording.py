@@ -20,6 +20,7 @@ import umsgpack
 from meshcat.servers.tree import SceneTree, find_node, walk
 from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
 
+from ..atomic import atomic_write_text
 from ..platform import Platform
 from .scene import PlatformScene, as_pose_trajectory, set_camera
 
@@ -151,5 +152,5 @@ def record_animation(platform: Platform, t: np.ndarray, poses: np.ndarray, path:
     vis.set_animation(scene.animation(t, poses, fps), play=True, repetitions=int(repetitions))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(vis.static_html(), encoding="utf-8")
+    atomic_write_text(path, vis.static_html())
     return path

@@ -29,6 +29,7 @@ import numpy as np
 from ..exceptions import InputError, StewartDynError
 from ..platform import Platform
 from .recording import DEFAULT_FPS, record_animation
+from .server import DEFAULT_HOST, is_loopback, start_server, stop
 from .scene import PlatformScene, as_pose_trajectory, set_camera
 
 #: Column names of a pose CSV file.
@@ -96,7 +97,7 @@ def load_poses(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
 
 def view(platform: Platform, poses: np.ndarray | None = None, t: np.ndarray | None = None,
          open_browser: bool = False, fps: float = DEFAULT_FPS, repetitions: int = 1,
-         zmq_url: str | None = None) -> meshcat.Visualizer:
+         zmq_url: str | None = None, host: str = DEFAULT_HOST) -> meshcat.Visualizer:
     """Show the platform in a live meshcat viewer and play ``poses``.
 
     Parameters
@@ -116,15 +117,30 @@ def view(platform: Platform, poses: np.ndarray | None = None, t: np.ndarray | No
         How many times the animation plays.
     zmq_url : str, optional
         Address of a running ``meshcat-server``; default: start one in a subprocess
-        (it stops when this Python process exits).
+        (:func:`~stewart_dyn.viz.server.start_server`; it stops when this Python process
+        exits or with :func:`stop_server`).
+    host : str
+        Address the started server's viewer page listens on: default 127.0.0.1 (this
+        machine only); ``0.0.0.0`` serves every network interface. Its zmq command socket
+        always stays on 127.0.0.1. Ignored with ``zmq_url``.
 
     Returns
     -------
     meshcat.Visualizer
         The visualizer; ``vis.url()`` is the viewer address (printed).
     """
-    with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL its own way
-        vis = meshcat.Visualizer(zmq_url=zmq_url)
+    proc = None
+    if zmq_url is None:
+        proc, zmq_url, _ = start_server(host)
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL its own way
+            vis = meshcat.Visualizer(zmq_url=zmq_url)
+    except BaseException:
+        if proc is not None:
+            stop(proc)
+        raise
+    if proc is not None:
+        vis.window.server_proc = proc                   # so that stop_server stops it
     print(f"meshcat viewer: {vis.url()}", flush=True)
     scene = PlatformScene(platform)
     vis[scene.root].delete()
@@ -152,6 +168,9 @@ def add_view_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPars
     parser.add_argument("--fps", type=float, default=DEFAULT_FPS, help="animation frame rate (1/s)")
     parser.add_argument("--repetitions", type=int, default=1, help="times the animation plays")
     parser.add_argument("--open", action="store_true", help="open the viewer in the web browser")
+    parser.add_argument("--host", default=DEFAULT_HOST,
+                        help="address the viewer listens on (default 127.0.0.1: this machine "
+                             "only; 0.0.0.0 makes it reachable from the network)")
     parser.add_argument("--seconds", type=float, default=None,
                         help="keep the viewer up this long (s); default: until Ctrl+C")
     return parser
@@ -170,7 +189,12 @@ def run_view(args: argparse.Namespace) -> int:
     platform = Platform.from_urdf(args.urdf)
     motion = _poses_from_args(args, platform)
     t, q = motion if motion is not None else (None, None)
-    vis = view(platform, q, t, open_browser=args.open, fps=args.fps, repetitions=args.repetitions)
+    host = getattr(args, "host", DEFAULT_HOST)
+    vis = view(platform, q, t, open_browser=args.open, fps=args.fps, repetitions=args.repetitions,
+               host=host)
+    if not is_loopback(host):
+        print(f"warning: the viewer listens on {host}: anyone who can reach this machine can "
+              "watch it", flush=True)
     deadline = np.inf if args.seconds is None else time.monotonic() + args.seconds
     print("serving; press Ctrl+C to stop" if args.seconds is None else f"serving for {args.seconds:g} s",
           flush=True)

@@ -1,0 +1,96 @@
+"""Atomic output files: write a temporary file in the target folder, then rename it.
+
+A process killed while writing leaves the previous file (or none), never a partial one:
+the data go to a hidden temporary file beside the target, are flushed to disk, and
+:func:`os.replace` (atomic on POSIX within one file system) puts them in place. On any
+error the temporary file is removed and the target is left untouched.
+
+>>> from pathlib import Path; import tempfile
+>>> p = atomic_write_text(Path(tempfile.mkdtemp()) / "a.txt", "hello")
+>>> p.read_text()
+'hello'
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+from typing import IO, Any, Iterator
+
+__all__ = ["atomic_open", "atomic_savefig", "atomic_write_bytes", "atomic_write_text"]
+
+
+def _read_umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+#: The process umask, read once at import (reading it means setting it, not thread-safe).
+_UMASK = _read_umask()
+
+
+@contextmanager
+def atomic_open(path: str | Path, mode: int = 0o644) -> Iterator[IO[bytes]]:
+    """A binary file handle whose contents replace ``path`` when the block exits cleanly.
+
+    Parameters
+    ----------
+    path : path
+        The target file; its folder must exist.
+    mode : int
+        Permission bits of the new file (before the umask is applied).
+
+    Yields
+    ------
+    file object
+        Open for binary writing on a temporary file in the folder of ``path``.
+    """
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            yield fh
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, mode & ~_UMASK)
+        os.replace(tmp, path)
+    except BaseException:
+        with _ignored_missing():
+            os.unlink(tmp)
+        raise
+
+
+@contextmanager
+def _ignored_missing() -> Iterator[None]:
+    try:
+        yield
+    except FileNotFoundError:
+        pass
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically; returns the path."""
+    with atomic_open(path) as fh:
+        fh.write(data)
+    return Path(path)
+
+
+def atomic_write_text(path: str | Path, text: str, encoding: str = "utf-8") -> Path:
+    """Write ``text`` to ``path`` atomically (``encoding``, default UTF-8); returns the path."""
+    return atomic_write_bytes(path, text.encode(encoding))
+
+
+def atomic_savefig(fig: Any, path: str | Path, **kwargs: Any) -> Path:
+    """``fig.savefig(path, **kwargs)`` atomically; returns the path.
+
+    The format is taken from ``kwargs["format"]`` or else from the suffix of ``path``
+    (matplotlib cannot infer it from the temporary file's name).
+    """
+    path = Path(path)
+    kwargs.setdefault("format", path.suffix.lstrip(".").lower() or None)
+    with atomic_open(path) as fh:
+        fig.savefig(fh, **kwargs)
+    return path
