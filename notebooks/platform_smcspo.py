@@ -15,8 +15,6 @@
 # cylinders, noisy delayed position sensors) for the first seconds of the Fig. 6 motion.
 
 # %%
-import warnings
-
 import matplotlib
 
 matplotlib.use("Agg")
@@ -47,28 +45,30 @@ print(format_table(split.table()))
 # %% [markdown]
 # ## SMC vs SMCSPO on the experiment plant
 # The nominal model for a flow-source valve: the Eq. 23 cylinder matched to its no-load
-# velocity. Same Eq. 18 gains (lambda_d = 20) for both controllers.
+# velocity. Same Eq. 18 gains (lambda_d = 20) for both controllers, the evaluation
+# protocol's plant (one-sample delay, unloaded start) and a 3 s hold at home before the
+# first 4 s of the Fig. 6 motion. The paper's boundary layers violate the robustness
+# condition K >= k1^2/eps_o: the library says so with a RobustnessWarning, shown here.
 
 # %%
-config = PlantConfig.experiment()
+config = PlantConfig.for_evaluation("experiment", delay_samples=1)
 nominal = linear_split(plat, sym, NominalCylinder.from_servo(config.hydraulics, basis="velocity")).nominal
-reference = paper_roll_translation(plat, duration=4.0)
+reference = paper_roll_translation(plat, duration=4.0, hold=3.0)
+motion = reference.motion
 results = {}
 for name in ("smc", "smcspo"):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        gains = gains_from_lambda(20.0, 0.0135, 0.5, 1.0, nominal)
+    gains = gains_from_lambda(20.0, 0.0135, 0.5, 1.0, nominal)
     results[name] = ClosedLoop(plat, config, build_controller(name, gains), block=1).run(reference)
-    e = results[name].error[0]
+    e = results[name].error[0][motion]
     print(f"{name:7s} RMS error {1e3 * np.sqrt(np.mean(e**2)):.2f} mm, peak {1e3 * np.abs(e).max():.2f} mm")
 
 # %%
 fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
 for col, name in enumerate(results):
     r = results[name]
-    axes[0, col].plot(r.t, 1e3 * r.error[0])
+    axes[0, col].plot(r.t[motion], 1e3 * r.error[0][motion])
     axes[0, col].set_title(f"{name}: leg errors (mm)")
-    axes[1, col].plot(r.t, r.u[0])
+    axes[1, col].plot(r.t[motion], r.u[0][motion])
     axes[1, col].set_title(f"{name}: valve commands (V)")
-    axes[1, col].set_xlabel("t (s)")
+    axes[1, col].set_xlabel("t (s), after the 3 s hold")
 fig.tight_layout()

@@ -101,6 +101,25 @@ def test_model_matches_time_simulation_and_conversion_inverts():
         physical_parameters(15.0, 0.7, 0.0)
 
 
+def test_conversion_uses_the_static_gain():
+    """M y'' + C y' + k_o y = K (r - y) (k_o: gravity stiffness, holding legs) has
+    omega_n^2 = (K + k_o)/M and static gain g = K/(K + k_o): M = K/(g omega_n^2) exactly,
+    where the paper's K/omega_n^2 is off by the factor 1/(1 + k_o/K)."""
+    m, c, k, k_o = 90.0, 2000.0, K_TABLE1["expansion"], -1070.0
+    wn = np.sqrt((k + k_o) / m)
+    zeta, g = c / (2 * m * wn), k / (k + k_o)
+    phys = physical_parameters(wn, zeta, k, static_gain=g)
+    assert (phys.m_tl, phys.c_tl, phys.static_gain) == pytest.approx((m, c, g), rel=1e-12)
+    plain = physical_parameters(wn, zeta, k)
+    assert plain.m_tl == pytest.approx(m / (1 + k_o / k), rel=1e-12)
+    cov = np.diag([1e-4, 4e-4, 1e-4])          # (ln omega_n, ln zeta, g)
+    phys = physical_parameters(wn, zeta, k, cov, static_gain=g)
+    assert phys.m_tl_std == pytest.approx(m * np.sqrt(4e-4 + 1e-4 / g**2), rel=1e-12)
+    assert phys.c_tl_std == pytest.approx(c * np.sqrt(1e-4 + 4e-4 + 1e-4 / g**2), rel=1e-12)
+    with pytest.raises(ConfigurationError, match="static gain"):
+        physical_parameters(wn, zeta, k, static_gain=0.0)
+
+
 def test_table1_implies_loop_gains_with_ratio_two_thirds():
     for (leg, d), (w, z, m, c) in TABLE1.items():
         if (leg, d) != (5, "retraction"):  # that printed row is not self-consistent

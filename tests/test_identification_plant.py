@@ -32,15 +32,18 @@ def check(platform, pid, config):
     omega = pid.table("omega_n")
     for (j, d), result in pid.results.items():
         col = ("expansion", "retraction").index(d)
-        wn, z = coupled_loop_prediction(platform, config, IDENTIFICATION_GAIN, j, d,
-                                        hold_gain=HOLD_GAIN, hold_damping=HOLD_DAMPING)
+        wn, z, g = coupled_loop_prediction(platform, config, IDENTIFICATION_GAIN, j, d,
+                                           hold_gain=HOLD_GAIN, hold_damping=HOLD_DAMPING)
         # the experiment identifies what the linearized coupled platform predicts ...
         assert result.fit.omega_n == pytest.approx(wn, rel=0.03)
         assert result.fit.zeta == pytest.approx(z, rel=0.04)
-        # ... which is Eq. 25's decoupled model shifted by the gravity stiffness of F and
-        # the holding legs' compliance: C_TL within 8 %, M_TL 10-15 % above the split
+        assert result.fit.gain == pytest.approx(g, rel=0.03)
+        k = IDENTIFICATION_GAIN * spool_constants(config)[j, col]
+        assert result.physical.m_tl == pytest.approx(k / (g * wn**2), rel=0.04)
+        # ... which is Eq. 25's decoupled model shifted by the holding legs' compliance (the
+        # static gain takes the gravity stiffness out): C_TL within 8 %, M_TL 3-10 % above
         assert result.physical.c_tl == pytest.approx(split.nominal.c_tl[j, col], rel=0.08)
-        assert 1.10 < result.physical.m_tl / split.nominal.m_tl[j, col] < 1.15
+        assert 1.03 < result.physical.m_tl / split.nominal.m_tl[j, col] < 1.13
     for j in {j for j, _ in pid.results}:
         ratio = (omega[j, 1] / omega[j, 0]) ** 2      # K_SV,r / K_SV,e at the same mass
         assert ratio == pytest.approx(NominalCylinder().k_sv_retraction / NominalCylinder().k_sv_expansion,
@@ -68,7 +71,8 @@ def test_locked_legs_without_gravity_give_the_split(platform):
     plat.data = plat.model.createData()
     assert np.abs(gravity_stiffness(plat)).max() < 1e-6
     config = PlantConfig.simulation()
-    wn, z = coupled_loop_prediction(plat, config, IDENTIFICATION_GAIN, 0, "expansion", hold_gain=1e5)
+    wn, z, g = coupled_loop_prediction(plat, config, IDENTIFICATION_GAIN, 0, "expansion", hold_gain=1e5)
+    assert g == pytest.approx(1.0, abs=2e-3)
     K = IDENTIFICATION_GAIN * config.cylinder.k_sv_expansion
     split = linear_split(plat, build_symbolic_model(plat), config.cylinder)
     assert K / wn**2 == pytest.approx(split.nominal.m_tl[0, 0], rel=2e-3)

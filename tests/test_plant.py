@@ -156,3 +156,21 @@ def test_experiment_plant_holds_and_moves(platform):
     assert np.abs(res.error[0, 100:]).max() < 0.015
     p = res.x[0, :, 12:].reshape(-1, 6, 4)[..., 2:]
     assert p.min() >= hyd.tank_pressure - 1.0 and p.max() <= hyd.supply_pressure + 1.0
+
+
+def test_status_comes_from_the_real_samples_only(platform):
+    """A run's status and stop time are those at its last real sample, whatever the chunk:
+    padded steps beyond the reference (to a multiple of the chunk) never count."""
+    ff = platform.leg_space_dynamics(platform.home_pose, np.zeros(6))[2] / NominalCylinder().k_sv_expansion
+    q0 = platform.home_pose + np.array([0, 0, 1e-3, 0, 0, 0])
+    t = np.arange(0.0, 4.0, 0.01)
+    outcomes = {}
+    for chunk in (100, 43):     # 301 samples: padded to 400 (4.0 s) with 100, not with 43
+        # a positive-feedback P loop: the 1 mm offset grows out of the stroke at t = 3.51 s
+        loop = ClosedLoop(platform, PlantConfig.simulation(),
+                          leg_pd_controller(-0.5, 0.0, feedforward=ff), chunk=chunk, block=1)
+        short, long = loop.run(hold(platform, t[:301]), q0=q0), loop.run(hold(platform, t), q0=q0)
+        outcomes[chunk] = (short.status_text()[0], short.t_stop[0], long.status_text()[0], long.t_stop[0])
+    for short_status, short_stop, long_status, long_stop in outcomes.values():
+        assert short_status == "ok" and np.isnan(short_stop)
+        assert long_status == "stroke exceeded" and long_stop == pytest.approx(3.51)

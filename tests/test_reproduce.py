@@ -6,11 +6,13 @@ import numpy as np
 import pytest
 
 from stewart_dyn.config import load_scenario
+from stewart_dyn.control.design import RobustnessWarning
 from stewart_dyn.evaluation import actual_perturbation, evaluate_plant
 from stewart_dyn.exceptions import ConfigurationError
 from stewart_dyn.figures import fig7_simulation, metrics_table
 from stewart_dyn.hydraulics import NominalCylinder
 from stewart_dyn.plant import PlantConfig
+from stewart_dyn.simulate import ClosedLoop
 from stewart_dyn.split import linear_split
 from stewart_dyn.symbolic import build_symbolic_model
 from stewart_dyn.trajectory import paper_roll_translation
@@ -43,23 +45,50 @@ def test_scenario_override_and_errors(tmp_path):
 def evaluation(platform):
     sym = build_symbolic_model(platform)
     nominal = linear_split(platform, sym, NominalCylinder()).nominal
-    ref = paper_roll_translation(platform, duration=3.0)
-    return evaluate_plant(platform, PlantConfig.simulation(), nominal, load_scenario()["design"], ref,
-                          progress=None)
+    scenario = load_scenario()
+    ref = paper_roll_translation(platform, duration=3.0, hold=1.5)
+    with pytest.warns(RobustnessWarning):     # the paper's boundary layers: reported, not hidden
+        return evaluate_plant(platform, PlantConfig.for_evaluation("simulation", 1), nominal,
+                              scenario["design"], ref, progress=None)
 
 
 def test_smcspo_beats_smc_on_the_simulation_plant(evaluation):
     m = evaluation.metrics
     assert all(v["status"] == 0 for v in m.values())
     assert m["SMCSPO"]["rms_error_mm"] < 0.5 * m["SMC"]["rms_error_mm"]
+    assert m["SMCSPO"]["rms_error_mm"] < 0.5 * m["SMC filtered"]["rms_error_mm"]
     assert m["SMCSPO"]["rms_error_mm"] < m["SMCSPO beta=0"]["rms_error_mm"]
 
 
+def test_the_hold_settles_and_is_not_scored(evaluation):
+    """Protocol: the platform starts unloaded and sags while the SPO finds the weight; by the
+    end of the hold it is settled, and the metrics cover the motion (t >= 0) only."""
+    res = evaluation.results["SMCSPO"]
+    e, t = np.abs(res.error[0]), res.t
+    assert t[0] == pytest.approx(-1.5) and res.reference.hold_duration == pytest.approx(1.5)
+    sag = e[t < 0].max()
+    assert sag > 5e-3                                   # the start transient (gravity sag)
+    # settling at the slowest Eq. 18 pole, -3.8 rad/s: below 3 % after 1.5 s (e^-5.7 = 0.3 %
+    # for the packaged 3 s hold)
+    assert e[(t > -0.3) & (t < 0)].max() < 0.03 * sag
+    m = evaluation.metrics["SMCSPO"]
+    motion = res.reference.motion
+    assert m["rms_error_mm"] == pytest.approx(1e3 * np.sqrt(np.mean(res.error[0][motion] ** 2)))
+    assert m["peak_error_mm"] < 1e3 * e[t < 0].max()
+
+
+def test_smc_velocity_estimates(evaluation):
+    """The SMC's two velocity estimates: raw backward difference and the 0.4/lambda_d filter."""
+    raw, filt = evaluation.gains["SMC"], evaluation.gains["SMC filtered"]
+    assert raw.tau_v == 0.0 and filt.tau_v == pytest.approx(0.4 / 20.0)
+    assert evaluation.metrics["SMC filtered"]["status"] == 0
+
+
 def test_perturbation_estimate_follows_the_actual_perturbation(evaluation):
-    """Fig. 7(d) vs 7(e): after the initial transient the SPO estimate tracks Psi."""
+    """Fig. 7(d) vs 7(e): over the motion the SPO estimate tracks Psi."""
     res, gains = evaluation.results["SMCSPO"], evaluation.gains["SMCSPO"]
     psi = actual_perturbation(res, gains.alpha3)
-    late = res.t > 1.5
+    late = res.reference.motion
     est = res.diag["psi_hat"][0][late]
     # gravity makes the mean perturbation about -4 m/s^2 per leg; the estimate finds it
     assert np.mean(psi[late]) == pytest.approx(np.mean(est), abs=0.3)
@@ -70,7 +99,24 @@ def test_figures_and_table(evaluation, tmp_path):
     png = fig7_simulation(evaluation, tmp_path)
     assert png.exists() and png.with_suffix(".svg").exists()
     rows = metrics_table([evaluation])
-    assert {r["controller"] for r in rows} == {"SMC", "SMCSPO", "SMCSPO beta=0"}
+    assert {r["controller"] for r in rows} == {"SMC", "SMC filtered", "SMCSPO", "SMCSPO beta=0"}
+
+
+def test_both_plants_start_alike(platform):
+    """Protocol configs: unloaded start on both plants (the servo chambers balanced at zero
+    rod force), the scenario's sample delay on both."""
+    from stewart_dyn.control.leg_pd import leg_pd_controller
+    from stewart_dyn.trajectory import hold
+    for kind in ("simulation", "experiment"):
+        cfg = PlantConfig.for_evaluation(kind, 1)
+        assert cfg.sensor.delay_samples == 1 and not cfg.loaded_start
+    cfg = PlantConfig.for_evaluation("experiment", 0)
+    hyd = cfg.hydraulics
+    x0 = ClosedLoop(platform, cfg, leg_pd_controller(1.0, 0.0)).initial_states(
+        hold(platform, np.arange(0, 0.1, 0.01)), None)[0]
+    p = x0[12:].reshape(6, 4)[:, 2:]
+    force = p[:, 0] * hyd.piston_area - p[:, 1] * hyd.annulus_area
+    np.testing.assert_allclose(force, 0.0, atol=1.0)
 
 
 @pytest.mark.slow

@@ -21,8 +21,8 @@ from stewart_dyn.tuning import (CHECKPOINT_NAME, STATUS, DaskFitness, Generation
                                 TuningResult, TuningSettings, fitness_values, load_checkpoint, main,
                                 run_tuning, sliding_error, split_population, write_outputs)
 
-#: 2 s of the Fig. 6 reference: on the simulation plant f rises with lambda_d up to ~45 rad/s.
-FAST = TuningSettings(duration=2.0, population=8, generations=4, seed=3)
+#: 2 s of the Fig. 6 reference, no hold: on the simulation plant f rises with lambda_d up to ~45 rad/s.
+FAST = TuningSettings(duration=2.0, hold=0.0, population=8, generations=4, seed=3)
 
 
 def interior_optimum(X: np.ndarray) -> np.ndarray:
@@ -67,6 +67,20 @@ def test_rollout_fitness_is_eq_20_and_batch_independent(rollout):
     assert ev.fitness[2] < ev.fitness[0] < ev.fitness[1]       # the landscape prefers larger lambda_d
     alone = rollout.evaluate(np.array([[45.0]]))
     assert alone.fitness[0] == pytest.approx(ev.fitness[1], rel=1e-12)
+
+
+def test_sliding_error_covers_the_motion_only(platform):
+    """Eq. 19 sums |s_hat| over the motion: the hold at home before it is not scored."""
+    settings = TuningSettings(duration=1.0, hold=0.5, delay_samples=1)
+    fitness = RolloutFitness(settings, platform=platform)
+    assert fitness.config.sensor.delay_samples == 1 and fitness.reference.hold_duration == 0.5
+    ev = fitness.evaluate(np.array([[20.0]]))
+    params = fitness.gains(settings.decode([20.0])).param_vector()
+    res = fitness.loop.run(fitness.reference, params=params[None], seed=settings.seed)
+    motion = fitness.reference.motion
+    assert motion.sum() == 101 and (~motion).sum() == 50
+    assert ev.sliding_error[0] == pytest.approx(sliding_error(res.diag["s_hat"][:, motion])[0], rel=1e-12)
+    assert ev.sliding_error[0] < sliding_error(res.diag["s_hat"])[0]
 
 
 def test_failing_individuals_get_zero_fitness(rollout):
@@ -194,6 +208,8 @@ def test_settings_toml_round_trip_and_relative_paths(tmp_path):
     ("plant = 'real'", r"'plant' = 'real'; allowed: \['simulation', 'experiment'\]"),
     ("lambda = [5.0, 45.0]", r"unknown field\(s\) \['lambda'\]; allowed: \['lambda_d'"),
     ("scheduler = ''", r"'scheduler' = '' must be a non-empty string"),
+    ("hold = -1.0", r"'hold' = -1.0 lies outside the allowed range \[0, 600\] s"),
+    ("delay_samples = 2", r"'delay_samples' = 2 must be 0 or 1"),
 ])
 def test_settings_toml_errors_name_file_field_value_range(tmp_path, body, pattern):
     path = tmp_path / "bad.toml"

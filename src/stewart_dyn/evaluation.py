@@ -1,54 +1,112 @@
 r"""SMC vs SMCSPO on the simulated platforms (the paper's Sec. 4.2-4.3, Figs. 7-10).
 
-For each plant the same gains (Eq. 18 at one :math:`\lambda_d`) drive the Fig. 6
-reference with SMC (Eq. 27) and SMCSPO (Eqs. 10-15) with and without perturbation
-compensation (:math:`\beta = 1, 0`), all trajectories in one compiled batch per
-controller. The nominal models (Eq. 25) are: on the simulation plant the one identified
-by signal compression; on the experiment plant (servo-hydraulic, flow-source valves)
-the analytic split with the Eq. 23 cylinder matched to the valve's no-load velocity
-(:meth:`~stewart_dyn.hydraulics.NominalCylinder.from_servo`, ``basis="velocity"``),
-because the P loop of that plant is first order in the identification band.
+Protocol (DESIGN.md, "Evaluation protocol"). Every run holds the platform at home under
+its own controller for the reference's hold (3 s in the packaged scenario: eleven time
+constants of the slowest closed-loop pole of the Eq. 18 design, -3.8 rad/s), then tracks
+the Fig. 6 motion; metrics cover the motion only (:attr:`LegReference.motion`). Both
+plants start alike: at rest at home, the cylinders carrying no load (Eq. 23 has no state
+that could carry it; the servo-hydraulic chambers start balanced at zero force), so each
+controller picks the platform's weight up during the hold.
+
+Runs (:data:`RUNS`), each a :class:`Run`: the SMC of Eq. 27 with its two velocity
+estimates (the raw backward difference, and the first-order filtered one whose time
+constant follows :func:`~stewart_dyn.control.design.smc_velocity_time_constant`), and
+SMCSPO with and without perturbation compensation. Diagnostic runs isolate causes: an
+ideal sensor (no noise, quantization or delay), no sample delay, and a controller whose
+nominal model has only the expansion column (what the identified retraction values do).
+All trajectories of a run are one compiled batch.
 """
 
 from __future__ import annotations
 
-import warnings
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .control import build_controller, gains_from_lambda
-from .control.design import RobustnessWarning
-from .plant import PlantConfig
+from .control.design import Gains, smc_velocity_time_constant
+from .hydraulics.direction import DEFAULT_HYSTERESIS, initial_direction, motion_direction
+from .nominal import NominalModel
+from .plant import PlantConfig, SensorModel
 from .simulate import ClosedLoop, RolloutResult
 from .trajectory import LegReference
 
-#: Runs of one plant: label -> (controller name, beta).
-RUNS = {"SMC": ("smc", 1.0), "SMCSPO": ("smcspo", 1.0), "SMCSPO beta=0": ("smcspo", 0.0)}
+
+@dataclass(frozen=True)
+class Run:
+    """One evaluated configuration of a controller on a plant.
+
+    Attributes
+    ----------
+    controller : str
+        ``"smc"`` or ``"smcspo"``.
+    beta : float
+        Perturbation compensation of Eq. 15 (SMCSPO), -.
+    filtered_velocity : bool
+        SMC: first-order filtered velocity (:func:`smc_velocity_time_constant`) instead of
+        the raw backward difference.
+    lambda_d : float or None
+        Design pole (rad/s); ``None``: the design's.
+    sensor : SensorModel or None
+        Replaces the plant's sensor (e.g. ``SensorModel()``, ideal); ``None``: the plant's.
+    delay_samples : int or None
+        Replaces the plant sensor's sample delay; ``None``: the plant's.
+    expansion_only : bool
+        The controller's nominal model uses its expansion column in both directions.
+    symmetric_valve : bool
+        Simulation plant: Eq. 23 with the expansion spool constant in both directions (no
+        direction switch at all; use with ``expansion_only``).
+    """
+
+    controller: str
+    beta: float = 1.0
+    filtered_velocity: bool = False
+    lambda_d: float | None = None
+    sensor: SensorModel | None = None
+    delay_samples: int | None = None
+    expansion_only: bool = False
+    symmetric_valve: bool = False
+
+    def plant(self, config: PlantConfig) -> PlantConfig:
+        """``config`` with this run's sensor and valve changes."""
+        sensor = self.sensor if self.sensor is not None else config.sensor
+        if self.delay_samples is not None:
+            sensor = dataclasses.replace(sensor, delay_samples=self.delay_samples)
+        cylinder = config.cylinder
+        if self.symmetric_valve:
+            cylinder = dataclasses.replace(cylinder, k_sv_retraction=cylinder.k_sv_expansion)
+        return dataclasses.replace(config, sensor=sensor, cylinder=cylinder)
+
+
+#: The tracking table's runs: label -> Run.
+RUNS: dict[str, Run] = {
+    "SMC": Run("smc"),
+    "SMC filtered": Run("smc", filtered_velocity=True),
+    "SMCSPO": Run("smcspo"),
+    "SMCSPO beta=0": Run("smcspo", beta=0.0),
+}
+#: Runs that isolate a cause: an ideal sensor, no sample delay, no retraction column.
+DIAGNOSTIC_RUNS: dict[str, Run] = {
+    "SMC ideal sensor": Run("smc", sensor=SensorModel()),
+    "SMCSPO ideal sensor": Run("smcspo", sensor=SensorModel()),
+    "SMCSPO no delay": Run("smcspo", delay_samples=0),
+    "SMCSPO expansion only": Run("smcspo", expansion_only=True),
+}
+#: Simulation plant only: Eq. 23 without the direction switch.
+SYMMETRIC_RUNS: dict[str, Run] = {
+    "SMCSPO symmetric valve": Run("smcspo", expansion_only=True, symmetric_valve=True),
+}
 
 
 @dataclass
 class PlantEvaluation:
-    """The runs of one plant: ``results[label]`` and ``metrics[label]``."""
+    """The runs of one plant: ``results[label]``, ``gains[label]``, ``metrics[label]``."""
 
     plant: str
-    gains: dict
+    gains: dict = field(default_factory=dict)
     results: dict[str, RolloutResult] = field(default_factory=dict)
     metrics: dict[str, dict[str, float]] = field(default_factory=dict)
-
-
-def tracking_metrics(result: RolloutResult, settle: float = 2.0) -> dict[str, float]:
-    """RMS and peak leg error (mm), peak after ``settle`` s (mm), mean input total variation
-    per leg (V), RMS velocity error (mm/s), status (0 ok)."""
-    e = result.error[0]
-    late = result.t >= result.t[0] + settle
-    ld = true_leg_velocity(result)[0]
-    return {"rms_error_mm": 1e3 * float(np.sqrt(np.mean(e**2))),
-            "peak_error_mm": 1e3 * float(np.abs(e).max()),
-            "peak_error_after_settle_mm": 1e3 * float(np.abs(e[late]).max()),
-            "rms_velocity_error_mm_s": 1e3 * float(np.sqrt(np.mean((ld - result.reference.velocity[0]) ** 2))),
-            "input_total_variation_V": float(np.abs(np.diff(result.u[0], axis=0)).sum(axis=0).mean()),
-            "status": float(result.status[0])}
 
 
 def true_leg_velocity(result: RolloutResult) -> np.ndarray:
@@ -57,6 +115,40 @@ def true_leg_velocity(result: RolloutResult) -> np.ndarray:
     q, qd = result.x[..., :6], result.x[..., 6:12]
     J = jacobian(result.platform, q.reshape(-1, 6)).reshape(q.shape + (6,))
     return np.einsum("ntij,ntj->nti", J, qd)
+
+
+def true_direction(ld: np.ndarray, hysteresis: float = DEFAULT_HYSTERESIS) -> np.ndarray:
+    r"""The direction of Eq. 23 (:func:`~stewart_dyn.hydraulics.direction.motion_direction`)
+    of the true leg rates ``ld`` (m/s), ``(T, 6)``, sample by sample."""
+    sigma = np.empty_like(ld)
+    prev = initial_direction(ld[0])
+    for k, v in enumerate(ld):
+        prev = sigma[k] = motion_direction(prev, v, hysteresis)
+    return sigma
+
+
+def tracking_metrics(result: RolloutResult) -> dict[str, float]:
+    """Metrics of the first trajectory over the motion (the hold excluded).
+
+    RMS and peak leg error (mm), RMS leg-rate error (mm/s), mean input total variation per
+    leg (V), the fraction of samples in retraction and the fraction in which the
+    controller's direction estimate equals the true direction (both by
+    :func:`true_direction`), and the status code (0 ok).
+    """
+    m = result.reference.motion
+    e = result.error[0][m]
+    ld = true_leg_velocity(result)[0]
+    sigma = true_direction(ld)[m]
+    out = {"rms_error_mm": 1e3 * float(np.sqrt(np.mean(e**2))),
+           "peak_error_mm": 1e3 * float(np.abs(e).max()),
+           "rms_velocity_error_mm_s": 1e3 * float(np.sqrt(np.mean(
+               (ld[m] - result.reference.velocity[0][m]) ** 2))),
+           "input_total_variation_V": float(np.abs(np.diff(result.u[0][m], axis=0)).sum(axis=0).mean()),
+           "retraction_fraction": float(np.mean(sigma == 0.0))}
+    if "sigma_hat" in result.diag:
+        out["direction_agreement"] = float(np.mean(result.diag["sigma_hat"][0][m] == sigma))
+    out["status"] = float(result.status[0])
+    return out
 
 
 def actual_perturbation(result: RolloutResult, alpha3: float) -> np.ndarray:
@@ -68,22 +160,40 @@ def actual_perturbation(result: RolloutResult, alpha3: float) -> np.ndarray:
     return ldd - alpha3 * result.diag["ubar"][0]
 
 
-def evaluate_plant(platform, config: PlantConfig, nominal, design: dict, reference: LegReference,
-                   runs: dict = RUNS, progress=print) -> PlantEvaluation:
-    """Run every controller of ``runs`` on ``config`` with the Eq. 18 gains of ``design``."""
-    out = PlantEvaluation(plant=config.kind, gains={})
-    for label, (name, beta) in runs.items():
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RobustnessWarning)
-            gains = gains_from_lambda(design["lambda_d"], design["eps_o"], design["eps_s"], beta,
-                                      nominal, compensate_damping=design.get("compensate_damping", False))
-        loop = ClosedLoop(platform, config, build_controller(name, gains), block=1)
+def expansion_only(nominal: NominalModel) -> NominalModel:
+    """``nominal`` with its expansion column used for both directions."""
+    cols = [np.repeat(getattr(nominal, t)[:, :1], 2, axis=1) for t in ("m_tl", "c_tl", "k_sv")]
+    return NominalModel(*cols, source=f"{nominal.source}, expansion column only")
+
+
+def run_gains(run: Run, design: dict, nominal: NominalModel, dt: float) -> Gains:
+    """The Eq. 18 gains of ``run`` (the design's ``lambda_d``, ``eps_o``, ``eps_s``); a
+    design that violates the robustness condition warns (:class:`RobustnessWarning`)."""
+    lam = design["lambda_d"] if run.lambda_d is None else run.lambda_d
+    tau_v = smc_velocity_time_constant(lam) if run.filtered_velocity else 0.0
+    nom = expansion_only(nominal) if run.expansion_only else nominal
+    return gains_from_lambda(lam, design["eps_o"], design["eps_s"], run.beta, nom, dt=dt,
+                             tau_v=tau_v, compensate_damping=design.get("compensate_damping", False))
+
+
+def evaluate_plant(platform, config: PlantConfig, nominal: NominalModel, design: dict,
+                   reference: LegReference, *, runs: dict[str, Run] | None = None,
+                   progress=print) -> PlantEvaluation:
+    """Run every entry of ``runs`` (default :data:`RUNS`) on ``config`` (noise seed 1)."""
+    out = PlantEvaluation(plant=config.kind)
+    for label, run in (RUNS if runs is None else runs).items():
+        gains = run_gains(run, design, nominal, config.control_dt)
+        loop = ClosedLoop(platform, run.plant(config), build_controller(run.controller, gains), block=1)
         result = loop.run(reference, seed=1)
         out.results[label], out.gains[label] = result, gains
         out.metrics[label] = tracking_metrics(result)
         if progress:
             m = out.metrics[label]
-            progress(f"  {config.kind:10s} {label:14s} rms {m['rms_error_mm']:6.2f} mm, peak "
-                     f"{m['peak_error_mm']:6.2f} mm (after 2 s {m['peak_error_after_settle_mm']:6.2f}), "
-                     f"input TV {m['input_total_variation_V']:8.2f} V, {result.status_text()[0]}")
+            progress(f"  {config.kind:10s} {label:22s} rms {m['rms_error_mm']:6.2f} mm, peak "
+                     f"{m['peak_error_mm']:6.2f} mm, input TV {m['input_total_variation_V']:8.2f} V, "
+                     f"{result.status_text()[0]}")
     return out
+
+
+__all__ = ["Run", "RUNS", "DIAGNOSTIC_RUNS", "SYMMETRIC_RUNS", "PlantEvaluation", "evaluate_plant", "tracking_metrics",
+           "true_leg_velocity", "true_direction", "actual_perturbation", "expansion_only"]

@@ -20,7 +20,7 @@ OpenMP) generated as C and compiled once per model (:mod:`stewart_dyn.compiled`)
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
@@ -80,6 +80,12 @@ class PlantConfig:
         Servo-hydraulic parameters (experiment plant).
     stroke_margin : float
         A trajectory stops when a leg leaves its stroke by more than this (m).
+    loaded_start : bool
+        Experiment plant: start with the chamber pressures holding the static load
+        (hydraulic equilibrium) instead of balanced at zero rod force. The simulation
+        plant's Eq. 23 force is algebraic in the command, so it always starts as the
+        controller's first command makes it; the evaluation protocol starts both plants
+        unloaded (``False``) and holds at home before the motion.
     """
 
     kind: str = "simulation"
@@ -89,6 +95,7 @@ class PlantConfig:
     cylinder: NominalCylinder = field(default_factory=NominalCylinder)
     hydraulics: ServoHydraulicCylinder = field(default_factory=ServoHydraulicCylinder)
     stroke_margin: float = 0.0
+    loaded_start: bool = True
 
     def __post_init__(self) -> None:
         if self.kind not in ("simulation", "experiment"):
@@ -121,6 +128,19 @@ class PlantConfig:
         kw.setdefault("sensor", SensorModel(resolution=1e-6, noise_std=2e-5, delay_samples=1))
         kw.setdefault("stroke_margin", 0.02)
         return cls(kind="experiment", **kw)
+
+    @classmethod
+    def for_evaluation(cls, kind: str, delay_samples: int | None = None) -> "PlantConfig":
+        """The plant ``kind`` as the evaluation protocol runs it: default parameters, both
+        plants starting unloaded (``loaded_start=False``), and the controller's sample
+        delay ``delay_samples`` (``None``: the plant's default, 0 simulation, 1
+        experiment; the paper's setting, "the sampling period is the dominant time delay"
+        (Sect. 4.2), is 1 on both)."""
+        if kind not in ("simulation", "experiment"):
+            raise ConfigurationError(f"plant kind must be 'simulation' or 'experiment', got {kind!r}")
+        base = cls.simulation() if kind == "simulation" else cls.experiment()
+        sensor = base.sensor if delay_samples is None else replace(base.sensor, delay_samples=delay_samples)
+        return replace(base, sensor=sensor, loaded_start=False)
 
     @property
     def n_cylinder_states(self) -> int:

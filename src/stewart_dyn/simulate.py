@@ -140,7 +140,8 @@ class ClosedLoop:
         return self._compiled
 
     def initial_states(self, reference: LegReference, q0: np.ndarray | None) -> np.ndarray:
-        """Plant states at rest (or moving with the reference) at its first sample."""
+        """Plant states at rest (or moving with the reference) at its first sample; the
+        servo-hydraulic chambers hold the static load, or none (``config.loaded_start``)."""
         plat = self.platform
         n = reference.n_trajectories
         if q0 is None:
@@ -153,6 +154,8 @@ class ClosedLoop:
             x0.append(initial_direction(np.einsum("nij,nj->ni", J, qd0)))
         else:
             hold = plat.inverse_dynamics(q0, qd0, np.zeros((n, 6)))
+            if not self.config.loaded_start:
+                hold = np.zeros_like(hold)
             z = np.stack([equilibrium_state(self.config.hydraulics, h).T.reshape(-1) for h in hold])
             x0.append(z)
         return np.concatenate(x0, axis=1)

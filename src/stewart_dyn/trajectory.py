@@ -20,6 +20,9 @@ class LegReference:
     """Desired leg motion of ``N`` trajectories at ``T`` instants ``t`` (s).
 
     ``position``, ``velocity``, ``acceleration``: ``(N, T, 6)`` (m, m/s, m/s^2).
+    The motion starts at ``t = 0``: instants ``t < 0`` are a hold at the start position
+    (the evaluation protocol's settling time), excluded from tracking metrics and from the
+    GA's :math:`S_e` (:attr:`motion`).
     """
 
     t: np.ndarray
@@ -50,6 +53,16 @@ class LegReference:
     @property
     def n_samples(self) -> int:
         return len(self.t)
+
+    @property
+    def motion(self) -> np.ndarray:
+        """``(T,)`` boolean: the instants of the motion, ``t >= 0`` (the rest is the hold)."""
+        return self.t >= -1e-9
+
+    @property
+    def hold_duration(self) -> float:
+        """Length of the hold before the motion (s), 0 if the reference starts moving."""
+        return float(max(0.0, -self.t[0]))
 
     def stacked(self) -> np.ndarray:
         """``(N, T, 18)``: ``[l_d, ld_d, ldd_d]`` per instant, the controllers' ``r``."""
@@ -112,15 +125,19 @@ def smooth_start(t: np.ndarray, ramp: float) -> tuple[np.ndarray, np.ndarray, np
 
 def paper_roll_translation(plat, duration: float = 10.0, dt: float = 0.01, roll_deg: float = 6.0,
                            roll_hz: float = 0.25, surge: float = 0.05, surge_hz: float = 0.2,
-                           heave: float = 0.03, heave_hz: float = 0.4, ramp: float = 1.0) -> LegReference:
+                           heave: float = 0.03, heave_hz: float = 0.4, ramp: float = 1.0,
+                           hold: float = 0.0) -> LegReference:
     r"""The reference of the paper's Fig. 6: roll combined with translation.
 
     The paper shows the motion only as a plot; this is our reading of it: roll
     :math:`\alpha` of ``roll_deg`` at ``roll_hz``, surge :math:`x` and heave :math:`z` sines,
     each faded in by :func:`smooth_start` over ``ramp`` s so that the platform starts at
-    rest at home. Sampled every ``dt`` s (the controller's 100 Hz).
+    rest at home. Sampled every ``dt`` s (the controller's 100 Hz) over
+    :math:`[-h, T]`: ``hold`` :math:`h` s at home (under control, before the motion; see
+    :attr:`LegReference.motion`), then ``duration`` :math:`T` s of motion from ``t = 0``.
     """
-    t = np.arange(0.0, duration + 0.5 * dt, dt)
+    n_hold, n_motion = int(round(hold / dt)), int(round(duration / dt))
+    t = dt * np.arange(-n_hold, n_motion + 1)
     w, wd, wdd = smooth_start(t, ramp)
     q, qd, qdd = (np.zeros((len(t), 6)) for _ in range(3))
     q[:] = plat.home_pose

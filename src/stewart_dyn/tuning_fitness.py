@@ -6,7 +6,8 @@ r"""The GA fitness of Sec. 3.2 (Eqs. 19-20), evaluated for a whole population at
     f_{GA} = \frac{W}{1 + S_e} \quad (20)
 
 with :math:`\hat s_j` the estimated sliding function of leg ``j`` (Eq. 10, the SMCSPO
-diagnostic ``s_hat``, m/s) at every controller instant of the reference. :math:`S_e` is a
+diagnostic ``s_hat``, m/s) at every controller instant of the motion (the reference's
+hold at home before it, where the controller settles, is not scored). :math:`S_e` is a
 plain sum over samples (not multiplied by :math:`\Delta t`), so it has units of m/s and
 grows with the reference length. A run that diverges, leaves the stroke, yields a
 non-finite :math:`S_e`, or whose gains are rejected by Eq. 18's design checks gets
@@ -34,6 +35,7 @@ from .control.design import Gains
 from .exceptions import ConfigurationError
 from .hydraulics import NominalCylinder
 from .nominal import NominalModel
+from .plant import PlantConfig
 from .platform import Platform
 from .simulate import ClosedLoop
 from .split import linear_split
@@ -91,7 +93,7 @@ class Evaluation:
 
 def default_nominal(platform: Platform, sym: Any, kind: str) -> NominalModel:
     """The Eq. 25 nominal model of the plant ``kind`` (the cylinders' Eq. 23 parameters)."""
-    config = plant_config(kind)
+    config = PlantConfig.for_evaluation(kind)
     cylinder = (config.cylinder if kind == "simulation"
                 else NominalCylinder.from_servo(config.hydraulics, basis="velocity"))
     return linear_split(platform, sym, cylinder).nominal
@@ -112,7 +114,7 @@ def problem_inputs(settings: TuningSettings, platform: Platform, nominal: Nomina
         nominal = default_nominal(platform, sym if sym is not None else build_symbolic_model(platform),
                                   settings.plant)
     if reference is None:
-        reference = paper_roll_translation(platform, duration=settings.duration,
+        reference = paper_roll_translation(platform, duration=settings.duration, hold=settings.hold,
                                            dt=plant_config(settings.plant).control_dt)
     return nominal, reference
 
@@ -144,17 +146,17 @@ class RolloutFitness:
     Notes
     -----
     Eq. 18 designs with the default boundary layers violate :math:`K \ge k_1^2/\varepsilon_o`;
-    the resulting :class:`~stewart_dyn.control.RobustnessWarning` is silenced here (the GA
-    judges the closed loop by its fitness). On the experiment plant the sensor noise of an
-    individual depends on its position in the batch (:meth:`ClosedLoop.run` draws one
-    stream for the batch).
+    the GA still judges such a design by its fitness, and :meth:`evaluate` reports the
+    violation as one :class:`~stewart_dyn.control.RobustnessWarning` per set of boundary
+    layers (not one per individual). Each individual draws its sensor noise from its own
+    stream, so its fitness does not depend on its place in the batch.
     """
 
     def __init__(self, settings: TuningSettings, *, platform: Platform | None = None,
                  nominal: NominalModel | None = None, reference: LegReference | None = None,
                  loop: ClosedLoop | None = None) -> None:
         self.settings = settings
-        self.config = plant_config(settings.plant)
+        self.config = plant_config(settings.plant, settings.delay_samples)
         self.platform = platform or (loop.platform if loop is not None else Platform.from_urdf())
         self.nominal, self.reference = problem_inputs(settings, self.platform, nominal, reference,
                                                       sym=loop.sym if loop is not None else None)
@@ -167,11 +169,31 @@ class RolloutFitness:
 
     def gains(self, values: dict[str, float]) -> Gains:
         """Eq. 18 gains of one individual (``values``: lambda_d, beta, eps_o, eps_s)."""
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RobustnessWarning)
-            return gains_from_lambda(values["lambda_d"], values["eps_o"], values["eps_s"],
-                                     values["beta"], self.nominal, dt=self.config.control_dt,
-                                     compensate_damping=self.settings.compensate_damping)
+        return gains_from_lambda(values["lambda_d"], values["eps_o"], values["eps_s"],
+                                 values["beta"], self.nominal, dt=self.config.control_dt,
+                                 compensate_damping=self.settings.compensate_damping)
+
+    def _parameter_vectors(self, X: np.ndarray) -> tuple[list[np.ndarray], list[int]]:
+        """Parameter vectors of the valid individuals of ``X`` and their indices; the
+        robustness violations of the population are reported as one warning."""
+        params, valid, violations = [], [], []
+        for k, x in enumerate(X):
+            values = self.settings.decode(x)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", RobustnessWarning)
+                try:
+                    params.append(self.gains(values).param_vector())
+                    valid.append(k)
+                except ConfigurationError:
+                    continue
+            if any(issubclass(w.category, RobustnessWarning) for w in caught):
+                violations.append(values)
+        if violations:
+            layers = sorted({(v["eps_o"], v["eps_s"]) for v in violations})
+            warnings.warn(f"GA designs violate the robustness condition K >= k1^2/eps_o (Section 3.1) "
+                          f"with (eps_o m, eps_s m/s) in {layers[:3]}{' ...' if len(layers) > 3 else ''}; "
+                          "they are judged by their fitness", RobustnessWarning, stacklevel=3)
+        return params, valid
 
     def evaluate(self, X: np.ndarray) -> Evaluation:
         """Fitness, :math:`S_e` and status of the individuals ``X`` (N, n_free)."""
@@ -179,17 +201,12 @@ class RolloutFitness:
         n = len(X)
         status = np.zeros(n, dtype=int)
         fit, se = np.zeros(n), np.full(n, math.nan)
-        params, valid = [], []
-        for k, x in enumerate(X):
-            try:
-                params.append(self.gains(self.settings.decode(x)).param_vector())
-                valid.append(k)
-            except ConfigurationError:
-                status[k] = INVALID_GAINS
+        params, valid = self._parameter_vectors(X)
+        status[np.setdiff1d(np.arange(n), valid)] = INVALID_GAINS
         if valid:
             res = self.loop.run(LegReference.concatenate([self.reference] * len(valid)),
                                 params=np.stack(params), seed=self.settings.seed)
-            s_hat = res.diag["s_hat"]
+            s_hat = res.diag["s_hat"][:, self.reference.motion]   # the hold is not scored
             se[valid] = sliding_error(s_hat)
             fit[valid] = fitness_values(s_hat, res.status, self.settings.weight)
             status[valid] = np.where((res.status == 0) & ~np.isfinite(se[valid]), NON_FINITE, res.status)

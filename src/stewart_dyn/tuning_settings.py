@@ -13,9 +13,11 @@ A settings file has one table ``[tuning]``; every field is optional::
     weight = 1.0               # W of Eq. 20
     plant = "simulation"       # or "experiment"
     duration = 10.0            # s of the Fig. 6 reference per evaluation
+    hold = 3.0                 # s at home before the motion (not in S_e)
+    delay_samples = 1          # controller sample delay of the plant; default: the plant's
     identification = "identification.toml"   # nominal model; default: the Eq. 25 split
     compensate_damping = false # observer design of gains_from_lambda
-    checkpoint = "tuning_checkpoint.pkl"     # default: beside the outputs
+    checkpoint = "tuning_checkpoint.npz"     # default: beside the outputs
     scheduler = "tcp://host:8786"            # dask scheduler; default: evaluate locally
 
 Relative paths are taken relative to the settings file. Every bad field raises
@@ -52,9 +54,10 @@ RUN_ONLY_FIELDS = ("generations", "checkpoint", "scheduler")
 Spec = float | tuple[float, float]
 
 
-def plant_config(kind: str) -> PlantConfig:
-    """The plant of ``kind`` ("simulation" or "experiment") with default parameters."""
-    return PlantConfig.simulation() if kind == "simulation" else PlantConfig.experiment()
+def plant_config(kind: str, delay_samples: int | None = None) -> PlantConfig:
+    """The plant of ``kind`` ("simulation" or "experiment") as the evaluation protocol runs
+    it (:meth:`~stewart_dyn.plant.PlantConfig.for_evaluation`)."""
+    return PlantConfig.for_evaluation(kind, delay_samples)
 
 
 def _number(name: str, value: Any) -> float:
@@ -106,13 +109,17 @@ class TuningSettings:
     plant : str
         "simulation" or "experiment" (:class:`~stewart_dyn.plant.PlantConfig`).
     duration : float
-        Length (s) of the Fig. 6 reference each individual tracks.
+        Length (s) of the Fig. 6 motion each individual tracks.
+    hold : float
+        Hold at home (s) before the motion, under control; excluded from :math:`S_e`.
+    delay_samples : int or None
+        Sample delay of the plant's sensor (0 or 1); ``None``: the plant's default.
     identification : str or None
         ``identification.toml`` with the nominal model; ``None``: the Eq. 25 split.
     compensate_damping : bool
         Passed to :func:`~stewart_dyn.control.gains_from_lambda`.
     checkpoint : str or None
-        Checkpoint file; ``None``: ``tuning_checkpoint.pkl`` in the output folder.
+        Checkpoint file; ``None``: ``tuning_checkpoint.npz`` in the output folder.
     scheduler : str or None
         Address of a dask scheduler; ``None``: one local batch per generation.
     """
@@ -127,6 +134,8 @@ class TuningSettings:
     weight: float = 1.0
     plant: str = "simulation"
     duration: float = 10.0
+    hold: float = 3.0
+    delay_samples: int | None = None
     identification: str | None = None
     compensate_damping: bool = False
     checkpoint: str | None = None
@@ -151,6 +160,14 @@ class TuningSettings:
                 raise ConfigurationError(f"field '{name}' = {value!r} lies outside the allowed "
                                          f"range (0, {high:g}]")
             object.__setattr__(self, name, value)
+        hold = _number("hold", self.hold)
+        if not 0.0 <= hold <= MAX_DURATION:
+            raise ConfigurationError(f"field 'hold' = {hold!r} lies outside the allowed range "
+                                     f"[0, {MAX_DURATION:g}] s")
+        object.__setattr__(self, "hold", hold)
+        if self.delay_samples is not None and (isinstance(self.delay_samples, bool)
+                                               or self.delay_samples not in (0, 1)):
+            raise ConfigurationError(f"field 'delay_samples' = {self.delay_samples!r} must be 0 or 1")
         if not isinstance(self.compensate_damping, bool):
             raise ConfigurationError(f"field 'compensate_damping' = {self.compensate_damping!r} "
                                      "must be true or false")

@@ -18,6 +18,7 @@ from typing import Callable
 import numpy as np
 
 from ..exceptions import ConfigurationError
+from ..hydraulics.direction import DEFAULT_HYSTERESIS, EXPANSION, RETRACTION, motion_direction
 from ..nominal import DIRECTIONS
 from .compression import CompressedResponse, compress, data_error
 from .fit import FitOptions, SecondOrderFit, fit_second_order
@@ -109,16 +110,24 @@ class IdentificationResult:
 
 
 def direction_fraction(response: np.ndarray, fs: float, direction: str,
-                       window_s: float = 0.05) -> float:
-    r"""Fraction of samples where the rod moves in ``direction``.
+                       window_s: float = 0.05, hysteresis: float = DEFAULT_HYSTERESIS) -> float:
+    r"""Fraction of samples in which the rod is in ``direction`` by the project's one
+    criterion (:func:`~stewart_dyn.hydraulics.direction.motion_direction`, the direction of
+    motion with hysteresis ``hysteresis`` in m/s), starting in ``direction``.
 
     The velocity is the difference quotient over ``window_s`` (s),
     :math:`(y_{n+w} - y_n)/(wT)`, which keeps the sensor noise from faking reversals.
     """
     w = max(1, int(round(window_s * fs)))
-    velocity = response[w:] - response[:-w]
-    sign = 1.0 if direction == DIRECTIONS[0] else -1.0
-    return float(np.mean(sign * velocity > 0.0)) if velocity.size else np.nan
+    velocity = (response[w:] - response[:-w]) * fs / w
+    if not velocity.size:
+        return np.nan
+    intended = EXPANSION if direction == DIRECTIONS[0] else RETRACTION
+    sigma, inside = intended, 0
+    for v in velocity:
+        sigma = motion_direction(sigma, v, hysteresis)
+        inside += sigma == intended
+    return inside / velocity.size
 
 
 def analyze(command: np.ndarray, response: np.ndarray, fs: float, n_period: int,
@@ -164,8 +173,8 @@ def analyze(command: np.ndarray, response: np.ndarray, fs: float, n_period: int,
     fit = fit_second_order(compressed, options)
     physical = None
     if loop_gain is not None:
-        cov = fit.log_covariance[:2, :2] if np.all(np.isfinite(fit.log_covariance)) else None
-        physical = physical_parameters(fit.omega_n, fit.zeta, loop_gain, cov)
+        cov = fit.log_covariance if np.all(np.isfinite(fit.log_covariance)) else None
+        physical = physical_parameters(fit.omega_n, fit.zeta, loop_gain, cov, static_gain=fit.gain)
     flags = list(fit.flags)
     fraction = np.nan
     if direction is not None:

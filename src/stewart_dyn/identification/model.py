@@ -187,13 +187,15 @@ class PhysicalParameters:
     Attributes
     ----------
     m_tl : float
-        :math:`M_{TL} = K/\omega_n^2` (kg).
+        :math:`M_{TL} = K/(g\,\omega_n^2)` (kg).
     c_tl : float
-        :math:`C_{TL} = 2\zeta\omega_n M_{TL} = 2\zeta K/\omega_n` (N s/m).
+        :math:`C_{TL} = 2\zeta\omega_n M_{TL} = 2\zeta K/(g\,\omega_n)` (N s/m).
     m_tl_std, c_tl_std : float
         Standard errors (kg, N s/m), propagated from the fit covariance.
     loop_gain : float
         :math:`K = K_p K_{SV}` (N/m) used.
+    static_gain : float
+        The fitted static gain :math:`g` (-) used.
     """
 
     m_tl: float
@@ -201,11 +203,22 @@ class PhysicalParameters:
     m_tl_std: float
     c_tl_std: float
     loop_gain: float
+    static_gain: float = 1.0
 
 
 def physical_parameters(omega_n: float, zeta: float, loop_gain: float,
-                        log_covariance: np.ndarray | None = None) -> PhysicalParameters:
-    r"""Convert :math:`(\omega_n, \zeta)` into :math:`(M_{TL}, C_{TL})` (Eq. 25, Table 1).
+                        log_covariance: np.ndarray | None = None,
+                        static_gain: float = 1.0) -> PhysicalParameters:
+    r"""Convert :math:`(\omega_n, \zeta, g)` into :math:`(M_{TL}, C_{TL})` (Eq. 25, Table 1).
+
+    The P loop :math:`M\ddot y + C\dot y + k_o y = K(r - y)` (:math:`k_o`: any stiffness
+    besides the loop's, e.g. the gravity stiffness of the platform or the holding legs'
+    compliance) has :math:`\omega_n^2 = (K + k_o)/M`, :math:`2\zeta\omega_n = C/M` and the
+    static gain :math:`g = K/(K + k_o)`, so
+
+    .. math:: M_{TL} = \frac{K}{g\,\omega_n^2},\qquad C_{TL} = 2\zeta\omega_n M_{TL}
+
+    (:math:`g = 1`, the paper's conversion, when the loop is the only stiffness).
 
     Parameters
     ----------
@@ -215,11 +228,12 @@ def physical_parameters(omega_n: float, zeta: float, loop_gain: float,
         Damping ratio (-).
     loop_gain : float
         :math:`K = K_p K_{SV}` (N/m), e.g. :math:`K_p` in V/m and :math:`K_{SV}` in N/V.
-    log_covariance : ndarray, shape (2, 2), optional
-        Covariance of :math:`(\ln\omega_n, \ln\zeta)`; then
-        :math:`\mathrm{Var}\ln M = 4\,\mathrm{Var}\ln\omega_n` and
-        :math:`\mathrm{Var}\ln C = \mathrm{Var}\ln\zeta + \mathrm{Var}\ln\omega_n
-        - 2\,\mathrm{Cov}(\ln\omega_n, \ln\zeta)`.
+    log_covariance : ndarray, shape (2, 2) or (3, 3), optional
+        Covariance of :math:`(\ln\omega_n, \ln\zeta[, g])` (the fit's); then
+        :math:`\mathrm{Var}\ln M = \nabla^T\Sigma\nabla` with
+        :math:`\nabla\ln M = (-2, 0, -1/g)`, :math:`\nabla\ln C = (-1, 1, -1/g)`.
+    static_gain : float
+        :math:`g` (> 0).
 
     Returns
     -------
@@ -227,12 +241,18 @@ def physical_parameters(omega_n: float, zeta: float, loop_gain: float,
     """
     if not (np.isfinite(loop_gain) and loop_gain > 0.0):
         raise ConfigurationError(f"loop gain K = Kp K_SV must be > 0 N/m, got {loop_gain!r}")
-    m_tl = loop_gain / omega_n**2
+    if not (np.isfinite(static_gain) and static_gain > 0.0):
+        raise ConfigurationError(f"static gain g must be > 0, got {static_gain!r}")
+    m_tl = loop_gain / (static_gain * omega_n**2)
     c_tl = 2.0 * zeta * omega_n * m_tl
     if log_covariance is None:
-        return PhysicalParameters(m_tl, c_tl, np.nan, np.nan, float(loop_gain))
+        return PhysicalParameters(float(m_tl), float(c_tl), np.nan, np.nan, float(loop_gain),
+                                  float(static_gain))
     cov = np.asarray(log_covariance, dtype=float)
-    var_m = 4.0 * cov[0, 0]
-    var_c = cov[0, 0] + cov[1, 1] - 2.0 * cov[0, 1]
+    n = cov.shape[0]
+    grad_m = np.array([-2.0, 0.0, -1.0 / static_gain])[:n]
+    grad_c = np.array([-1.0, 1.0, -1.0 / static_gain])[:n]
+    var_m, var_c = grad_m @ cov @ grad_m, grad_c @ cov @ grad_c
     return PhysicalParameters(float(m_tl), float(c_tl), float(m_tl * np.sqrt(max(var_m, 0.0))),
-                              float(c_tl * np.sqrt(max(var_c, 0.0))), float(loop_gain))
+                              float(c_tl * np.sqrt(max(var_c, 0.0))), float(loop_gain),
+                              float(static_gain))

@@ -54,7 +54,8 @@ def plant_respond_factory(platform, config: PlantConfig, kp: float, *, ramp_spee
     """``factory(j, direction) -> respond(u) -> y`` on the plant ``config`` (see module doc).
 
     ``u`` is the reference of leg ``j`` relative to its start (m) at the controller's rate;
-    ``y`` the sensor reading of leg ``j`` (m) at the same instants. ``ramp_speed`` (m/s)
+    ``y`` the sensor reading of leg ``j`` (m) the controller acted on at the same instants
+    (:func:`controller_reading`: delayed by the sensor's ``delay_samples``). ``ramp_speed`` (m/s)
     must be the one the experiment design uses (the other legs follow that ramp).
     ``hold_gain`` (V/m, default ``kp``) and ``hold_damping`` (V s/m) close the loops of
     the other legs: stiffer holding legs make the leg under test see the decoupled
@@ -84,11 +85,20 @@ def plant_respond_factory(platform, config: PlantConfig, kp: float, *, ramp_spee
             if res.status[0] != 0:
                 raise SimulationError(f"identification of leg{j + 1} ({direction}) stopped at "
                                       f"t = {res.t_stop[0]:.2f} s: {res.status_text()[0]}")
-            return res.y[0, :, j] - start[j] + u[0]
+            return controller_reading(res.y[0, :, j], config.sensor.delay_samples) - start[j] + u[0]
 
         return respond
 
     return factory
+
+
+def controller_reading(y: np.ndarray, delay_samples: int) -> np.ndarray:
+    """The readings the controller acted on: ``y`` (m, per sample) delayed by
+    ``delay_samples`` (the first reading repeated), as a rig's controller would log them;
+    the sampled-loop fit models this delay (:class:`~.fit.FitOptions` ``delay``)."""
+    if delay_samples == 0:
+        return y
+    return np.concatenate([np.repeat(y[:1], delay_samples), y[:-delay_samples]])
 
 
 def gravity_stiffness(platform, lengths: np.ndarray | None = None, step: float = 1e-5) -> np.ndarray:
@@ -105,8 +115,9 @@ def gravity_stiffness(platform, lengths: np.ndarray | None = None, step: float =
 
 def coupled_loop_prediction(platform, config: PlantConfig, kp: float, leg: int, direction: str, *,
                             hold_gain: float, hold_damping: float = 0.0,
-                            band_hz: tuple[float, float] = (0.39, 10.0)) -> tuple[float, float]:
-    r"""``(omega_n, zeta)`` that the experiment of :func:`plant_respond_factory` should find.
+                            band_hz: tuple[float, float] = (0.39, 10.0)) -> tuple[float, float, float]:
+    r"""``(omega_n, zeta, g)`` that the experiment of :func:`plant_respond_factory` should find
+    (rad/s, -, static gain -).
 
     The platform linearized at home, every leg in its (continuous-time) loop:
 
@@ -140,5 +151,5 @@ def coupled_loop_prediction(platform, config: PlantConfig, kp: float, leg: int, 
         return np.concatenate([r.real, r.imag])
 
     wn0 = np.sqrt(stiff[leg] / Mt[leg, leg])
-    wn, z, _ = least_squares(residual, [wn0, damp[leg] / (2 * wn0 * Mt[leg, leg]), 1.0]).x
-    return float(wn), float(z)
+    wn, z, g = least_squares(residual, [wn0, damp[leg] / (2 * wn0 * Mt[leg, leg]), 1.0]).x
+    return float(wn), float(z), float(g)

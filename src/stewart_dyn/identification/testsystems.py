@@ -6,13 +6,14 @@ Each cylinder obeys (Eq. 25 with :math:`F = 0`, Eq. 26)
 
     M_d\,\ddot y + C_d\,\dot y = K_{SV,d}\,U_A, \qquad U_A = K_p (r - y_s),
 
-with direction-dependent parameters :math:`d` = expansion while :math:`\dot y > 0` and
-retraction while :math:`\dot y < 0` (an asymmetric cylinder), reference :math:`r` held
+with direction-dependent parameters :math:`d` (an asymmetric cylinder) by the project's
+one criterion, :func:`~stewart_dyn.hydraulics.direction.motion_direction`: the direction of
+motion with 2 mm/s hysteresis, decided at each sample and held over it; reference :math:`r` held
 (ZOH) over each sample period and the sensor :math:`y_s` sampled at :math:`f_s` with white
 Gaussian noise (and optionally a delay of :math:`d` samples). ``loop="continuous"`` closes
 the P loop in continuous time on the true position; ``loop="sampled"`` closes it with a
 digital controller at :math:`f_s` on the noisy sensor. Integration is exact (matrix
-exponential) within a direction; the direction is re-evaluated every sub-step.
+exponential) within a direction.
 
 The module also holds Table 1 as printed and the loop gains it implies,
 :math:`K = M_{TL}\omega_n^2 \approx 23245` N/m (expansion) and 15497 N/m (retraction).
@@ -31,6 +32,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from ..exceptions import ConfigurationError
+from ..hydraulics.direction import EXPANSION, motion_direction
 from ..nominal import DIRECTIONS, N_LEGS
 
 __all__ = ["K_TABLE1", "TABLE1", "LoopParameters", "CylinderLoop", "table1_parameters",
@@ -139,7 +141,7 @@ class CylinderLoop:
     delay : int
         Sensor delay (samples).
     substeps : int
-        Exact sub-steps per sample (only matter for direction switching).
+        Exact sub-steps per sample (the direction is held over the sample).
     seed : int or None
         Noise seed; every call draws fresh noise from the same generator.
     """
@@ -174,17 +176,14 @@ class CylinderLoop:
         a0, b0, a1, b1 = a0.tolist(), b0.tolist(), a1.tolist(), b1.tolist()
         sensor = np.empty(n)
         true = np.empty(n)
-        y, v, regime = 0.0, 0.0, 0
+        y, v, sigma = 0.0, 0.0, EXPANSION
         for i in range(n):
             true[i] = y
             sensor[i] = (true[i - self.delay] if i >= self.delay else 0.0) + noise[i]
             w = u[i] - sensor[i] if self.loop == "sampled" else u[i]
+            sigma = float(motion_direction(sigma, v))
+            a, b = (a0, b0) if sigma == EXPANSION else (a1, b1)
             for _ in range(self.substeps):
-                if v > 0.0:
-                    regime = 0
-                elif v < 0.0:
-                    regime = 1
-                a, b = (a0, b0) if regime == 0 else (a1, b1)
                 y, v = (a[0][0] * y + a[0][1] * v + b[0] * w,
                         a[1][0] * y + a[1][1] * v + b[1] * w)
         return sensor

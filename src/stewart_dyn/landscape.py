@@ -1,0 +1,83 @@
+r"""The GA's fitness (Eqs. 19-20) over a dense :math:`\lambda_d` grid: the landscape the GA
+searches, and how the plant's sample delay moves its optimum.
+
+Every grid point is one individual of :class:`~stewart_dyn.tuning_fitness.RolloutFitness`
+(the same plant, nominal model, reference, noise seed and scoring as the GA), all points of
+one delay setting in one batch.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from .atomic import atomic_savefig
+from .exceptions import ConfigurationError
+from .tuning_fitness import Evaluation, RolloutFitness
+from .tuning_settings import TuningSettings
+
+
+@dataclass(frozen=True)
+class Landscape:
+    """Fitness over ``lambdas`` (rad/s) for one setting; ``label`` names the setting."""
+
+    label: str
+    lambdas: np.ndarray
+    evaluation: Evaluation
+
+    @property
+    def best_lambda(self) -> float:
+        """The grid's best :math:`\\lambda_d` (rad/s)."""
+        return float(self.lambdas[int(np.argmax(self.evaluation.fitness))])
+
+
+def fitness_landscape(settings: TuningSettings, lambdas: np.ndarray, *, platform, nominal,
+                      reference, label: str = "") -> Landscape:
+    """Eqs. 19-20 at every ``lambdas`` (rad/s) with the other design values of ``settings``."""
+    lambdas = np.asarray(lambdas, dtype=float)
+    if settings.free_variables != ("lambda_d",):
+        raise ConfigurationError(f"a lambda_d landscape needs beta, eps_o, eps_s fixed; free: "
+                                 f"{list(settings.free_variables)}")
+    settings = settings.with_changes(lambda_d=(float(lambdas.min()), float(lambdas.max())))
+    fitness = RolloutFitness(settings, platform=platform, nominal=nominal, reference=reference)
+    return Landscape(label or settings.plant, lambdas, fitness.evaluate(lambdas[:, None]))
+
+
+def delay_landscapes(settings: TuningSettings, lambdas: np.ndarray, *, platform, nominal,
+                     reference) -> list[Landscape]:
+    """:func:`fitness_landscape` with the plant's sample delay 0 and 1."""
+    return [fitness_landscape(settings.with_changes(delay_samples=d), lambdas, platform=platform,
+                              nominal=nominal, reference=reference,
+                              label=f"{settings.plant} plant, delay {d} sample{'s' * (d != 1)}")
+            for d in (0, 1)]
+
+
+def plot_landscapes(landscapes: list[Landscape], out: Path, name: str = "ga_landscape",
+                    marks: dict[str, float] | None = None) -> Path:
+    """:math:`f(\\lambda_d)` of each landscape (and its best point), vertical lines at
+    ``marks`` (label -> rad/s); PNG and SVG under ``out``; returns the PNG path."""
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    for ls in landscapes:
+        line, = ax.plot(ls.lambdas, ls.evaluation.fitness, "o-", ms=3, label=ls.label)
+        ax.plot(ls.best_lambda, ls.evaluation.fitness.max(), "*", ms=12, color=line.get_color())
+    for text, lam in (marks or {}).items():
+        ax.axvline(lam, color="0.4", ls=":", lw=1)
+        ax.text(lam, ax.get_ylim()[1], f" {text}", rotation=90, va="top", fontsize=8)
+    ax.set_xlabel("lambda_d (rad/s)")
+    ax.set_ylabel("f = W / (1 + S_e)  (Eqs. 19-20)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("GA fitness over lambda_d (stars: best grid point)", fontsize=10)
+    fig.tight_layout()
+    out.mkdir(parents=True, exist_ok=True)
+    png = out / f"{name}.png"
+    atomic_savefig(fig, png, dpi=110)
+    atomic_savefig(fig, png.with_suffix(".svg"))
+    plt.close(fig)
+    return png
+
+
+__all__ = ["Landscape", "fitness_landscape", "delay_landscapes", "plot_landscapes"]

@@ -1,0 +1,93 @@
+"""The direction of Eq. 23: one criterion (stewart_dyn.hydraulics.direction), used by the
+simulation plant, the controllers and identification, decided at the controller instants."""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from stewart_dyn.control import build_controller, gains_from_lambda
+from stewart_dyn.evaluation import RUNS, run_gains, tracking_metrics, true_direction, true_leg_velocity
+from stewart_dyn.hydraulics.direction import (DEFAULT_HYSTERESIS, EXPANSION, RETRACTION,
+                                              initial_direction, motion_direction)
+from stewart_dyn.identification.experiment import direction_fraction
+from stewart_dyn.plant import PlantConfig
+from stewart_dyn.simulate import ClosedLoop
+from stewart_dyn.split import linear_split
+from stewart_dyn.symbolic import build_symbolic_model
+from stewart_dyn.trajectory import paper_roll_translation
+
+
+def test_motion_direction_hysteresis_numpy_and_casadi_agree():
+    v = np.array([3e-3, -3e-3, 1e-3, -1e-3, 0.0, 2.5e-3, -2.5e-3])
+    for prev, expected in ((EXPANSION, [1, 0, 1, 1, 1, 1, 0]), (RETRACTION, [1, 0, 0, 0, 0, 1, 0])):
+        got = motion_direction(np.full(v.size, prev), v)
+        np.testing.assert_array_equal(got, expected)
+        p, s = ca.SX.sym("p", v.size), ca.SX.sym("v", v.size)
+        fun = ca.Function("d", [p, s], [motion_direction(p, s)])
+        np.testing.assert_array_equal(np.asarray(fun(np.full(v.size, prev), v)).ravel(), expected)
+    np.testing.assert_array_equal(initial_direction(np.array([-1e-9, 0.0, 1e-9])), [0, 1, 1])
+    assert DEFAULT_HYSTERESIS == 2e-3
+
+
+@pytest.fixture(scope="module")
+def fig6_run(platform):
+    """SMCSPO on the simulation plant (one-sample delay), 1 s hold + 4 s of the Fig. 6 motion."""
+    config = PlantConfig.for_evaluation("simulation", 1)
+    nominal = linear_split(platform, build_symbolic_model(platform), config.cylinder).nominal
+    design = {"lambda_d": 20.0, "eps_o": 0.0135, "eps_s": 0.5}
+    with pytest.warns(Warning, match="robust gain"):
+        gains = run_gains(RUNS["SMCSPO"], design, nominal, config.control_dt)
+    loop = ClosedLoop(platform, config, build_controller("smcspo", gains), block=1)
+    return loop.run(paper_roll_translation(platform, duration=4.0, hold=1.0))
+
+
+def test_plant_direction_is_the_motion_at_each_controller_instant(fig6_run):
+    """The recorded Eq. 23 direction sigma_k (held over [t_k, t_k+1)) is motion_direction of
+    the true leg rate at t_k, sample after sample: the criterion, applied once per period."""
+    sigma = fig6_run.x[0, :, 12:18]
+    ld = true_leg_velocity(fig6_run)[0]
+    np.testing.assert_array_equal(sigma, true_direction(ld))
+    assert 0.3 < np.mean(sigma[fig6_run.reference.motion] == 0) < 0.7     # both directions occur
+
+
+def test_controller_direction_is_the_same_criterion_on_its_estimate(fig6_run):
+    """The controller's nominal column follows motion_direction of its x_hat2."""
+    d = fig6_run.diag
+    x2, sigma_hat = d["x2_hat"][0], d["sigma_hat"][0]
+    expected = np.empty_like(sigma_hat)
+    prev = sigma_hat[0]
+    for k in range(len(x2)):
+        prev = expected[k] = motion_direction(prev, x2[k])
+    np.testing.assert_array_equal(sigma_hat, expected)
+    # and it agrees with the plant's direction most of the time
+    assert tracking_metrics(fig6_run)["direction_agreement"] > 0.85
+
+
+def test_identification_checks_direction_by_the_same_criterion():
+    fs = 100.0
+    t = np.arange(0, 5, 1 / fs)
+    ramp = 0.015 * t + 2e-4 * np.sin(2 * np.pi * 3 * t)          # moving out, wiggling
+    assert direction_fraction(ramp, fs, "expansion") == 1.0
+    assert direction_fraction(ramp, fs, "retraction") == 0.0
+    back = np.where(t < 2.5, 0.015 * t, 0.015 * (5 - t))          # reverses half-way
+    assert 0.45 < direction_fraction(back, fs, "expansion") < 0.55
+    slow = 0.001 * t                                              # 1 mm/s: inside the band
+    assert direction_fraction(slow, fs, "retraction") == 1.0     # never clearly reversed
+
+
+def test_single_cylinder_plant_switches_with_the_motion():
+    from stewart_dyn.control.single_cylinder import CylinderPlant, SineReference, simulate
+    from stewart_dyn.nominal import NominalModel
+    plant = CylinderPlant(gravity_force=0.0, coulomb_force=0.0, disturbance_amplitude=0.0)
+    nominal = NominalModel.uniform(100.0, 2000.0, 3000.0, 2000.0)
+    with pytest.warns(Warning, match="robust gain"):
+        gains = gains_from_lambda(20.0, 0.01, 0.5, 1.0, nominal)
+    res = simulate(build_controller("smcspo", gains), plant, SineReference(amplitude=0.02), 4.0)
+    sigma = res.diag["sigma_hat"][:, 0]
+    assert set(np.unique(sigma)) == {0.0, 1.0}
+    # the rod rises then falls with the (1 - cos) reference: retraction follows expansion
+    rising = res.r[:, 6] > 5e-3
+    falling = res.r[:, 6] < -5e-3
+    assert np.mean(sigma[rising] == 1) > 0.9 and np.mean(sigma[falling] == 0) > 0.9
