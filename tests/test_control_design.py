@@ -27,7 +27,7 @@ def table1() -> NominalModel:
 
 
 def test_table2_values_for_lambda_20(table1):
-    g = gains_from_lambda(20.0, 0.01, 2.0, 1.0, table1)
+    g = gains_from_lambda(20.0, 0.01, 2.0, 1.0, table1, mode="paper")
     r = table2_ratios(g)
     assert r["k1/eps_o"] == pytest.approx(60.0, rel=1e-12)
     assert r["k2/k1"] == pytest.approx(20.0, rel=1e-12)
@@ -40,7 +40,8 @@ def test_table2_values_for_lambda_20(table1):
 
 @pytest.mark.parametrize("lam", [1.0, 20.0, 21.43, 50.0])
 def test_eq18_places_every_pole_at_minus_lambda(lam):
-    g = gains_from_lambda(lam, 1e-3, 9 * lam * 1e-3, 1.0, NominalModel.uniform(100, 2000, 3000, 2000))
+    g = gains_from_lambda(lam, 1e-3, 9 * lam * 1e-3, 1.0, NominalModel.uniform(100, 2000, 3000, 2000),
+                          mode="paper")
     l1, l2, a3 = g.k1 / g.eps_o, g.k2 / g.eps_o, g.alpha3
     # boundary-layer error system of Eqs. 8-9 in (x~1, x~2, Psi^)
     A = np.array([[-l1, 1.0, 0.0], [-l2, 0.0, 1.0], [-a3 ** 2 * l2, 0.0, 0.0]])
@@ -54,8 +55,13 @@ def test_damping_compensated_observer_design(table1):
     l1, l2, a3 = observer_ratios(20.0, d)
     A = np.array([[-l1, 1.0, 0.0], [-l2, -d, 1.0], [-a3 ** 2 * l2, 0.0, 0.0]])
     np.testing.assert_allclose(np.poly(A), np.poly([-20.0] * 3), rtol=1e-10)
-    g = gains_from_lambda(20.0, 0.01, 2.0, 1.0, table1, compensate_damping=True)
-    assert g.k1 / g.eps_o == pytest.approx(l1) and g.alpha3 == pytest.approx(a3)
+    g = gains_from_lambda(20.0, 0.01, 2.0, 1.0, table1, mode="compensated")
+    # the linear gains L1, L2 split half and half between switching and linear terms
+    assert g.k1 / g.eps_o == pytest.approx(0.5 * l1) and g.alpha1 == pytest.approx(0.5 * l1)
+    assert g.k2 / g.eps_o == pytest.approx(0.5 * l2) and g.alpha2 == pytest.approx(0.5 * l2)
+    assert g.alpha3 == pytest.approx(a3)
+    r = table2_ratios(g)
+    assert r["k1/eps_o"] == pytest.approx(l1) and r["k2/k1"] == pytest.approx(l2 / l1)
     with pytest.raises(ConfigurationError, match="damping"):
         observer_ratios(5.0, 16.0)
 
@@ -87,12 +93,12 @@ def test_robustness_condition(table1):
     """K >= k1^2/eps_o, i.e. eps_s >= 9 lambda_d eps_o for Eq. 18."""
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        g = gains_from_lambda(20.0, 0.01, 1.8, 1.0, table1)   # exactly on the bound
+        g = gains_from_lambda(20.0, 0.01, 1.8, 1.0, table1, mode="paper")   # exactly on the bound
     assert g.robustness_ratio == pytest.approx(1.0)
     with pytest.warns(RobustnessWarning, match=r"k1\^2/eps_o = 36"):
-        gains_from_lambda(20.0, 0.01, 1.0, 1.0, table1)
+        gains_from_lambda(20.0, 0.01, 1.0, 1.0, table1, mode="paper")
     with pytest.raises(ConfigurationError, match="eps_s to >= 1.8"):
-        gains_from_lambda(20.0, 0.01, 1.0, 1.0, table1, strict=True)
+        gains_from_lambda(20.0, 0.01, 1.0, 1.0, table1, strict=True, mode="paper")
 
 
 def test_gains_validation():

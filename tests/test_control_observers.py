@@ -18,9 +18,11 @@ from stewart_dyn.nominal import NominalModel
 LAM, PSI = 20.0, 6.0   # rad/s, m/s^2 (constant perturbation)
 
 
-def inertial_gains(eps_o: float = 0.01, eps_s: float = 2.0, **kw):
-    """Gains on a nominal model without damping, so that Psi is exactly the load / M."""
-    return gains_from_lambda(LAM, eps_o, eps_s, 1.0, NominalModel.uniform(100, 1e-9, 3000, 2000), **kw)
+def inertial_gains(eps_o: float = 0.01, eps_s: float = 2.0, mode: str = "paper", **kw):
+    """Gains (the paper's Eq. 18 unless ``mode``) on a nominal model without damping, so
+    that Psi is exactly the load / M."""
+    return gains_from_lambda(LAM, eps_o, eps_s, 1.0, NominalModel.uniform(100, 1e-9, 3000, 2000),
+                             mode=mode, **kw)
 
 
 def constant_load_plant(psi: float = PSI) -> CylinderPlant:

@@ -18,7 +18,8 @@ LAM = 20.0
 
 @pytest.fixture(scope="module")
 def gains():
-    return gains_from_lambda(LAM, 0.01, 2.0, 1.0, NominalModel.uniform(100, 2000, 3000, 2000))
+    """The paper's design (Table 2), whose transfer functions Figs. 3-4 show."""
+    return gains_from_lambda(LAM, 0.01, 2.0, 1.0, NominalModel.uniform(100, 2000, 3000, 2000), mode="paper")
 
 
 def _amplitude(name: str, gains, w: float) -> float:
@@ -59,7 +60,7 @@ def test_sampled_response_with_nominal_damping(gains):
 
 def test_damping_compensated_design_restores_observer_poles():
     g = gains_from_lambda(LAM, 0.01, 2.0, 1.0, NominalModel.uniform(100, 2000, 3000, 2000),
-                          compensate_damping=True)
+                          mode="compensated")
     w = 0.2 * LAM
     res = sampled_response(g, "smcspo", w, 2.0, n_periods=2, keep_damping=True)
     paper = frequency_responses(LAM, [w])

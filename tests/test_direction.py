@@ -37,8 +37,7 @@ def fig6_run(platform):
     config = PlantConfig.for_evaluation("simulation", 1)
     nominal = linear_split(platform, build_symbolic_model(platform), config.cylinder).nominal
     design = {"lambda_d": 20.0, "eps_o": 0.0135, "eps_s": 0.5}
-    with pytest.warns(Warning, match="robust gain"):
-        gains = run_gains(RUNS["SMCSPO"], design, nominal, config.control_dt)
+    gains = run_gains(RUNS["SMCSPO"], design, nominal, config.control_dt)
     loop = ClosedLoop(platform, config, build_controller("smcspo", gains), block=1)
     return loop.run(paper_roll_translation(platform, duration=4.0, hold=1.0))
 
@@ -82,8 +81,7 @@ def test_single_cylinder_plant_switches_with_the_motion():
     from stewart_dyn.nominal import NominalModel
     plant = CylinderPlant(gravity_force=0.0, coulomb_force=0.0, disturbance_amplitude=0.0)
     nominal = NominalModel.uniform(100.0, 2000.0, 3000.0, 2000.0)
-    with pytest.warns(Warning, match="robust gain"):
-        gains = gains_from_lambda(20.0, 0.01, 0.5, 1.0, nominal)
+    gains = gains_from_lambda(20.0, 0.01, 0.5, 1.0, nominal)
     res = simulate(build_controller("smcspo", gains), plant, SineReference(amplitude=0.02), 4.0)
     sigma = res.diag["sigma_hat"][:, 0]
     assert set(np.unique(sigma)) == {0.0, 1.0}

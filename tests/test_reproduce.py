@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from stewart_dyn.config import load_scenario
-from stewart_dyn.control.design import RobustnessWarning
 from stewart_dyn.evaluation import actual_perturbation, evaluate_plant
 from stewart_dyn.exceptions import ConfigurationError
 from stewart_dyn.figures import fig7_simulation, metrics_table
@@ -47,9 +46,8 @@ def evaluation(platform):
     nominal = linear_split(platform, sym, NominalCylinder()).nominal
     scenario = load_scenario()
     ref = paper_roll_translation(platform, duration=3.0, hold=1.5)
-    with pytest.warns(RobustnessWarning):     # the paper's boundary layers: reported, not hidden
-        return evaluate_plant(platform, PlantConfig.for_evaluation("simulation", 1), nominal,
-                              scenario["design"], ref, progress=None)
+    return evaluate_plant(platform, PlantConfig.for_evaluation("simulation", 1), nominal,
+                          scenario["design"], ref, progress=None)
 
 
 def test_smcspo_beats_smc_on_the_simulation_plant(evaluation):

@@ -21,8 +21,9 @@ from stewart_dyn.tuning import (CHECKPOINT_NAME, STATUS, DaskFitness, Generation
                                 TuningResult, TuningSettings, fitness_values, load_checkpoint, main,
                                 run_tuning, sliding_error, split_population, write_outputs)
 
-#: 2 s of the Fig. 6 reference, no hold: on the simulation plant f rises with lambda_d up to ~45 rad/s.
-FAST = TuningSettings(duration=2.0, hold=0.0, population=8, generations=4, seed=3)
+#: 2 s of the Fig. 6 reference, no hold, the paper's design (Table 2): on the simulation plant
+#: f rises with lambda_d up to ~45 rad/s (a landscape for testing the GA's mechanics).
+FAST = TuningSettings(duration=2.0, hold=0.0, population=8, generations=4, seed=3, design_mode="paper")
 
 
 def interior_optimum(X: np.ndarray) -> np.ndarray:

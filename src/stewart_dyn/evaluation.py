@@ -173,7 +173,7 @@ def run_gains(run: Run, design: dict, nominal: NominalModel, dt: float) -> Gains
     tau_v = smc_velocity_time_constant(lam) if run.filtered_velocity else 0.0
     nom = expansion_only(nominal) if run.expansion_only else nominal
     return gains_from_lambda(lam, design["eps_o"], design["eps_s"], run.beta, nom, dt=dt,
-                             tau_v=tau_v, compensate_damping=design.get("compensate_damping", False))
+                             tau_v=tau_v, mode=design.get("mode", "compensated"))
 
 
 def evaluate_plant(platform, config: PlantConfig, nominal: NominalModel, design: dict,

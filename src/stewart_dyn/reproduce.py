@@ -93,7 +93,7 @@ def landscape_stage(plat, nominals: dict, scenario: dict, ref, out: Path, tuned,
         settings = TuningSettings(lambda_d=(t["lambda_min"], t["lambda_max"]), beta=d["beta"],
                                   eps_o=d["eps_o"], eps_s=d["eps_s"], seed=t["seed"], plant=kind,
                                   duration=float(ref.t[-1]), hold=ref.hold_duration,
-                                  compensate_damping=d["compensate_damping"])
+                                  design_mode=d["mode"])
         lands += delay_landscapes(settings, lambdas, platform=plat, nominal=nominal, reference=ref)
     marks = dict(PAPER_LAMBDAS)
     if tuned is not None:

@@ -308,7 +308,7 @@ def reproduce_stage(platform: Any, nominal: Any, scenario: dict, reference: Any,
                               generations=t["generations"], seed=t["seed"],
                               duration=float(reference.t[-1]), hold=reference.hold_duration,
                               delay_samples=scenario["plant"]["delay_samples"],
-                              compensate_damping=d["compensate_damping"], plant=t["plant"])
+                              design_mode=d["mode"], plant=t["plant"])
     fitness = RolloutFitness(settings, platform=platform, nominal=nominal, reference=reference)
     ckpt = Path(out) / CHECKPOINT_NAME
     conflict = (resume_conflict(load_checkpoint(ckpt), settings, fitness.fingerprint)

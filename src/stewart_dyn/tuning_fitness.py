@@ -160,9 +160,11 @@ class RolloutFitness:
         self.platform = platform or (loop.platform if loop is not None else Platform.from_urdf())
         self.nominal, self.reference = problem_inputs(settings, self.platform, nominal, reference,
                                                       sym=loop.sym if loop is not None else None)
-        if loop is None:
-            middle = [0.5 * (lo + hi) for lo, hi in zip(*settings.bounds)]
-            controller = build_controller("smcspo", self.gains(settings.decode(middle)))
+        #: boundary layers (eps_o, eps_s) whose robustness violation was reported already
+        self._reported_layers: set[tuple[float, float]] = set()
+        if loop is None:     # the rollout's structure; its gains are inputs of every run
+            middle = np.array([[0.5 * (lo + hi) for lo, hi in zip(*settings.bounds)]])
+            controller = build_controller("smcspo", self._population_gains(middle)[0][0])
             loop = ClosedLoop(self.platform, self.config, controller, block=BLOCK)
         self.loop = loop
         self.fingerprint = fingerprint(settings, self.nominal, self.reference)
@@ -171,29 +173,30 @@ class RolloutFitness:
         """Eq. 18 gains of one individual (``values``: lambda_d, beta, eps_o, eps_s)."""
         return gains_from_lambda(values["lambda_d"], values["eps_o"], values["eps_s"],
                                  values["beta"], self.nominal, dt=self.config.control_dt,
-                                 compensate_damping=self.settings.compensate_damping)
+                                 mode=self.settings.design_mode)
 
-    def _parameter_vectors(self, X: np.ndarray) -> tuple[list[np.ndarray], list[int]]:
-        """Parameter vectors of the valid individuals of ``X`` and their indices; the
-        robustness violations of the population are reported as one warning."""
-        params, valid, violations = [], [], []
+    def _population_gains(self, X: np.ndarray) -> tuple[list[Gains], list[int]]:
+        """Gains of the valid individuals of ``X`` and their indices; the robustness
+        violations are reported as one warning per new set of boundary layers."""
+        gains, valid, violations = [], [], []
         for k, x in enumerate(X):
             values = self.settings.decode(x)
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always", RobustnessWarning)
                 try:
-                    params.append(self.gains(values).param_vector())
+                    gains.append(self.gains(values))
                     valid.append(k)
                 except ConfigurationError:
                     continue
             if any(issubclass(w.category, RobustnessWarning) for w in caught):
                 violations.append(values)
-        if violations:
-            layers = sorted({(v["eps_o"], v["eps_s"]) for v in violations})
+        layers = sorted({(v["eps_o"], v["eps_s"]) for v in violations} - self._reported_layers)
+        if layers:
+            self._reported_layers.update(layers)
             warnings.warn(f"GA designs violate the robustness condition K >= k1^2/eps_o (Section 3.1) "
                           f"with (eps_o m, eps_s m/s) in {layers[:3]}{' ...' if len(layers) > 3 else ''}; "
                           "they are judged by their fitness", RobustnessWarning, stacklevel=3)
-        return params, valid
+        return gains, valid
 
     def evaluate(self, X: np.ndarray) -> Evaluation:
         """Fitness, :math:`S_e` and status of the individuals ``X`` (N, n_free)."""
@@ -201,7 +204,8 @@ class RolloutFitness:
         n = len(X)
         status = np.zeros(n, dtype=int)
         fit, se = np.zeros(n), np.full(n, math.nan)
-        params, valid = self._parameter_vectors(X)
+        gains, valid = self._population_gains(X)
+        params = [g.param_vector() for g in gains]
         status[np.setdiff1d(np.arange(n), valid)] = INVALID_GAINS
         if valid:
             res = self.loop.run(LegReference.concatenate([self.reference] * len(valid)),

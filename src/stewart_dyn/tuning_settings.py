@@ -16,7 +16,7 @@ A settings file has one table ``[tuning]``; every field is optional::
     hold = 3.0                 # s at home before the motion (not in S_e)
     delay_samples = 1          # controller sample delay of the plant; default: the plant's
     identification = "identification.toml"   # nominal model; default: the Eq. 25 split
-    compensate_damping = false # observer design of gains_from_lambda
+    design_mode = "compensated"   # or "paper" (Table 2): gains_from_lambda's mode
     checkpoint = "tuning_checkpoint.npz"     # default: beside the outputs
     scheduler = "tcp://host:8786"            # dask scheduler; default: evaluate locally
 
@@ -35,7 +35,7 @@ from typing import Any
 
 import tomli_w
 
-from .control.design import MAX_LAMBDA_DT
+from .control.design import DESIGN_MODES, MAX_LAMBDA_DT
 from .exceptions import ConfigurationError
 from .plant import PlantConfig
 
@@ -116,8 +116,9 @@ class TuningSettings:
         Sample delay of the plant's sensor (0 or 1); ``None``: the plant's default.
     identification : str or None
         ``identification.toml`` with the nominal model; ``None``: the Eq. 25 split.
-    compensate_damping : bool
-        Passed to :func:`~stewart_dyn.control.gains_from_lambda`.
+    design_mode : str
+        ``mode`` of :func:`~stewart_dyn.control.gains_from_lambda` (``"compensated"`` or
+        ``"paper"``).
     checkpoint : str or None
         Checkpoint file; ``None``: ``tuning_checkpoint.npz`` in the output folder.
     scheduler : str or None
@@ -137,7 +138,7 @@ class TuningSettings:
     hold: float = 3.0
     delay_samples: int | None = None
     identification: str | None = None
-    compensate_damping: bool = False
+    design_mode: str = "compensated"
     checkpoint: str | None = None
     scheduler: str | None = None
 
@@ -168,9 +169,9 @@ class TuningSettings:
         if self.delay_samples is not None and (isinstance(self.delay_samples, bool)
                                                or self.delay_samples not in (0, 1)):
             raise ConfigurationError(f"field 'delay_samples' = {self.delay_samples!r} must be 0 or 1")
-        if not isinstance(self.compensate_damping, bool):
-            raise ConfigurationError(f"field 'compensate_damping' = {self.compensate_damping!r} "
-                                     "must be true or false")
+        if self.design_mode not in DESIGN_MODES:
+            raise ConfigurationError(f"field 'design_mode' = {self.design_mode!r}; allowed: "
+                                     f"{list(DESIGN_MODES)}")
         for name in ("identification", "checkpoint", "scheduler"):
             value = getattr(self, name)
             if value is not None and (not isinstance(value, str) or not value):

@@ -2,22 +2,35 @@ r"""Gain design of the SMCSPO (Eq. 18), robustness and sampling checks, TOML sto
 
 Pole placement (Eq. 18, corrected form, see ``docs/smcspo_derivation.md``). Inside the
 boundary layers the observer error obeys
-:math:`p^3 + (k_1/\varepsilon_o)p^2 + (k_2/\varepsilon_o)p + \alpha_3^2 k_2/\varepsilon_o`
-and the estimated sliding variable :math:`p + K/\varepsilon_s`; with the sliding surface
+:math:`p^3 + L_1 p^2 + L_2 p + \alpha_3^2 L_2` with the linear gains
+:math:`L_1 = k_1/\varepsilon_o + \alpha_1`, :math:`L_2 = k_2/\varepsilon_o + \alpha_2`, and
+the estimated sliding variable :math:`p + K/\varepsilon_s`; with the sliding surface
 :math:`p + c` every pole sits at :math:`-\lambda_d` when
 
 .. math::
 
-    \frac{k_1}{\varepsilon_o} = 3\lambda_d,\quad \frac{k_2}{k_1} = \lambda_d,\quad
+    L_1 = 3\lambda_d,\quad L_2 = 3\lambda_d^2,\quad
     \alpha_3 = \sqrt{\lambda_d/3},\quad c = \frac{K}{\varepsilon_s} = \lambda_d .
 
-(:math:`\alpha_1 = \alpha_2 = 0`.) For :math:`\lambda_d = 20` this is Table 2:
-60, 20, 2.58, 20, 20.
+Two designs (:data:`DESIGN_MODES`):
+
+* ``"paper"``: Table 2, :math:`\alpha_1 = \alpha_2 = 0` (all of :math:`L_1, L_2` in the
+  switching gains, :math:`k_1/\varepsilon_o = 60`, :math:`k_2/k_1 = 20`,
+  :math:`\alpha_3 = 2.58` at :math:`\lambda_d = 20`) and the damping coupling of the
+  decoupling (Eqs. 4-5) ignored.
+* ``"compensated"`` (the project's default): the observer poles placed with the nominal
+  damping :math:`d = C_{TL}/M_{TL}` (:func:`observer_ratios`), and the linear gains split
+  between the switching and the linear terms, :math:`\alpha_i = \rho L_i`,
+  :math:`k_i/\varepsilon_o = (1 - \rho)L_i` with :data:`LINEAR_SHARE` :math:`\rho = 1/2`.
+  The split leaves the boundary-layer (linear) design unchanged; outside the layer the
+  linear terms keep a correction proportional to the error, which the saturated switching
+  terms alone cannot provide (the paper calls :math:`\alpha_1, \alpha_2` positive).
 
 Robustness (Section 3.1). In sliding mode :math:`|\tilde x_2| \le k_1`, and the estimated
 sliding dynamics carry the term :math:`(k_1/\varepsilon_o)\tilde x_2`, so reaching of the
 boundary layer :math:`|\hat s|\le\varepsilon_s` needs :math:`K \ge k_1^2/\varepsilon_o`;
-with Eq. 18 this reads :math:`\varepsilon_s \ge 9\lambda_d\varepsilon_o`.
+with Eq. 18 this reads :math:`\varepsilon_s \ge ((1-\rho)L_1)^2\varepsilon_o/\lambda_d`
+(:func:`robust_sliding_layer`; :math:`9\lambda_d\varepsilon_o` in the paper's design).
 
 Sampling rule. The observer and the SMC/SMCSPO loops are discretized for the sample
 period :math:`\Delta t` (exact zero-order hold, :mod:`stewart_dyn.control.observers`).
@@ -46,6 +59,11 @@ from .base import PARAM_SCALARS
 
 #: Largest admissible :math:`\lambda_d \Delta t` (see the module docstring).
 MAX_LAMBDA_DT = 0.5
+#: The designs of :func:`gains_from_lambda` (module docstring).
+DESIGN_MODES = ("compensated", "paper")
+#: :math:`\rho`: share of the linear observer gains :math:`L_1, L_2` given to
+#: :math:`\alpha_1, \alpha_2` in the ``"compensated"`` design.
+LINEAR_SHARE = 0.5
 
 
 class RobustnessWarning(UserWarning):
@@ -261,19 +279,22 @@ def _positive(name: str, value: float) -> float:
 def gains_from_lambda(lambda_d: float, eps_o: float, eps_s: float, beta: float,
                       nominal: NominalModel, dt: float = 0.01, *, u_max: float = 10.0,
                       tau_v: float = 0.0, strict: bool = False,
-                      compensate_damping: bool = False) -> Gains:
+                      mode: str = "compensated") -> Gains:
     r"""Eq. 18: every observer and sliding pole at :math:`-\lambda_d`.
 
     .. math::
 
-        k_1 = 3\lambda_d\varepsilon_o,\; k_2 = \lambda_d k_1,\; \alpha_3 = \sqrt{\lambda_d/3},\;
-        c = \lambda_d,\; K = \lambda_d \varepsilon_s,\; \alpha_1 = \alpha_2 = 0.
+        k_1 = (1-\rho)L_1\varepsilon_o,\; \alpha_1 = \rho L_1,\;
+        k_2 = (1-\rho)L_2\varepsilon_o,\; \alpha_2 = \rho L_2,\;
+        c = \lambda_d,\; K = \lambda_d \varepsilon_s
 
-    With ``compensate_damping`` the observer gains come from :func:`observer_ratios` with
-    the nominal model's mean :math:`d = C_{TL}/M_{TL}`, so that the observer poles stay at
-    :math:`-\lambda_d` in spite of the damping coupling of the decoupling (Eqs. 4-5); the
-    paper's Eq. 18 (Table 2) is the default, whose observer has a slow pole
-    (about -3.8 rad/s for :math:`\lambda_d = 20`, :math:`d = 20` 1/s).
+    with :math:`(L_1, L_2, \alpha_3)` from :func:`observer_ratios`. ``mode="paper"``:
+    :math:`\rho = 0` and :math:`d = 0` (Table 2: :math:`L_1 = 3\lambda_d`,
+    :math:`L_2 = 3\lambda_d^2`, :math:`\alpha_3 = \sqrt{\lambda_d/3}`), whose observer has a
+    slow pole (about -3.8 rad/s for :math:`\lambda_d = 20`, :math:`d = 20` 1/s);
+    ``mode="compensated"``: :math:`\rho` = :data:`LINEAR_SHARE` and the nominal model's
+    mean :math:`d = C_{TL}/M_{TL}`, so that the observer poles stay at :math:`-\lambda_d`
+    in spite of the damping coupling of the decoupling (Eqs. 4-5).
 
     Parameters
     ----------
@@ -293,14 +314,14 @@ def gains_from_lambda(lambda_d: float, eps_o: float, eps_s: float, beta: float,
         Valve limit (V) and SMC velocity-filter time constant (s).
     strict : bool
         Raise instead of warn when :math:`K < k_1^2/\varepsilon_o`.
-    compensate_damping : bool
-        Place the observer poles with the nominal damping (see above).
+    mode : {"compensated", "paper"}
+        The design (module docstring).
 
     Raises
     ------
     ConfigurationError
-        Non-positive ``lambda_d``, ``eps_o``, ``eps_s``, ``dt``; negative ``beta``; sampling
-        too slow; and, with ``strict``, the robustness condition.
+        Non-positive ``lambda_d``, ``eps_o``, ``eps_s``, ``dt``; negative ``beta``; an
+        unknown ``mode``; sampling too slow; and, with ``strict``, the robustness condition.
     """
     lam = _positive("lambda_d", lambda_d)
     eps_o = _positive("eps_o", eps_o)
@@ -310,13 +331,39 @@ def gains_from_lambda(lambda_d: float, eps_o: float, eps_s: float, beta: float,
         raise ConfigurationError(f"'beta' must be a finite number >= 0, got {beta!r}")
     if not isinstance(nominal, NominalModel):
         raise ConfigurationError(f"'nominal' must be a NominalModel, got {type(nominal).__name__}")
-    l1, l2, alpha3 = observer_ratios(lam, nominal_damping(nominal) if compensate_damping else 0.0)
-    gains = Gains(lambda_d=lam, k1=l1 * eps_o, k2=l2 * eps_o, alpha1=0.0, alpha2=0.0,
-                  alpha3=alpha3, eps_o=eps_o, K=lam * eps_s, eps_s=eps_s,
-                  c=lam, beta=float(beta), u_max=u_max, tau_v=tau_v, dt=dt, nominal=nominal)
+    if mode not in DESIGN_MODES:
+        raise ConfigurationError(f"design mode = {mode!r}; allowed: {list(DESIGN_MODES)}")
+    paper = mode == "paper"
+    l1, l2, alpha3 = observer_ratios(lam, 0.0 if paper else nominal_damping(nominal))
+    rho = 0.0 if paper else LINEAR_SHARE
+    gains = Gains(lambda_d=lam, k1=(1 - rho) * l1 * eps_o, k2=(1 - rho) * l2 * eps_o,
+                  alpha1=rho * l1, alpha2=rho * l2, alpha3=alpha3, eps_o=eps_o, K=lam * eps_s,
+                  eps_s=eps_s, c=lam, beta=float(beta), u_max=u_max, tau_v=tau_v, dt=dt,
+                  nominal=nominal)
     gains.check_sampling()
     gains.check_robustness(strict=strict)
     return gains
+
+
+def robust_sliding_layer(lambda_d: float, eps_o: float, nominal: NominalModel,
+                         mode: str = "compensated") -> float:
+    r"""The thinnest controller boundary layer :math:`\varepsilon_s` (m/s) for which the
+    design of :func:`gains_from_lambda` meets :math:`K \ge k_1^2/\varepsilon_o`
+    (Section 3.1): :math:`\varepsilon_s = ((1-\rho)L_1)^2\varepsilon_o/\lambda_d`."""
+    paper = mode == "paper"
+    l1 = observer_ratios(_positive("lambda_d", lambda_d), 0.0 if paper else nominal_damping(nominal))[0]
+    k1_per_eps = (1.0 if paper else 1.0 - LINEAR_SHARE) * l1
+    return k1_per_eps ** 2 * _positive("eps_o", eps_o) / lambda_d
+
+
+def table2_ratios(gains: Gains) -> dict[str, float]:
+    """The quantities of Table 2 as the linear design sees them: ``k1/eps_o`` (the linear
+    gain :math:`L_1 = k_1/\\varepsilon_o + \\alpha_1`), ``k2/k1`` (:math:`L_2/L_1`),
+    ``alpha3``, ``K/eps_s``, ``c``."""
+    l1 = gains.k1 / gains.eps_o + gains.alpha1
+    l2 = gains.k2 / gains.eps_o + gains.alpha2
+    return {"k1/eps_o": l1, "k2/k1": l2 / l1, "alpha3": gains.alpha3, "K/eps_s": gains.K / gains.eps_s,
+            "c": gains.c}
 
 
 #: Phase lag (rad) the SMC's velocity filter may add at the loop bandwidth :math:`\lambda_d`.
@@ -337,11 +384,6 @@ def smc_velocity_time_constant(lambda_d: float) -> float:
     return math.tan(SMC_FILTER_LAG) / _positive("lambda_d", lambda_d)
 
 
-def table2_ratios(gains: Gains) -> dict[str, float]:
-    """The quantities of Table 2: ``k1/eps_o``, ``k2/k1``, ``alpha3``, ``K/eps_s``, ``c``."""
-    return {"k1/eps_o": gains.k1 / gains.eps_o, "k2/k1": gains.k2 / gains.k1,
-            "alpha3": gains.alpha3, "K/eps_s": gains.K / gains.eps_s, "c": gains.c}
-
-
 __all__ = ["Gains", "gains_from_lambda", "table2_ratios", "RobustnessWarning", "MAX_LAMBDA_DT",
+           "DESIGN_MODES", "LINEAR_SHARE", "robust_sliding_layer",
            "observer_ratios", "nominal_damping", "min_observer_layer", "smc_velocity_time_constant"]

@@ -34,7 +34,7 @@ def hold_command(platform, config: PlantConfig, lengths: np.ndarray) -> np.ndarr
     q = platform.forward_kinematics(lengths)
     zero = np.zeros(6)
     if config.kind == "simulation":
-        # at rest the direction latches start on expansion (Eq. 23, simulate.initial_states)
+        # at rest the Eq. 23 directions start on expansion (simulate.initial_states)
         return platform.inverse_dynamics(q, zero, zero) / config.cylinder.k_sv_expansion
     from ..hydraulics import equilibrium_state
     hold = platform.inverse_dynamics(q, zero, zero)
