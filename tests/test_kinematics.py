@@ -116,3 +116,80 @@ def test_fk_raises_when_not_converging(platform, monkeypatch):
     l = platform.inverse_kinematics(random_poses(platform, 1, seed=9)[0])
     with pytest.raises(ForwardKinematicsError, match="did not converge in 1 iterations"):
         platform.forward_kinematics(l)
+
+
+def test_fk_raises_on_singular_row_of_a_batch_of_starts(platform):
+    """One singular starting pose among several (no common start) raises."""
+    l = platform.inverse_kinematics(random_poses(platform, 5, seed=11))
+    q0 = np.tile(platform.home_pose, (5, 1))
+    q0[3, 2] = 0.0
+    with pytest.raises(SingularityError, match="singular"):
+        kin.forward_kinematics(platform, l, q0=q0)
+
+
+def test_fk_raises_near_but_not_at_a_singularity(platform):
+    """cond(J) = 1.14e6 (platform 1 um above the base plane) is above the 1e6 rule."""
+    q0 = platform.home_pose.copy()
+    q0[2] = 1e-6
+    assert 1e6 < np.linalg.cond(platform.jacobian(q0)) < 2e6
+    with pytest.raises(SingularityError, match=r"cond 1.14e\+06 > 1e\+06"):
+        platform.forward_kinematics(platform.mid_stroke_lengths, q0=q0)
+    q0[2] = 2e-6   # cond 5.7e5: allowed, Newton goes on (and converges)
+    q = platform.forward_kinematics(platform.mid_stroke_lengths, q0=q0)
+    np.testing.assert_allclose(platform.inverse_kinematics(q), platform.mid_stroke_lengths, atol=1e-12)
+
+
+def _raises_by_svd_at_every_iterate(plat, l) -> bool:
+    """The rule as first written: Newton from home, np.linalg.cond(J) at every iterate."""
+    q = plat.home_pose.copy()
+    for _ in range(kin.FK_MAX_ITERATIONS):
+        res = plat.inverse_kinematics(q) - l
+        if np.max(np.abs(res)) < kin.FK_TOLERANCE:
+            return False
+        J = plat.jacobian(q)
+        if np.linalg.cond(J) > kin.SINGULAR_CONDITION:
+            return True
+        q = q - np.linalg.solve(J, res)
+    raise AssertionError("reference Newton did not converge")
+
+
+def test_fk_singularity_rule_equals_svd_at_every_iterate(platform, monkeypatch):
+    """With the threshold lowered into the workspace's cond range (2.6-3.2), the batched
+    test raises for exactly the poses for which an SVD at every iterate would."""
+    monkeypatch.setattr(kin, "SINGULAR_CONDITION", 2.9)
+    l = platform.inverse_kinematics(random_poses(platform, 40, seed=12))
+    expected = [_raises_by_svd_at_every_iterate(platform, li) for li in l]
+    assert 5 < sum(expected) < 35
+    for li, raises in zip(l, expected):
+        if raises:
+            with pytest.raises(SingularityError):
+                kin.forward_kinematics(platform, li)
+        else:
+            kin.forward_kinematics(platform, li)
+    with pytest.raises(SingularityError):   # the whole batch: some poses are singular
+        kin.forward_kinematics(platform, l)
+
+
+@pytest.mark.parametrize("cond", [1e3, 4e5, 9.9e5, 1.01e6, 1e9, np.inf])
+def test_weyl_certificate_raises_iff_cond_above_threshold(cond, monkeypatch):
+    """Bounds carried from a nearby J give the cond > 1e6 rule; SVD only where unsure."""
+    rng = np.random.default_rng(7)
+    U, _, Vt = np.linalg.svd(rng.normal(size=(6, 6)))
+    s = np.geomspace(1.0, 1.0 / cond if np.isfinite(cond) else 1e-3, 6)
+    s[-1] = 0.0 if np.isinf(cond) else s[-1]
+    J = (U * s) @ Vt
+    J_prev = J + 1e-12 * rng.normal(size=(6, 6))
+    bounds = np.linalg.svd(J_prev, compute_uv=False)[[0, -1]][:, None]
+    svd_calls = []
+    exact = kin._exact_singular_range
+    monkeypatch.setattr(kin, "_exact_singular_range",
+                        lambda J, q: svd_calls.append(J.shape[-1]) or exact(J, q))
+    q = np.zeros((6, 1))
+    if cond > kin.SINGULAR_CONDITION:
+        with pytest.raises(SingularityError, match="singular"):
+            kin._certified_singular_range(J[..., None], J_prev[..., None], bounds, q)
+    else:
+        b = kin._certified_singular_range(J[..., None], J_prev[..., None], bounds, q)
+        sv = np.linalg.svd(J, compute_uv=False)
+        assert b[0, 0] >= sv[0] and b[1, 0] <= sv[-1]
+    assert len(svd_calls) == (cond > kin.CERTIFY_FRACTION * kin.SINGULAR_CONDITION)

@@ -25,6 +25,9 @@ from .rotations import cross, euler_rate_matrix, euler_rate_matrix_dot, rotation
 
 #: Condition number of J above which a configuration is treated as singular.
 SINGULAR_CONDITION = 1.0e6
+#: Forward kinematics runs an SVD only where Weyl bounds do not certify
+#: cond(J) <= CERTIFY_FRACTION * SINGULAR_CONDITION (a margin for rounding).
+CERTIFY_FRACTION = 0.5
 #: Leg-length residual (m) at which Newton's forward kinematics stops.
 FK_TOLERANCE = 1.0e-12
 FK_MAX_ITERATIONS = 25
@@ -109,53 +112,142 @@ def check_stroke(plat, l: np.ndarray, name: str = "leg lengths") -> None:
                              f"stroke [{lo[j]:.6g}, {hi[j]:.6g}] m")
 
 
+# Forward kinematics works batch-last: pose (6, n), leg vectors (3, 6, n), Jacobian
+# (6, 6, n), so that every elementwise operation runs over contiguous rows of n poses.
+
+def _leg_geometry(plat, q: np.ndarray):
+    """Anchor offsets :math:`Rb_j` and leg vectors :math:`d_j` (3, 6, n) (m), lengths (6, n) (m)."""
+    R = rotation_matrix(q.T).transpose(1, 2, 0)                 # (3, 3, n)
+    Rb = np.matmul(plat.platform_anchors, R)                    # Rb[i, j] = R[i, :] . b_j
+    d = Rb + (q[:3, None, :] - plat.base_anchors.T[:, :, None])
+    return Rb, d, np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+
+
+def _jacobian_from_legs(q: np.ndarray, Rb: np.ndarray, d: np.ndarray, l: np.ndarray) -> np.ndarray:
+    """:func:`jacobian`, batch-last (6, 6, n), from the output of :func:`_leg_geometry`."""
+    u = d / l
+    c = (Rb[1] * u[2] - Rb[2] * u[1], Rb[2] * u[0] - Rb[0] * u[2], Rb[0] * u[1] - Rb[1] * u[0])
+    E = euler_rate_matrix(q.T).transpose(1, 2, 0)               # (3, 3, n)
+    J = np.empty((6, 6) + l.shape[1:])
+    J[:, :3] = u.transpose(1, 0, 2)
+    for m in range(3):                                          # ((R b_j) x u_j)^T E
+        J[:, 3 + m] = c[0] * E[0, m] + c[1] * E[1, m] + c[2] * E[2, m]
+    return J
+
+
+def _exact_singular_range(J: np.ndarray, q: np.ndarray) -> np.ndarray:
+    r"""``[sigma_max, sigma_min]`` (2, n) of each J (6, 6, n) by SVD.
+
+    Raises SingularityError if their ratio :math:`\mathrm{cond}_2 J` exceeds
+    :data:`SINGULAR_CONDITION` for any of the poses ``q`` (6, n).
+    """
+    s = np.linalg.svd(J.transpose(2, 0, 1), compute_uv=False)[:, [0, -1]].T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cond = s[0] / s[1]
+    if np.any(cond > SINGULAR_CONDITION):
+        k = int(np.nanargmax(cond))
+        raise SingularityError(f"platform Jacobian is singular (cond {cond[k]:.3g} > "
+                               f"{SINGULAR_CONDITION:.0e}) near pose {q[:, k].tolist()}")
+    return s
+
+
+def _certified_singular_range(J, J_prev, bounds, q) -> np.ndarray:
+    r"""Bounds ``[ub >= sigma_max, lb <= sigma_min]`` (2, n) of J (6, 6, n) from J_prev's.
+
+    Weyl: :math:`|\sigma_i(J) - \sigma_i(J_{prev})| \le \lVert J - J_{prev}\rVert_2 \le
+    \lVert J - J_{prev}\rVert_F`. Where ``ub / lb`` does not certify
+    :math:`\mathrm{cond}_2 J \le` :data:`CERTIFY_FRACTION` x :data:`SINGULAR_CONDITION`,
+    the SVD decides (:func:`_exact_singular_range`) and resets the bounds.
+    """
+    D = J - J_prev
+    step = np.sqrt((D * D).sum(axis=(0, 1)))
+    b = np.stack([bounds[0] + step, bounds[1] - step])
+    unsure = ~(b[0] <= CERTIFY_FRACTION * SINGULAR_CONDITION * b[1])   # NaN: unsure
+    if unsure.any():
+        b[:, unsure] = _exact_singular_range(J[..., unsure], q[:, unsure])
+    return b
+
+
+def _start(plat, L: np.ndarray, q0):
+    """Initial iterates (N, 6) and whether they are all one pose (default: home)."""
+    q0 = plat.home_pose if q0 is None else as_array(q0, "initial pose q0")
+    return np.broadcast_to(q0, L.shape).copy(), q0.ndim == 1 or len(q0) == 1
+
+
+def _not_converged(L, res, it):
+    """ForwardKinematicsError for the first pose (column of L, res) still iterating."""
+    return ForwardKinematicsError(
+        f"forward kinematics did not converge in {it} iterations for "
+        f"l = {L[:, 0].tolist()} (residual {np.max(np.abs(res[:, 0])):.3g} m)")
+
+
+def _common_first_step(q, Rb, d, l, res):
+    """Newton step (6, n) from n copies of one pose: one Jacobian, one LU, n right-hand sides."""
+    J0 = _jacobian_from_legs(q[:, :1], Rb[..., :1], d[..., :1], l[:, :1])
+    bounds = np.repeat(_exact_singular_range(J0, q[:, :1]), q.shape[1], axis=1)
+    return np.linalg.solve(J0[..., 0], res), np.broadcast_to(J0, (6, 6, q.shape[1])), bounds
+
+
+def _newton_step(q, Rb, d, l, res, J_prev, bounds):
+    """Newton step (6, n), Jacobian (6, 6, n) and its singular-value bounds (2, n)."""
+    J = _jacobian_from_legs(q, Rb, d, l)
+    bounds = (_exact_singular_range(J, q) if J_prev is None
+              else _certified_singular_range(J, J_prev, bounds, q))
+    return np.linalg.solve(J.transpose(2, 0, 1), res.T[..., None])[..., 0].T, J, bounds
+
+
 def forward_kinematics(plat, l, q0=None, return_iterations: bool = False):
     r"""Pose(s) with leg lengths ``l`` (m) by Newton-Raphson on :math:`l(q) = l^*`.
 
     Iterates :math:`q \leftarrow q - J(q)^{-1}(l(q) - l^*)` from ``q0`` (default: the
     home pose) until :math:`\max_j |l_j(q) - l_j^*| <` :data:`FK_TOLERANCE` (typically
-    4-5 iterations in the workspace).
+    4-5 iterations in the workspace), vectorized over the poses still iterating. From a
+    common start (``q0`` one pose) the first step uses one Jacobian for all poses.
+
+    Singularity test: raise when :math:`\mathrm{cond}_2 J = \sigma_{max}/\sigma_{min} >`
+    :data:`SINGULAR_CONDITION` at an iterate, the same rule as an SVD at every iterate,
+    but the SVD runs only at the start (once for a common start) and where the Weyl
+    bounds carried from the last SVD (:func:`_certified_singular_range`, one Frobenius
+    norm per iterate) fail to certify :math:`\mathrm{cond}_2 J \le`
+    :data:`CERTIFY_FRACTION` x :data:`SINGULAR_CONDITION`.
 
     Raises
     ------
     WorkspaceError
         A leg length is outside its stroke.
     SingularityError
-        :math:`\mathrm{cond}(J) >` :data:`SINGULAR_CONDITION` at an iterate.
+        :math:`\mathrm{cond}_2(J) >` :data:`SINGULAR_CONDITION` at an iterate.
     ForwardKinematicsError
         No convergence within :data:`FK_MAX_ITERATIONS` iterations.
     """
     l = as_array(l, "leg lengths l")
     check_stroke(plat, l)
-    single = l.ndim == 1
     L = np.atleast_2d(l)
-    q = np.broadcast_to(plat.home_pose if q0 is None else as_array(q0, "initial pose q0"),
-                        L.shape).copy()
+    q, shared = _start(plat, L, q0)
     iterations = np.zeros(len(L), dtype=int)
-    active = np.ones(len(L), dtype=bool)
+    idx, qa, La, J_prev, bounds = np.arange(len(L)), q.T.copy(), L.T.copy(), None, None
     for it in range(FK_MAX_ITERATIONS + 1):
-        res = inverse_kinematics(plat, q[active]) - L[active]
-        done = np.max(np.abs(res), axis=-1) < FK_TOLERANCE
-        idx = np.flatnonzero(active)
-        iterations[idx[done]] = it
-        active[idx[done]] = False
-        if not active.any():
+        Rb, d, la = _leg_geometry(plat, qa)
+        res = la - La
+        done = np.abs(res).max(axis=0) < FK_TOLERANCE
+        if done.any():
+            iterations[idx[done]], q[idx[done]] = it, qa[:, done].T
+            keep = ~done
+            idx, qa, La, res, Rb, d, la = (x[..., keep] for x in (idx, qa, La, res, Rb, d, la))
+            if J_prev is not None:
+                J_prev, bounds = J_prev[..., keep], bounds[:, keep]
+        if not len(idx):
             break
         if it == FK_MAX_ITERATIONS:
-            k = np.flatnonzero(active)[0]
-            raise ForwardKinematicsError(
-                f"forward kinematics did not converge in {FK_MAX_ITERATIONS} iterations for "
-                f"l = {L[k].tolist()} (residual {np.max(np.abs(res[~done][0])):.3g} m)")
-        J = jacobian(plat, q[active])
-        cond = np.linalg.cond(J)
-        if np.any(cond > SINGULAR_CONDITION):
-            k = np.flatnonzero(active)[np.argmax(cond)]
-            raise SingularityError(f"platform Jacobian is singular (cond {cond.max():.3g} > "
-                                   f"{SINGULAR_CONDITION:.0e}) near pose {q[k].tolist()}")
-        q[active] -= np.linalg.solve(J, res[~done][..., None])[..., 0]
-    out = q[0] if single else q
+            raise _not_converged(La, res, it)
+        if J_prev is None and shared:
+            step, J_prev, bounds = _common_first_step(qa, Rb, d, la, res)
+        else:
+            step, J_prev, bounds = _newton_step(qa, Rb, d, la, res, J_prev, bounds)
+        qa = qa - step
+    out = q[0] if l.ndim == 1 else q
     if return_iterations:
-        return out, (iterations[0] if single else iterations)
+        return out, (iterations[0] if l.ndim == 1 else iterations)
     return out
 
 
