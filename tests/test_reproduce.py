@@ -97,7 +97,7 @@ def test_figures_and_table(evaluation, tmp_path):
     png = fig7_simulation(evaluation, tmp_path)
     assert png.exists() and png.with_suffix(".svg").exists()
     rows = metrics_table([evaluation])
-    assert {r["controller"] for r in rows} == {"SMC", "SMC filtered", "SMCSPO", "SMCSPO beta=0"}
+    assert {r["controller"] for r in rows} == {"SMC", "SMC filtered", "SMCSPO", "SMCSPO beta=0", "SMCSPO paper design"}
 
 
 def test_both_plants_start_alike(platform):
@@ -126,3 +126,20 @@ def test_reproduce_writes_everything(tmp_path):
         assert name in text
     assert (tmp_path / "identification.toml").exists()
     assert (tmp_path / "tables" / "tracking.csv").exists()
+
+
+def test_a_start_away_from_home_exercises_the_sliding_terms(platform):
+    """Released 40 mm low, the controllers' saturations act (|s^| >= eps_s) while the
+    observer, which starts on the measurement, stays in its layer; every run settles."""
+    from stewart_dyn.evaluation import evaluate_offset_start, settling_time
+    sym = build_symbolic_model(platform)
+    config = PlantConfig.for_evaluation("simulation", 1)
+    nominal = linear_split(platform, sym, config.cylinder).nominal
+    ev = evaluate_offset_start(platform, config, nominal, load_scenario()["design"], duration=2.0,
+                               progress=None)
+    for label in ("SMCSPO", "SMCSPO paper design"):
+        m = ev.metrics[label]
+        assert m["status"] == 0 and m["peak_error_mm"] > 30.0
+        assert m["controller_saturated"] > 0.02 and m["observer_saturated"] == 0.0
+        assert settling_time(ev.results[label]) < 1.5
+    assert np.isnan(ev.metrics["SMC filtered"]["observer_saturated"])

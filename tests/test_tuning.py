@@ -326,3 +326,34 @@ def test_reproduce_stage_resumes_compatible_checkpoints_only(rollout, tmp_path):
     scenario["tuning"]["lambda_max"] = 30.0
     third = reproduce_stage(*args, log=lines.append)
     assert "starting afresh" in lines[-3] and third.best["lambda_d"] <= 30.0
+
+
+def test_true_error_objective_and_scipy_optimum(platform):
+    """The 'tracking' objective sums |e' + 20 e| of the true leg error over the motion; scipy's
+    bounded minimizer on the same fitness lands inside the bounds."""
+    from stewart_dyn.evaluation import true_leg_velocity
+    from stewart_dyn.landscape import scipy_optimum
+    settings = TuningSettings(duration=1.0, hold=0.5, objective="tracking", lambda_d=(10.0, 30.0))
+    fitness = RolloutFitness(settings, platform=platform)
+    ev = fitness.evaluate(np.array([[20.0]]))
+    params = fitness.gains(settings.decode([20.0])).param_vector()
+    res = fitness.loop.run(fitness.reference, params=params[None], seed=settings.seed)
+    m = fitness.reference.motion
+    s = (true_leg_velocity(res) - res.reference.velocity + 20.0 * res.error)[:, m]
+    assert ev.sliding_error[0] == pytest.approx(np.abs(s).sum(), rel=1e-9)
+    lam, f, n = scipy_optimum(settings.with_changes(objective="sliding"), (10.0, 30.0), platform=platform,
+                              nominal=fitness.nominal, reference=fitness.reference, xatol=0.5)
+    assert 10.0 <= lam <= 30.0 and f > 0 and n >= 3
+
+
+def test_paper_scale_option(monkeypatch, tmp_path):
+    """`stewart-dyn tune --paper` asks for the paper's 500 generations (here intercepted)."""
+    import stewart_dyn.tuning as tuning
+    seen = {}
+
+    def fake_run(settings, **kw):
+        seen["settings"] = settings
+        raise tuning.ConfigurationError("stop here")
+    monkeypatch.setattr(tuning, "run_tuning", fake_run)
+    assert main(["--paper", "--out", str(tmp_path)]) == 2
+    assert seen["settings"].generations == 500 and seen["settings"].population == 40

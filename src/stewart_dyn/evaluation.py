@@ -57,6 +57,9 @@ class Run:
     symmetric_valve : bool
         Simulation plant: Eq. 23 with the expansion spool constant in both directions (no
         direction switch at all; use with ``expansion_only``).
+    mode : str or None
+        Design mode of :func:`~stewart_dyn.control.gains_from_lambda` (``"paper"``:
+        Table 2); ``None``: the design's.
     """
 
     controller: str
@@ -67,6 +70,7 @@ class Run:
     delay_samples: int | None = None
     expansion_only: bool = False
     symmetric_valve: bool = False
+    mode: str | None = None
 
     def plant(self, config: PlantConfig) -> PlantConfig:
         """``config`` with this run's sensor and valve changes."""
@@ -85,6 +89,7 @@ RUNS: dict[str, Run] = {
     "SMC filtered": Run("smc", filtered_velocity=True),
     "SMCSPO": Run("smcspo"),
     "SMCSPO beta=0": Run("smcspo", beta=0.0),
+    "SMCSPO paper design": Run("smcspo", mode="paper"),
 }
 #: Runs that isolate a cause: an ideal sensor, no sample delay, no retraction column.
 DIAGNOSTIC_RUNS: dict[str, Run] = {
@@ -127,13 +132,15 @@ def true_direction(ld: np.ndarray, hysteresis: float = DEFAULT_HYSTERESIS) -> np
     return sigma
 
 
-def tracking_metrics(result: RolloutResult) -> dict[str, float]:
+def tracking_metrics(result: RolloutResult, gains: Gains | None = None) -> dict[str, float]:
     """Metrics of the first trajectory over the motion (the hold excluded).
 
     RMS and peak leg error (mm), RMS leg-rate error (mm/s), mean input total variation per
     leg (V), the fraction of samples in retraction and the fraction in which the
     controller's direction estimate equals the true direction (both by
-    :func:`true_direction`), and the status code (0 ok).
+    :func:`true_direction`), with ``gains`` the fractions of samples in which the observer
+    saturation (:math:`|\tilde x_1| \ge \varepsilon_o`) and the controller saturation
+    (:math:`|\hat s| \ge \varepsilon_s`) act, and the status code (0 ok).
     """
     m = result.reference.motion
     e = result.error[0][m]
@@ -147,7 +154,22 @@ def tracking_metrics(result: RolloutResult) -> dict[str, float]:
            "retraction_fraction": float(np.mean(sigma == 0.0))}
     if "sigma_hat" in result.diag:
         out["direction_agreement"] = float(np.mean(result.diag["sigma_hat"][0][m] == sigma))
+    if gains is not None:
+        out.update(saturation_fractions(result, gains))
     out["status"] = float(result.status[0])
+    return out
+
+
+def saturation_fractions(result: RolloutResult, gains: Gains) -> dict[str, float]:
+    r"""Fractions of the motion's samples (all legs) in which the observer saturation of
+    Eq. 16 (:math:`|\tilde x_1| \ge \varepsilon_o`) and the controller saturation of
+    Eq. 12 (:math:`|\hat s| \ge \varepsilon_s`) act (``nan`` where a run has none)."""
+    m = result.reference.motion
+    out = {}
+    for key, name, layer in (("observer_saturated", "x1_tilde", gains.eps_o),
+                             ("controller_saturated", "s_hat", gains.eps_s)):
+        values = result.diag.get(name)
+        out[key] = float(np.mean(np.abs(values[0][m]) >= layer)) if values is not None else float("nan")
     return out
 
 
@@ -172,21 +194,23 @@ def run_gains(run: Run, design: dict, nominal: NominalModel, dt: float) -> Gains
     lam = design["lambda_d"] if run.lambda_d is None else run.lambda_d
     tau_v = smc_velocity_time_constant(lam) if run.filtered_velocity else 0.0
     nom = expansion_only(nominal) if run.expansion_only else nominal
+    mode = run.mode if run.mode is not None else design.get("mode", "compensated")
     return gains_from_lambda(lam, design["eps_o"], design["eps_s"], run.beta, nom, dt=dt,
-                             tau_v=tau_v, mode=design.get("mode", "compensated"))
+                             tau_v=tau_v, mode=mode)
 
 
 def evaluate_plant(platform, config: PlantConfig, nominal: NominalModel, design: dict,
                    reference: LegReference, *, runs: dict[str, Run] | None = None,
-                   progress=print) -> PlantEvaluation:
-    """Run every entry of ``runs`` (default :data:`RUNS`) on ``config`` (noise seed 1)."""
+                   q0: np.ndarray | None = None, progress=print) -> PlantEvaluation:
+    """Run every entry of ``runs`` (default :data:`RUNS`) on ``config`` (noise seed 1),
+    starting at the pose ``q0`` (default: on the reference)."""
     out = PlantEvaluation(plant=config.kind)
     for label, run in (RUNS if runs is None else runs).items():
         gains = run_gains(run, design, nominal, config.control_dt)
         loop = ClosedLoop(platform, run.plant(config), build_controller(run.controller, gains), block=1)
-        result = loop.run(reference, seed=1)
+        result = loop.run(reference, q0=q0, seed=1)
         out.results[label], out.gains[label] = result, gains
-        out.metrics[label] = tracking_metrics(result)
+        out.metrics[label] = tracking_metrics(result, gains)
         if progress:
             m = out.metrics[label]
             progress(f"  {config.kind:10s} {label:22s} rms {m['rms_error_mm']:6.2f} mm, peak "
@@ -195,5 +219,34 @@ def evaluate_plant(platform, config: PlantConfig, nominal: NominalModel, design:
     return out
 
 
-__all__ = ["Run", "RUNS", "DIAGNOSTIC_RUNS", "SYMMETRIC_RUNS", "PlantEvaluation", "evaluate_plant", "tracking_metrics",
+#: A start away from the reference (:func:`evaluate_offset_start`): where the saturations act.
+OFFSET_RUNS: dict[str, Run] = {
+    "SMC filtered": Run("smc", filtered_velocity=True),
+    "SMCSPO": Run("smcspo"),
+    "SMCSPO paper design": Run("smcspo", mode="paper"),
+}
+
+
+def evaluate_offset_start(platform, config: PlantConfig, nominal: NominalModel, design: dict, *,
+                          offset: float = -0.04, duration: float = 3.0, progress=print) -> PlantEvaluation:
+    """:data:`OFFSET_RUNS` holding home after a start ``offset`` m in heave away from it
+    (the platform released 40 mm low), so that the observer and controller errors start
+    far outside their boundary layers."""
+    from .trajectory import hold
+    ref = hold(platform, np.arange(0.0, duration + 0.5 * config.control_dt, config.control_dt))
+    q0 = platform.home_pose + np.array([0.0, 0.0, offset, 0.0, 0.0, 0.0])
+    return evaluate_plant(platform, config, nominal, design, ref, runs=OFFSET_RUNS, q0=q0,
+                          progress=progress)
+
+
+def settling_time(result: RolloutResult, tolerance: float = 1e-3) -> float:
+    """First instant (s) after which every leg stays within ``tolerance`` (m) of the reference."""
+    outside = np.abs(result.error[0]).max(axis=1) > tolerance
+    if not outside.any():
+        return float(result.t[0])
+    last = int(np.nonzero(outside)[0][-1])
+    return float(result.t[last + 1]) if last + 1 < len(result.t) else float("inf")
+
+
+__all__ = ["Run", "RUNS", "OFFSET_RUNS", "evaluate_offset_start", "settling_time", "saturation_fractions", "DIAGNOSTIC_RUNS", "SYMMETRIC_RUNS", "PlantEvaluation", "evaluate_plant", "tracking_metrics",
            "true_leg_velocity", "true_direction", "actual_perturbation", "expansion_only"]

@@ -12,7 +12,6 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
 
 from .atomic import atomic_savefig  # noqa: E402
 from .evaluation import PlantEvaluation, actual_perturbation, true_leg_velocity  # noqa: E402

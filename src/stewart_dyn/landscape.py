@@ -34,16 +34,45 @@ class Landscape:
         return float(self.lambdas[int(np.argmax(self.evaluation.fitness))])
 
 
-def fitness_landscape(settings: TuningSettings, lambdas: np.ndarray, *, platform, nominal,
-                      reference, label: str = "") -> Landscape:
-    """Eqs. 19-20 at every ``lambdas`` (rad/s) with the other design values of ``settings``."""
-    lambdas = np.asarray(lambdas, dtype=float)
+def _fitness(settings: TuningSettings, lambdas: np.ndarray, *, platform, nominal, reference,
+             loop=None) -> RolloutFitness:
     if settings.free_variables != ("lambda_d",):
         raise ConfigurationError(f"a lambda_d landscape needs beta, eps_o, eps_s fixed; free: "
                                  f"{list(settings.free_variables)}")
-    settings = settings.with_changes(lambda_d=(float(lambdas.min()), float(lambdas.max())))
-    fitness = RolloutFitness(settings, platform=platform, nominal=nominal, reference=reference)
+    settings = settings.with_changes(lambda_d=(float(np.min(lambdas)), float(np.max(lambdas))))
+    return RolloutFitness(settings, platform=platform, nominal=nominal, reference=reference, loop=loop)
+
+
+def fitness_landscape(settings: TuningSettings, lambdas: np.ndarray, *, platform, nominal,
+                      reference, label: str = "", loop=None) -> Landscape:
+    """Eqs. 19-20 at every ``lambdas`` (rad/s) with the other design values of ``settings``
+    (``loop``: a compiled rollout of the same plant to reuse)."""
+    lambdas = np.asarray(lambdas, dtype=float)
+    fitness = _fitness(settings, lambdas, platform=platform, nominal=nominal, reference=reference,
+                       loop=loop)
     return Landscape(label or settings.plant, lambdas, fitness.evaluate(lambdas[:, None]))
+
+
+def seed_landscapes(settings: TuningSettings, lambdas: np.ndarray, seeds, *, platform, nominal,
+                    reference) -> list[Landscape]:
+    """:func:`fitness_landscape` for each sensor-noise seed of ``seeds`` (one compiled loop)."""
+    lambdas = np.asarray(lambdas, dtype=float)
+    loop = _fitness(settings, lambdas, platform=platform, nominal=nominal, reference=reference).loop
+    return [fitness_landscape(settings.with_changes(seed=int(k)), lambdas, platform=platform,
+                              nominal=nominal, reference=reference, label=f"seed {k}", loop=loop)
+            for k in seeds]
+
+
+def scipy_optimum(settings: TuningSettings, bounds: tuple[float, float], *, platform, nominal,
+                  reference, xatol: float = 0.05) -> tuple[float, float, int]:
+    """The same fitness maximized over ``bounds`` (rad/s) by scipy's bounded scalar
+    minimizer (Brent): ``(lambda_d, f, evaluations)``."""
+    from scipy.optimize import minimize_scalar
+    fitness = _fitness(settings, np.asarray(bounds), platform=platform, nominal=nominal,
+                       reference=reference)
+    res = minimize_scalar(lambda lam: -float(fitness.evaluate(np.array([[lam]])).fitness[0]),
+                          bounds=bounds, method="bounded", options={"xatol": xatol})
+    return float(res.x), float(-res.fun), int(res.nfev)
 
 
 def delay_landscapes(settings: TuningSettings, lambdas: np.ndarray, *, platform, nominal,
@@ -80,4 +109,30 @@ def plot_landscapes(landscapes: list[Landscape], out: Path, name: str = "ga_land
     return png
 
 
-__all__ = ["Landscape", "fitness_landscape", "delay_landscapes", "plot_landscapes"]
+def plot_seed_band(landscapes: list[Landscape], out: Path, name: str = "ga_landscape_seeds",
+                   marks: dict[str, float] | None = None, title: str = "") -> Path:
+    r"""Mean, min and max of :math:`f(\lambda_d)` over the landscapes of several noise seeds,
+    vertical lines at ``marks`` (label -> rad/s); PNG and SVG under ``out``."""
+    lam = landscapes[0].lambdas
+    f = np.stack([ls.evaluation.fitness for ls in landscapes])
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    ax.fill_between(lam, f.min(axis=0), f.max(axis=0), alpha=0.3, label=f"min-max over {len(f)} seeds")
+    ax.plot(lam, f.mean(axis=0), "o-", ms=3, label="mean")
+    for k, (text, value) in enumerate((marks or {}).items()):
+        ax.axvline(value, color=f"C{k + 2}", ls="--", lw=1, label=f"{text}: {value:.2f}")
+    ax.set_xlabel("lambda_d (rad/s)")
+    ax.set_ylabel("f = W / (1 + S_e)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(title or "GA fitness over lambda_d, sensor-noise seeds", fontsize=10)
+    fig.tight_layout()
+    out.mkdir(parents=True, exist_ok=True)
+    png = out / f"{name}.png"
+    atomic_savefig(fig, png, dpi=110)
+    atomic_savefig(fig, png.with_suffix(".svg"))
+    plt.close(fig)
+    return png
+
+
+__all__ = ["Landscape", "fitness_landscape", "seed_landscapes", "scipy_optimum", "delay_landscapes",
+           "plot_landscapes", "plot_seed_band"]

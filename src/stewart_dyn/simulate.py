@@ -161,7 +161,8 @@ class ClosedLoop:
         return np.concatenate(x0, axis=1)
 
     def run(self, reference: LegReference, params: np.ndarray | None = None,
-            q0: np.ndarray | None = None, seed: int = 0, progress: bool = False) -> RolloutResult:
+            q0: np.ndarray | None = None, seed: int = 0, progress: bool = False,
+            streams: np.ndarray | None = None) -> RolloutResult:
         """Simulate every trajectory of ``reference`` in closed loop.
 
         Parameters
@@ -173,7 +174,11 @@ class ClosedLoop:
         q0 : ndarray (6,) or (N, 6), optional
             Initial poses (default: forward kinematics of the first reference sample).
         seed : int
-            Seed of the sensor noise; trajectory ``k`` draws from the stream ``(seed, k)``.
+            Seed of the sensor noise; trajectory ``k`` draws from the stream
+            ``(seed, streams[k])``, by default ``(seed, k)``.
+        streams : sequence of int, optional
+            Noise stream of each trajectory (e.g. all 0: every trajectory sees the same noise,
+            as the individuals of a GA population should).
         """
         ctrl, lay, n, T = self.controller, self.layout, reference.n_trajectories, reference.n_samples
         p = np.broadcast_to(_finite("controller parameters", ctrl.params if params is None else params),
@@ -181,8 +186,11 @@ class ClosedLoop:
         x0 = _finite("initial plant state", self.initial_states(reference, q0))
         sensor = self.config.sensor
         # one noise stream per trajectory, so a run does not depend on its place in the batch
+        streams = range(n) if streams is None else [int(k) for k in streams]
+        if len(streams) != n:
+            raise InputError(f"streams has {len(streams)} entries for {n} trajectories")
         noise = np.stack([np.random.default_rng([seed, k]).normal(0.0, sensor.noise_std, (T, 6))
-                          for k in range(n)])
+                          for k in streams])
         r = reference.stacked()
         y0 = np.asarray(measurement(self.platform.inverse_kinematics(x0[:, :6]), 0.0, sensor))
         xc0 = np.stack([ctrl.initial_state(y0[k], r[k, 0], p[k]) for k in range(n)])

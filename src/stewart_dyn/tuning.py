@@ -50,6 +50,9 @@ __all__ = ["STATUS", "DaskFitness", "Evaluation", "GenerationRecord", "RolloutFi
 
 CHECKPOINT_NAME = "tuning_checkpoint.npz"
 CHECKPOINT_FORMAT = 1
+#: The paper's GA scale (Sect. 3.2: "the number of generation is 500"; its population is
+#: not given, 40 is the size used in the performance targets).
+PAPER_GA = {"generations": 500, "population": 40}
 #: The paper's design values of :math:`\lambda_d` (rad/s): Table 2 and the GA result.
 PAPER_LAMBDAS = {"Table 2": 20.0, "paper GA": 21.43}
 
@@ -298,17 +301,20 @@ def write_outputs(result: TuningResult, out_dir: str | Path) -> dict[str, Path]:
 
 
 def reproduce_stage(platform: Any, nominal: Any, scenario: dict, reference: Any, out: str | Path,
-                    log: Callable[[str], None] | None = print) -> TuningResult:
+                    log: Callable[[str], None] | None = print, *, design_mode: str | None = None,
+                    objective: str | None = None) -> TuningResult:
     """The tuning stage of ``stewart-dyn reproduce``: the scenario's ``[tuning]`` (GA) and
     ``[design]`` (fixed eps_o, eps_s, beta) tables, the given nominal model and reference,
-    outputs and checkpoint under ``out`` (a compatible checkpoint is resumed)."""
+    outputs and checkpoint under ``out`` (a compatible checkpoint is resumed).
+    ``design_mode`` and ``objective`` default to ``[tuning]``'s."""
     t, d = scenario["tuning"], scenario["design"]
     settings = TuningSettings(lambda_d=(t["lambda_min"], t["lambda_max"]), beta=d["beta"],
                               eps_o=d["eps_o"], eps_s=d["eps_s"], population=t["population"],
                               generations=t["generations"], seed=t["seed"],
                               duration=float(reference.t[-1]), hold=reference.hold_duration,
                               delay_samples=scenario["plant"]["delay_samples"],
-                              design_mode=d["mode"], plant=t["plant"])
+                              design_mode=design_mode or t["design_mode"],
+                              objective=objective or t["objective"], plant=t["plant"])
     fitness = RolloutFitness(settings, platform=platform, nominal=nominal, reference=reference)
     ckpt = Path(out) / CHECKPOINT_NAME
     conflict = (resume_conflict(load_checkpoint(ckpt), settings, fitness.fingerprint)
@@ -331,6 +337,9 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
     parser.add_argument("--scheduler", default=None, help="dask scheduler address")
     parser.add_argument("--generations", type=int, default=None, help="override the generations")
     parser.add_argument("--population", type=int, default=None, help="override the population size")
+    parser.add_argument("--paper", action="store_true",
+                        help=f"the paper's GA scale: {PAPER_GA['generations']} generations of "
+                             f"{PAPER_GA['population']} (overridden by --generations/--population)")
     return parser
 
 
@@ -339,8 +348,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         settings = TuningSettings.from_toml(args.config) if args.config else TuningSettings()
-        changes = {k: getattr(args, k) for k in ("generations", "population", "scheduler")
-                   if getattr(args, k) is not None}
+        changes = dict(PAPER_GA) if args.paper else {}
+        changes |= {k: getattr(args, k) for k in ("generations", "population", "scheduler")
+                    if getattr(args, k) is not None}
         settings = settings.with_changes(**changes)
         result = run_tuning(settings, out_dir=args.out, resume=args.resume)
         paths = write_outputs(result, args.out)

@@ -46,6 +46,8 @@ from .tuning_settings import TuningSettings, plant_config
 #: Status codes of an evaluation: the plant's (:data:`stewart_dyn.plant.STATUS`) and ours.
 STATUS = {0: "ok", 1: "diverged", 2: "stroke exceeded", 3: "non-finite S_e", 4: "invalid gains"}
 NON_FINITE, INVALID_GAINS = 3, 4
+#: Slope :math:`c_0` (1/s) of the true-error objective, Table 2's :math:`c`.
+TRACKING_SLOPE = 20.0
 #: Trajectories per compiled call of the rollout (chunks sent to dask are multiples of it).
 BLOCK = 8
 
@@ -148,8 +150,9 @@ class RolloutFitness:
     Eq. 18 designs with the default boundary layers violate :math:`K \ge k_1^2/\varepsilon_o`;
     the GA still judges such a design by its fitness, and :meth:`evaluate` reports the
     violation as one :class:`~stewart_dyn.control.RobustnessWarning` per set of boundary
-    layers (not one per individual). Each individual draws its sensor noise from its own
-    stream, so its fitness does not depend on its place in the batch.
+    layers (not one per individual). Every individual sees the same sensor-noise realization
+    (stream 0 of the settings' seed: common random numbers), so its fitness does not depend
+    on its place in the batch, and two designs differ only by their design.
     """
 
     def __init__(self, settings: TuningSettings, *, platform: Platform | None = None,
@@ -164,7 +167,7 @@ class RolloutFitness:
         self._reported_layers: set[tuple[float, float]] = set()
         if loop is None:     # the rollout's structure; its gains are inputs of every run
             middle = np.array([[0.5 * (lo + hi) for lo, hi in zip(*settings.bounds)]])
-            controller = build_controller("smcspo", self._population_gains(middle)[0][0])
+            controller = build_controller("smcspo", self.population_gains(middle)[0][0])
             loop = ClosedLoop(self.platform, self.config, controller, block=BLOCK)
         self.loop = loop
         self.fingerprint = fingerprint(settings, self.nominal, self.reference)
@@ -175,7 +178,7 @@ class RolloutFitness:
                                  values["beta"], self.nominal, dt=self.config.control_dt,
                                  mode=self.settings.design_mode)
 
-    def _population_gains(self, X: np.ndarray) -> tuple[list[Gains], list[int]]:
+    def population_gains(self, X: np.ndarray) -> tuple[list[Gains], list[int]]:
         """Gains of the valid individuals of ``X`` and their indices; the robustness
         violations are reported as one warning per new set of boundary layers."""
         gains, valid, violations = [], [], []
@@ -204,17 +207,32 @@ class RolloutFitness:
         n = len(X)
         status = np.zeros(n, dtype=int)
         fit, se = np.zeros(n), np.full(n, math.nan)
-        gains, valid = self._population_gains(X)
-        params = [g.param_vector() for g in gains]
+        gains, valid = self.population_gains(X)
         status[np.setdiff1d(np.arange(n), valid)] = INVALID_GAINS
         if valid:
-            res = self.loop.run(LegReference.concatenate([self.reference] * len(valid)),
-                                params=np.stack(params), seed=self.settings.seed)
-            s_hat = res.diag["s_hat"][:, self.reference.motion]   # the hold is not scored
+            res = self.rollout(gains)
+            s_hat = self._scored_sliding(res, gains)[:, self.reference.motion]   # the hold is not scored
             se[valid] = sliding_error(s_hat)
             fit[valid] = fitness_values(s_hat, res.status, self.settings.weight)
             status[valid] = np.where((res.status == 0) & ~np.isfinite(se[valid]), NON_FINITE, res.status)
         return Evaluation(fit, se, status)
+
+    def rollout(self, gains: list[Gains]):
+        """One batched closed-loop run of the designs ``gains`` on the fitness's reference,
+        every design on the same sensor noise (stream 0 of the settings' seed)."""
+        return self.loop.run(LegReference.concatenate([self.reference] * len(gains)),
+                             params=np.stack([g.param_vector() for g in gains]), seed=self.settings.seed,
+                             streams=np.zeros(len(gains), dtype=int))
+
+    def _scored_sliding(self, res, gains: list[Gains]) -> np.ndarray:
+        r"""The sliding function Eq. 19 sums: the estimate :math:`\hat s` (``"sliding"``) or
+        :math:`\dot e + c_0 e` of the true leg error with the fixed slope :math:`c_0` =
+        :data:`TRACKING_SLOPE` (``"tracking"``; fixed so that the score does not shrink with
+        the individual's own :math:`c = \lambda_d`), (N, T, 6) in m/s."""
+        if self.settings.objective == "sliding":
+            return res.diag["s_hat"]
+        from .evaluation import true_leg_velocity
+        return true_leg_velocity(res) - res.reference.velocity + TRACKING_SLOPE * res.error
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
         return self.evaluate(X).fitness

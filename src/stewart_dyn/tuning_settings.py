@@ -17,6 +17,7 @@ A settings file has one table ``[tuning]``; every field is optional::
     delay_samples = 1          # controller sample delay of the plant; default: the plant's
     identification = "identification.toml"   # nominal model; default: the Eq. 25 split
     design_mode = "compensated"   # or "paper" (Table 2): gains_from_lambda's mode
+    objective = "sliding"      # Eq. 19 on the estimated s_hat; "tracking": on the true state
     checkpoint = "tuning_checkpoint.npz"     # default: beside the outputs
     scheduler = "tcp://host:8786"            # dask scheduler; default: evaluate locally
 
@@ -47,6 +48,8 @@ VARIABLES: dict[str, tuple[str, float, bool]] = {
     "eps_s": ("m/s", 0.0, False),
 }
 PLANTS = ("simulation", "experiment")
+#: Fitness objectives (:class:`~stewart_dyn.tuning_fitness.RolloutFitness`).
+OBJECTIVES = ("sliding", "tracking")
 MAX_DURATION = 600.0
 #: Fields a resumed run may change (they do not alter the search).
 RUN_ONLY_FIELDS = ("generations", "checkpoint", "scheduler")
@@ -119,6 +122,11 @@ class TuningSettings:
     design_mode : str
         ``mode`` of :func:`~stewart_dyn.control.gains_from_lambda` (``"compensated"`` or
         ``"paper"``).
+    objective : str
+        ``"sliding"`` (the paper's Eq. 19 on the estimated :math:`\hat s`) or
+        ``"tracking"`` (the same sum on :math:`\dot e + c_0 e` of the true leg error,
+        :math:`c_0` = 20 1/s fixed, which sees the error the estimate cannot, e.g. that of
+        the sample delay or of a sluggish observer; a simulation-study option).
     checkpoint : str or None
         Checkpoint file; ``None``: ``tuning_checkpoint.npz`` in the output folder.
     scheduler : str or None
@@ -139,6 +147,7 @@ class TuningSettings:
     delay_samples: int | None = None
     identification: str | None = None
     design_mode: str = "compensated"
+    objective: str = "sliding"
     checkpoint: str | None = None
     scheduler: str | None = None
 
@@ -169,6 +178,8 @@ class TuningSettings:
         if self.delay_samples is not None and (isinstance(self.delay_samples, bool)
                                                or self.delay_samples not in (0, 1)):
             raise ConfigurationError(f"field 'delay_samples' = {self.delay_samples!r} must be 0 or 1")
+        if self.objective not in OBJECTIVES:
+            raise ConfigurationError(f"field 'objective' = {self.objective!r}; allowed: {list(OBJECTIVES)}")
         if self.design_mode not in DESIGN_MODES:
             raise ConfigurationError(f"field 'design_mode' = {self.design_mode!r}; allowed: "
                                      f"{list(DESIGN_MODES)}")

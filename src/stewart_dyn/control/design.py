@@ -356,6 +356,28 @@ def robust_sliding_layer(lambda_d: float, eps_o: float, nominal: NominalModel,
     return k1_per_eps ** 2 * _positive("eps_o", eps_o) / lambda_d
 
 
+#: Largest perturbation step (m/s^2) the observer boundary layer keeps linear: the gravity
+#: load per leg (4 m/s^2 at home) and the Fig. 6 motion's perturbation range with margin.
+PSI_STEP_MAX = 20.0
+
+
+def boundary_layers(lambda_d: float, nominal: NominalModel, *, noise_std: float = 0.0,
+                    psi_step: float = PSI_STEP_MAX, mode: str = "compensated") -> tuple[float, float]:
+    r"""The boundary layers :math:`(\varepsilon_o, \varepsilon_s)` (m, m/s) by the project's rule.
+
+    * :math:`\varepsilon_o = \max(2e^{-2}P/\lambda_d^2,\ 3\sigma_y)`: a perturbation step
+      up to :math:`P` (``psi_step``, m/s^2) keeps the observer in its linear layer
+      (:func:`min_observer_layer`), and so does the sensor noise (:math:`\sigma_y`,
+      ``noise_std`` m); larger errors are handled by the saturated switching terms and the
+      linear :math:`\alpha_1, \alpha_2` terms.
+    * :math:`\varepsilon_s` = :func:`robust_sliding_layer`: the thinnest controller layer
+      for which the robustness condition :math:`K \ge k_1^2/\varepsilon_o` (Section 3.1)
+      holds, so the switching term acts as early as the condition allows.
+    """
+    eps_o = max(min_observer_layer(psi_step, lambda_d), 3.0 * noise_std)
+    return eps_o, robust_sliding_layer(lambda_d, eps_o, nominal, mode)
+
+
 def table2_ratios(gains: Gains) -> dict[str, float]:
     """The quantities of Table 2 as the linear design sees them: ``k1/eps_o`` (the linear
     gain :math:`L_1 = k_1/\\varepsilon_o + \\alpha_1`), ``k2/k1`` (:math:`L_2/L_1`),
@@ -385,5 +407,5 @@ def smc_velocity_time_constant(lambda_d: float) -> float:
 
 
 __all__ = ["Gains", "gains_from_lambda", "table2_ratios", "RobustnessWarning", "MAX_LAMBDA_DT",
-           "DESIGN_MODES", "LINEAR_SHARE", "robust_sliding_layer",
+           "DESIGN_MODES", "LINEAR_SHARE", "robust_sliding_layer", "boundary_layers", "PSI_STEP_MAX",
            "observer_ratios", "nominal_damping", "min_observer_layer", "smc_velocity_time_constant"]
