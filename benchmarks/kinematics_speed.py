@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform as pyplatform
 import sys
 import time
 from pathlib import Path
@@ -27,6 +26,7 @@ from conftest import random_poses  # noqa: E402
 
 from stewart_dyn import Platform  # noqa: E402
 from stewart_dyn import kinematics as kin  # noqa: E402
+from stewart_dyn.compiled import cpu_model  # noqa: E402
 from stewart_dyn.exceptions import SingularityError  # noqa: E402
 
 
@@ -67,16 +67,6 @@ def interleaved(fns: dict, calls: int, repeats: int) -> dict:
         for name, fn in fns.items():
             out[name].append(seconds(fn, calls))
     return out
-
-
-def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return pyplatform.processor() or "unknown"
 
 
 def main() -> None:

@@ -35,11 +35,8 @@ samples, legs and trajectories.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import os
-import sys
 import time
-from pathlib import Path
 
 import casadi as ca
 import mujoco
@@ -47,11 +44,11 @@ import numpy as np
 from mujoco import rollout
 
 from stewart_dyn import Platform
-from stewart_dyn.compiled import compile_function
+from stewart_dyn.compiled import compile_function, cpu_model
 from stewart_dyn.control.leg_pd import leg_pd_controller
 from stewart_dyn.mjcf import mjcf_string
 from stewart_dyn.plant import PlantConfig, continuous_dynamics, rk4_step
-from stewart_dyn.simulate import ClosedLoop
+from stewart_dyn.simulate import ClosedLoop, silenced_stderr
 from stewart_dyn.symbolic import build_symbolic_model
 from stewart_dyn.trajectory import pose_sine
 
@@ -61,29 +58,6 @@ FORCE_DT = 2e-3
 MJ_OPTIONS = ("integrator", "solver", "iterations", "tolerance", "ls_iterations",
               "ls_tolerance", "cone", "jacobian", "noslip_iterations")
 THREADS = 2
-
-
-def cpu_model() -> str:
-    """The CPU model name from /proc/cpuinfo."""
-    for line in Path("/proc/cpuinfo").read_text().splitlines():
-        if line.startswith("model name"):
-            return line.split(":", 1)[1].strip()
-    return "unknown"
-
-
-@contextlib.contextmanager
-def silenced_stderr():
-    """Mute file descriptor 2 (CasADi's "not compiled with WITH_OPENMP" notice: the
-    Python wheel has no OpenMP, the generated C is compiled with -fopenmp)."""
-    sys.stderr.flush()
-    saved = os.dup(2)
-    with open(os.devnull, "w") as null:
-        os.dup2(null.fileno(), 2)
-        try:
-            yield
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
 
 
 # ---------------------------------------------------------------------------- MuJoCo

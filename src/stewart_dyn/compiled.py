@@ -47,7 +47,7 @@ HASH_SUFFIX = ".sha256"
 _ABSENT = "absent"      # neither library nor hash: a first build, no warning
 
 
-def _cpu_model() -> str:
+def cpu_model() -> str:
     """The CPU model name, so that a cache moved to another machine recompiles."""
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -98,7 +98,7 @@ def function_key(fn: ca.Function, extra: str = "") -> str:
     h.update(fn.serialize().encode())
     h.update(" ".join(CFLAGS).encode())
     h.update(ca.__version__.encode())
-    h.update(_cpu_model().encode())
+    h.update(cpu_model().encode())
     h.update(extra.encode())
     return h.hexdigest()[:20]
 

@@ -25,7 +25,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .control import build_controller, gains_from_lambda
-from .control.design import Gains, smc_velocity_time_constant
+from .control.controllers import smc_velocity_time_constant
+from .control.design import Gains
 from .hydraulics.direction import DEFAULT_HYSTERESIS, initial_direction, motion_direction
 from .nominal import NominalModel
 from .plant import PlantConfig, SensorModel

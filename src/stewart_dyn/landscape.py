@@ -84,6 +84,17 @@ def delay_landscapes(settings: TuningSettings, lambdas: np.ndarray, *, platform,
             for d in (0, 1)]
 
 
+def _save(fig: plt.Figure, out: Path, name: str) -> Path:
+    """``name``.png and .svg under ``out`` (atomic writes); closes the figure."""
+    fig.tight_layout()
+    out.mkdir(parents=True, exist_ok=True)
+    png = out / f"{name}.png"
+    atomic_savefig(fig, png, dpi=110)
+    atomic_savefig(fig, png.with_suffix(".svg"))
+    plt.close(fig)
+    return png
+
+
 def plot_landscapes(landscapes: list[Landscape], out: Path, name: str = "ga_landscape",
                     marks: dict[str, float] | None = None) -> Path:
     """:math:`f(\\lambda_d)` of each landscape (and its best point), vertical lines at
@@ -100,13 +111,7 @@ def plot_landscapes(landscapes: list[Landscape], out: Path, name: str = "ga_land
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title("GA fitness over lambda_d (stars: best grid point)", fontsize=10)
-    fig.tight_layout()
-    out.mkdir(parents=True, exist_ok=True)
-    png = out / f"{name}.png"
-    atomic_savefig(fig, png, dpi=110)
-    atomic_savefig(fig, png.with_suffix(".svg"))
-    plt.close(fig)
-    return png
+    return _save(fig, out, name)
 
 
 def plot_seed_band(landscapes: list[Landscape], out: Path, name: str = "ga_landscape_seeds",
@@ -125,13 +130,7 @@ def plot_seed_band(landscapes: list[Landscape], out: Path, name: str = "ga_lands
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     ax.set_title(title or "GA fitness over lambda_d, sensor-noise seeds", fontsize=10)
-    fig.tight_layout()
-    out.mkdir(parents=True, exist_ok=True)
-    png = out / f"{name}.png"
-    atomic_savefig(fig, png, dpi=110)
-    atomic_savefig(fig, png.with_suffix(".svg"))
-    plt.close(fig)
-    return png
+    return _save(fig, out, name)
 
 
 __all__ = ["Landscape", "fitness_landscape", "seed_landscapes", "scipy_optimum", "delay_landscapes",

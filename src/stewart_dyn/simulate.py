@@ -65,7 +65,7 @@ class RolloutResult:
 
 
 @contextlib.contextmanager
-def _silenced_stderr():
+def silenced_stderr():
     """Silence the process's file descriptor 2 (C++ warnings) for the ``with`` body."""
     sys.stderr.flush()
     saved = os.dup(2)
@@ -126,7 +126,7 @@ class ClosedLoop:
         one = ca.Function("rollout_chunk_one", [s0, rw], [S[:, -1], rec])
         # the OpenMP map is for the generated C (compiled with -fopenmp); the CasADi wheel
         # itself has no OpenMP and says so on stderr, which is noise here
-        with _silenced_stderr():
+        with silenced_stderr():
             return one.map(f"rollout_{self.config.kind}_{self.controller.name}", "openmp",
                            self.block, [], [])
 

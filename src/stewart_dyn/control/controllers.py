@@ -37,6 +37,7 @@ in the law.
 
 from __future__ import annotations
 
+import math
 from typing import Callable
 
 import casadi as ca
@@ -67,6 +68,26 @@ def smcspo(gains: Gains) -> DiscreteController:
     """
     return observer_controller("smcspo", gains, True, _smcspo_law,
                                ("s_hat", "psi_hat", "x2_hat", "ubar", "x1_tilde", "sigma_hat"))
+
+
+#: Phase lag (rad) the SMC's velocity filter may add at the loop bandwidth :math:`\lambda_d`.
+SMC_FILTER_LAG = math.atan(0.4)
+
+
+def smc_velocity_time_constant(lambda_d: float) -> float:
+    r"""Time constant :math:`\tau_v` (s) of the SMC's first-order velocity filter (Eq. 27).
+
+    The SMC of Eq. 27 needs :math:`\dot e` and sees only positions; a practitioner
+    low-passes the backward difference. The rule: the filter may lag by at most
+    :data:`SMC_FILTER_LAG` (21.8 deg) at the loop's bandwidth :math:`c = \lambda_d`,
+    :math:`\tau_v = \tan(\mathrm{lag})/\lambda_d = 0.4/\lambda_d` (20 ms at
+    :math:`\lambda_d` = 20 rad/s), i.e. a corner at 2.5 :math:`\lambda_d`. At 100 Hz
+    it divides the white-noise variance of the difference by
+    :math:`(1+a)/(1-a)` = 4 (:math:`a = e^{-\Delta t/\tau_v}`).
+    """
+    if not (isinstance(lambda_d, (int, float)) and math.isfinite(lambda_d) and lambda_d > 0):
+        raise ConfigurationError(f"'lambda_d' must be a finite number > 0, got {lambda_d!r}")
+    return math.tan(SMC_FILTER_LAG) / lambda_d
 
 
 def sliding_mode_controller(gains: Gains) -> DiscreteController:

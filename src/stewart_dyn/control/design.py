@@ -388,24 +388,6 @@ def table2_ratios(gains: Gains) -> dict[str, float]:
             "c": gains.c}
 
 
-#: Phase lag (rad) the SMC's velocity filter may add at the loop bandwidth :math:`\lambda_d`.
-SMC_FILTER_LAG = math.atan(0.4)
-
-
-def smc_velocity_time_constant(lambda_d: float) -> float:
-    r"""Time constant :math:`\tau_v` (s) of the SMC's first-order velocity filter (Eq. 27).
-
-    The SMC of Eq. 27 needs :math:`\dot e` and sees only positions; a practitioner
-    low-passes the backward difference. The rule: the filter may lag by at most
-    :data:`SMC_FILTER_LAG` (21.8 deg) at the loop's bandwidth :math:`c = \lambda_d`,
-    :math:`\tau_v = \tan(\mathrm{lag})/\lambda_d = 0.4/\lambda_d` (20 ms at
-    :math:`\lambda_d` = 20 rad/s), i.e. a corner at 2.5 :math:`\lambda_d`. At 100 Hz
-    it divides the white-noise variance of the difference by
-    :math:`(1+a)/(1-a)` = 4 (:math:`a = e^{-\Delta t/\tau_v}`).
-    """
-    return math.tan(SMC_FILTER_LAG) / _positive("lambda_d", lambda_d)
-
-
 __all__ = ["Gains", "gains_from_lambda", "table2_ratios", "RobustnessWarning", "MAX_LAMBDA_DT",
            "DESIGN_MODES", "LINEAR_SHARE", "robust_sliding_layer", "boundary_layers", "PSI_STEP_MAX",
-           "observer_ratios", "nominal_damping", "min_observer_layer", "smc_velocity_time_constant"]
+           "observer_ratios", "nominal_damping", "min_observer_layer"]
