@@ -38,9 +38,25 @@ class PipelineResults:
     extra_sections: list[str] = dataclasses.field(default_factory=list)
 
 
-def _table1_rows(path: Path) -> list[dict]:
+def table1_rows(path: Path) -> list[dict]:
+    """Table 1 compact: per cylinder and direction the paper's omega_n, zeta, M_TL, C_TL,
+    ours (from the campaign's ``table1.csv``) and the relative differences (%)."""
+    from .identification.testsystems import TABLE1
     with open(path) as fh:
-        return list(csv.DictReader(fh))
+        ours = list(csv.DictReader(fh))
+    rows = []
+    for r in ours:
+        paper = TABLE1[(int(r["leg"]), r["direction"])]
+        mine = [float(r[k]) for k in ("omega_n_rad_s", "zeta", "m_tl_kg", "c_tl_n_s_m")]
+        rows.append({"cylinder": int(r["leg"]), "direction": r["direction"],
+                     "paper omega_n, zeta": f"{paper[0]:g}, {paper[1]:g}",
+                     "ours omega_n, zeta": f"{mine[0]:.2f}, {mine[1]:.3f}",
+                     "paper M_TL, C_TL": f"{paper[2]:g}, {paper[3]:g}",
+                     "ours M_TL, C_TL": f"{mine[2]:.1f}, {mine[3]:.0f}",
+                     "diff omega_n / zeta / M_TL / C_TL (%)": " / ".join(
+                         f"{100 * (m / p - 1):+.0f}" for m, p in zip(mine, paper)),
+                     "fit": r["flags"] or "ok"})
+    return rows
 
 
 def _protocol(results: PipelineResults) -> str:
@@ -146,6 +162,25 @@ def pareto_section(pareto) -> list[str]:
                           f"Marked: {marked}. Input total variation is mean per leg over the motion.")]
 
 
+def frequency_note(lambda_d: float) -> dict[str, str]:
+    """Figs. 3-4 measured: the crossovers and the mid-band gap (Sect. 3.2's numbers)."""
+    from .control.frequency import crossover_frequencies
+    c = crossover_frequencies(lambda_d)
+    return {"fig3": f"SPO beats SO up to omega/lambda_d = {c['spo_vs_so_x1'] / lambda_d:.3f} in x~1 "
+                    f"(paper: about 0.4) and {c['spo_vs_so_x2'] / lambda_d:.3f} in x~2.",
+            "fig4": f"SMCSPO beats SMC up to omega/lambda_d = {c['smcspo_vs_smc_s'] / lambda_d:.4f} "
+                    f"(paper: 0.1); mid-band gap {c['smcspo_vs_smc_max_gap_db']:.1f} dB at "
+                    f"{c['smcspo_vs_smc_max_gap_at'] / lambda_d:.2f} lambda_d (paper: about 10 dB)."}
+
+
+def compensation_note(ev: PlantEvaluation) -> str:
+    """Fig. 8 measured: beta = 1 against beta = 0."""
+    m = ev.metrics
+    return (f"{ev.plant} plant: beta = 1 {m['SMCSPO']['rms_error_mm']:.2f} mm RMS, beta = 0 "
+            f"{m['SMCSPO beta=0']['rms_error_mm']:.2f} mm: without compensation the gravity load per leg "
+            "stays as an offset (the SMC has no integral action either).")
+
+
 def _figures(results: PipelineResults, figs: Path) -> dict[str, Path]:
     lam = results.scenario["design"]["lambda_d"]
     sim, exp = results.evaluations["simulation"], results.evaluations["experiment"]
@@ -171,9 +206,10 @@ def write_pipeline_report(plat, results: PipelineResults, out: Path, seconds: fl
     off = offset_rows(results.offsets)
     write_csv(off, out / "tables" / "offset_start.csv")
     split, protocol = results.split, _protocol(results)
+    freq = frequency_note(results.scenario["design"]["lambda_d"])
     sections = [
         section("Table 1: identification (signal compression, simulation plant)", "table1",
-                tables=[_table1_rows(out / "identification" / "table1.csv")],
+                tables=[table1_rows(out / "identification" / "table1.csv")],
                 figures=sorted((out / "identification" / "figures").glob("leg1_*.png")),
                 notes="Identified with the other legs held by stiff P-D loops; the analytic Eq. 25 split "
                       f"at home gives M_TL = {split.nominal.m_tl[0, 0]:.1f} kg, C_TL = "
@@ -184,18 +220,30 @@ def write_pipeline_report(plat, results: PipelineResults, out: Path, seconds: fl
                 notes="k1/eps_o and k2/k1 are the linear gains L1 = k1/eps_o + alpha1 and L2/L1; the compensated "
                       "design places the observer poles with the nominal damping and puts half of L1, L2 "
                       "into alpha1, alpha2."),
-        section("Fig. 3: SPO vs SO", "fig3", [f["f3"]]),
-        section("Fig. 4: SMC vs SMCSPO", "fig4", [f["f4"]]),
+        section("Fig. 3: SPO vs SO", "fig3", [f["f3"]], notes=freq["fig3"],
+                captions=["Fig. 3 (ours): |x~1/Psi|, |x~2/Psi| of SPO and SO, |Psi^/Psi| of the SPO"]),
+        section("Fig. 4: SMC vs SMCSPO", "fig4", [f["f4"]], notes=freq["fig4"],
+                captions=["Fig. 4 (ours): |s/Psi| of SMC and SMCSPO"]),
         section("Fig. 6: reference trajectory", "fig6", [f["f6"]],
                 notes="The paper gives the motion only as a plot; ours: roll 6 deg at 0.25 Hz, surge 5 cm "
                       f"at 0.2 Hz, heave 3 cm at 0.4 Hz, faded in over 1 s, after a "
-                      f"{results.reference.hold_duration:g} s hold at home."),
+                      f"{results.reference.hold_duration:g} s hold at home; leg excursions up to "
+                      f"{1e3 * abs(results.reference.position[0] - results.reference.position[0, 0]).max():.0f} mm, "
+                      f"rates up to {1e3 * abs(results.reference.velocity[0]).max():.0f} mm/s.",
+                captions=["Fig. 6 (ours): leg-length and leg-rate references of the six cylinders"]),
         section("Fig. 7: simulation, SMCSPO", "fig7", [f["f7"]], [[r for r in rows if r["plant"] == "simulation"]],
-                notes=protocol + " " + direction_note(sim) + " " + design_note(evs)),
-        section("Fig. 8: perturbation compensation", "fig8", [f["f8"]]),
+                notes=protocol + " " + direction_note(sim) + " " + design_note(evs),
+                captions=["Fig. 7 (ours): SMCSPO on the simulation plant: errors, input, Psi^ against the "
+                          "actual Psi, s^ (table: every run on this plant)"]),
+        section("Fig. 8: perturbation compensation", "fig8", [f["f8"]], notes=compensation_note(sim),
+                captions=["Fig. 8 (ours): leg 1 error and input with beta = 1 and beta = 0"]),
         section("Fig. 9: 'experiment', SMC", "fig9", [f["f9"], f["f9f"]],
-                [[r for r in rows if r["plant"] == "experiment"]], notes=protocol + " " + chattering_note(exp)),
-        section("Fig. 10: 'experiment', SMCSPO", "fig10", [f["f10"], f["f7e"]], notes=delay_note(evs)),
+                [[r for r in rows if r["plant"] == "experiment"]], notes=protocol + " " + chattering_note(exp),
+                captions=["Fig. 9 (ours): SMC with the raw backward-difference velocity",
+                          "Fig. 9 (ours, practitioner's baseline): SMC with the filtered velocity"]),
+        section("Fig. 10: 'experiment', SMCSPO", "fig10", [f["f10"], f["f7e"]], notes=delay_note(evs),
+                captions=["Fig. 10 (ours): SMCSPO on the experiment plant",
+                          "Fig. 7's panels for the experiment plant's SMCSPO run"]),
         section("GA fitness over lambda_d: noise seeds, sample delay, objective", None,
                 [lands.figures["seeds"], lands.figures["delay"], lands.figures["objectives"]],
                 notes=landscape_note(lands, tuned)),
@@ -208,7 +256,7 @@ def write_pipeline_report(plat, results: PipelineResults, out: Path, seconds: fl
         st = result.settings
         png = out / ("tuning_convergence.png" if label == "paper GA" else "tuning_project/tuning_convergence.png")
         sections.insert(2 + k, section(
-            f"{label}: tuning of lambda_d (Fig. 5, Eqs. 19-20)", None, [png],
+            f"{label}: tuning of lambda_d (Fig. 5, Eqs. 19-20)", "fig5", [png],
             notes=f"{st.generations} generations of {st.population} on the {st.plant} plant over "
                   f"[{st.lambda_d[0]:g}, {st.lambda_d[1]:g}] rad/s, {st.design_mode} design, {st.objective} "
                   f"objective: best lambda_d = {result.best['lambda_d']:.2f} rad/s, f = {result.best_fitness:.4g} "
@@ -217,9 +265,10 @@ def write_pipeline_report(plat, results: PipelineResults, out: Path, seconds: fl
     preamble = (f"stewart-dyn reproduce, {time.strftime('%Y-%m-%d %H:%M')}, {seconds:.0f} s. "
                 "Simulation plant: multibody (Pinocchio-checked CasADi model) + Eq. 23 cylinders; "
                 "'experiment' plant: the same multibody + servo-hydraulic cylinders, 20 um sensor noise, "
-                "1 um resolution. " + protocol + (f" Animation: {anim.name}." if anim else ""))
+                "1 um resolution. " + protocol)
+    links = {"Animation of the experiment-plant SMCSPO run (meshcat)": anim.name} if anim else {}
     return write_report(out / "report.html", "stewart-dyn: SMCSPO on a hydraulic Stewart platform",
-                        sections, preamble)
+                        sections, preamble, links=links)
 
 
 def _animation(plat, evaluation: PlantEvaluation, out: Path):
