@@ -1,7 +1,7 @@
 r"""Closed-chain dynamics with Pinocchio: Eq. 21 (task space) and Eq. 22 (leg space).
 
 The open tree (platform pose chain + six U-P legs, coordinates :math:`\theta`) is closed
-by the virtual-work projection (DESIGN.md): the leg joints are a closed-form function of
+by the virtual-work projection (docs/design.md): the leg joints are a closed-form function of
 the pose, :math:`\theta = \phi(q)` (:func:`stewart_dyn.kinematics.leg_joint_positions`),
 with tangent map :math:`S = \partial\theta/\partial q`, :math:`\dot\theta = S\dot q`,
 :math:`\ddot\theta = S\ddot q + \dot S\dot q`. D'Alembert's principle on the tree,

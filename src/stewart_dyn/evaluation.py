@@ -1,6 +1,6 @@
 r"""SMC vs SMCSPO on the simulated platforms (the paper's Sec. 4.2-4.3, Figs. 7-10).
 
-Protocol (DESIGN.md, "Evaluation protocol"). Every run holds the platform at home under
+Protocol (docs/design.md, "Evaluation protocol"). Every run holds the platform at home under
 its own controller for the reference's hold (3 s in the packaged scenario: eleven time
 constants of the slowest closed-loop pole of the Eq. 18 design, -3.8 rad/s), then tracks
 the Fig. 6 motion; metrics cover the motion only (:attr:`LegReference.motion`). Both

@@ -1,6 +1,6 @@
 r"""The simulated platform: compiled dynamics + cylinders + position sensors, batched.
 
-Two plants (DESIGN.md, "Actuators and plants"):
+Two plants (docs/design.md, "Actuators and plants"):
 
 * ``"simulation"``: the multibody model (:mod:`stewart_dyn.symbolic`) driven by nominal
   cylinders, Eq. 23: :math:`U_P = K_{SV}U_A - C_A\dot l - M_A\ddot l`, so that

@@ -2,7 +2,7 @@ r"""The platform model: the URDF read into Pinocchio, and the data every algorit
 
 A :class:`Platform` is data (model, anchors, stroke, index maps); the algorithms are
 free functions in :mod:`stewart_dyn.kinematics` and :mod:`stewart_dyn.dynamics`, exposed
-here as methods for convenience (the public API of DESIGN.md).
+here as methods for convenience (the public API of docs/design.md).
 
 Tree model (URDF): ``base_link`` carries the platform through six joints
 ``platform_x, platform_y, platform_z, platform_yaw, platform_pitch, platform_roll`` whose
@@ -315,7 +315,7 @@ class Platform:
                                             q0=np.array([0, 0, z0, 0, 0, 0.0]))
         return plat
 
-    # Public API (DESIGN.md): thin delegates to the free functions.
+    # Public API (docs/design.md): thin delegates to the free functions.
     def inverse_kinematics(self, q: np.ndarray) -> np.ndarray:
         """Leg lengths ``l`` (m) of pose(s) ``q``; see :func:`kinematics.inverse_kinematics`."""
         from .kinematics import inverse_kinematics

@@ -1,4 +1,4 @@
-r"""Fixed-axis Euler angles of the platform pose (DESIGN.md, Conventions).
+r"""Fixed-axis Euler angles of the platform pose (docs/design.md, Conventions).
 
 The orientation part of the pose :math:`q = [x, y, z, \alpha, \beta, \gamma]` (m, rad)
 gives

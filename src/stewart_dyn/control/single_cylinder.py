@@ -9,7 +9,7 @@ unchanged), Eq. 26 with an external load:
         + F_d\sin(\omega_d t),
 
 :math:`K_{sv} = K_{sv,e}` in expansion, :math:`K_{sv,r}` in retraction (ratio 2/3,
-DESIGN.md), the direction by the project's one criterion (the motion's, with hysteresis,
+docs/design.md), the direction by the project's one criterion (the motion's, with hysteresis,
 at the controller instants: :mod:`stewart_dyn.hydraulics.direction`), gravity load :math:`F_g`, Coulomb friction :math:`F_c` (smoothed
 over :math:`v_c`), sinusoidal disturbance :math:`F_d`. Defaults: Table 2's
 :math:`M_{eq} = 100` kg, :math:`B_{eq} = 2000` N s/m, and our choice
