@@ -30,7 +30,7 @@ ROBUSTNESS = "ignore::stewart_dyn.control.design.RobustnessWarning"  # eps_s = 0
 
 @lru_cache(maxsize=None)
 def _gains(nominal: str, mode: str):
-    return gains_from_lambda(LAM, EPS_O, EPS_S, 1.0, NOMINALS[nominal], mode=mode)
+    return gains_from_lambda(LAM, eps_o=EPS_O, eps_s=EPS_S, beta=1.0, nominal=NOMINALS[nominal], mode=mode)
 
 
 @lru_cache(maxsize=None)
@@ -157,7 +157,7 @@ def test_bad_arguments():
 
 @pytest.mark.filterwarnings(ROBUSTNESS)
 def test_closed_loop_poles_shape():
-    g = gains_from_lambda(LAM, EPS_O, 0.5, 1.0, EXPERIMENT, mode="compensated")
+    g = gains_from_lambda(LAM, eps_o=EPS_O, eps_s=0.5, beta=1.0, nominal=EXPERIMENT, mode="compensated")
     s = closed_loop_poles(g)
     assert s.shape == (5,) and np.all(s.real < 0)
     assert np.all(np.diff(s.real) <= 0)
@@ -172,7 +172,7 @@ def test_paper_slow_pole():
     (continuous root of p^3 + (L1+d)p^2 + (L2+dL1)p + a3^2 L2, d = 22.3 1/s)."""
     sweep = pole_sweep(EXPERIMENT, [LAM], "paper")
     assert -5.0 <= sweep["slowest_real"][0] <= -3.0
-    g = gains_from_lambda(LAM, EPS_O, 0.5, 1.0, EXPERIMENT, mode="paper")
+    g = gains_from_lambda(LAM, eps_o=EPS_O, eps_s=0.5, beta=1.0, nominal=EXPERIMENT, mode="paper")
     l1, l2, d = g.k1 / g.eps_o, g.k2 / g.eps_o, nominal_damping(EXPERIMENT)
     slow = np.roots([1, l1 + d, l2 + d * l1, g.alpha3 ** 2 * l2]).real.max()
     assert sweep["slowest_real"][0] == pytest.approx(slow, abs=0.2)
@@ -199,7 +199,7 @@ def test_compensated_split_is_a_sampling_effect():
     slow = {}
     for mode in ("paper", "compensated"):
         for dt in (0.01, 0.001):
-            g = gains_from_lambda(LAM, EPS_O, 0.5, 1.0, EXPERIMENT, dt=dt, mode=mode)
+            g = gains_from_lambda(LAM, eps_o=EPS_O, eps_s=0.5, beta=1.0, nominal=EXPERIMENT, dt=dt, mode=mode)
             slow[mode, dt] = closed_loop_poles(g).real.max()
     assert slow["compensated", 0.001] < slow["compensated", 0.01] - 2.0
     assert slow["paper", 0.001] == pytest.approx(slow["paper", 0.01], abs=0.2)

@@ -17,7 +17,7 @@ pytestmark = pytest.mark.skipif(find_compiler() is None, reason="no C compiler (
 def _gains():
     k_sv = np.column_stack([np.linspace(2800, 3200, 6), np.linspace(1800, 2200, 6)])
     nom = NominalModel(np.linspace(80, 105, 12).reshape(6, 2), np.linspace(1800, 2200, 12).reshape(6, 2), k_sv)
-    return gains_from_lambda(21.43, 0.01, 2.0, 1.0, nom, tau_v=0.02)
+    return gains_from_lambda(21.43, eps_o=0.01, eps_s=2.0, beta=1.0, nominal=nom, tau_v=0.02)
 
 
 @pytest.mark.parametrize("name", ["smcspo", "smc"])
@@ -37,7 +37,7 @@ def test_generated_c_matches_python(tmp_path, name):
 def test_generated_c_reproduces_a_closed_loop_run(tmp_path):
     """Replay the measurements of a Python closed-loop run through the C step."""
     plant = CylinderPlant()
-    c = build_controller("smcspo", gains_from_lambda(20.0, 0.01, 2.0, 1.0, plant.nominal()))
+    c = build_controller("smcspo", gains_from_lambda(20.0, eps_o=0.01, eps_s=2.0, beta=1.0, nominal=plant.nominal()))
     res = simulate(c, plant, SineReference(), t_end=1.0)
     cc = CompiledController.build(c, tmp_path)
     y = plant.measure(res.l[0])

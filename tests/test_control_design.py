@@ -27,7 +27,7 @@ def table1() -> NominalModel:
 
 
 def test_table2_values_for_lambda_20(table1):
-    g = gains_from_lambda(20.0, 0.01, 2.0, 1.0, table1, mode="paper")
+    g = gains_from_lambda(20.0, eps_o=0.01, eps_s=2.0, beta=1.0, nominal=table1, mode="paper")
     r = table2_ratios(g)
     assert r["k1/eps_o"] == pytest.approx(60.0, rel=1e-12)
     assert r["k2/k1"] == pytest.approx(20.0, rel=1e-12)
@@ -40,7 +40,7 @@ def test_table2_values_for_lambda_20(table1):
 
 @pytest.mark.parametrize("lam", [1.0, 20.0, 21.43, 50.0])
 def test_eq18_places_every_pole_at_minus_lambda(lam):
-    g = gains_from_lambda(lam, 1e-3, 9 * lam * 1e-3, 1.0, NominalModel.uniform(100, 2000, 3000, 2000),
+    g = gains_from_lambda(lam, eps_o=1e-3, eps_s=9 * lam * 1e-3, beta=1.0, nominal=NominalModel.uniform(100, 2000, 3000, 2000),
                           mode="paper")
     l1, l2, a3 = g.k1 / g.eps_o, g.k2 / g.eps_o, g.alpha3
     # boundary-layer error system of Eqs. 8-9 in (x~1, x~2, Psi^)
@@ -55,7 +55,7 @@ def test_damping_compensated_observer_design(table1):
     l1, l2, a3 = observer_ratios(20.0, d)
     A = np.array([[-l1, 1.0, 0.0], [-l2, -d, 1.0], [-a3 ** 2 * l2, 0.0, 0.0]])
     np.testing.assert_allclose(np.poly(A), np.poly([-20.0] * 3), rtol=1e-10)
-    g = gains_from_lambda(20.0, 0.01, 2.0, 1.0, table1, mode="compensated")
+    g = gains_from_lambda(20.0, eps_o=0.01, eps_s=2.0, beta=1.0, nominal=table1, mode="compensated")
     # the linear gains L1, L2 split half and half between switching and linear terms
     assert g.k1 / g.eps_o == pytest.approx(0.5 * l1) and g.alpha1 == pytest.approx(0.5 * l1)
     assert g.k2 / g.eps_o == pytest.approx(0.5 * l2) and g.alpha2 == pytest.approx(0.5 * l2)
@@ -81,28 +81,28 @@ def test_bad_input_gives_clear_errors(table1, kwargs, field):
 def test_sampling_rule_lambda_dt(table1):
     """lambda_d * dt <= 0.5: 50 rad/s is the fastest design at 100 Hz."""
     assert MAX_LAMBDA_DT == 0.5
-    gains_from_lambda(50.0, 1e-3, 0.5, 1.0, table1)
+    gains_from_lambda(50.0, eps_o=1e-3, eps_s=0.5, beta=1.0, nominal=table1)
     with pytest.raises(ConfigurationError, match=r"lambda_d \* dt = .* > 0.5"):
-        gains_from_lambda(50.5, 1e-3, 0.5, 1.0, table1)
+        gains_from_lambda(50.5, eps_o=1e-3, eps_s=0.5, beta=1.0, nominal=table1)
     with pytest.raises(ConfigurationError, match="dt <="):
-        gains_from_lambda(20.0, 1e-3, 0.5, 1.0, table1, dt=0.03)
-    gains_from_lambda(200.0, 1e-4, 0.5, 1.0, table1, dt=0.0025)
+        gains_from_lambda(20.0, eps_o=1e-3, eps_s=0.5, beta=1.0, nominal=table1, dt=0.03)
+    gains_from_lambda(200.0, eps_o=1e-4, eps_s=0.5, beta=1.0, nominal=table1, dt=0.0025)
 
 
 def test_robustness_condition(table1):
     """K >= k1^2/eps_o, i.e. eps_s >= 9 lambda_d eps_o for Eq. 18."""
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        g = gains_from_lambda(20.0, 0.01, 1.8, 1.0, table1, mode="paper")   # exactly on the bound
+        g = gains_from_lambda(20.0, eps_o=0.01, eps_s=1.8, beta=1.0, nominal=table1, mode="paper")   # exactly on the bound
     assert g.robustness_ratio == pytest.approx(1.0)
     with pytest.warns(RobustnessWarning, match=r"k1\^2/eps_o = 36"):
-        gains_from_lambda(20.0, 0.01, 1.0, 1.0, table1, mode="paper")
+        gains_from_lambda(20.0, eps_o=0.01, eps_s=1.0, beta=1.0, nominal=table1, mode="paper")
     with pytest.raises(ConfigurationError, match="eps_s to >= 1.8"):
-        gains_from_lambda(20.0, 0.01, 1.0, 1.0, table1, strict=True, mode="paper")
+        gains_from_lambda(20.0, eps_o=0.01, eps_s=1.0, beta=1.0, nominal=table1, strict=True, mode="paper")
 
 
 def test_gains_validation():
-    g = gains_from_lambda(20.0, 0.01, 2.0, 1.0, NominalModel.uniform(100, 2000, 3000, 2000))
+    g = gains_from_lambda(20.0, eps_o=0.01, eps_s=2.0, beta=1.0, nominal=NominalModel.uniform(100, 2000, 3000, 2000))
     with pytest.raises(ConfigurationError, match="'k1' must be > 0"):
         g.with_changes(k1=-1.0)
     with pytest.raises(ConfigurationError, match="'tau_v' must be >= 0"):
@@ -112,7 +112,7 @@ def test_gains_validation():
 
 
 def test_toml_round_trip(tmp_path, table1):
-    g = gains_from_lambda(21.43, 0.01, 2.0, 0.8, table1, tau_v=0.02)
+    g = gains_from_lambda(21.43, eps_o=0.01, eps_s=2.0, beta=0.8, nominal=table1, tau_v=0.02)
     path = g.save(tmp_path / "tuning.toml")
     back = Gains.load(path)
     np.testing.assert_array_equal(back.param_vector(), g.param_vector())
@@ -129,7 +129,7 @@ def test_toml_round_trip(tmp_path, table1):
 
 
 def test_parameter_vector_layout(table1):
-    g = gains_from_lambda(20.0, 0.01, 2.0, 1.0, table1, u_max=7.5)
+    g = gains_from_lambda(20.0, eps_o=0.01, eps_s=2.0, beta=1.0, nominal=table1, u_max=7.5)
     p = g.param_vector()
     assert p.shape == (len(PARAM_NAMES),) == (49,)
     for name in ("k1", "k2", "alpha3", "eps_o", "K", "eps_s", "c", "beta", "u_max", "tau_v", "v_h"):
@@ -161,7 +161,7 @@ def test_boundary_layer_rule_gives_the_packaged_scenario():
     for nominal in (experiment, simulation):
         with warnings.catch_warnings():
             warnings.simplefilter("error")       # the rule's layers meet the robustness condition
-            g = gains_from_lambda(20.0, design["eps_o"], design["eps_s"], 1.0, nominal)
+            g = gains_from_lambda(20.0, eps_o=design["eps_o"], eps_s=design["eps_s"], beta=1.0, nominal=nominal)
         assert g.robustness_ratio >= 1.0
     # the paper's design needs a layer nine times lambda_d eps_o
     assert robust_sliding_layer(20.0, 0.01, experiment, mode="paper") == pytest.approx(9 * 20 * 0.01)

@@ -21,7 +21,7 @@ LAM, PSI = 20.0, 6.0   # rad/s, m/s^2 (constant perturbation)
 def inertial_gains(eps_o: float = 0.01, eps_s: float = 2.0, mode: str = "paper", **kw):
     """Gains (the paper's Eq. 18 unless ``mode``) on a nominal model without damping, so
     that Psi is exactly the load / M."""
-    return gains_from_lambda(LAM, eps_o, eps_s, 1.0, NominalModel.uniform(100, 1e-9, 3000, 2000),
+    return gains_from_lambda(LAM, eps_o=eps_o, eps_s=eps_s, beta=1.0, nominal=NominalModel.uniform(100, 1e-9, 3000, 2000),
                              mode=mode, **kw)
 
 
@@ -104,7 +104,7 @@ def test_smc_velocity_filter_is_first_order():
 
 @pytest.mark.parametrize("name", sorted(CONTROLLERS))
 def test_step_function_interface(name):
-    g = gains_from_lambda(LAM, 0.01, 2.0, 1.0, NominalModel.uniform(100, 2000, 3000, 2000))
+    g = gains_from_lambda(LAM, eps_o=0.01, eps_s=2.0, beta=1.0, nominal=NominalModel.uniform(100, 2000, 3000, 2000))
     c = build_controller(name, g)
     f = c.step
     assert f.name_in() == ["x", "y", "r", "p"] and f.name_out() == ["x_next", "u", "diag"]
@@ -134,7 +134,7 @@ def test_command_mapping_direction_and_saturation():
     motion (the one criterion, with hysteresis, kept as the last six states); the observer
     is driven by the applied (saturated) ubar."""
     nom = NominalModel.uniform(100.0, 2000.0, 3000.0, 2000.0)
-    g = gains_from_lambda(LAM, 0.01, 2.0, 1.0, nom, u_max=10.0)
+    g = gains_from_lambda(LAM, eps_o=0.01, eps_s=2.0, beta=1.0, nominal=nom, u_max=10.0)
     c = sliding_perturbation_observer(g)   # ubar = ldd_d / alpha3 (feed-forward)
     assert c.nx == 24
     r = np.zeros(18)

@@ -19,7 +19,7 @@ LAM = 20.0
 @pytest.fixture(scope="module")
 def gains():
     """The paper's design (Table 2), whose transfer functions Figs. 3-4 show."""
-    return gains_from_lambda(LAM, 0.01, 2.0, 1.0, NominalModel.uniform(100, 2000, 3000, 2000), mode="paper")
+    return gains_from_lambda(LAM, eps_o=0.01, eps_s=2.0, beta=1.0, nominal=NominalModel.uniform(100, 2000, 3000, 2000), mode="paper")
 
 
 def _amplitude(name: str, gains, w: float) -> float:
@@ -59,7 +59,7 @@ def test_sampled_response_with_nominal_damping(gains):
 
 
 def test_damping_compensated_design_restores_observer_poles():
-    g = gains_from_lambda(LAM, 0.01, 2.0, 1.0, NominalModel.uniform(100, 2000, 3000, 2000),
+    g = gains_from_lambda(LAM, eps_o=0.01, eps_s=2.0, beta=1.0, nominal=NominalModel.uniform(100, 2000, 3000, 2000),
                           mode="compensated")
     w = 0.2 * LAM
     res = sampled_response(g, "smcspo", w, 2.0, n_periods=2, keep_damping=True)
@@ -70,7 +70,7 @@ def test_damping_compensated_design_restores_observer_poles():
 
 def _design(lam_dt: float, dt: float = 0.01):
     """Eq. 18 gains for lambda_d = lam_dt / dt, built without the sampling check."""
-    base = gains_from_lambda(20.0, 0.01, 2.0, 1.0, NominalModel.uniform(100, 2000, 3000, 2000))
+    base = gains_from_lambda(20.0, eps_o=0.01, eps_s=2.0, beta=1.0, nominal=NominalModel.uniform(100, 2000, 3000, 2000))
     lam = lam_dt / dt
     l1, l2, a3 = observer_ratios(lam)
     return base.with_changes(lambda_d=lam, k1=l1 * 0.01, k2=l2 * 0.01, alpha3=a3,

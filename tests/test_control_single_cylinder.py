@@ -16,7 +16,7 @@ from stewart_dyn.exceptions import SimulationError
 
 def _runs(noise: float):
     plant = CylinderPlant(sensor_noise=noise)
-    gains = gains_from_lambda(20.0, 0.01, 2.0, 1.0, plant.nominal())
+    gains = gains_from_lambda(20.0, eps_o=0.01, eps_s=2.0, beta=1.0, nominal=plant.nominal())
     return compare_controllers(gains, plant, SineReference(), t_end=6.0)
 
 
@@ -57,6 +57,6 @@ def test_run_plot_and_bad_run(tmp_path, runs):
     plot_runs(runs, path=tmp_path / "runs.png")
     assert (tmp_path / "runs.png").stat().st_size > 10_000
     plant = CylinderPlant()
-    c = smcspo(gains_from_lambda(20.0, 0.01, 2.0, 1.0, plant.nominal()))
+    c = smcspo(gains_from_lambda(20.0, eps_o=0.01, eps_s=2.0, beta=1.0, nominal=plant.nominal()))
     with pytest.raises(SimulationError, match="t_end"):
         simulate(c, plant, SineReference(), t_end=0.0)

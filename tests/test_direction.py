@@ -81,7 +81,7 @@ def test_single_cylinder_plant_switches_with_the_motion():
     from stewart_dyn.nominal import NominalModel
     plant = CylinderPlant(gravity_force=0.0, coulomb_force=0.0, disturbance_amplitude=0.0)
     nominal = NominalModel.uniform(100.0, 2000.0, 3000.0, 2000.0)
-    gains = gains_from_lambda(20.0, 0.01, 0.5, 1.0, nominal)
+    gains = gains_from_lambda(20.0, eps_o=0.01, eps_s=0.5, beta=1.0, nominal=nominal)
     res = simulate(build_controller("smcspo", gains), plant, SineReference(amplitude=0.02), 4.0)
     sigma = res.diag["sigma_hat"][:, 0]
     assert set(np.unique(sigma)) == {0.0, 1.0}

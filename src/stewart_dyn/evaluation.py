@@ -196,7 +196,7 @@ def run_gains(run: Run, design: dict, nominal: NominalModel, dt: float) -> Gains
     tau_v = smc_velocity_time_constant(lam) if run.filtered_velocity else 0.0
     nom = expansion_only(nominal) if run.expansion_only else nominal
     mode = run.mode if run.mode is not None else design.get("mode", "compensated")
-    return gains_from_lambda(lam, design["eps_o"], design["eps_s"], run.beta, nom, dt=dt,
+    return gains_from_lambda(lam, eps_o=design["eps_o"], eps_s=design["eps_s"], beta=run.beta, nominal=nom, dt=dt,
                              tau_v=tau_v, mode=mode)
 
 

@@ -161,7 +161,7 @@ def design_stage(nominals: dict, scenario: dict, out: Path, log=print) -> tuple[
              "damped nominal (d = 22 1/s), nominal leg": (NominalModel.uniform(90.0, 2000.0, 91.0, 91.0), "leg")}
     for case, (nominal, plant) in cases.items():
         for mode in ("paper", "compensated"):
-            g = gains_from_lambda(d["lambda_d"], d["eps_o"], 3.0, 1.0, nominal, mode=mode, u_max=1e30)
+            g = gains_from_lambda(d["lambda_d"], eps_o=d["eps_o"], eps_s=3.0, beta=1.0, nominal=nominal, mode=mode, u_max=1e30)
             rows.append({"case": case, "design": mode,
                          "position error (x eps_o)": region_of_attraction(g, "position", plant=plant),
                          "perturbation step (x linear limit)": region_of_attraction(g, "perturbation", plant=plant)})

@@ -174,8 +174,8 @@ class RolloutFitness:
 
     def gains(self, values: dict[str, float]) -> Gains:
         """Eq. 18 gains of one individual (``values``: lambda_d, beta, eps_o, eps_s)."""
-        return gains_from_lambda(values["lambda_d"], values["eps_o"], values["eps_s"],
-                                 values["beta"], self.nominal, dt=self.config.control_dt,
+        return gains_from_lambda(values["lambda_d"], eps_o=values["eps_o"], eps_s=values["eps_s"],
+                                 beta=values["beta"], nominal=self.nominal, dt=self.config.control_dt,
                                  mode=self.settings.design_mode)
 
     def population_gains(self, X: np.ndarray) -> tuple[list[Gains], list[int]]:

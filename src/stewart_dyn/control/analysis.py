@@ -186,8 +186,8 @@ def closed_loop_poles(gains: Gains, name: str = "smcspo") -> np.ndarray:
 def pole_sweep(nominal: NominalModel, lambdas: Sequence[float], mode: str,
                eps_o: float = 0.0135, eps_s: float | None = None, name: str = "smcspo"
                ) -> dict[str, np.ndarray]:
-    r"""Poles of the ``name`` loop for the designs ``gains_from_lambda(lambda_d, eps_o,
-    eps_s, 1.0, nominal, mode=mode)`` over ``lambdas`` (rad/s). The boundary-layer poles do
+    r"""Poles of the ``name`` loop for the designs ``gains_from_lambda(lambda_d, eps_o=eps_o,
+    eps_s=eps_s, beta=1.0, nominal=nominal, mode=mode)`` over ``lambdas`` (rad/s). The boundary-layer poles do
     not depend on the layers' widths; ``eps_s=None`` takes at each :math:`\lambda_d` the
     thinnest robust layer (:func:`~stewart_dyn.control.design.robust_sliding_layer`).
 
@@ -201,7 +201,7 @@ def pole_sweep(nominal: NominalModel, lambdas: Sequence[float], mode: str,
     rows = []
     for lam in lambdas:
         layer = robust_sliding_layer(float(lam), eps_o, nominal, mode) if eps_s is None else eps_s
-        g = gains_from_lambda(float(lam), eps_o, layer, 1.0, nominal, mode=mode)
+        g = gains_from_lambda(float(lam), eps_o=eps_o, eps_s=layer, beta=1.0, nominal=nominal, mode=mode)
         s = closed_loop_poles(g, name)
         rows.append((lam, s.real.max(), np.abs(s).max(), np.exp(s.real.max() * g.dt)))
     cols = np.asarray(rows, dtype=float).reshape(-1, 4).T

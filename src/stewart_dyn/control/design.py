@@ -276,8 +276,8 @@ def _positive(name: str, value: float) -> float:
     return float(value)
 
 
-def gains_from_lambda(lambda_d: float, eps_o: float, eps_s: float, beta: float,
-                      nominal: NominalModel, dt: float = 0.01, *, u_max: float = 10.0,
+def gains_from_lambda(lambda_d: float, *, eps_o: float, eps_s: float, beta: float,
+                      nominal: NominalModel, dt: float = 0.01, u_max: float = 10.0,
                       tau_v: float = 0.0, strict: bool = False,
                       mode: str = "compensated") -> Gains:
     r"""Eq. 18: every observer and sliding pole at :math:`-\lambda_d`.
