@@ -17,6 +17,8 @@ import argparse
 import sys
 from pathlib import Path
 
+import matplotlib
+
 from stewart_dyn.identification import FitOptions, identify_recorded, read_recorded_csv
 from stewart_dyn.identification.plots import plot_result
 from stewart_dyn.identification.store import write_identification_toml
@@ -25,6 +27,7 @@ HERE = Path(__file__).resolve().parent
 
 
 def main(argv: list[str] | None = None) -> int:
+    matplotlib.use("Agg")  # a script: figures go to files
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("csv", type=Path)
     parser.add_argument("--n-period", type=int, default=None, help="TSP period (samples)")

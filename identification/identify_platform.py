@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
+import matplotlib
 import numpy as np
 
 from stewart_dyn.identification import (ExperimentDesign, FitOptions, RespondFactory,
@@ -158,6 +159,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 
 def main(argv: list[str] | None = None) -> int:
+    matplotlib.use("Agg")  # a script: figures go to files
     args = parse_args(argv)
     setup = SYSTEMS[args.system](args)
     design = ExperimentDesign(fs=args.fs, n_period=args.n_period,

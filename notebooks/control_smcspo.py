@@ -5,6 +5,10 @@
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
 # ---
 
 # %% [markdown]
@@ -17,6 +21,8 @@
 # `docs/smcspo_derivation.md`.
 
 # %%
+import matplotlib.pyplot as plt
+
 from stewart_dyn.control import gains_from_lambda, table2_ratios
 from stewart_dyn.control.frequency import crossover_frequencies
 from stewart_dyn.control.plots import plot_fig3, plot_fig4, plot_runs
@@ -36,11 +42,17 @@ print({k: round(v, 3) for k, v in table2_ratios(gains).items()})
 # ## Figs. 3 and 4 and the crossover frequencies
 
 # %%
-fig3 = plot_fig3(LAMBDA_D)
-fig4 = plot_fig4(LAMBDA_D)
 for name, value in crossover_frequencies(LAMBDA_D).items():
     unit = "dB" if name.endswith("_db") else "x lambda_d"
     print(f"{name:28s} {value if unit == 'dB' else value / LAMBDA_D:8.4f} {unit}")
+
+# %%
+fig3 = plot_fig3(LAMBDA_D)
+plt.show()
+
+# %%
+fig4 = plot_fig4(LAMBDA_D)
+plt.show()
 
 # %% [markdown]
 # ## Single cylinder: SMC, SMCSPO beta = 0 and beta = 1 (50 um position noise)
@@ -51,4 +63,7 @@ for label, res in runs.items():
     m = metrics(res)
     print(f"{label:15s} RMS {1e3 * m['rms_error']:6.2f} mm  peak {1e3 * m['peak_error']:6.2f} mm"
           f"  TV {m['input_tv']:6.2f} V")
+
+# %%
 fig_runs = plot_runs(runs)
+plt.show()

@@ -5,6 +5,10 @@
 #     text_representation:
 #       extension: .py
 #       format_name: percent
+#   kernelspec:
+#     display_name: Python 3 (ipykernel)
+#     language: python
+#     name: python3
 # ---
 
 # %% [markdown]
@@ -15,20 +19,17 @@
 # cylinders, noisy delayed position sensors) for the first seconds of the Fig. 6 motion.
 
 # %%
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from stewart_dyn import Platform  # noqa: E402
-from stewart_dyn.control import build_controller, gains_from_lambda  # noqa: E402
-from stewart_dyn.hydraulics import NominalCylinder  # noqa: E402
-from stewart_dyn.plant import PlantConfig  # noqa: E402
-from stewart_dyn.simulate import ClosedLoop  # noqa: E402
-from stewart_dyn.split import format_table, linear_split  # noqa: E402
-from stewart_dyn.symbolic import build_symbolic_model  # noqa: E402
-from stewart_dyn.trajectory import paper_roll_translation  # noqa: E402
+from stewart_dyn import Platform
+from stewart_dyn.control import build_controller, gains_from_lambda
+from stewart_dyn.hydraulics import NominalCylinder
+from stewart_dyn.plant import PlantConfig
+from stewart_dyn.simulate import ClosedLoop
+from stewart_dyn.split import format_table, linear_split
+from stewart_dyn.symbolic import build_symbolic_model
+from stewart_dyn.trajectory import paper_roll_translation
 
 plat = Platform.from_urdf()
 Mt, Ct, Gt = plat.leg_space_dynamics(plat.home_pose, np.zeros(6))
@@ -47,8 +48,10 @@ print(format_table(split.table()))
 # The nominal model for a flow-source valve: the Eq. 23 cylinder matched to its no-load
 # velocity. Same Eq. 18 gains (lambda_d = 20) for both controllers, the evaluation
 # protocol's plant (one-sample delay, unloaded start) and a 3 s hold at home before the
-# first 4 s of the Fig. 6 motion. The paper's boundary layers violate the robustness
-# condition K >= k1^2/eps_o: the library says so with a RobustnessWarning, shown here.
+# first 4 s of the Fig. 6 motion. With the default design mode ('compensated': observer
+# poles placed with the nominal damping) these boundary layers satisfy the robustness
+# condition K >= k1^2/eps_o (the ratio K eps_o / k1^2 is printed); the paper's Table 2
+# design (`mode="paper"`) does not, and `gains_from_lambda` then warns (RobustnessWarning).
 
 # %%
 config = PlantConfig.for_evaluation("experiment", delay_samples=1)
@@ -57,10 +60,11 @@ reference = paper_roll_translation(plat, duration=4.0, hold=3.0)
 motion = reference.motion
 results = {}
 for name in ("smc", "smcspo"):
-    gains = gains_from_lambda(20.0, 0.0135, 0.5, 1.0, nominal)
+    gains = gains_from_lambda(20.0, eps_o=0.0135, eps_s=0.5, beta=1.0, nominal=nominal)
     results[name] = ClosedLoop(plat, config, build_controller(name, gains), block=1).run(reference)
     e = results[name].error[0][motion]
     print(f"{name:7s} RMS error {1e3 * np.sqrt(np.mean(e**2)):.2f} mm, peak {1e3 * np.abs(e).max():.2f} mm")
+print(f"robustness ratio K eps_o / k1^2 = {gains.robustness_ratio:.2f} (condition: >= 1)")
 
 # %%
 fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
@@ -72,3 +76,4 @@ for col, name in enumerate(results):
     axes[1, col].set_title(f"{name}: valve commands (V)")
     axes[1, col].set_xlabel("t (s), after the 3 s hold")
 fig.tight_layout()
+plt.show()

@@ -1,14 +1,19 @@
-"""The control notebook (jupytext percent format) runs top to bottom."""
+"""The control notebook runs as a Jupyter notebook (nbclient, python3 kernel) and shows
+its figures: Fig. 3, Fig. 4 and the single-cylinder runs."""
 
 from __future__ import annotations
 
-import runpy
-from pathlib import Path
+from conftest import execute_notebook, notebook_outputs
 
-NOTEBOOK = Path(__file__).resolve().parents[1] / "notebooks" / "control_smcspo.py"
+N_FIGURES = 3
 
 
-def test_control_notebook_executes():
-    ns = runpy.run_path(str(NOTEBOOK))
-    assert set(ns["runs"]) == {"SMC", "SMCSPO beta=0", "SMCSPO beta=1"}
-    assert ns["fig3"] is not None and ns["fig4"] is not None
+def test_control_notebook_executes_and_shows_its_figures():
+    out = notebook_outputs(execute_notebook("control_smcspo.py"))
+    assert out["errors"] == []
+    assert out["figure_texts"] == [], "a figure shown as text: no inline backend"
+    assert out["images"] >= N_FIGURES
+    assert out["images"] == N_FIGURES, "a figure shown twice"
+    assert out["warnings"] == set(), out["stderr"]
+    for label in ("SMC ", "SMCSPO beta=0", "SMCSPO beta=1"):
+        assert label in out["stdout"]

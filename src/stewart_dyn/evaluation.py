@@ -134,7 +134,7 @@ def true_direction(ld: np.ndarray, hysteresis: float = DEFAULT_HYSTERESIS) -> np
 
 
 def tracking_metrics(result: RolloutResult, gains: Gains | None = None) -> dict[str, float]:
-    """Metrics of the first trajectory over the motion (the hold excluded).
+    r"""Metrics of the first trajectory over the motion (the hold excluded).
 
     RMS and peak leg error (mm), RMS leg-rate error (mm/s), mean input total variation per
     leg (V), the fraction of samples in retraction and the fraction in which the

@@ -8,14 +8,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-
-from .atomic import atomic_savefig  # noqa: E402
-from .evaluation import PlantEvaluation, actual_perturbation, true_leg_velocity  # noqa: E402
-from .trajectory import LegReference  # noqa: E402
+from .atomic import atomic_savefig
+from .evaluation import PlantEvaluation, actual_perturbation, true_leg_velocity
+from .trajectory import LegReference
 
 LEG_COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"][:6]
 

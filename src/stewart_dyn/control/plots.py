@@ -10,14 +10,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, Mapping, Sequence
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from ..atomic import atomic_savefig  # noqa: E402
-from .frequency import crossover_frequencies, frequency_responses  # noqa: E402
+from ..atomic import atomic_savefig
+from .frequency import crossover_frequencies, frequency_responses
 
 if TYPE_CHECKING:
     from .single_cylinder import SimulationResult

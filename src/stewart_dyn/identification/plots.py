@@ -1,26 +1,26 @@
-"""Figures of signal-compression identification (matplotlib, Agg backend)."""
+"""Figures of signal-compression identification (matplotlib).
+
+:func:`test_signal_figure` and :func:`result_figure` return the figure (for a notebook);
+:func:`plot_test_signal` and :func:`plot_result` write it as PNG and close it. The
+backend is left to the caller (the scripts and the CLI choose Agg)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from ..atomic import atomic_savefig
+from .experiment import IdentificationResult
+from .model import impulse_response
+from .signal import ExperimentDesign, tsp_spectrum
 
-from ..atomic import atomic_savefig  # noqa: E402
-from .experiment import IdentificationResult  # noqa: E402
-from .model import impulse_response  # noqa: E402
-from .signal import ExperimentDesign, tsp_spectrum  # noqa: E402
-
-__all__ = ["plot_test_signal", "plot_result"]
+__all__ = ["test_signal_figure", "result_figure", "plot_test_signal", "plot_result"]
 
 
-def plot_test_signal(design: ExperimentDesign, path: str | Path) -> Path:
+def test_signal_figure(design: ExperimentDesign) -> plt.Figure:
     """One TSP period, its magnitude and group delay, and the full command with its ramp."""
-    path = Path(path)
     x = design.pulse()
     t = np.arange(design.n_period) / design.fs
     spec = tsp_spectrum(design.n_period, design.stretch, design.n_band)
@@ -52,15 +52,21 @@ def plot_test_signal(design: ExperimentDesign, path: str | Path) -> Path:
                  f"stretch {design.stretch:g}, band 0-{design.n_band * design.resolution_hz:.3g}"
                  f" Hz, peak {1e3 * design.amplitude:g} mm")
     fig.tight_layout()
+    return fig
+
+
+def plot_test_signal(design: ExperimentDesign, path: str | Path) -> Path:
+    """:func:`test_signal_figure` written to ``path`` (PNG); the figure is closed."""
+    path = Path(path)
+    fig = test_signal_figure(design)
     atomic_savefig(fig, path, dpi=110)
     plt.close(fig)
     return path
 
 
-def plot_result(result: IdentificationResult, path: str | Path, title: str = "") -> Path:
+def result_figure(result: IdentificationResult, title: str = "") -> plt.Figure:
     """Six panels: command and response (trend removed), compressed impulse response vs
     model, and magnitude, phase and coherence of the frequency response."""
-    path = Path(path)
     r, c, f = result, result.compressed, result.fit
     t = np.arange(r.command.size) / r.fs
     fig, ax = plt.subplots(2, 3, figsize=(15, 7.5))
@@ -121,6 +127,13 @@ def plot_result(result: IdentificationResult, path: str | Path, title: str = "")
     summary += "  [ok]" if r.ok else f"  [FLAGGED: {', '.join(r.flags)}]"
     fig.suptitle(f"{title}\n{summary}", fontsize=10)
     fig.tight_layout()
+    return fig
+
+
+def plot_result(result: IdentificationResult, path: str | Path, title: str = "") -> Path:
+    """:func:`result_figure` written to ``path`` (PNG); the figure is closed."""
+    path = Path(path)
+    fig = result_figure(result, title)
     atomic_savefig(fig, path, dpi=80)
     plt.close(fig)
     return path

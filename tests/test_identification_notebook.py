@@ -1,0 +1,25 @@
+"""The identification walk-through runs as a Jupyter notebook (nbclient, python3 kernel)
+and shows its figures: the test signal, the two fits on the simulation plant and the fit
+of the CSV record."""
+
+from __future__ import annotations
+
+import re
+
+from conftest import execute_notebook, notebook_outputs
+
+N_FIGURES = 4
+
+
+def test_identification_notebook_executes_and_shows_its_figures():
+    out = notebook_outputs(execute_notebook("identification_walkthrough.py"))
+    assert out["errors"] == []
+    assert out["figure_texts"] == [], "a figure shown as text: no inline backend"
+    assert out["images"] >= N_FIGURES
+    assert out["images"] == N_FIGURES, "a figure shown twice"
+    assert out["warnings"] == set(), out["stderr"]
+    assert "leg 1 expansion: paper Table 1" in out["stdout"]
+    assert "leg 1 retraction: paper Table 1" in out["stdout"]
+    # the CSV record has the paper's leg-1 expansion loop: identified within 2 %
+    diff = re.search(r"identified / paper - 1 \(%\)\s+(.+)$", out["stdout"], re.M).group(1)
+    assert all(abs(float(v)) < 2.0 for v in diff.split())
