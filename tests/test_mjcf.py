@@ -48,3 +48,78 @@ def test_cli_export_writes_a_loadable_file(tmp_path, capsys):
     assert main(["export-mjcf", str(out)]) == 0
     assert mujoco.MjModel.from_xml_path(str(out)).neq == 6
     assert str(out) in capsys.readouterr().out
+
+
+# -- the stroke as joint limits, clean numbers, the CLI's default path (issue 12) -------------
+def test_prismatic_joints_carry_the_stroke_as_limits(platform, mj):
+    import xml.etree.ElementTree as ET
+    model, _ = mj
+    root = ET.fromstring(mjcf_string(platform))
+    joints = {j.get("name"): j for j in root.iter("joint")}
+    for j in range(6):
+        slide = joints[f"leg{j + 1}_prismatic"]
+        assert slide.get("type") == "slide" and slide.get("limited") == "true"
+        lo, hi = map(float, slide.get("range").split())
+        # the slide coordinate is the leg length relative to mid-stroke
+        assert hi - lo == pytest.approx(platform.stroke[j, 1] - platform.stroke[j, 0], abs=1e-12)
+        jid = model.joint(f"leg{j + 1}_prismatic").id
+        assert model.jnt_limited[jid] == 1
+        np.testing.assert_allclose(model.jnt_range[jid], [lo, hi])
+        hinges = [v for k, v in joints.items() if k.startswith(f"leg{j + 1}_") and v.get("type") == "hinge"]
+        assert len(hinges) == 2 and all(h.get("limited") == "false" for h in hinges)   # U-joints free
+
+
+def test_numbers_carry_no_round_off_noise(platform):
+    import re
+    text = mjcf_string(platform)
+    numbers = [float(x) for x in re.findall(r"(?<![\w.])[-+]?\d+\.?\d*(?:e[-+]?\d+)?(?![\w.])", text)]
+    assert numbers and all(x == 0.0 or abs(x) >= 1e-12 for x in numbers)
+    assert "e-13" not in text and "e-14" not in text and "-0 " not in text and '"-0"' not in text
+
+
+def _drive_leg1(xml: str, platform, force: float, steps: int = 1500):
+    model = mujoco.MjModel.from_xml_string(xml)
+    data = mujoco.MjData(model)
+    hold = platform.inverse_dynamics(platform.home_pose, np.zeros(6), np.zeros(6))
+    adr = model.joint("leg1_prismatic").qposadr[0]
+    trace = []
+    for _ in range(steps):
+        data.ctrl[:] = hold
+        data.ctrl[0] += force
+        mujoco.mj_step(model, data)
+        trace.append(data.qpos[adr])
+    return np.array(trace), model.jnt_range[model.joint("leg1_prismatic").id]
+
+
+@pytest.mark.parametrize("force", [20e3, -20e3])
+def test_mujoco_enforces_the_stroke(platform, force):
+    """20 kN on leg 1 for 1.5 s drives it into its end stop: without limits it leaves the
+    0.5 m stroke by metres; with them it overshoots by < 1 cm on impact (soft constraint)
+    and rests within 10 um of the stop."""
+    xml = mjcf_string(platform)
+    free, (lo, hi) = _drive_leg1(xml.replace('limited="true"', 'limited="false"'), platform, force)
+    assert free.max() > hi + 0.1 if force > 0 else free.min() < lo - 0.1
+    limited, _ = _drive_leg1(xml, platform, force)
+    assert np.all(np.isfinite(limited))
+    assert lo - 0.01 <= limited.min() and limited.max() <= hi + 0.01
+    stop = hi if force > 0 else lo
+    assert abs(limited[-1] - stop) < 1e-5 and np.abs(limited[-200:] - stop).max() < 1e-5
+
+
+def test_cli_export_defaults_into_results(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["export-mjcf"]) == 0
+    out = tmp_path / "results" / "stewart_platform.xml"
+    assert out.is_file() and not (tmp_path / "stewart_platform.xml").exists()
+    assert mujoco.MjModel.from_xml_path(str(out)).neq == 6
+    assert "results/stewart_platform.xml" in capsys.readouterr().out
+
+
+def test_cli_export_to_an_unwritable_place_is_a_one_line_error(tmp_path, capsys):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("x")
+    assert main(["export-mjcf", str(blocker / "sub" / "model.xml")]) == 2
+    captured = capsys.readouterr()
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("stewart-dyn export-mjcf: error: ") and str(blocker) in err[0]
+    assert "Traceback" not in captured.err

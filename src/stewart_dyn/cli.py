@@ -1,17 +1,49 @@
-"""The ``stewart-dyn`` command line."""
+"""The ``stewart-dyn`` command line.
+
+Every sub-command reports a user error (bad file, bad value, unreachable scheduler, a file
+it cannot write) as one line ``stewart-dyn <command>: error: ...`` on stderr and exit
+status 2, without a traceback. ``reproduce`` and ``tune`` take ``--quiet`` (no progress
+lines or bars, only the final result line) and ``--seed``; ``info`` and ``split`` take
+``--format text|csv|json`` (csv and json on stdout, units in the field names).
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
+import zipfile
+from pathlib import Path
 
-from .exceptions import StewartDynError
+from .exceptions import InputError, StewartDynError
+
+FORMATS = ("text", "csv", "json")
+#: Where ``stewart-dyn export-mjcf`` writes without an explicit path (beside the other outputs).
+DEFAULT_MJCF = Path("results") / "stewart_platform.xml"
+
+
+def package_version() -> str:
+    """The installed version of the ``stewart-dyn`` distribution."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("stewart-dyn")
+    except PackageNotFoundError:  # running from a source tree that is not installed
+        return "unknown (not installed)"
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid seed {text!r}: an integer >= 0") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"invalid seed {value}: must be >= 0")
+    return value
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
-    from .info import model_summary
+    from .info import format_summary
     from .platform import Platform
-    print(model_summary(Platform.from_urdf(args.urdf)))
+    print(format_summary(Platform.from_urdf(args.urdf), args.format))
     return 0
 
 
@@ -19,49 +51,105 @@ def _cmd_export_mjcf(args: argparse.Namespace) -> int:
     from .mjcf import export_mjcf
     from .platform import Platform
     path = export_mjcf(Platform.from_urdf(args.urdf), args.output, timestep=args.timestep)
-    print(f"wrote {path} (MuJoCo MJCF: free platform, 6 U-P legs, 6 connect constraints, "
-          "motors = leg forces in N)")
+    print(f"wrote {path} (MuJoCo MJCF: free platform, 6 U-P legs with the stroke as joint limits, "
+          "6 connect constraints, motors = leg forces in N)")
     return 0
 
 
 def _cmd_split(args: argparse.Namespace) -> int:
     from .hydraulics import NominalCylinder
     from .platform import Platform
-    from .split import IDENTIFICATION_GAIN, format_table, linear_split
+    from .split import IDENTIFICATION_GAIN, format_csv, format_json, format_table, linear_split
     from .symbolic import build_symbolic_model
     plat = Platform.from_urdf(args.urdf)
     split = linear_split(plat, build_symbolic_model(plat), NominalCylinder())
     gain = IDENTIFICATION_GAIN if args.gain is None else args.gain
-    print(f"Eq. 25 split at the home pose; omega_n, zeta of a P loop with Kp = {gain} V/m")
-    print(format_table(split.table(gain)))
+    rows = split.table(gain)
+    if args.format == "csv":
+        print(format_csv(rows, gain))
+    elif args.format == "json":
+        print(format_json(rows, gain))
+    else:
+        print(f"Eq. 25 split at the home pose; omega_n, zeta of a P loop with Kp = {gain} V/m")
+        print(format_table(rows))
     return 0
 
 
+def _scenario_with_seed(config: str | None, seed: int, folder: Path) -> Path:
+    """A scenario file: ``config`` (or the packaged one) with ``[tuning] seed = seed``."""
+    import tomli_w
+
+    from .config import load_scenario
+    scenario = load_scenario(config)             # validates ``config`` before anything runs
+    scenario["tuning"]["seed"] = seed
+    path = folder / "scenario.toml"
+    path.write_text(tomli_w.dumps(scenario), encoding="utf-8")
+    return path
+
+
 def _cmd_reproduce(args: argparse.Namespace) -> int:
+    import tempfile
+
+    from .progress import quiet
     from .reproduce import run
-    run(args.out, args.config, skip_tuning=args.skip_tuning)
+    with tempfile.TemporaryDirectory(prefix="stewart-dyn-") as tmp:
+        config = args.config if args.seed is None else _scenario_with_seed(args.config, args.seed,
+                                                                            Path(tmp))
+        with quiet(args.quiet):
+            report = run(args.out, config, skip_tuning=args.skip_tuning,
+                         log=None if args.quiet else print)
+    if args.quiet:
+        print(f"wrote {report}")
     return 0
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
     try:
-        from .viz.viewer import run_view
+        from .viz.viewer import load_poses, run_view
     except ImportError as exc:
         print(f"stewart-dyn view needs meshcat: pip install 'stewart-dyn[viz]' ({exc})", file=sys.stderr)
         return 2
+    if getattr(args, "poses", None):             # a file numpy cannot read is the user's error
+        try:
+            load_poses(args.poses)
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+            if isinstance(exc, StewartDynError):
+                raise
+            raise InputError(f"cannot read pose file {args.poses}: {exc}") from None
     return run_view(args)
 
 
+class _Formatter(argparse.RawDescriptionHelpFormatter):
+    """Keeps the description's line breaks (the defaults are written into each help)."""
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="stewart-dyn", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = argparse.ArgumentParser(
+        prog="stewart-dyn", formatter_class=_Formatter,
+        description="Modelling, identification and SMCSPO control of hydraulic Stewart platforms.",
+        epilog="Each command has its own --help. A user error exits with status 2 and one line\n"
+               "'stewart-dyn COMMAND: error: ...' on stderr. reproduce and tune take --quiet and\n"
+               "--seed; info and split take --format text|csv|json (csv, json on stdout).")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    urdf_help = "URDF file (default: the packaged model)"
     info = sub.add_parser("info", help="print the platform model summary")
-    info.add_argument("--urdf", default=None, help="URDF file (default: the packaged model)")
+    info.add_argument("--urdf", default=None, help=urdf_help)
+    info.add_argument("--format", choices=FORMATS, default="text",
+                      help="text: the summary (default); csv: the per-leg table; json: everything; "
+                           "units in the field names")
     info.set_defaults(func=_cmd_info)
     rp = sub.add_parser("reproduce", help="identify -> tune -> evaluate -> report (the paper)")
-    rp.add_argument("--out", default="results", help="output folder (default results/)")
-    rp.add_argument("--config", default=None, help="TOML scenario (default: the packaged paper.toml)")
-    rp.add_argument("--skip-tuning", action="store_true", help="do not run the GA")
+    rp.add_argument("--out", default="results", metavar="DIR", help="output folder (default: results)")
+    rp.add_argument("--config", default=None, metavar="FILE",
+                    help="TOML scenario overriding the packaged paper.toml (default: paper.toml alone)")
+    rp.add_argument("--skip-tuning", action="store_true", help="do not run the GA (default: run it)")
+    rp.add_argument("--seed", type=_seed, default=None, metavar="N",
+                    help="override the scenario's [tuning] seed (GA and sensor noise; default: the "
+                         "scenario's, 1 in paper.toml)")
+    rp.add_argument("-q", "--quiet", action="store_true",
+                    help="no progress lines or bars; only the report path at the end "
+                         "(errors still go to stderr)")
     rp.set_defaults(func=_cmd_reproduce)
     vw = sub.add_parser("view", help="live meshcat viewer of the platform (optionally a motion); "
                         "serves on 127.0.0.1 unless --host is given")
@@ -71,21 +159,35 @@ def build_parser() -> argparse.ArgumentParser:
     except ImportError:  # meshcat not installed: the command explains itself when run
         pass
     vw.set_defaults(func=_cmd_view)
-    sub.add_parser("tune", help="GA tuning of lambda_d (Eqs. 19-20); see stewart-dyn tune --help")
+    sub.add_parser("tune", help="GA tuning of lambda_d (Eqs. 19-20), defaults = the GA of "
+                   "reproduce; see stewart-dyn tune --help", add_help=False)
     sp = sub.add_parser("split", help="print the Eq. 25 nominal split as a Table 1-like table")
-    sp.add_argument("--urdf", default=None, help="URDF file (default: the packaged model)")
-    sp.add_argument("--gain", type=float, default=None,
-                    help="P gain of the loop (V/m); default: the identification gain, 3.55")
+    sp.add_argument("--urdf", default=None, help=urdf_help)
+    sp.add_argument("--gain", type=float, default=None, metavar="KP",
+                    help="P gain of the loop (V/m) (default: the identification gain, 3.55)")
+    sp.add_argument("--format", choices=FORMATS, default="text",
+                    help="text: the markdown table (default); csv or json: one record per cylinder "
+                         "and direction, units in the field names")
     sp.set_defaults(func=_cmd_split)
-    mj = sub.add_parser("export-mjcf", help="write the platform as MuJoCo MJCF")
-    mj.add_argument("output", nargs="?", default="stewart_platform.xml", help="output file")
-    mj.add_argument("--urdf", default=None, help="URDF file (default: the packaged model)")
-    mj.add_argument("--timestep", type=float, default=1e-3, help="MuJoCo time step (s)")
+    mj = sub.add_parser("export-mjcf", help=f"write the platform as MuJoCo MJCF (default {DEFAULT_MJCF})")
+    mj.add_argument("output", nargs="?", default=str(DEFAULT_MJCF),
+                    help=f"output file, folders created (default: {DEFAULT_MJCF}, beside the other "
+                         "outputs of reproduce and tune)")
+    mj.add_argument("--urdf", default=None, help=urdf_help)
+    mj.add_argument("--timestep", type=float, default=1e-3, metavar="S",
+                    help="MuJoCo time step (s) (default: 0.001)")
     mj.set_defaults(func=_cmd_export_mjcf)
     return parser
 
 
+def _error_text(exc: Exception) -> str:
+    if isinstance(exc, OSError) and exc.strerror and exc.filename:
+        return f"{exc.strerror}: {exc.filename}"
+    return str(exc)
+
+
 def main(argv: list[str] | None = None) -> int:
+    import matplotlib; matplotlib.use("Agg")  # noqa: E702  (an entry point: files only, no display)
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["tune"]:           # the tuning module owns its arguments
         from .tuning import main as tune_main
@@ -93,8 +195,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except StewartDynError as exc:
-        print(f"stewart-dyn {args.command}: error: {exc}", file=sys.stderr)
+    except (StewartDynError, OSError) as exc:     # user errors: bad input, unwritable output
+        print(f"stewart-dyn {args.command}: error: {_error_text(exc)}", file=sys.stderr)
         return 2
 
 

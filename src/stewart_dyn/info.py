@@ -40,3 +40,52 @@ def model_summary(plat: Platform) -> str:
         f"total moving mass: {sum(model.inertias[i].mass for i in range(1, model.njoints)):.1f} kg",
     ]
     return "\n".join(out)
+
+
+FORMATS = ("text", "csv", "json")
+_POSE = ("x_m", "y_m", "z_m", "alpha_rad", "beta_rad", "gamma_rad")
+
+
+def _clean(x: float) -> float:
+    """``x``, or 0.0 when it is round-off (``|x| < 1e-12``, e.g. -3.99e-14 m)."""
+    return 0.0 if abs(x) < 1e-12 else float(x)
+
+
+def model_record(plat: Platform) -> dict:
+    """What :func:`model_summary` prints, as data with the unit in every field name
+    (round-off below 1e-12 written as 0)."""
+    zero = np.zeros(6)
+    Mt, _, Gt = plat.leg_space_dynamics(plat.home_pose, zero)
+    legs = [{"leg": j + 1,
+             **{f"a_{c}_m": _clean(plat.base_anchors[j][k]) for k, c in enumerate("xyz")},
+             **{f"b_{c}_m": _clean(plat.platform_anchors[j][k]) for k, c in enumerate("xyz")},
+             "l_min_m": float(plat.stroke[j, 0]), "l_max_m": float(plat.stroke[j, 1]),
+             "m_eq_kg": float(Mt[j, j]), "u_hold_n": float(Gt[j])} for j in range(6)]
+    model = plat.model
+    bodies = [{"joint": name, "mass_kg": float(model.inertias[i].mass)}
+              for i, name in enumerate(model.names) if model.inertias[i].mass > 0]
+    return {"urdf": str(plat.urdf_path), "joints": int(model.njoints - 1), "nv": int(model.nv),
+            "home_pose": dict(zip(_POSE, (_clean(x) for x in plat.home_pose))),
+            "legs": legs, "bodies": bodies,
+            "total_moving_mass_kg": float(sum(model.inertias[i].mass for i in range(1, model.njoints)))}
+
+
+def format_summary(plat: Platform, fmt: str = "text") -> str:
+    """``stewart-dyn info --format``: ``text`` (:func:`model_summary`), ``json`` (all of
+    :func:`model_record`) or ``csv`` (the per-leg table: anchors, stroke, equivalent mass,
+    holding force at home, one row per leg)."""
+    if fmt == "text":
+        return model_summary(plat)
+    record = model_record(plat)
+    if fmt == "json":
+        import json
+        return json.dumps(record, indent=2)
+    if fmt == "csv":
+        import csv
+        import io
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=list(record["legs"][0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(record["legs"])
+        return buf.getvalue().rstrip("\n")
+    raise ValueError(f"format must be one of {FORMATS}, got {fmt!r}")

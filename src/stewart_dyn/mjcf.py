@@ -7,7 +7,12 @@ that URDF cannot express become ``connect`` equality constraints between each ro
 and its platform anchor, made stiff (``solref``) and nearly hard (``solimp`` close to 1)
 so that MuJoCo's soft-constraint regularization changes the accelerations by well below
 1 %. Each cylinder is a ``motor`` on its slide joint: ``ctrl`` is the leg force U_P (N).
-The home pose is the model's ``qpos0``, where every loop is closed.
+The home pose is the model's ``qpos0``, where every loop is closed. The slide joints are
+``limited="true"`` with the URDF's stroke range (leg length relative to mid-stroke, m), so
+MuJoCo enforces the stroke by a joint-limit constraint with the stiffness of the loop
+closures (``solreflimit``, ``solimplimit``: a leg driven into its end stop overshoots by
+millimetres on impact, then rests within a micrometre of it); the U-joint hinges are not
+limited. Values within :data:`ZERO_TOL` of zero are written as ``0``.
 """
 
 from __future__ import annotations
@@ -24,8 +29,18 @@ SOLREF = "0.002 1"
 SOLIMP = "0.9999 0.9999 0.001 0.5 2"
 
 
+#: Values this close to zero are written as 0 (round-off such as -3.98e-14 m).
+ZERO_TOL = 1e-12
+
+
+def _num(x: float) -> str:
+    """``x`` with 12 significant digits; ``0`` when ``|x| < ZERO_TOL`` (no ``-0``)."""
+    x = float(x)
+    return "0" if abs(x) < ZERO_TOL else f"{x:.12g}"
+
+
 def _fmt(v) -> str:
-    return " ".join(f"{x:.12g}" for x in np.ravel(v))
+    return " ".join(_num(x) for x in np.ravel(v))
 
 
 def _quat(R: np.ndarray) -> str:
@@ -35,7 +50,7 @@ def _quat(R: np.ndarray) -> str:
 
 def _inertial(parent: ET.Element, inertia: pin.Inertia) -> None:
     I = inertia.inertia
-    ET.SubElement(parent, "inertial", pos=_fmt(inertia.lever), mass=f"{inertia.mass:.12g}",
+    ET.SubElement(parent, "inertial", pos=_fmt(inertia.lever), mass=_num(inertia.mass),
                   fullinertia=_fmt([I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]]))
 
 
@@ -51,7 +66,7 @@ def mjcf_string(plat, timestep: float = 1e-3, integrator: str = "RK4") -> str:
     opt = ET.SubElement(root, "option", timestep=f"{timestep}", integrator=integrator,
                         gravity=_fmt(model.gravity.linear), solver="Newton", iterations="100",
                         tolerance="1e-12", cone="pyramidal")
-    ET.SubElement(opt, "flag", contact="disable")
+    ET.SubElement(opt, "flag", contact="disable")   # joint limits stay active (flag "limit")
     world = ET.SubElement(root, "worldbody")
     home = plat.home_pose
     platform = ET.SubElement(world, "body", name="platform", pos=_fmt(home[:3]))
@@ -73,8 +88,13 @@ def mjcf_string(plat, timestep: float = 1e-3, integrator: str = "RK4") -> str:
                                  pos=_fmt(M.translation), quat=_quat(M.rotation))
             name = model.names[jid]
             lo, hi = model.lowerPositionLimit[model.idx_qs[jid]], model.upperPositionLimit[model.idx_qs[jid]]
-            ET.SubElement(body, "joint", name=name, type=_MJ_JOINT[short[-2]], axis=_AXIS[short[-1]],
-                          range=_fmt([lo, hi]), limited="false", ref=f"{theta0[model.idx_qs[jid]]:.12g}")
+            kind = _MJ_JOINT[short[-2]]
+            # the cylinder stroke is enforced (a joint limit as stiff as the loop closures);
+            # the U-joints are free
+            limit = (dict(limited="true", solreflimit=SOLREF, solimplimit=SOLIMP) if kind == "slide"
+                     else dict(limited="false"))
+            ET.SubElement(body, "joint", name=name, type=kind, axis=_AXIS[short[-1]],
+                          range=_fmt([lo, hi]), ref=_num(theta0[model.idx_qs[jid]]), **limit)
             _inertial(body, model.inertias[jid])
             parent = body
         ET.SubElement(parent, "geom", type="capsule", fromto="0 0 0 0 0 -0.7", size="0.018", mass="0")

@@ -119,3 +119,40 @@ def format_table(rows: list[dict]) -> str:
         lines.append(f"| {r['cylinder'] if r['direction'] == 'expansion' else ''} | {r['direction']} "
                      f"| {r['omega_n']:.1f}, {r['zeta']:.2f} | {r['m_tl']:.1f}, {r['c_tl']:.1f} |")
     return "\n".join(lines)
+
+
+#: Field names (units in the name) of :func:`table_records`, from the keys of :meth:`LinearSplit.table`.
+RECORD_FIELDS = {"cylinder": "cylinder", "direction": "direction", "omega_n": "omega_n_rad_per_s",
+                 "zeta": "zeta", "m_tl": "m_tl_kg", "c_tl": "c_tl_n_s_per_m", "k_sv": "k_sv_n_per_v"}
+
+
+def table_records(rows: list[dict], gain: float) -> list[dict]:
+    """The rows of :meth:`LinearSplit.table` with units in the field names and the loop
+    gain ``gain`` (V/m) in each row (``kp_v_per_m``), plain Python numbers."""
+    out = []
+    for r in rows:
+        rec = {"kp_v_per_m": float(gain)}
+        for key, name in RECORD_FIELDS.items():
+            v = r[key]
+            rec[name] = v if isinstance(v, str) else (int(v) if key == "cylinder" else float(v))
+        out.append(rec)
+    return out
+
+
+def format_csv(rows: list[dict], gain: float) -> str:
+    """:func:`table_records` as CSV (header line, one row per cylinder and direction)."""
+    import csv
+    import io
+    records = table_records(rows, gain)
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(records[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(records)
+    return buf.getvalue().rstrip("\n")
+
+
+def format_json(rows: list[dict], gain: float) -> str:
+    """:func:`table_records` as JSON: ``{"pose": "home", "kp_v_per_m": gain, "rows": [...]}``."""
+    import json
+    return json.dumps({"pose": "home", "kp_v_per_m": float(gain),
+                       "rows": table_records(rows, gain)}, indent=2)

@@ -38,6 +38,8 @@ from pymoo.algorithms.soo.nonconvex.ga import GA
 from pymoo.core.problem import Problem
 
 from .exceptions import ConfigurationError, StewartDynError
+from .progress import line_sink
+from .progress import progress as progress_bar
 from .tuning_checkpoint import read_checkpoint, write_checkpoint
 from .tuning_fitness import (STATUS, DaskFitness, Evaluation, RolloutFitness, fitness_values,
                              sliding_error, split_population)
@@ -46,7 +48,7 @@ from .tuning_settings import VARIABLES, TuningSettings
 __all__ = ["STATUS", "DaskFitness", "Evaluation", "GenerationRecord", "RolloutFitness",
            "TuningResult", "TuningSettings", "fitness_values", "load_checkpoint", "main",
            "plot_convergence", "reproduce_stage", "resume_conflict", "run_tuning", "save_checkpoint",
-           "sliding_error", "split_population", "write_outputs"]
+           "settings_from_scenario", "sliding_error", "split_population", "write_outputs"]
 
 CHECKPOINT_NAME = "tuning_checkpoint.npz"
 CHECKPOINT_FORMAT = 1
@@ -193,7 +195,10 @@ def run_tuning(settings: TuningSettings, *, out_dir: str | Path | None = None, r
         attribute, if any, is checked on resume); default
         :class:`RolloutFitness` (or :class:`DaskFitness` with ``settings.scheduler``).
     progress : callable, optional
-        Receives one line per generation (generation, best design, fitness, time).
+        Receives one line per generation (generation, best design, fitness, time); ``None``
+        for silence. With a callable, a progress bar over the generations (with ETA) is
+        also drawn on stderr when it is a terminal (:mod:`stewart_dyn.progress`; never
+        with ``--quiet``).
     """
     ckpt = Path(settings.checkpoint) if settings.checkpoint else (
         Path(out_dir) / CHECKPOINT_NAME if out_dir is not None else None)
@@ -204,14 +209,15 @@ def run_tuning(settings: TuningSettings, *, out_dir: str | Path | None = None, r
         fitness = (DaskFitness(settings, settings.scheduler) if settings.scheduler
                    else RolloutFitness(settings))
     try:
-        return _run(settings, fitness, ckpt, resume, progress or (lambda _line: None))
+        return _run(settings, fitness, ckpt, resume, line_sink(progress) or (lambda _line: None),
+                    bar=progress is not None)
     finally:
         if owned and isinstance(fitness, DaskFitness):
             fitness.close()
 
 
 def _run(settings: TuningSettings, fitness: Fitness, ckpt: Path | None, resume: bool,
-         say: Callable[[str], None]) -> TuningResult:
+         say: Callable[[str], None], bar: bool = False) -> TuningResult:
     """The generation loop of :func:`run_tuning` (ask, one batch evaluation, tell, checkpoint)."""
     key = getattr(fitness, "fingerprint", None)
     state = load_checkpoint(ckpt) if resume and ckpt.exists() else None
@@ -227,22 +233,27 @@ def _run(settings: TuningSettings, fitness: Fitness, ckpt: Path | None, resume: 
         algorithm, history = state["algorithm"], list(state["history"])
         algorithm.problem = problem
         say(f"resumed from {ckpt} after generation {len(history)}")
-    while len(history) < settings.generations:
-        t0 = time.perf_counter()
-        infill = algorithm.ask()
-        algorithm.evaluator.eval(problem, infill)
-        algorithm.tell(infills=infill)
-        f = -infill.get("F")[:, 0]
-        opt = algorithm.opt[0]
-        history.append(GenerationRecord(
-            generation=len(history) + 1, evaluations=int(algorithm.evaluator.n_eval),
-            best=settings.decode(opt.X), best_fitness=float(-opt.F[0]),
-            mean_fitness=float(f.mean()), failures=int(np.sum(f <= 0.0)),
-            seconds=time.perf_counter() - t0, x=infill.get("X").tolist(), f=f.tolist()))
-        if ckpt is not None:
-            save_checkpoint(ckpt, {"format": CHECKPOINT_FORMAT, "settings": settings.search_key(),
-                                   "fitness": key, "algorithm": algorithm, "history": history})
-        say(_progress_line(history[-1], settings))
+    with progress_bar(total=settings.generations, initial=len(history), desc="GA generations",
+                      unit="gen", enabled=None if bar else False) as pbar:
+        while len(history) < settings.generations:
+            t0 = time.perf_counter()
+            infill = algorithm.ask()
+            algorithm.evaluator.eval(problem, infill)
+            algorithm.tell(infills=infill)
+            f = -infill.get("F")[:, 0]
+            opt = algorithm.opt[0]
+            history.append(GenerationRecord(
+                generation=len(history) + 1, evaluations=int(algorithm.evaluator.n_eval),
+                best=settings.decode(opt.X), best_fitness=float(-opt.F[0]),
+                mean_fitness=float(f.mean()), failures=int(np.sum(f <= 0.0)),
+                seconds=time.perf_counter() - t0, x=infill.get("X").tolist(), f=f.tolist()))
+            if ckpt is not None:
+                save_checkpoint(ckpt, {"format": CHECKPOINT_FORMAT, "settings": settings.search_key(),
+                                       "fitness": key, "algorithm": algorithm, "history": history})
+            say(_progress_line(history[-1], settings))
+            pbar.set_postfix_str(f"lambda_d {history[-1].best['lambda_d']:.2f}, "
+                                 f"f {history[-1].best_fitness:.4g}", refresh=False)
+            pbar.update(1)
     last = history[-1]
     return TuningResult(settings, dict(last.best), last.best_fitness, history)
 
@@ -300,6 +311,25 @@ def write_outputs(result: TuningResult, out_dir: str | Path) -> dict[str, Path]:
     return {"toml": result.to_toml(out / "tuning.toml"), "png": png, "svg": png.with_suffix(".svg")}
 
 
+def settings_from_scenario(scenario: dict, **changes: Any) -> TuningSettings:
+    """The GA settings of a scenario (:func:`stewart_dyn.config.load_scenario`): ``[tuning]``
+    (plant, ``lambda_min``/``lambda_max`` bounds, population, generations, seed,
+    design_mode, objective), ``[design]`` (fixed beta, eps_o, eps_s), ``[reference]``
+    (duration, hold) and ``[plant]`` (delay_samples); ``changes`` replace fields (validated).
+
+    The GA of ``stewart-dyn reproduce`` and the defaults of ``stewart-dyn tune`` both come
+    from here, so the two agree.
+    """
+    t, d = scenario["tuning"], scenario["design"]
+    ref = scenario["reference"]
+    values = dict(lambda_d=(float(t["lambda_min"]), float(t["lambda_max"])), beta=d["beta"],
+                  eps_o=d["eps_o"], eps_s=d["eps_s"], population=t["population"],
+                  generations=t["generations"], seed=t["seed"], duration=float(ref["duration"]),
+                  hold=float(ref["hold"]), delay_samples=scenario["plant"]["delay_samples"],
+                  design_mode=t["design_mode"], objective=t["objective"], plant=t["plant"])
+    return TuningSettings(**(values | changes))
+
+
 def reproduce_stage(platform: Any, nominal: Any, scenario: dict, reference: Any, out: str | Path,
                     log: Callable[[str], None] | None = print, *, design_mode: str | None = None,
                     objective: str | None = None) -> TuningResult:
@@ -307,14 +337,11 @@ def reproduce_stage(platform: Any, nominal: Any, scenario: dict, reference: Any,
     ``[design]`` (fixed eps_o, eps_s, beta) tables, the given nominal model and reference,
     outputs and checkpoint under ``out`` (a compatible checkpoint is resumed).
     ``design_mode`` and ``objective`` default to ``[tuning]``'s."""
-    t, d = scenario["tuning"], scenario["design"]
-    settings = TuningSettings(lambda_d=(t["lambda_min"], t["lambda_max"]), beta=d["beta"],
-                              eps_o=d["eps_o"], eps_s=d["eps_s"], population=t["population"],
-                              generations=t["generations"], seed=t["seed"],
-                              duration=float(reference.t[-1]), hold=reference.hold_duration,
-                              delay_samples=scenario["plant"]["delay_samples"],
-                              design_mode=design_mode or t["design_mode"],
-                              objective=objective or t["objective"], plant=t["plant"])
+    t = scenario["tuning"]
+    settings = settings_from_scenario(scenario, duration=float(reference.t[-1]),
+                                      hold=reference.hold_duration,
+                                      design_mode=design_mode or t["design_mode"],
+                                      objective=objective or t["objective"])
     fitness = RolloutFitness(settings, platform=platform, nominal=nominal, reference=reference)
     ckpt = Path(out) / CHECKPOINT_NAME
     conflict = (resume_conflict(load_checkpoint(ckpt), settings, fitness.fingerprint)
@@ -327,36 +354,112 @@ def reproduce_stage(platform: Any, nominal: Any, scenario: dict, reference: Any,
 
 
 # -- command line --------------------------------------------------------------------
+#: Tables and ``[tuning]`` fields that mark a scenario file (``reproduce --config``)
+#: rather than a ``[tuning]`` settings file.
+_SCENARIO_TABLES = {"design", "identification", "reference", "plant", "pareto"}
+_SCENARIO_FIELDS = {"lambda_min", "lambda_max", "enabled", "project_ga"}
+
+
+def default_settings() -> TuningSettings:
+    """``stewart-dyn tune`` without ``--config``: the GA of ``stewart-dyn reproduce``, from
+    the packaged scenario ``data/paper.toml`` (:func:`settings_from_scenario`)."""
+    from .config import load_scenario
+    return settings_from_scenario(load_scenario())
+
+
+def settings_from_file(path: str | Path) -> TuningSettings:
+    """The settings of ``--config``: a ``[tuning]`` settings file
+    (:meth:`TuningSettings.from_toml`, e.g. a ``tuning.toml`` result), or a scenario file as
+    ``stewart-dyn reproduce --config`` takes (packaged defaults + its tables)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return TuningSettings.from_toml(path)          # raises its ConfigurationError
+    table = data.get("tuning")
+    if set(data) & _SCENARIO_TABLES or (isinstance(table, dict) and set(table) & _SCENARIO_FIELDS):
+        from .config import load_scenario
+        return settings_from_scenario(load_scenario(path))
+    return TuningSettings.from_toml(path)
+
+
+def _defaults_epilog(d: TuningSettings) -> str:
+    lo, hi = d.lambda_d
+    return ("defaults without --config (the packaged scenario data/paper.toml, i.e. the paper GA of "
+            f"`stewart-dyn reproduce`): plant = {d.plant}, lambda_d in [{lo:g}, {hi:g}] rad/s, "
+            f"beta = {d.beta:g}, eps_o = {d.eps_o:g} m, eps_s = {d.eps_s:g} m/s, "
+            f"population = {d.population}, generations = {d.generations}, seed = {d.seed}, "
+            f"design_mode = {d.design_mode}, objective = {d.objective}, reference = "
+            f"{d.hold:g} s hold + {d.duration:g} s motion, delay_samples = {d.delay_samples}, "
+            f"weight W = {d.weight:g}, nominal model = the Eq. 25 split of the {d.plant} plant. "
+            "A --config file with a [tuning] table (fields: see stewart_dyn.tuning_settings) "
+            "replaces them; its missing fields take TuningSettings' built-in values. A scenario "
+            "file (like reproduce --config) is read as reproduce reads it.")
+
+
 def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
-    """The arguments of ``stewart-dyn tune`` (added to ``parser`` if given)."""
+    """The arguments of ``stewart-dyn tune`` (added to ``parser`` if given); the help
+    shows every default."""
+    d = default_settings()
     parser = parser or argparse.ArgumentParser(prog="stewart-dyn tune",
                                                description="GA tuning of lambda_d (Eqs. 19-20)")
-    parser.add_argument("--config", default=None, help="TOML file with a [tuning] table")
-    parser.add_argument("--out", default="results", help="output folder (default: results)")
-    parser.add_argument("--resume", action="store_true", help="continue from the checkpoint")
-    parser.add_argument("--scheduler", default=None, help="dask scheduler address")
-    parser.add_argument("--generations", type=int, default=None, help="override the generations")
-    parser.add_argument("--population", type=int, default=None, help="override the population size")
+    parser.epilog = _defaults_epilog(d)
+    parser.add_argument("--config", default=None, metavar="FILE",
+                        help="TOML file with a [tuning] table, or a scenario file "
+                             "(default: the packaged scenario, see below)")
+    parser.add_argument("--out", default="results", metavar="DIR",
+                        help="output folder (default: results)")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue from the checkpoint DIR/tuning_checkpoint.npz (default: start afresh)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="dask scheduler address, e.g. tcp://host:8786 (default: evaluate locally)")
+    parser.add_argument("--generations", type=int, default=None, metavar="N",
+                        help=f"number of generations (default: {d.generations}, or the --config file's)")
+    parser.add_argument("--population", type=int, default=None, metavar="N",
+                        help=f"population size (default: {d.population}, or the --config file's)")
+    parser.add_argument("--seed", type=int, default=None, metavar="N",
+                        help=f"GA random seed, also the sensor noise of the experiment plant "
+                             f"(default: {d.seed}, or the --config file's)")
     parser.add_argument("--paper", action="store_true",
                         help=f"the paper's GA scale: {PAPER_GA['generations']} generations of "
                              f"{PAPER_GA['population']} (overridden by --generations/--population)")
+    parser.add_argument("-q", "--quiet", action="store_true",
+                        help="no progress lines or bars; only the final result line "
+                             "(errors still go to stderr)")
     return parser
+
+
+def _dask_fitness(settings: TuningSettings) -> DaskFitness:
+    """:class:`DaskFitness` on ``settings.scheduler``; a malformed address is a user error."""
+    try:
+        return DaskFitness(settings, settings.scheduler)
+    except ValueError as exc:
+        raise ConfigurationError(f"scheduler {settings.scheduler!r} is not a dask scheduler "
+                                 f"address such as tcp://host:8786 ({exc})") from None
 
 
 def main(argv: list[str] | None = None) -> int:
     """``stewart-dyn tune``: run the GA, write ``tuning.toml`` and the convergence plot."""
+    from .progress import quiet
     args = build_parser().parse_args(argv)
+    fitness = None
     try:
-        settings = TuningSettings.from_toml(args.config) if args.config else TuningSettings()
+        settings = settings_from_file(args.config) if args.config else default_settings()
         changes = dict(PAPER_GA) if args.paper else {}
-        changes |= {k: getattr(args, k) for k in ("generations", "population", "scheduler")
+        changes |= {k: getattr(args, k) for k in ("generations", "population", "seed", "scheduler")
                     if getattr(args, k) is not None}
         settings = settings.with_changes(**changes)
-        result = run_tuning(settings, out_dir=args.out, resume=args.resume)
+        fitness = _dask_fitness(settings) if settings.scheduler else None
+        with quiet(args.quiet):
+            result = run_tuning(settings, out_dir=args.out, resume=args.resume, fitness=fitness,
+                                progress=None if args.quiet else print)
         paths = write_outputs(result, args.out)
     except StewartDynError as exc:
         print(f"stewart-dyn tune: error: {exc}", file=sys.stderr)
         return 2
+    finally:
+        if isinstance(fitness, DaskFitness):
+            fitness.close()
     best = ", ".join(f"{n} = {result.best[n]:.6g}" for n in settings.free_variables)
     print(f"best {best}: f = {result.best_fitness:.6g} (S_e = {result.best_sliding_error:.6g} m/s); "
           f"wrote {paths['toml']}, {paths['png']}")

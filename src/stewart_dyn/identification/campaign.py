@@ -22,6 +22,8 @@ import numpy as np
 
 from ..exceptions import ConfigurationError
 from ..nominal import DIRECTIONS, N_LEGS, NominalModel
+from ..progress import line_sink
+from ..progress import progress as progress_bar
 from .experiment import IdentificationResult, Respond, identify
 from .fit import FitOptions
 from .signal import ExperimentDesign
@@ -139,7 +141,9 @@ def identify_platform(factory: RespondFactory, kp: float, k_sv: np.ndarray, *,
     notes : str
         Free text stored with the test conditions.
     progress : callable or None
-        Receives one line per experiment (``print`` by default, None for silence).
+        Receives one line per experiment (``print`` by default, None for silence). With a
+        callable, a bar over the experiments (with ETA) is also drawn on stderr when it is
+        a terminal (:mod:`stewart_dyn.progress`; never with ``--quiet``).
 
     Returns
     -------
@@ -153,16 +157,20 @@ def identify_platform(factory: RespondFactory, kp: float, k_sv: np.ndarray, *,
     t0 = time.perf_counter()
     results: dict[tuple[int, str], IdentificationResult] = {}
     jobs = [(j, d) for j in legs for d in directions]
-    for i, (j, d) in enumerate(jobs, start=1):
-        if progress:
-            progress(f"[{i:2d}/{len(jobs)}] leg {j + 1} {d:<10s} running "
-                     f"{design.duration_s:.1f} s experiment ...")
-        result = identify(factory(j, d), design.for_direction(d, ramp_speed),
-                          loop_gain=kp * k_sv[j, DIRECTIONS.index(d)], direction=d,
-                          options=options)
-        results[(j, d)] = result
-        if progress:
-            progress(f"        {result.summary()}  [{result.elapsed_s:.2f} s]")
+    say = line_sink(progress)
+    with progress_bar(jobs, desc="identification", unit="experiment",
+                      enabled=None if progress else False) as bar:
+        for i, (j, d) in enumerate(bar, start=1):
+            bar.set_postfix_str(f"leg {j + 1} {d}", refresh=False)
+            if say:
+                say(f"[{i:2d}/{len(jobs)}] leg {j + 1} {d:<10s} running "
+                    f"{design.duration_s:.1f} s experiment ...")
+            result = identify(factory(j, d), design.for_direction(d, ramp_speed),
+                              loop_gain=kp * k_sv[j, DIRECTIONS.index(d)], direction=d,
+                              options=options)
+            results[(j, d)] = result
+            if say:
+                say(f"        {result.summary()}  [{result.elapsed_s:.2f} s]")
     return PlatformIdentification(results, float(kp), k_sv, design, float(ramp_speed), options,
                                   system, time.perf_counter() - t0, notes)
 
