@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-import stewart_dyn.tuning as tuning
+import stewart_dyn.tuning.runner as tuning
 from stewart_dyn import progress as prog
 from stewart_dyn.cli import main
 from stewart_dyn.config import load_scenario

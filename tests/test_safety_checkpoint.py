@@ -15,8 +15,9 @@ from pymoo.algorithms.soo.nonconvex.ga import GA
 
 from stewart_dyn.exceptions import ConfigurationError
 from stewart_dyn.tuning import (CHECKPOINT_FORMAT, CHECKPOINT_NAME, GenerationRecord, TuningSettings,
-                                _Problem, load_checkpoint, run_tuning, save_checkpoint)
-from stewart_dyn.tuning_checkpoint import SCHEMA
+                                load_checkpoint, run_tuning, save_checkpoint)
+from stewart_dyn.tuning.runner import _Problem
+from stewart_dyn.tuning.checkpoint import SCHEMA
 
 SETTINGS = TuningSettings(duration=2.0, population=8, generations=3, seed=3, beta=(0.5, 1.5))
 

@@ -332,7 +332,7 @@ def test_true_error_objective_and_scipy_optimum(platform):
     """The 'tracking' objective sums |e' + 20 e| of the true leg error over the motion; scipy's
     bounded minimizer on the same fitness lands inside the bounds."""
     from stewart_dyn.evaluation import true_leg_velocity
-    from stewart_dyn.landscape import scipy_optimum
+    from stewart_dyn.tuning.landscape import scipy_optimum
     settings = TuningSettings(duration=1.0, hold=0.5, objective="tracking", lambda_d=(10.0, 30.0))
     fitness = RolloutFitness(settings, platform=platform)
     ev = fitness.evaluate(np.array([[20.0]]))
@@ -348,7 +348,7 @@ def test_true_error_objective_and_scipy_optimum(platform):
 
 def test_paper_scale_option(monkeypatch, tmp_path):
     """`stewart-dyn tune --paper` asks for the paper's 500 generations (here intercepted)."""
-    import stewart_dyn.tuning as tuning
+    import stewart_dyn.tuning.runner as tuning
     seen = {}
 
     def fake_run(settings, **kw):

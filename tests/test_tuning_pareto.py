@@ -10,11 +10,11 @@ import pytest
 
 from stewart_dyn.control import RobustnessWarning
 from stewart_dyn.exceptions import ConfigurationError
-from stewart_dyn.tuning_fitness import RolloutFitness
-from stewart_dyn.tuning_pareto import (PENALTY, ParetoResult, evaluate_design, multi_objective,
+from stewart_dyn.tuning.fitness import RolloutFitness
+from stewart_dyn.tuning.pareto import (PENALTY, ParetoResult, evaluate_design, multi_objective,
                                        non_dominated, objectives_from_rollout, pareto_front,
                                        plot_pareto)
-from stewart_dyn.tuning_settings import TuningSettings
+from stewart_dyn.tuning.settings import TuningSettings
 
 #: 1 s of the Fig. 6 motion after 0.5 s of hold, on the simulation plant (noise-free).
 SETTINGS = TuningSettings(plant="simulation", duration=1.0, hold=0.5, lambda_d=(8.0, 40.0),

@@ -116,7 +116,7 @@ def landscape_stage(plat, nominals: dict, scenario: dict, ref, out: Path, tuned:
     """The GA fitness over a dense lambda_d grid: sample delay 0 and 1 on both plants; five
     noise seeds, both designs and both objectives, and scipy's bounded minimizer on the
     tuning plant."""
-    from .landscape import (delay_landscapes, fitness_landscape, plot_landscapes, plot_seed_band,
+    from .tuning.landscape import (delay_landscapes, fitness_landscape, plot_landscapes, plot_seed_band,
                             scipy_optimum, seed_landscapes)
     from .tuning import PAPER_LAMBDAS
     t = scenario["tuning"]
@@ -173,10 +173,10 @@ def design_stage(nominals: dict, scenario: dict, out: Path, log=print) -> tuple[
 
 
 def pareto_stage(plat, nominal, scenario: dict, ref, out: Path, log=print):
-    """NSGA-II over the four design variables, two objectives (:mod:`stewart_dyn.tuning_pareto`),
+    """NSGA-II over the four design variables, two objectives (:mod:`stewart_dyn.tuning.pareto`),
     on the tuning plant; ``(result, figure, marks)`` or ``None`` when disabled."""
-    from .tuning_fitness import RolloutFitness
-    from .tuning_pareto import evaluate_design, pareto_front, plot_pareto
+    from .tuning.fitness import RolloutFitness
+    from .tuning.pareto import evaluate_design, pareto_front, plot_pareto
     pa, t, d = scenario["pareto"], scenario["tuning"], scenario["design"]
     if not pa["enabled"]:
         return None

@@ -36,9 +36,9 @@ from typing import Any
 
 import tomli_w
 
-from .control.design import DESIGN_MODES, MAX_LAMBDA_DT
-from .exceptions import ConfigurationError
-from .plant import PlantConfig
+from ..control.design import DESIGN_MODES, MAX_LAMBDA_DT
+from ..exceptions import ConfigurationError
+from ..plant import PlantConfig
 
 #: Searchable design variables: (unit, smallest allowed value, whether it may equal it).
 VARIABLES: dict[str, tuple[str, float, bool]] = {
@@ -48,7 +48,7 @@ VARIABLES: dict[str, tuple[str, float, bool]] = {
     "eps_s": ("m/s", 0.0, False),
 }
 PLANTS = ("simulation", "experiment")
-#: Fitness objectives (:class:`~stewart_dyn.tuning_fitness.RolloutFitness`).
+#: Fitness objectives (:class:`~stewart_dyn.tuning.fitness.RolloutFitness`).
 OBJECTIVES = ("sliding", "tracking")
 MAX_DURATION = 600.0
 #: Fields a resumed run may change (they do not alter the search).

@@ -1,7 +1,7 @@
 r"""The GA's fitness (Eqs. 19-20) over a dense :math:`\lambda_d` grid: the landscape the GA
 searches, and how the plant's sample delay moves its optimum.
 
-Every grid point is one individual of :class:`~stewart_dyn.tuning_fitness.RolloutFitness`
+Every grid point is one individual of :class:`~stewart_dyn.tuning.fitness.RolloutFitness`
 (the same plant, nominal model, reference, noise seed and scoring as the GA), all points of
 one delay setting in one batch.
 """
@@ -14,10 +14,10 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .atomic import atomic_savefig
-from .exceptions import ConfigurationError
-from .tuning_fitness import Evaluation, RolloutFitness
-from .tuning_settings import TuningSettings
+from ..atomic import atomic_savefig
+from ..exceptions import ConfigurationError
+from .fitness import Evaluation, RolloutFitness
+from .settings import TuningSettings
 
 
 @dataclass(frozen=True)

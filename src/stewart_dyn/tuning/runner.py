@@ -3,7 +3,7 @@ r"""GA tuning of the SMCSPO pole :math:`\lambda_d` (Sec. 3.2, Fig. 5, Eqs. 18-20
 Each individual is a design :math:`(\lambda_d[, \beta, \varepsilon_o, \varepsilon_s])`;
 Eq. 18 turns it into gains, the closed loop tracks the Fig. 6 reference, and its fitness is
 :math:`f = W/(1 + S_e)` with :math:`S_e = \sum_k\sum_j|\hat s_j(t_k)|`
-(:mod:`stewart_dyn.tuning_fitness`). pymoo's GA (float random sampling, tournament
+(:mod:`stewart_dyn.tuning.fitness`). pymoo's GA (float random sampling, tournament
 selection, SBX crossover, polynomial mutation, duplicate elimination, elitist survival)
 *minimizes*, so the objective handed to it is :math:`F = -f`; unlike :math:`1/f` it stays
 finite for the failed runs (:math:`f = 0`), which rank last.
@@ -14,7 +14,7 @@ state (pymoo set-up, counters, population and the state of its seeded
 ``numpy.random.Generator``, and the history) is written to a data-only checkpoint (JSON and
 float arrays in an ``.npz``, never a pickle) by an atomic write (temporary file +
 ``os.replace``); on resume the GA is rebuilt by replaying the stored generations
-(:mod:`stewart_dyn.tuning_checkpoint`), so a killed run resumed with ``resume=True`` ends
+(:mod:`stewart_dyn.tuning.checkpoint`), so a killed run resumed with ``resume=True`` ends
 with exactly the result of an uninterrupted one, and a corrupted or foreign checkpoint is
 a clear error.
 
@@ -37,13 +37,13 @@ import tomli_w
 from pymoo.algorithms.soo.nonconvex.ga import GA
 from pymoo.core.problem import Problem
 
-from .exceptions import ConfigurationError, StewartDynError
-from .progress import line_sink
-from .progress import progress as progress_bar
-from .tuning_checkpoint import read_checkpoint, write_checkpoint
-from .tuning_fitness import (STATUS, DaskFitness, Evaluation, RolloutFitness, fitness_values,
+from ..exceptions import ConfigurationError, StewartDynError
+from ..progress import line_sink
+from ..progress import progress as progress_bar
+from .checkpoint import read_checkpoint, write_checkpoint
+from .fitness import (STATUS, DaskFitness, Evaluation, RolloutFitness, fitness_values,
                              sliding_error, split_population)
-from .tuning_settings import VARIABLES, TuningSettings
+from .settings import VARIABLES, TuningSettings
 
 __all__ = ["STATUS", "DaskFitness", "Evaluation", "GenerationRecord", "RolloutFitness",
            "TuningResult", "TuningSettings", "fitness_values", "load_checkpoint", "main",
@@ -134,7 +134,7 @@ class TuningResult:
 # -- checkpoints ---------------------------------------------------------------------
 def save_checkpoint(path: str | Path, state: dict) -> Path:
     """Write ``state`` to ``path`` as a data-only ``.npz`` (JSON + float arrays, no pickle)
-    atomically (temporary file, fsync, ``os.replace``); layout: :mod:`.tuning_checkpoint`."""
+    atomically (temporary file, fsync, ``os.replace``); layout: :mod:`.checkpoint`."""
     return write_checkpoint(Path(path), state)
 
 
@@ -265,7 +265,7 @@ def plot_convergence(result: TuningResult, out_dir: str | Path, name: str = "tun
     import matplotlib.pyplot as plt
     from matplotlib.ticker import MaxNLocator
 
-    from .figures import save
+    from ..figures import save
 
     hist = result.history
     gen = [r.generation for r in hist]
@@ -363,7 +363,7 @@ _SCENARIO_FIELDS = {"lambda_min", "lambda_max", "enabled", "project_ga"}
 def default_settings() -> TuningSettings:
     """``stewart-dyn tune`` without ``--config``: the GA of ``stewart-dyn reproduce``, from
     the packaged scenario ``data/paper.toml`` (:func:`settings_from_scenario`)."""
-    from .config import load_scenario
+    from ..config import load_scenario
     return settings_from_scenario(load_scenario())
 
 
@@ -378,7 +378,7 @@ def settings_from_file(path: str | Path) -> TuningSettings:
         return TuningSettings.from_toml(path)          # raises its ConfigurationError
     table = data.get("tuning")
     if set(data) & _SCENARIO_TABLES or (isinstance(table, dict) and set(table) & _SCENARIO_FIELDS):
-        from .config import load_scenario
+        from ..config import load_scenario
         return settings_from_scenario(load_scenario(path))
     return TuningSettings.from_toml(path)
 
@@ -392,7 +392,7 @@ def _defaults_epilog(d: TuningSettings) -> str:
             f"design_mode = {d.design_mode}, objective = {d.objective}, reference = "
             f"{d.hold:g} s hold + {d.duration:g} s motion, delay_samples = {d.delay_samples}, "
             f"weight W = {d.weight:g}, nominal model = the Eq. 25 split of the {d.plant} plant. "
-            "A --config file with a [tuning] table (fields: see stewart_dyn.tuning_settings) "
+            "A --config file with a [tuning] table (fields: see stewart_dyn.tuning.settings) "
             "replaces them; its missing fields take TuningSettings' built-in values. A scenario "
             "file (like reproduce --config) is read as reproduce reads it.")
 
@@ -440,7 +440,7 @@ def _dask_fitness(settings: TuningSettings) -> DaskFitness:
 
 def main(argv: list[str] | None = None) -> int:
     """``stewart-dyn tune``: run the GA, write ``tuning.toml`` and the convergence plot."""
-    from .progress import quiet
+    from ..progress import quiet
     args = build_parser().parse_args(argv)
     fitness = None
     try:

@@ -30,18 +30,18 @@ from typing import Any
 
 import numpy as np
 
-from .control import RobustnessWarning, build_controller, gains_from_lambda
-from .control.design import Gains
-from .exceptions import ConfigurationError
-from .hydraulics import NominalCylinder
-from .nominal import NominalModel
-from .plant import PlantConfig
-from .platform import Platform
-from .simulate import ClosedLoop
-from .split import linear_split
-from .symbolic import build_symbolic_model
-from .trajectory import LegReference, paper_roll_translation
-from .tuning_settings import TuningSettings, plant_config
+from ..control import RobustnessWarning, build_controller, gains_from_lambda
+from ..control.design import Gains
+from ..exceptions import ConfigurationError
+from ..hydraulics import NominalCylinder
+from ..nominal import NominalModel
+from ..plant import PlantConfig
+from ..platform import Platform
+from ..simulate import ClosedLoop
+from ..split import linear_split
+from ..symbolic import build_symbolic_model
+from ..trajectory import LegReference, paper_roll_translation
+from .settings import TuningSettings, plant_config
 
 #: Status codes of an evaluation: the plant's (:data:`stewart_dyn.plant.STATUS`) and ours.
 STATUS = {0: "ok", 1: "diverged", 2: "stroke exceeded", 3: "non-finite S_e", 4: "invalid gains"}
@@ -110,7 +110,7 @@ def problem_inputs(settings: TuningSettings, platform: Platform, nominal: Nomina
     the Fig. 6 motion of ``settings.duration`` s at the controller rate.
     """
     if nominal is None and settings.identification is not None:
-        from .identification import load_identification
+        from ..identification import load_identification
         nominal = load_identification(settings.identification, allow_flagged=True).nominal
     if nominal is None:
         nominal = default_nominal(platform, sym if sym is not None else build_symbolic_model(platform),
@@ -231,7 +231,7 @@ class RolloutFitness:
         the individual's own :math:`c = \lambda_d`), (N, T, 6) in m/s."""
         if self.settings.objective == "sliding":
             return res.diag["s_hat"]
-        from .evaluation import true_leg_velocity
+        from ..evaluation import true_leg_velocity
         return true_leg_velocity(res) - res.reference.velocity + TRACKING_SLOPE * res.error
 
     def __call__(self, X: np.ndarray) -> np.ndarray:

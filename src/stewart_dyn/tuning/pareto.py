@@ -1,7 +1,7 @@
 r"""Two-objective tuning of the SMCSPO design: tracking error against input activity.
 
 Beyond the paper (issue 9, item 5): every design :math:`(\lambda_d, \beta, \varepsilon_o,
-\varepsilon_s)` (the free variables of a :class:`~.tuning_settings.TuningSettings`) is
+\varepsilon_s)` (the free variables of a :class:`~.settings.TuningSettings`) is
 scored on the Fig. 6 motion, over its ``T`` motion samples (not the hold before ``t = 0``), by
 
 * :math:`J_1` (m), RMS leg tracking error :math:`\sqrt{\sum_k\sum_j(l_j - l_{d,j})^2/6T}`,
@@ -28,13 +28,13 @@ from matplotlib.ticker import MaxNLocator
 from pymoo.algorithms.moo.nsga2 import NSGA2
 from pymoo.core.problem import Problem
 
-from .atomic import atomic_savefig
-from .exceptions import ConfigurationError
-from .nominal import NominalModel
-from .platform import Platform
-from .trajectory import LegReference
-from .tuning_fitness import RolloutFitness
-from .tuning_settings import VARIABLES, TuningSettings
+from ..atomic import atomic_savefig
+from ..exceptions import ConfigurationError
+from ..nominal import NominalModel
+from ..platform import Platform
+from ..trajectory import LegReference
+from .fitness import RolloutFitness
+from .settings import VARIABLES, TuningSettings
 
 __all__ = ["PENALTY", "ParetoResult", "evaluate_design", "multi_objective",
            "non_dominated", "objectives_from_rollout", "pareto_front", "plot_pareto"]
@@ -105,7 +105,7 @@ def evaluate_design(fitness: RolloutFitness, values: Mapping[str, float]) -> tup
 
     ``values``: the free variables of ``fitness.settings`` (lambda_d rad/s, beta -, eps_o m,
     eps_s m/s); a fixed one only with its fixed value. Every design sees the same sensor
-    noise (:meth:`~stewart_dyn.tuning_fitness.RolloutFitness.rollout`).
+    noise (:meth:`~stewart_dyn.tuning.fitness.RolloutFitness.rollout`).
 
     Raises
     ------
@@ -208,7 +208,7 @@ def pareto_front(settings: TuningSettings, *, platform: Platform | None = None,
         Plant, bounds of the free variables, fixed values, reference; its ``seed`` seeds
         the sensor noise, its ``population`` and ``generations`` are not used (see below).
     platform, nominal, reference : optional
-        As for :class:`~stewart_dyn.tuning_fitness.RolloutFitness`.
+        As for :class:`~stewart_dyn.tuning.fitness.RolloutFitness`.
     population, generations, seed : int
         NSGA-II population size, number of generations (one batch each), GA seed.
     progress : callable, optional

@@ -1,0 +1,10 @@
+"""``python -m stewart_dyn.tuning``: the same as ``stewart-dyn tune``."""
+
+import sys
+
+import matplotlib
+
+from .runner import main
+
+matplotlib.use("Agg")
+sys.exit(main())
