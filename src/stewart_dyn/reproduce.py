@@ -117,17 +117,24 @@ def landscape_stage(plat, nominals: dict, scenario: dict, ref, out: Path, tuned:
     noise seeds, both designs and both objectives, and scipy's bounded minimizer on the
     tuning plant."""
     from .tuning.landscape import (delay_landscapes, fitness_landscape, plot_landscapes, plot_seed_band,
-                            scipy_optimum, seed_landscapes)
+                                   scipy_optimum, seed_landscapes)
     from .tuning import PAPER_LAMBDAS
     t = scenario["tuning"]
     lambdas = np.linspace(t["lambda_min"], t["lambda_max"], 22)
     kind = t["plant"]
     common = dict(platform=plat, reference=ref)
+
+    def told(landscapes: list) -> list:
+        for ls in landscapes if log else ():
+            log(f"  {ls.label}: best lambda_d {ls.best_lambda:.1f} rad/s, f = {ls.evaluation.fitness.max():.4g}")
+        return landscapes
+
     delay = [ls for k, nominal in nominals.items()
-             for ls in delay_landscapes(_settings(scenario, ref, k), lambdas, nominal=nominal, **common)]
+             for ls in told(delay_landscapes(_settings(scenario, ref, k), lambdas, nominal=nominal, **common))]
     seeds = seed_landscapes(_settings(scenario, ref, kind), lambdas, range(1, 6), nominal=nominals[kind], **common)
-    objectives = [fitness_landscape(_settings(scenario, ref, kind, design_mode=mode, objective=obj), lambdas,
-                                    nominal=nominals[kind], label=f"{mode} design, {obj} objective", **common)
+    objectives = [told([fitness_landscape(_settings(scenario, ref, kind, design_mode=mode, objective=obj), lambdas,
+                                          nominal=nominals[kind], label=f"{mode} design, {obj} objective",
+                                          **common)])[0]
                   for mode in ("paper", "compensated") for obj in ("sliding", "tracking")]
     scipy = scipy_optimum(_settings(scenario, ref, kind), (t["lambda_min"], t["lambda_max"]),
                           nominal=nominals[kind], **common)
@@ -141,8 +148,6 @@ def landscape_stage(plat, nominals: dict, scenario: dict, ref, out: Path, tuned:
                                 title=f"Paper GA fitness over lambda_d on the {kind} plant, 5 sensor-noise seeds"),
         "objectives": plot_landscapes(objectives, out / "figures", name="ga_landscape_objectives", marks=marks)}
     if log:
-        for ls in delay + objectives:
-            log(f"  {ls.label}: best lambda_d {ls.best_lambda:.1f} rad/s, f = {ls.evaluation.fitness.max():.4g}")
         log(f"  seed-mean sweep best {result.sweep_best():.1f} rad/s; scipy bounded {scipy[0]:.2f} rad/s "
             f"(f = {scipy[1]:.4g}, {scipy[2]} evaluations)")
     return result
