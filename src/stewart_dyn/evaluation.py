@@ -30,6 +30,8 @@ from .control.design import Gains
 from .hydraulics.direction import DEFAULT_HYSTERESIS, initial_direction, motion_direction
 from .nominal import NominalModel
 from .plant import PlantConfig, SensorModel
+from .progress import line_sink
+from .progress import progress as progress_bar
 from .simulate import ClosedLoop, RolloutResult
 from .trajectory import LegReference
 
@@ -204,17 +206,22 @@ def evaluate_plant(platform, config: PlantConfig, nominal: NominalModel, design:
                    reference: LegReference, *, runs: dict[str, Run] | None = None,
                    q0: np.ndarray | None = None, progress=print) -> PlantEvaluation:
     """Run every entry of ``runs`` (default :data:`RUNS`) on ``config`` (noise seed 1),
-    starting at the pose ``q0`` (default: on the reference)."""
+    starting at the pose ``q0`` (default: on the reference). With a ``progress`` callable,
+    one line per run and a progress bar on a terminal (:mod:`stewart_dyn.progress`)."""
     out = PlantEvaluation(plant=config.kind)
-    for label, run in (RUNS if runs is None else runs).items():
+    runs = RUNS if runs is None else runs
+    log = line_sink(progress)
+    bar = progress_bar(runs.items(), total=len(runs), desc=f"{config.kind} runs", unit="run",
+                       enabled=None if progress else False)
+    for label, run in bar:
         gains = run_gains(run, design, nominal, config.control_dt)
         loop = ClosedLoop(platform, run.plant(config), build_controller(run.controller, gains), block=1)
         result = loop.run(reference, q0=q0, seed=1)
         out.results[label], out.gains[label] = result, gains
         out.metrics[label] = tracking_metrics(result, gains)
-        if progress:
+        if log:
             m = out.metrics[label]
-            progress(f"  {config.kind:10s} {label:22s} rms {m['rms_error_mm']:6.2f} mm, peak "
+            log(f"  {config.kind:10s} {label:22s} rms {m['rms_error_mm']:6.2f} mm, peak "
                      f"{m['peak_error_mm']:6.2f} mm, input TV {m['input_total_variation_V']:8.2f} V, "
                      f"{result.status_text()[0]}")
     return out
