@@ -174,3 +174,17 @@ def test_status_comes_from_the_real_samples_only(platform):
     for short_status, short_stop, long_status, long_stop in outcomes.values():
         assert short_status == "ok" and np.isnan(short_stop)
         assert long_status == "stroke exceeded" and long_stop == pytest.approx(3.51)
+
+
+def test_a_rollout_that_cannot_fit_is_refused_up_front(platform, sim_loop, monkeypatch):
+    """1e7 trajectories of 1000 samples would need terabytes: an InputError with the
+    number, before any allocation."""
+    need = sim_loop.rollout_bytes(10**7, 1000)
+    assert need > 1e12
+    t = np.arange(0.0, 10.0, 0.01)
+    ref = LegReference(t, np.zeros((1, len(t), 6)) + platform.mid_stroke_lengths, np.zeros((1, len(t), 6)),
+                       np.zeros((1, len(t), 6)))
+    from stewart_dyn import simulate
+    monkeypatch.setattr(simulate, "available_memory", lambda: 1000)      # a machine with 1 kB free
+    with pytest.raises(InputError, match=r"needs .* GiB of memory, .* GiB are available"):
+        sim_loop.run(ref)

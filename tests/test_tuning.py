@@ -357,3 +357,15 @@ def test_paper_scale_option(monkeypatch, tmp_path):
     monkeypatch.setattr(tuning, "run_tuning", fake_run)
     assert main(["--paper", "--out", str(tmp_path)]) == 2
     assert seen["settings"].generations == 500 and seen["settings"].population == 40
+
+
+@pytest.mark.parametrize("address, pattern", [
+    ("not a url", "must be scheme://host:port"), ("http://host:8786", "scheme 'http'"),
+    ("tcp://host", "needs a host and a port"), ("tcp://host:99999", "needs a host and a port"),
+    (8786, "must be scheme://host:port"),
+])
+def test_scheduler_address_is_checked_before_connecting(address, pattern):
+    from stewart_dyn.tuning.fitness import scheduler_address
+    with pytest.raises(ConfigurationError, match=pattern):
+        scheduler_address(address)
+    assert scheduler_address("tls://10.0.0.5:8786") == "tls://10.0.0.5:8786"

@@ -78,6 +78,22 @@ def silenced_stderr():
             os.close(saved)
 
 
+def available_memory() -> int | None:
+    """Physical memory available now (bytes), ``None`` where the system does not say."""
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_memory(needed: int, what: str) -> None:
+    """Refuse, with the number, a job that needs more memory than is available."""
+    free = available_memory()
+    if free is not None and needed > free:
+        raise InputError(f"{what} needs {needed / 2**30:.3g} GiB of memory, {free / 2**30:.3g} GiB are "
+                         "available: run fewer trajectories or shorter references per call")
+
+
 def _finite(name: str, arr: np.ndarray) -> np.ndarray:
     arr = np.asarray(arr, dtype=float)
     if not np.all(np.isfinite(arr)):
@@ -181,6 +197,7 @@ class ClosedLoop:
             as the individuals of a GA population should).
         """
         ctrl, lay, n, T = self.controller, self.layout, reference.n_trajectories, reference.n_samples
+        check_memory(self.rollout_bytes(n, T), f"a rollout of {n} trajectories x {T} samples")
         p = np.broadcast_to(_finite("controller parameters", ctrl.params if params is None else params),
                             (n, lay.npar))
         x0 = _finite("initial plant state", self.initial_states(reference, q0))
@@ -216,6 +233,12 @@ class ClosedLoop:
         if progress:
             print()
         return self._result(reference, records[:n, :T])
+
+    def rollout_bytes(self, n: int, T: int) -> int:
+        """Bytes :meth:`run` allocates for ``n`` trajectories of ``T`` samples (records,
+        reference, noise and state, padding included)."""
+        n_pad, t_pad = n + (-n % self.block), T + (-T % self.chunk)
+        return 8 * (n_pad * t_pad * (self.n_record + 24) + n * T * 6 + n_pad * self.layout.size)
 
     def _result(self, reference, rec) -> RolloutResult:
         nd = self.controller.nd

@@ -259,6 +259,37 @@ def worker_evaluate(payload: tuple[dict, NominalModel, LegReference], X: np.ndar
     return fitness.evaluate(X)
 
 
+#: Transport schemes of dask.distributed addresses.
+DASK_SCHEMES = ("tcp", "tls", "inproc", "ucx", "ws", "wss")
+
+
+def scheduler_address(address: str) -> str:
+    """``address`` checked as a dask scheduler address ``scheme://host:port``.
+
+    Raises
+    ------
+    ConfigurationError
+        Not a string of that form, an unknown scheme (allowed: :data:`DASK_SCHEMES`), or a
+        port outside 1..65535.
+    """
+    from urllib.parse import urlsplit
+    example = "e.g. tcp://127.0.0.1:8786"
+    if not isinstance(address, str) or "://" not in address:
+        raise ConfigurationError(f"scheduler address {address!r} must be scheme://host:port ({example})")
+    parts = urlsplit(address)
+    if parts.scheme not in DASK_SCHEMES:
+        raise ConfigurationError(f"scheduler address {address!r}: scheme {parts.scheme!r}; allowed: "
+                                 f"{list(DASK_SCHEMES)} ({example})")
+    try:
+        port = parts.port
+    except ValueError:
+        port = -1
+    if parts.scheme != "inproc" and (not parts.hostname or port is None or not 0 < port < 65536):
+        raise ConfigurationError(f"scheduler address {address!r} needs a host and a port in 1..65535 "
+                                 f"({example})")
+    return address
+
+
 class DaskFitness:
     """:class:`RolloutFitness` of a population split over the workers of a dask cluster.
 
@@ -274,23 +305,32 @@ class DaskFitness:
         As for :class:`RolloutFitness`; nominal and reference are sent to the workers once.
     timeout : float
         Seconds to wait for the scheduler.
+    security : distributed.Security, optional
+        dask's TLS settings (certificates), passed to the client; use with a ``tls://``
+        address.
+
+    Notes
+    -----
+    A dask scheduler and its workers exchange pickles: connect only to a cluster you trust,
+    on a network you trust, and prefer ``tls://`` with certificates between machines.
 
     Raises
     ------
     ConfigurationError
-        dask.distributed missing, or the scheduler cannot be reached.
+        dask.distributed missing, a malformed address, or the scheduler cannot be reached.
     """
 
     def __init__(self, settings: TuningSettings, address: str, *, platform: Platform | None = None,
                  nominal: NominalModel | None = None, reference: LegReference | None = None,
-                 timeout: float = 20.0) -> None:
+                 timeout: float = 20.0, security: Any = None) -> None:
+        address = scheduler_address(address)
         try:
             from distributed import Client
         except ImportError:
             raise ConfigurationError(f"scheduler = {address!r} needs dask.distributed: "
                                      "pip install 'stewart-dyn[distributed]'") from None
         try:
-            self.client = Client(address, timeout=f"{timeout}s")
+            self.client = Client(address, timeout=f"{timeout}s", security=security)
         except (OSError, TimeoutError) as exc:
             raise ConfigurationError(f"cannot reach the dask scheduler {address!r}: {exc}") from None
         nominal, reference = problem_inputs(settings, platform or Platform.from_urdf(), nominal, reference)
