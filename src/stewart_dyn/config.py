@@ -1,9 +1,11 @@
 """TOML scenarios: the packaged default (``data/paper.toml``) and user overrides.
 
-A scenario has the tables ``[design]``, ``[identification]``, ``[reference]`` and
-``[tuning]`` (see ``data/paper.toml`` for every field, its unit and its default). A user
-file may give any subset; unknown tables or fields, and values of the wrong type, raise
-:class:`~stewart_dyn.exceptions.ConfigurationError` naming the file and the field.
+A scenario has the tables ``[design]``, ``[identification]``, ``[reference]``,
+``[plant]``, ``[pareto]`` and ``[tuning]`` (see ``data/paper.toml`` for every field, its
+unit and its default). A user file may give any subset; unknown tables or fields, values
+of the wrong type or outside their range, and inconsistent fields
+(:mod:`stewart_dyn.scenario_schema`) raise :class:`~stewart_dyn.exceptions.ConfigurationError`
+naming the file, the field and the value, at load, before any work starts.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from importlib import resources
 from pathlib import Path
 
 from .exceptions import ConfigurationError
+from .scenario_schema import validate_scenario
 
 
 def default_scenario_path() -> Path:
@@ -34,7 +37,7 @@ def load_scenario(path: str | Path | None = None) -> dict:
     """The default scenario, updated with the tables of ``path`` (validated)."""
     base = _read(default_scenario_path())
     if path is None:
-        return base
+        return validate_scenario(base, default_scenario_path())
     path = Path(path)
     user = _read(path)
     out = copy.deepcopy(base)
@@ -54,4 +57,4 @@ def load_scenario(path: str | Path | None = None) -> dict:
                 raise ConfigurationError(f"{path}: {table}.{key} = {value!r} must be "
                                          f"{expected.__name__} (default {base[table][key]!r})")
             out[table][key] = value
-    return out
+    return validate_scenario(out, path)
