@@ -369,3 +369,11 @@ def test_scheduler_address_is_checked_before_connecting(address, pattern):
     with pytest.raises(ConfigurationError, match=pattern):
         scheduler_address(address)
     assert scheduler_address("tls://10.0.0.5:8786") == "tls://10.0.0.5:8786"
+
+
+def test_a_population_that_cannot_fit_is_refused_before_the_ga(platform, monkeypatch):
+    from stewart_dyn import simulate
+    from stewart_dyn.exceptions import InputError
+    monkeypatch.setattr(simulate, "available_memory", lambda: 10**6)     # 1 MB free
+    with pytest.raises(InputError, match=r"a GA population of 200000 .* needs .* GiB"):
+        RolloutFitness(FAST.with_changes(population=200000), platform=platform)

@@ -37,7 +37,7 @@ from ..hydraulics import NominalCylinder
 from ..nominal import NominalModel
 from ..plant import PlantConfig
 from ..platform import Platform
-from ..simulate import ClosedLoop
+from ..simulate import ClosedLoop, check_memory
 from ..split import linear_split
 from ..symbolic import build_symbolic_model
 from ..trajectory import LegReference, paper_roll_translation
@@ -170,6 +170,8 @@ class RolloutFitness:
             controller = build_controller("smcspo", self.population_gains(middle)[0][0])
             loop = ClosedLoop(self.platform, self.config, controller, block=BLOCK)
         self.loop = loop
+        check_memory(loop.rollout_bytes(settings.population, self.reference.n_samples),
+                     f"a GA population of {settings.population} on {self.reference.n_samples} samples")
         self.fingerprint = fingerprint(settings, self.nominal, self.reference)
 
     def gains(self, values: dict[str, float]) -> Gains:
