@@ -16,6 +16,7 @@ omega_n, zeta, M_TL and C_TL, and the experiment duration. Writes ``comparison.m
 from __future__ import annotations
 
 import argparse
+import sys
 import csv
 import time
 from pathlib import Path
@@ -64,6 +65,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--runs", type=int, default=50)
     parser.add_argument("--out", type=Path, default=HERE / "results" / "comparison")
     args = parser.parse_args(argv)
+    if args.runs < 1:
+        parser.error(f"--runs must be an integer >= 1, got {args.runs}")
     rows = []
     for name, run in configurations():
         for leg, direction in ROWS:
@@ -106,5 +109,19 @@ def main(argv: list[str] | None = None) -> None:
     print(f"wrote {args.out / 'comparison.md'}")
 
 
+def cli(argv: list[str] | None = None) -> int:
+    """:func:`main` for the command line: a library error (or a file that cannot be read
+    or written) is one line ``compare_swept_sine.py: error: ...`` on stderr and exit code 2."""
+    from stewart_dyn.exceptions import StewartDynError
+    try:
+        code = main(argv)
+    except (StewartDynError, OSError) as exc:
+        text = (f"{exc.strerror}: {exc.filename}" if isinstance(exc, OSError) and exc.strerror
+                and exc.filename else str(exc))
+        print(f"compare_swept_sine.py: error: {text}", file=sys.stderr)
+        return 2
+    return code if isinstance(code, int) else 0
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(cli())

@@ -14,6 +14,7 @@ identification does not use.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from stewart_dyn.identification import ExperimentDesign, write_recorded_csv
@@ -44,5 +45,19 @@ def main(argv: list[str] | None = None) -> Path:
     return path
 
 
+def cli(argv: list[str] | None = None) -> int:
+    """:func:`main` for the command line: a library error (or a file that cannot be read
+    or written) is one line ``make_example_csv.py: error: ...`` on stderr and exit code 2."""
+    from stewart_dyn.exceptions import StewartDynError
+    try:
+        code = main(argv)
+    except (StewartDynError, OSError) as exc:
+        text = (f"{exc.strerror}: {exc.filename}" if isinstance(exc, OSError) and exc.strerror
+                and exc.filename else str(exc))
+        print(f"make_example_csv.py: error: {text}", file=sys.stderr)
+        return 2
+    return code if isinstance(code, int) else 0
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(cli())

@@ -35,7 +35,7 @@ def random_poses(plat: Platform, n: int, seed: int = 0) -> np.ndarray:
     out = []
     while len(out) < n:
         q = plat.home_pose + rng.uniform(-1, 1, size=(2 * n, 6)) * WORKSPACE_HALF_RANGE
-        l = plat.inverse_kinematics(q)
+        l = plat.inverse_kinematics(q, check=False)
         ok = np.all((l > plat.stroke[:, 0] + 0.01) & (l < plat.stroke[:, 1] - 0.01), axis=1)
         out.extend(q[ok])
     return np.array(out[:n])

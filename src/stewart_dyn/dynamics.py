@@ -32,7 +32,9 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from .kinematics import as_array, jacobian, jacobian_dot_times_qd, leg_joint_jacobian, leg_joint_positions
+from .exceptions import InputError, SingularityError
+from .kinematics import (SINGULAR_CONDITION, as_array, finite_result, jacobian, jacobian_dot_times_qd, leg_joint_jacobian,
+                         leg_joint_positions, matching_batches, solve)
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -71,7 +73,8 @@ def _leg_drift(plat, theta: np.ndarray, v: np.ndarray) -> np.ndarray:
                   - pin.getFrameClassicalAcceleration(model, data, top, LWA).linear)
         J_top[j] = pin.getFrameJacobian(model, data, top, LWA)[:3, plat.leg_v_index[j]]
     out = np.zeros(model.nv)
-    out[plat.leg_v_index] = np.linalg.solve(J_top, rhs[..., None])[..., 0]
+    out[plat.leg_v_index] = solve(J_top, rhs[..., None], "a leg's U-P joint Jacobian",
+                                  theta[plat.pose_v_index])[..., 0]
     return out
 
 
@@ -88,18 +91,33 @@ def _projected_terms(plat, q: np.ndarray, qd: np.ndarray):
     return S, theta, v, M, sdot_qd, nle, g
 
 
-def _batched(fn, q, qd, *rest):
-    """Apply a one-state function over a batch, stacking each output."""
+def _batched(fn, q, qd, *rest, what: str = "the dynamics"):
+    """Apply a one-state function over a batch, stacking each output.
+
+    Every argument is ``(6,)`` or ``(N, 6)`` with one ``N`` (a single state broadcasts over
+    the batch of ``q``), finite, else InputError naming it; a non-finite result raises
+    InputError, a singular matrix SingularityError.
+    """
     q = as_array(q, "pose q")
-    qd = as_array(qd, "pose rate qd")
-    rest = [as_array(r, name) for r, name in rest]
-    if q.ndim == 1:
-        return fn(q, qd, *rest)
-    outs = [fn(*args) for args in zip(q, np.broadcast_to(qd, q.shape),
-                                       *(np.broadcast_to(r, q.shape) for r in rest))]
-    if isinstance(outs[0], tuple):
-        return tuple(np.stack(o) for o in zip(*outs))
-    return np.stack(outs)
+    named = [("pose rate qd", as_array(qd, "pose rate qd"))] + [(name, as_array(r, name)) for r, name in rest]
+    everything = [("pose q", q)] + named
+    for k, (name, arr) in enumerate(everything):
+        for first, other in everything[:k]:
+            matching_batches(first, other, name, arr)
+    lengths = [len(a) for a in [q] + [a for _, a in named] if a.ndim == 2]
+    qd, *rest = [a for _, a in named]
+    if 0 in lengths:
+        raise InputError(f"{what}: an empty batch (0, 6) of states; give at least one state")
+    with np.errstate(all="ignore"):
+        if not lengths:
+            return finite_result(fn(q, qd, *rest), what, q)
+        shape = (max(lengths), 6)
+        qb = np.broadcast_to(q, shape)
+        outs = [fn(*args) for args in zip(qb, np.broadcast_to(qd, shape),
+                                           *(np.broadcast_to(r, shape) for r in rest))]
+        if isinstance(outs[0], tuple):
+            return finite_result(tuple(np.stack(o) for o in zip(*outs)), what, qb)
+        return finite_result(np.stack(outs), what, qb)
 
 
 def _task_space_bias(plat, q, qd):
@@ -146,7 +164,8 @@ def task_space_dynamics(plat, q, qd):
     M, C : ndarray (..., 6, 6)
     G : ndarray (..., 6)
     """
-    return _batched(lambda a, b: _task_space_dynamics_one(plat, a, b), q, qd)
+    return _batched(lambda a, b: _task_space_dynamics_one(plat, a, b), q, qd,
+                    what="task-space dynamics")
 
 
 def _jdot_matrix(plat, q, qd):
@@ -154,10 +173,23 @@ def _jdot_matrix(plat, q, qd):
     return _polarized(lambda w: jacobian_dot_times_qd(plat, q, w), qd)
 
 
+def _regular_jacobian(plat, q) -> np.ndarray:
+    """J at one pose; SingularityError if cond(J) > kinematics.SINGULAR_CONDITION."""
+    J = jacobian(plat, q)
+    cond = np.linalg.cond(J)
+    if not cond <= SINGULAR_CONDITION:
+        raise SingularityError(f"the platform Jacobian is singular (cond {cond:.3g} > "
+                               f"{SINGULAR_CONDITION:.0e}) at pose q = {q.tolist()}")
+    return J
+
+
 def _leg_space_one(plat, q, qd):
     M, C, G = _task_space_dynamics_one(plat, q, qd)
-    J = jacobian(plat, q)
-    Jinv = np.linalg.inv(J)
+    J = _regular_jacobian(plat, q)
+    try:
+        Jinv = np.linalg.inv(J)
+    except np.linalg.LinAlgError:
+        raise SingularityError(f"the platform Jacobian is singular at pose q = {q.tolist()}") from None
     Jinv_dot = -Jinv @ _jdot_matrix(plat, q, qd) @ Jinv
     Mt = Jinv.T @ M @ Jinv
     return Mt, Jinv.T @ M @ Jinv_dot + Jinv.T @ C @ Jinv, Jinv.T @ G
@@ -174,12 +206,18 @@ def leg_space_dynamics(plat, q, qd):
 
     (kg, N s/m, N) with :math:`\tfrac{d}{dt}J^{-1} = -J^{-1}\dot J J^{-1}`.
     """
-    return _batched(lambda a, b: _leg_space_one(plat, a, b), q, qd)
+    return _batched(lambda a, b: _leg_space_one(plat, a, b), q, qd, what="leg-space dynamics")
 
 
 def _forward_one(plat, q, qd, f):
     M, Cqd, G = _task_space_bias(plat, q, qd)
-    return np.linalg.solve(M, jacobian(plat, q).T @ f - Cqd - G)
+    finite_result(M, "the task-space mass matrix M_P", q)
+    cond = np.linalg.cond(M)
+    if not cond <= SINGULAR_CONDITION**2:     # M_P ~ E^T I E: cond(E)^2
+        raise SingularityError(f"the task-space mass matrix M_P is singular (cond {cond:.3g} > "
+                               f"{SINGULAR_CONDITION**2:.0e}) at pose q = {q.tolist()} (the Euler "
+                               "angles are at gimbal lock)")
+    return solve(M, jacobian(plat, q).T @ f - Cqd - G, "the mass matrix M_P", q)
 
 
 def forward_dynamics(plat, q, qd, leg_forces):
@@ -187,17 +225,19 @@ def forward_dynamics(plat, q, qd, leg_forces):
 
     ``leg_forces`` :math:`U_P` (N, positive pushes the legs apart) has shape (6,) or (N, 6).
     """
-    return _batched(lambda a, b, c: _forward_one(plat, a, b, c), q, qd, (leg_forces, "leg forces"))
+    return _batched(lambda a, b, c: _forward_one(plat, a, b, c), q, qd, (leg_forces, "leg forces"),
+                    what="forward dynamics")
 
 
 def _inverse_one(plat, q, qd, qdd):
     M, Cqd, G = _task_space_bias(plat, q, qd)
-    return np.linalg.solve(jacobian(plat, q).T, M @ qdd + Cqd + G)
+    return solve(_regular_jacobian(plat, q).T, M @ qdd + Cqd + G, "the platform Jacobian", q)
 
 
 def inverse_dynamics(plat, q, qd, qdd):
     r"""Leg forces :math:`U_P = J^{-T}(M_P\ddot q + C_P\dot q + G_P)` (N)."""
-    return _batched(lambda a, b, c: _inverse_one(plat, a, b, c), q, qd, (qdd, "pose acceleration qdd"))
+    return _batched(lambda a, b, c: _inverse_one(plat, a, b, c), q, qd, (qdd, "pose acceleration qdd"),
+                    what="inverse dynamics")
 
 
 def mechanical_energy(plat, q, qd) -> tuple[float, float]:

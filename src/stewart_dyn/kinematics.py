@@ -44,6 +44,36 @@ def as_array(x, name: str, last: int = 6) -> np.ndarray:
     return arr
 
 
+def matching_batches(name_a: str, a: np.ndarray, name_b: str, b: np.ndarray) -> None:
+    """InputError unless ``a`` and ``b`` are one state each, or batches of one length
+    (or one of them is a single state, broadcast over the other's batch)."""
+    if a.ndim == 2 and b.ndim == 2 and len(a) != len(b) and 1 not in (len(a), len(b)):
+        raise InputError(f"{name_b} has shape {b.shape}, {name_a} has shape {a.shape}: a batch "
+                         f"of {name_b} must have the batch length of {name_a} ({len(a)}, 6), or be "
+                         "one state (6,)")
+
+
+def finite_result(arr, what: str, q: np.ndarray):
+    """``arr`` if every entry is finite, else InputError naming the (first) bad pose."""
+    for a in (arr if isinstance(arr, tuple) else (arr,)):
+        if not np.all(np.isfinite(a)):
+            bad = np.argwhere(~np.isfinite(a))[0]
+            pose = q if q.ndim == 1 else q[bad[0]] if len(q) > 1 else q[0]
+            raise InputError(f"{what} is not finite at pose q = {np.asarray(pose).tolist()}: the pose "
+                             "is degenerate (a leg of zero length, a leg along its U joint's axis, "
+                             "or numbers too large for float)")
+    return arr
+
+
+def solve(A, b, what: str, q) -> np.ndarray:
+    """:func:`numpy.linalg.solve`, raising SingularityError for a singular ``A``."""
+    try:
+        with np.errstate(all="ignore"):
+            return np.linalg.solve(A, b)
+    except np.linalg.LinAlgError:
+        raise SingularityError(f"{what} is singular at pose q = {np.asarray(q).tolist()}") from None
+
+
 def leg_vectors(plat, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Leg vectors :math:`d_j` (..., 6, 3) in the base frame and :math:`R b_j` (..., 6, 3)."""
     R = rotation_matrix(q)
@@ -52,11 +82,19 @@ def leg_vectors(plat, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return d, Rb
 
 
-def inverse_kinematics(plat, q) -> np.ndarray:
-    """Leg lengths :math:`l_j = \\lVert p + R b_j - a_j\\rVert` (m), shape ``(..., 6)``."""
+def inverse_kinematics(plat, q, check: bool = False) -> np.ndarray:
+    """Leg lengths :math:`l_j = \\lVert p + R b_j - a_j\\rVert` (m), shape ``(..., 6)``.
+
+    With ``check`` a leg length outside its stroke raises :class:`WorkspaceError` naming
+    the leg, its length and the stroke (the :class:`Platform` method checks by default).
+    """
     q = as_array(q, "pose q")
-    d, _ = leg_vectors(plat, q)
-    return np.linalg.norm(d, axis=-1)
+    with np.errstate(all="ignore"):
+        d, _ = leg_vectors(plat, q)
+        l = finite_result(np.linalg.norm(d, axis=-1), "inverse kinematics", q)
+    if check:
+        check_stroke(plat, l, name="inverse kinematics of pose q")
+    return l
 
 
 def _jacobian_parts(plat, q):
@@ -70,9 +108,10 @@ def _jacobian_parts(plat, q):
 def jacobian(plat, q) -> np.ndarray:
     r"""Platform Jacobian :math:`J = \partial l / \partial q`, shape ``(..., 6, 6)``."""
     q = as_array(q, "pose q")
-    _, Rb, _, u, E = _jacobian_parts(plat, q)
-    rot = np.einsum("...jk,...kl->...jl", cross(Rb, u), E)
-    return np.concatenate([u, rot], axis=-1)
+    with np.errstate(all="ignore"):
+        _, Rb, _, u, E = _jacobian_parts(plat, q)
+        rot = np.einsum("...jk,...kl->...jl", cross(Rb, u), E)
+        return finite_result(np.concatenate([u, rot], axis=-1), "the platform Jacobian", q)
 
 
 def _anchor_velocity(Rb, E, qd):
@@ -91,14 +130,21 @@ def jacobian_dot_times_qd(plat, q, qd) -> np.ndarray:
         \dot\omega = \dot E\dot\theta .
     """
     q, qd = as_array(q, "pose q"), as_array(qd, "pose rate qd")
-    _, Rb, l, u, E = _jacobian_parts(plat, q)
-    omega = np.einsum("...ik,...k->...i", E, qd[..., 3:])
-    omega_dot = np.einsum("...ik,...k->...i", euler_rate_matrix_dot(q, qd), qd[..., 3:])
-    dd = _anchor_velocity(Rb, E, qd)
-    w = omega[..., None, :]
-    ddd = cross(omega_dot[..., None, :], Rb) + cross(w, cross(w, Rb))
-    ud = np.sum(u * dd, axis=-1)
-    return np.sum(u * ddd, axis=-1) + (np.sum(dd * dd, axis=-1) - ud**2) / l
+    matching_batches("pose q", q, "pose rate qd", qd)
+    if q.shape != qd.shape:                   # one state, or a batch of one, broadcast
+        lengths = [len(a) for a in (q, qd) if a.ndim == 2]
+        n = 0 if 0 in lengths else max(lengths)
+        q, qd = np.broadcast_to(q, (n, 6)), np.broadcast_to(qd, (n, 6))
+    with np.errstate(all="ignore"):
+        _, Rb, l, u, E = _jacobian_parts(plat, q)
+        omega = np.einsum("...ik,...k->...i", E, qd[..., 3:])
+        omega_dot = np.einsum("...ik,...k->...i", euler_rate_matrix_dot(q, qd), qd[..., 3:])
+        dd = _anchor_velocity(Rb, E, qd)
+        w = omega[..., None, :]
+        ddd = cross(omega_dot[..., None, :], Rb) + cross(w, cross(w, Rb))
+        ud = np.sum(u * dd, axis=-1)
+        out = np.sum(u * ddd, axis=-1) + (np.sum(dd * dd, axis=-1) - ud**2) / l
+    return finite_result(out, "Jdot qd", q)
 
 
 def check_stroke(plat, l: np.ndarray, name: str = "leg lengths") -> None:
@@ -141,6 +187,10 @@ def _exact_singular_range(J: np.ndarray, q: np.ndarray) -> np.ndarray:
     Raises SingularityError if their ratio :math:`\mathrm{cond}_2 J` exceeds
     :data:`SINGULAR_CONDITION` for any of the poses ``q`` (6, n).
     """
+    if not np.all(np.isfinite(J)):
+        k = int(np.argwhere(~np.isfinite(J).all(axis=(0, 1)))[0, 0])
+        raise ForwardKinematicsError(f"forward kinematics diverged: the platform Jacobian is not "
+                                     f"finite at the iterate {q[:, k].tolist()}")
     s = np.linalg.svd(J.transpose(2, 0, 1), compute_uv=False)[:, [0, -1]].T
     with np.errstate(divide="ignore", invalid="ignore"):
         cond = s[0] / s[1]
@@ -171,6 +221,9 @@ def _certified_singular_range(J, J_prev, bounds, q) -> np.ndarray:
 def _start(plat, L: np.ndarray, q0):
     """Initial iterates (N, 6) and whether they are all one pose (default: home)."""
     q0 = plat.home_pose if q0 is None else as_array(q0, "initial pose q0")
+    if q0.ndim == 2 and len(q0) not in (1, len(L)):
+        raise InputError(f"initial pose q0 has shape {q0.shape} for {len(L)} leg-length vectors: "
+                         f"it must have shape (6,), (1, 6) or ({len(L)}, 6)")
     return np.broadcast_to(q0, L.shape).copy(), q0.ndim == 1 or len(q0) == 1
 
 
@@ -185,7 +238,7 @@ def _common_first_step(q, Rb, d, l, res):
     """Newton step (6, n) from n copies of one pose: one Jacobian, one LU, n right-hand sides."""
     J0 = _jacobian_from_legs(q[:, :1], Rb[..., :1], d[..., :1], l[:, :1])
     bounds = np.repeat(_exact_singular_range(J0, q[:, :1]), q.shape[1], axis=1)
-    return np.linalg.solve(J0[..., 0], res), np.broadcast_to(J0, (6, 6, q.shape[1])), bounds
+    return solve(J0[..., 0], res, "platform Jacobian", q[:, 0]), np.broadcast_to(J0, (6, 6, q.shape[1])), bounds
 
 
 def _newton_step(q, Rb, d, l, res, J_prev, bounds):
@@ -193,7 +246,8 @@ def _newton_step(q, Rb, d, l, res, J_prev, bounds):
     J = _jacobian_from_legs(q, Rb, d, l)
     bounds = (_exact_singular_range(J, q) if J_prev is None
               else _certified_singular_range(J, J_prev, bounds, q))
-    return np.linalg.solve(J.transpose(2, 0, 1), res.T[..., None])[..., 0].T, J, bounds
+    step = solve(J.transpose(2, 0, 1), res.T[..., None], "platform Jacobian", q[:, 0].T)
+    return step[..., 0].T, J, bounds
 
 
 def forward_kinematics(plat, l, q0=None, return_iterations: bool = False):
@@ -224,6 +278,12 @@ def forward_kinematics(plat, l, q0=None, return_iterations: bool = False):
     check_stroke(plat, l)
     L = np.atleast_2d(l)
     q, shared = _start(plat, L, q0)
+    with np.errstate(all="ignore"):
+        return _newton(plat, l, L, q, shared, return_iterations)
+
+
+def _newton(plat, l, L, q, shared, return_iterations):
+    """The Newton iterations of :func:`forward_kinematics` from the starts ``q`` (N, 6)."""
     iterations = np.zeros(len(L), dtype=int)
     idx, qa, La, J_prev, bounds = np.arange(len(L)), q.T.copy(), L.T.copy(), None, None
     for it in range(FK_MAX_ITERATIONS + 1):

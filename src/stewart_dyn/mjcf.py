@@ -110,8 +110,8 @@ def export_mjcf(plat, path: str | Path, **kw) -> Path:
     """Write :func:`mjcf_string` to ``path`` (parent folders created)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(mjcf_string(plat, **kw))
-    return path
+    from .atomic import atomic_write_text
+    return atomic_write_text(path, mjcf_string(plat, **kw))
 
 
 def mujoco_state(plat, mj_model, q: np.ndarray, qd: np.ndarray):

@@ -316,10 +316,15 @@ class Platform:
         return plat
 
     # Public API (docs/design.md): thin delegates to the free functions.
-    def inverse_kinematics(self, q: np.ndarray) -> np.ndarray:
-        """Leg lengths ``l`` (m) of pose(s) ``q``; see :func:`kinematics.inverse_kinematics`."""
+    def inverse_kinematics(self, q: np.ndarray, check: bool = True) -> np.ndarray:
+        """Leg lengths ``l`` (m) of pose(s) ``q``; see :func:`kinematics.inverse_kinematics`.
+
+        By default (``check=True``) a leg outside its stroke raises
+        :class:`~stewart_dyn.exceptions.WorkspaceError` naming the leg, its length and the
+        stroke; ``check=False`` returns the lengths of any pose.
+        """
         from .kinematics import inverse_kinematics
-        return inverse_kinematics(self, q)
+        return inverse_kinematics(self, q, check=check)
 
     def forward_kinematics(self, l: np.ndarray, q0: np.ndarray | None = None) -> np.ndarray:
         """Pose(s) with leg lengths ``l``; see :func:`kinematics.forward_kinematics`."""

@@ -102,6 +102,13 @@ def _finite(name: str, arr: np.ndarray) -> np.ndarray:
     return arr
 
 
+def _positive_int(name: str, value, what: str) -> int:
+    """``value`` as an int >= 1, else InputError naming the argument and the range."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise InputError(f"ClosedLoop: {name} ({what}) must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
 class ClosedLoop:
     """A plant and a controller compiled into one batched rollout.
 
@@ -124,7 +131,8 @@ class ClosedLoop:
             raise InputError(f"controller '{controller.name}' samples at {controller.dt} s, the "
                              f"plant's control_dt is {config.control_dt} s")
         self.platform, self.config, self.controller = platform, config, controller
-        self.chunk, self.block = int(chunk), int(block)
+        self.chunk = _positive_int("chunk", chunk, "controller samples per compiled call")
+        self.block = _positive_int("block", block, "trajectories per compiled call")
         self.sym = build_symbolic_model(platform)
         self.dynamics = continuous_dynamics(self.sym, platform, config)
         self.layout = StateLayout(self.dynamics.size1_in(0), controller.nx, controller.params.size)
@@ -196,6 +204,8 @@ class ClosedLoop:
             Noise stream of each trajectory (e.g. all 0: every trajectory sees the same noise,
             as the individuals of a GA population should).
         """
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise InputError(f"seed must be an integer >= 0 (the sensor-noise seed), got {seed!r}")
         ctrl, lay, n, T = self.controller, self.layout, reference.n_trajectories, reference.n_samples
         check_memory(self.rollout_bytes(n, T), f"a rollout of {n} trajectories x {T} samples")
         p = np.broadcast_to(_finite("controller parameters", ctrl.params if params is None else params),

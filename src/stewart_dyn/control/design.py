@@ -217,9 +217,8 @@ class Gains:
 
     def save(self, path: str | Path) -> Path:
         """Write the gains as TOML; returns the path."""
-        path = Path(path)
-        path.write_text(tomli_w.dumps(self.to_dict()))
-        return path
+        from ..atomic import atomic_write_text
+        return atomic_write_text(Path(path), tomli_w.dumps(self.to_dict()))
 
     @classmethod
     def load(cls, path: str | Path) -> "Gains":
@@ -227,7 +226,7 @@ class Gains:
         path = Path(path)
         try:
             data = tomllib.loads(path.read_text())
-        except (OSError, tomllib.TOMLDecodeError) as exc:
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
             raise ConfigurationError(f"cannot read gains file '{path}': {exc}") from None
         return cls.from_dict(data, where=str(path))
 

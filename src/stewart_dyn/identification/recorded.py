@@ -94,20 +94,31 @@ def _parse_rows(path: Path) -> tuple[dict[str, str], list[str], list[tuple[int, 
     metadata: dict[str, str] = {}
     header: list[str] | None = None
     rows: list[tuple[int, list[str]]] = []
-    with path.open(newline="", encoding="utf-8") as fh:
-        for lineno, row in enumerate(csv.reader(fh), start=1):
-            if not row or not "".join(row).strip():
-                continue
-            if row[0].lstrip().startswith("#"):
-                text = ",".join(row).lstrip()[1:]
-                if "=" in text:
-                    key, value = text.split("=", 1)
-                    metadata[key.strip()] = value.strip()
-                continue
-            if header is None:
-                header = [c.strip() for c in row]
-            else:
-                rows.append((lineno, row))
+    lineno = 0
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            for lineno, row in enumerate(csv.reader(fh), start=1):
+                if not row or not "".join(row).strip():
+                    continue
+                if row[0].lstrip().startswith("#"):
+                    text = ",".join(row).lstrip()[1:]
+                    if "=" in text:
+                        key, value = text.split("=", 1)
+                        metadata[key.strip()] = value.strip()
+                    continue
+                if header is None:
+                    header = [c.strip() for c in row]
+                else:
+                    rows.append((lineno, row))
+    except UnicodeDecodeError as exc:
+        raise ConfigurationError(f"{path}: not a UTF-8 text CSV file (byte {exc.start} is "
+                                 f"{exc.object[exc.start:exc.start + 1]!r}): a binary or "
+                                 "garbled file?") from None
+    except csv.Error as exc:
+        raise ConfigurationError(f"{path}:{lineno + 1}: not a readable CSV line ({exc}): a "
+                                 "binary or garbled file?") from None
+    except OSError as exc:
+        raise ConfigurationError(f"{path}: cannot be read: {exc.strerror or exc}") from None
     if header is None:
         raise ConfigurationError(f"{path}: no header line (expected columns "
                                  f"{', '.join(REQUIRED_COLUMNS)})")

@@ -31,6 +31,7 @@ keys and (unless ``allow_flagged``) flagged entries, naming the file and the fie
 from __future__ import annotations
 
 import csv
+import io
 import math
 import tomllib
 from dataclasses import dataclass, fields
@@ -39,6 +40,7 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
+from ..atomic import atomic_write_text
 from ..exceptions import ConfigurationError
 from ..nominal import DIRECTIONS, N_LEGS, NominalModel
 from .fit import FitOptions
@@ -180,8 +182,7 @@ def write_identification_toml(content: dict, path: str | Path) -> Path:
     """Write ``content`` (e.g. :meth:`PlatformIdentification.to_toml_dict`) as TOML."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(tomli_w.dumps(content), encoding="utf-8")
-    return path
+    return atomic_write_text(path, tomli_w.dumps(content))
 
 
 def _rows(pid, reference) -> list[dict]:
@@ -213,12 +214,13 @@ def write_tables(pid, out_dir: str | Path,
     out = Path(out_dir)
     rows = _rows(pid, reference)
     csv_path = out / "table1.csv"
-    with csv_path.open("w", newline="", encoding="utf-8") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v)
-                             for k, v in row.items()})
+    buf = io.StringIO(newline="")
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v)
+                         for k, v in row.items()})
+    atomic_write_text(csv_path, buf.getvalue())
     lines = [f"Estimation results, {pid.system} (cf. the paper's Table 1)", "",
              "| Cylinder No. | Direction | omega_n (rad/s), zeta | M_TL (kg), C_TL (N s/m) "
              "| fit |", "|---|---|---|---|---|"]
@@ -228,7 +230,7 @@ def write_tables(pid, out_dir: str | Path,
                      f"{row['zeta']:.3f} | {row['m_tl_kg']:.1f}, {row['c_tl_n_s_m']:.1f} | "
                      f"{verdict} |")
     md_path = out / "table1.md"
-    md_path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    atomic_write_text(md_path, "\n".join(lines) + "\n")
     files = {"table_csv": csv_path, "table_md": md_path}
     if reference is not None:
         lines = ["Identified vs reference (error in %)", "",
@@ -240,5 +242,5 @@ def write_tables(pid, out_dir: str | Path,
                                   ("m_tl", "m_tl_kg"), ("c_tl", "c_tl_n_s_m"))]
             lines.append(f"| {row['leg']} | {row['direction']} | " + " | ".join(cells) + " |")
         files["comparison"] = out / "comparison.md"
-        files["comparison"].write_text("\n".join(lines) + "\n", encoding="utf-8")
+        atomic_write_text(files["comparison"], "\n".join(lines) + "\n")
     return files

@@ -112,9 +112,8 @@ class TuningResult:
         data = {"best": {**self.best, "fitness": self.best_fitness,
                          "sliding_error": self.best_sliding_error},
                 "tuning": self.settings.to_dict(), "history": [asdict(r) for r in self.history]}
-        path = Path(path)
-        path.write_text(tomli_w.dumps(data), encoding="utf-8")
-        return path
+        from ..atomic import atomic_write_text
+        return atomic_write_text(Path(path), tomli_w.dumps(data))
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "TuningResult":

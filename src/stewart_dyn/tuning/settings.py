@@ -256,6 +256,5 @@ class TuningSettings:
 
     def to_toml(self, path: str | Path) -> Path:
         """Write ``[tuning]`` to ``path``; returns the path."""
-        path = Path(path)
-        path.write_text(tomli_w.dumps({"tuning": self.to_dict()}), encoding="utf-8")
-        return path
+        from ..atomic import atomic_write_text
+        return atomic_write_text(Path(path), tomli_w.dumps({"tuning": self.to_dict()}))

@@ -21,6 +21,7 @@ import io
 import sys
 import time
 import webbrowser
+import zipfile
 from pathlib import Path
 
 import meshcat
@@ -69,15 +70,29 @@ def load_poses(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     path = Path(path)
     if not path.is_file():
         raise InputError(f"pose file not found: {path}")
+    try:
+        t, q = _read_pose_arrays(path)
+    except (ValueError, IndexError, UnicodeDecodeError, OSError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+        raise InputError(f"cannot read pose file {path}: {type(exc).__name__}: {exc}") from None
+    try:
+        return as_pose_trajectory(t, q)
+    except InputError as exc:
+        raise InputError(f"{path}: {exc}") from exc
+
+
+def _read_pose_arrays(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, q)`` arrays of a pose file, unchecked (:func:`load_poses` checks them)."""
     suffix = path.suffix.lower()
     if suffix == ".npz":
-        with np.load(path) as f:
+        with np.load(path, allow_pickle=False) as f:
             key = next((k for k in ("q", "poses", "x") if k in f.files), None)
             if "t" not in f.files or key is None:
                 raise InputError(f"{path}: needs an array 't' and one of 'q', 'poses', 'x'; "
                                  f"has {sorted(f.files)}")
             t, q = f["t"], f[key]
         if key == "x":
+            if q.ndim not in (2, 3):
+                raise InputError(f"{path}: array 'x' must be (T, nx) or (N, T, nx), got shape {q.shape}")
             q = q[0] if q.ndim == 3 else q
             q = q[..., :6]
     elif suffix == ".csv":
@@ -89,10 +104,7 @@ def load_poses(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
         t, q = data[:, 0], data[:, 1:]
     else:
         raise InputError(f"{path}: pose files are .npz or .csv, not '{path.suffix}'")
-    try:
-        return as_pose_trajectory(t, q)
-    except InputError as exc:
-        raise InputError(f"{path}: {exc}") from exc
+    return t, q
 
 
 def view(platform: Platform, poses: np.ndarray | None = None, t: np.ndarray | None = None,
