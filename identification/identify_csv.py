@@ -63,17 +63,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def cli(argv: list[str] | None = None) -> int:
-    """:func:`main` for the command line: a library error (or a file that cannot be read
-    or written) is one line ``identify_csv.py: error: ...`` on stderr and exit code 2."""
-    from stewart_dyn.exceptions import StewartDynError
-    try:
-        code = main(argv)
-    except (StewartDynError, OSError) as exc:
-        text = (f"{exc.strerror}: {exc.filename}" if isinstance(exc, OSError) and exc.strerror
-                and exc.filename else str(exc))
-        print(f"identify_csv.py: error: {text}", file=sys.stderr)
-        return 2
-    return code if isinstance(code, int) else 0
+    """:func:`main` for the command line (:func:`stewart_dyn.cli.run_script`)."""
+    from stewart_dyn.cli import run_script
+    return run_script(main, "identify_csv.py", argv)
 
 
 if __name__ == "__main__":

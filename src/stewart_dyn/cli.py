@@ -13,6 +13,7 @@ import argparse
 import sys
 import zipfile
 from pathlib import Path
+from typing import Callable
 
 from .exceptions import InputError, StewartDynError
 
@@ -184,6 +185,18 @@ def _error_text(exc: Exception) -> str:
     if isinstance(exc, OSError) and exc.strerror and exc.filename:
         return f"{exc.strerror}: {exc.filename}"
     return str(exc)
+
+
+def run_script(main_fn: Callable[[list[str] | None], int | None], prog: str,
+               argv: list[str] | None = None) -> int:
+    """``main_fn(argv)`` for a command-line script: a library error (or a file that cannot
+    be read or written) is one line ``prog: error: ...`` on stderr and exit code 2."""
+    try:
+        code = main_fn(argv)
+    except (StewartDynError, OSError) as exc:
+        print(f"{prog}: error: {_error_text(exc)}", file=sys.stderr)
+        return 2
+    return code if isinstance(code, int) else 0
 
 
 def main(argv: list[str] | None = None) -> int:
