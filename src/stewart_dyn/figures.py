@@ -87,7 +87,7 @@ def fig8_compensation(ev: PlantEvaluation, out: Path) -> Path:
     for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    fig.suptitle(f"Fig. 8: with (beta = 1) and without (beta = 0) perturbation compensation, "
+    fig.suptitle(f"Fig. 8: with (beta = 1) and without (beta = 0) perturbation compensation,\n"
                  f"{ev.plant} plant{_protocol(res)}", fontsize=10)
     return save(fig, out, f"fig8_{ev.plant}_compensation")
 
