@@ -342,3 +342,19 @@ def test_toml_missing_table_and_broken_file(tmp_path) -> None:
     path.write_text("[hydraulics\nstroke = 0.5\n")
     with pytest.raises(ConfigurationError, match="invalid TOML"):
         ServoHydraulicCylinder.from_toml(path)
+
+
+def test_equilibria_of_many_loads_agree_with_the_bracketed_search(monkeypatch) -> None:
+    """equilibrium_state solves all loads at once by Newton's method; the per-load bracketed
+    search (its fallback, forced here) gives the same states."""
+    from stewart_dyn.hydraulics import operating
+    p = ServoHydraulicCylinder()
+    loads = np.linspace(-34e3, 54e3, 23)
+    at_once = equilibrium_state(p, loads)
+    _, solved = operating._newton_equilibria(p, loads, at_once[[0, 2, 3], 0])
+    assert solved.all()
+    monkeypatch.setattr(operating, "_newton_equilibria",
+                        lambda params, targets, start: (np.zeros((3, len(targets))), np.zeros(len(targets), bool)))
+    one_by_one = equilibrium_state(p, loads)
+    np.testing.assert_allclose(at_once[0], one_by_one[0], rtol=0, atol=1e-13)
+    np.testing.assert_allclose(at_once[2:], one_by_one[2:], rtol=1e-12)

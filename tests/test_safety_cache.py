@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from stewart_dyn import compiled
-from stewart_dyn.compiled import compile_function, file_sha256, function_key, hash_path
+from stewart_dyn.compiled import compile_function, file_sha256, hash_path, library_stem
 from stewart_dyn.exceptions import CacheWarning, ConfigurationError
 
 pytestmark = pytest.mark.skipif(shutil.which(os.environ.get("CC", "gcc")) is None
@@ -61,7 +61,7 @@ def loads(monkeypatch) -> list[Path]:
 
 
 def library(cache: Path, fn: ca.Function) -> Path:
-    return cache / f"{fn.name()}_{function_key(fn)}.so"
+    return cache / f"{library_stem(fn)}.so"
 
 
 def test_build_stores_the_sha256_and_later_calls_load_without_rebuilding(cache, loads):

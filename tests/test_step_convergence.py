@@ -12,7 +12,8 @@ period (stewart_dyn.hydraulics.direction).
   probability that grows with the error, and a moved decision moves the legs by mm. One
   RK4 step per 10 ms period passes the Fig. 6 test (1.3 um) but moved the decisions of 12
   of 35 GA designs (benchmarks/step_decisions.py);
-* experiment plant: default step vs 1/4 of it (the sensor's 1 um quantization makes the
+* experiment plant: default step (multirate, stewart_dyn.multirate) vs the single-rate
+  plant at 1/4 of it (the sensor's 1 um quantization makes the
   closed loop's difference floor near 1 um: a leg length that crosses a quantization
   level one step earlier changes one command).
 """
@@ -40,9 +41,9 @@ from stewart_dyn.tuning.settings import TuningSettings
 TOLERANCE = 10e-6      # m
 
 
-def fig6_lengths(platform, kind: str, divisors):
-    """Leg lengths (T, 6) (m) of the Fig. 6 SMCSPO run at ``plant_dt / d`` for each ``d``,
-    and the tracking metrics of the first."""
+def fig6_lengths(platform, kind: str, divisors, **changes):
+    """Leg lengths (T, 6) (m) of the Fig. 6 SMCSPO run at ``plant_dt / d`` for each ``d``
+    (after the first, with the plant ``changes``), and the tracking metrics of the first."""
     scenario = load_scenario()
     base = PlantConfig.for_evaluation(kind, scenario.plant.delay_samples)
     cylinder = (base.cylinder if kind == "simulation"
@@ -51,8 +52,8 @@ def fig6_lengths(platform, kind: str, divisors):
     ref = paper_roll_translation(platform, **{**scenario.reference.as_kwargs(), "hold": 1.0})
     gains = run_gains(RUNS["SMCSPO"], scenario.design, nominal, base.control_dt)
     lengths, metrics = [], []
-    for d in divisors:
-        config = dataclasses.replace(base, plant_dt=base.plant_dt / d)
+    for k, d in enumerate(divisors):
+        config = dataclasses.replace(base, plant_dt=base.plant_dt / d, **(changes if k else {}))
         res = ClosedLoop(platform, config, build_controller("smcspo", gains), block=1).run(ref, seed=1)
         assert res.status[0] == 0
         lengths.append(res.l[0])
@@ -95,5 +96,9 @@ def test_simulation_plant_default_step_keeps_a_ga_populations_decisions(platform
 
 
 def test_experiment_plant_default_step_matches_a_finer_reference(platform):
-    _, (coarse, fine), _ = fig6_lengths(platform, "experiment", (1, 4))
+    """The default multirate step (multibody terms held over 1 ms, RK4 at 0.25 ms) against
+    the single-rate plant at 1/16 ms (measured 0.51 um; the single-rate plant at its
+    0.25 ms step: 0.66 um)."""
+    base, (coarse, fine), _ = fig6_lengths(platform, "experiment", (1, 4), multibody_dt=None)
+    assert base.multibody_dt == 1e-3
     assert np.abs(coarse - fine).max() <= TOLERANCE

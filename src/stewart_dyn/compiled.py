@@ -40,6 +40,7 @@ import numpy as np
 
 from .atomic import atomic_write_text
 from .exceptions import CacheWarning, ConfigurationError, SimulationError
+from .lanemath import SCALAR_MATH, scalar_source
 from .simd import VERSION as SIMD_VERSION, lane_source
 
 #: -O3 -march=native: 1.4x faster rollouts than -O2 (benchmarks/plant_speed.py); the
@@ -175,7 +176,9 @@ def _build(fn: ca.Function, compiler: str, lib: Path, lanes: int = 1) -> None:
         gen.add(fn)
         gen.generate(f"{tmp}/")
         lang = []
-        if lanes > 1:
+        if lanes == 1:
+            src.write_text(scalar_source(src.read_text()))
+        else:
             src = src.with_suffix(".cpp")
             src.write_text(lane_source(src.with_suffix(".c").read_text(), lanes))
             compiler, lang = shutil.which(os.environ.get("CXX", "g++")) or compiler, ["-x", "c++"]
@@ -194,6 +197,16 @@ def _build(fn: ca.Function, compiler: str, lib: Path, lanes: int = 1) -> None:
     atomic_write_text(hash_path(lib), f"{digest}  {lib.name}\n", encoding="ascii")
 
 
+def library_stem(fn: ca.Function, extra_key: str = "", lanes: int = 1) -> str:
+    """The cache name (without suffix) of ``fn``'s library: its name, ``x{lanes}`` for a
+    SIMD build, and the key of the function, the flags and the math prelude of the build
+    (:mod:`stewart_dyn.lanemath`, :mod:`stewart_dyn.simd`)."""
+    build = (f"|lanes {lanes}|simd {SIMD_VERSION}|{lane_source('', lanes)}" if lanes > 1
+             else f"|scalar math|{SCALAR_MATH}")
+    key = function_key(fn, extra_key + build)
+    return f"{fn.name()}_{key}" if lanes == 1 else f"{fn.name()}_x{lanes}_{key}"
+
+
 def compiled_library(fn: ca.Function, extra_key: str = "", verbose: bool = False,
                      lanes: int = 1) -> Path:
     """The path of a shared library of ``fn``, built or taken from the cache; ``lanes`` > 1:
@@ -210,9 +223,7 @@ def compiled_library(fn: ca.Function, extra_key: str = "", verbose: bool = False
         raise SimulationError("no C compiler found (set CC or install gcc) to compile "
                               f"'{fn.name()}'")
     folder = cache_dir()
-    simd = f"|lanes {lanes}|simd {SIMD_VERSION}|{lane_source('', lanes)}" if lanes > 1 else ""
-    key = function_key(fn, extra_key + simd)
-    stem = f"{fn.name()}_{key}" if lanes == 1 else f"{fn.name()}_x{lanes}_{key}"
+    stem = library_stem(fn, extra_key, lanes)
     lib = folder / f"{stem}.so"
     if _defect(lib) is not None:
         with _file_lock(folder / f"{stem}.lock"):

@@ -128,7 +128,10 @@ class ValveCylinders:
         return z
 
     def initial_states(self, leg_rates: np.ndarray, hold_forces: np.ndarray) -> np.ndarray:
-        return np.stack([equilibrium_state(self.hydraulics, f).T.reshape(-1) for f in hold_forces])
+        # one equilibrium per distinct force (a root search each; an unloaded start has one)
+        forces, index = np.unique(np.asarray(hold_forces, dtype=float), return_inverse=True)
+        states = equilibrium_state(self.hydraulics, forces).T          # (distinct, 4)
+        return states[index.reshape(np.shape(hold_forces))].reshape(len(hold_forces), -1)
 
     def hold_command(self, hold_forces: np.ndarray) -> np.ndarray:
         return self.hydraulics.command_max * equilibrium_state(self.hydraulics, hold_forces)[0]

@@ -66,3 +66,20 @@ def rk_step(f: ca.Function, dt: float, steps: int = 1, method: str = "rk4") -> c
         for _ in range(steps - 1):
             x_next = single(x_next, u)
     return ca.Function(f"{method}_step_{steps}", [x, u], [x_next, force], ["x", "u"], ["x_next", "U_P"])
+
+
+def held_step(slow: ca.Function, fast: ca.Function, dt: float, substeps: int, steps: int,
+              method: str = "rk4") -> ca.Function:
+    r"""``steps`` multirate steps: ``(x, u) -> (x_next, U_P)`` over ``steps * substeps * dt`` (s).
+
+    Each step evaluates the slow terms once, :math:`w = \mathrm{slow}(x)`, and holds them
+    with the input over ``substeps`` steps of ``method`` (size ``dt``) of
+    :math:`\dot x = \mathrm{fast}(x, [u; w])` (:mod:`stewart_dyn.multirate`). ``U_P`` is
+    ``fast``'s second output at the initial state.
+    """
+    x, u = ca.MX.sym("x", fast.size1_in(0)), ca.MX.sym("u", fast.size1_in(1) - slow.size1_out(0))
+    inner = rk_step(fast, dt, substeps, method)
+    x_next, force = inner(x, ca.vertcat(u, slow(x)))
+    for _ in range(steps - 1):
+        x_next = inner(x_next, ca.vertcat(u, slow(x_next)))[0]
+    return ca.Function(f"held_{method}_{steps}x{substeps}", [x, u], [x_next, force], ["x", "u"], ["x_next", "U_P"])

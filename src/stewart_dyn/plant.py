@@ -32,7 +32,7 @@ import numpy as np
 
 from .defaults import FACTORY, defaults
 from .exceptions import ConfigurationError
-from .integrators import PLANT_METHOD, rk_step
+from .integrators import PLANT_METHOD, held_step, rk_step
 from .cylinders import CylinderModel, NominalCylinders, ValveCylinders
 from .hydraulics import NominalCylinder, ServoHydraulicCylinder
 from .hydraulics.valves import ValveName, valve_preset
@@ -42,6 +42,9 @@ from .status import ROLLOUT_STATUSES, status_texts
 if TYPE_CHECKING:
     from .robustness.spread import PlantSpread
 
+#: The experiment plant's multirate step (s): multibody terms held over 1 ms while the
+#: hydraulics advance by RK4 at 0.25 ms (:mod:`stewart_dyn.multirate`).
+MULTIBODY_DT = 1.0e-3
 #: Status codes of a trajectory in a rollout (:class:`~stewart_dyn.status.Status`) -> text.
 STATUS = status_texts(ROLLOUT_STATUSES)
 #: A state entry beyond this magnitude counts as diverged (the factory value of
@@ -101,6 +104,11 @@ class PlantConfig:
         plant's Eq. 23 force is algebraic in the command, so it always starts as the
         controller's first command makes it; the evaluation protocol starts both plants
         unloaded (``False``) and holds at home before the motion.
+    multibody_dt : float or None
+        Experiment plant: the multirate step (s) over which the multibody terms are held
+        while the cylinders advance at ``plant_dt`` (:mod:`stewart_dyn.multirate`); a
+        multiple of ``plant_dt`` that divides ``control_dt``. ``None``: every Runge-Kutta
+        stage evaluates the whole model (single rate, the reference).
     spread : PlantSpread or None
         Experiment plant: ``None`` (default) is the nominal plant, unchanged; a
         :class:`~stewart_dyn.robustness.PlantSpread` makes the drawn parameters runtime
@@ -117,6 +125,7 @@ class PlantConfig:
     hydraulics: ServoHydraulicCylinder = field(default_factory=ServoHydraulicCylinder)
     stroke_margin: float = 0.0
     loaded_start: bool = True
+    multibody_dt: float | None = None
     spread: PlantSpread | None = None
 
     def __post_init__(self) -> None:
@@ -129,6 +138,17 @@ class PlantConfig:
         if not (self.plant_dt > 0 and self.control_dt > 0) or abs(ratio - round(ratio)) > 1e-9:
             raise ConfigurationError(f"plant_dt ({self.plant_dt} s) must be > 0 and divide "
                                      f"control_dt ({self.control_dt} s)")
+        if self.multibody_dt is not None:
+            self._check_multibody_dt(self.multibody_dt)
+
+    def _check_multibody_dt(self, dt: float) -> None:
+        if self.kind != "experiment":
+            raise ConfigurationError(f"PlantConfig.multibody_dt applies to the experiment plant's valve-driven "
+                                     f"cylinders, got {dt} s on the '{self.kind}' plant (use None)")
+        inner, outer = dt / self.plant_dt, self.control_dt / dt
+        if not dt > 0 or abs(inner - round(inner)) > 1e-9 or abs(outer - round(outer)) > 1e-9:
+            raise ConfigurationError(f"PlantConfig.multibody_dt ({dt} s) must be a multiple of plant_dt "
+                                     f"({self.plant_dt} s) that divides control_dt ({self.control_dt} s)")
 
     @property
     def substeps(self) -> int:
@@ -161,6 +181,7 @@ class PlantConfig:
         at full valve opening (:func:`stewart_dyn.hydraulics.stiffness_hint`): there it
         stays bounded but overshoots; use ``plant_dt=1e-4`` for end-stop studies."""
         kw.setdefault("plant_dt", 2.5e-4)
+        kw.setdefault("multibody_dt", MULTIBODY_DT)
         kw.setdefault("sensor", SensorModel(resolution=1e-6, noise_std=2e-5, delay_samples=1))
         kw.setdefault("stroke_margin", 0.02)
         if "hydraulics" not in kw:
@@ -273,6 +294,19 @@ def latch_directions(sym, config: PlantConfig, x):
     return ca.vertcat(x[:12], model.latch(x[12:12 + nz], ld), x[12 + nz:])
 
 
+def plant_step(sym, plat, config: PlantConfig, f: ca.Function) -> ca.Function:
+    """``(x, u) -> (x_next, U_P)`` over one controller period: ``config.substeps`` steps of
+    the plant's Runge-Kutta method on ``f`` (:func:`continuous_dynamics`), or, with
+    ``config.multibody_dt``, the multirate step of :mod:`stewart_dyn.multirate`."""
+    method = PLANT_METHOD[config.kind]
+    if config.multibody_dt is None:
+        return rk_step(f, config.plant_dt, config.substeps, method)
+    from .multirate import held_dynamics, held_multibody_terms
+    inner = int(round(config.multibody_dt / config.plant_dt))
+    return held_step(held_multibody_terms(sym, plat, config, config.multibody_dt), held_dynamics(config),
+                     config.plant_dt, inner, config.substeps // inner, method)
+
+
 def rk4_step(f: ca.Function, dt: float, steps: int = 1) -> ca.Function:
     r"""``steps`` classical Runge-Kutta steps of ``f`` over ``steps * dt`` with the input held.
 
@@ -370,7 +404,7 @@ def control_period(sym, plat, config: PlantConfig, controller, f: ca.Function) -
     y = y_prev if config.sensor.delay_samples else y_now
     xc_next, u, diag = controller.step(xc, y, rw[:REFERENCE_WIDTH], s[sl["p"]])
     x = latch_directions(sym, config, x)
-    x_next, force = rk_step(f, config.plant_dt, config.substeps, PLANT_METHOD[config.kind])(x, u)
+    x_next, force = plant_step(sym, plat, config, f)(x, u)
     l_next = sym["ik"](x_next[:6])
     finite = ca.mmax(ca.fabs(ca.vertcat(x_next, xc_next))) < defaults["plant.divergence_bound"]
     lo, hi = plat.stroke[:, 0] - config.stroke_margin, plat.stroke[:, 1] + config.stroke_margin

@@ -17,8 +17,9 @@ Anything else does not compile, and the caller falls back to scalar code
 (:func:`stewart_dyn.compiled.compile_native`). Memory layout: an entry of an input,
 output or work vector is W consecutive doubles (entry-major, lane-minor), i.e. the
 numpy array of shape ``(..., entries, W)``. Each lane computes exactly the scalar
-operations of the scalar code (IEEE double, the same order; ``fmin``/``fmax`` with C99's
-NaN rule, the other functions lane by lane from the same libm), and both libraries are
+operations of the scalar code (IEEE double, the same order; ``fmin``, ``fmax``, ``exp``,
+``expm1`` and ``tanh`` the whole-vector code of :mod:`stewart_dyn.lanemath`, which the scalar
+library uses too, the other functions lane by lane from the same libm), and both libraries are
 built without fused multiply-adds (:data:`stewart_dyn.compiled.CFLAGS`), so a lane
 reproduces the scalar library's result bit for bit (``tests/test_simd.py``).
 
@@ -31,8 +32,10 @@ from __future__ import annotations
 
 import re
 
+from . import lanemath
+
 #: Version of the transformation (part of the compile-cache key with the prelude's text).
-VERSION = 2
+VERSION = 3
 #: Lanes per vector by instruction set (doubles per register).
 LANES = {"avx512f": 8, "avx2": 4}
 
@@ -77,9 +80,7 @@ template <class C, class A, class B>
 static inline auto casadi_sel(const C& c, const A& a, const B& b) -> decltype(c ? a : b) {
   return c ? a : b;
 }
-/* fmax/fmin with C99's NaN rule (a NaN argument loses), fabs: whole-vector operations */
-static inline V fmax(V a, V b) { return mk((a.v > b.v) | (b.v != b.v) ? a.v : b.v); }
-static inline V fmin(V a, V b) { return mk((a.v < b.v) | (b.v != b.v) ? a.v : b.v); }
+/* fabs: a whole-vector operation (fmax, fmin, exp, expm1, tanh: stewart_dyn.lanemath) */
 static inline V fabs(V a) { return mk((casadi_vec)((casadi_mask)a.v & (casadi_mask{} + 0x7fffffffffffffffLL))); }
 #define LANEWISE1(f) static inline V f(V a) { V r; \
   for (int l = 0; l < LANES; ++l) r.v[l] = ::f(a.v[l]); return r; }
@@ -145,7 +146,8 @@ def lane_source(code: str, lanes: int) -> str:
     """The C++ text computing ``lanes`` trajectories per scalar of the generated ``code``."""
     if lanes not in LANES.values():
         raise ValueError(f"lanes must be one of {sorted(LANES.values())}, got {lanes}")
-    maths = "\n".join([f"LANEWISE1({f})" for f in MATH_1] + [f"LANEWISE2({f})" for f in MATH_2])
+    maths = "\n".join([f"LANEWISE1({f})" for f in MATH_1 if f not in lanemath.FUNCTIONS]
+                      + [f"LANEWISE2({f})" for f in MATH_2] + [lanemath.VECTOR_MATH])
     # C99's fmin/fmax/fabs paths of CasADi's helpers (C++ leaves __STDC_VERSION__ undefined)
     body = rewrite_ternaries(_TERNARY_FREE.sub("#if 0", code))
     return (f"#define LANES {lanes}\n{PRELUDE}\n{maths}\n#define casadi_real V\n{body}")

@@ -99,18 +99,48 @@ def equilibrium_state(params: ServoHydraulicCylinder, load_force: float | np.nda
         return p_a * params.piston_area - p_b * params.annulus_area
 
     f_min, f_max = pressure_force(-1.0), pressure_force(1.0)
-    out = np.zeros((4, loads.size))
-    for j, load in enumerate(loads):
+    targets = loads + float(end_stop_force(params, x_rel, 0.0))
+    for j, (load, target) in enumerate(zip(loads, targets)):
         _check_load(params, load, f"load_force[{j}]")
-        target = load + float(end_stop_force(params, x_rel, 0.0))
         if not f_min < target < f_max:
             raise ConfigurationError(
                 f"load_force[{j}] = {load} N needs a pressure force of {target:.6g} N, beyond "
                 f"full spool opening; allowed range ({f_min:.6g}, {f_max:.6g}) N")
+    out = np.zeros((4, loads.size))
+    xv_0 = brentq(lambda s: pressure_force(s) - float(np.median(targets)), -1.0, 1.0, xtol=1e-14, rtol=1e-14)
+    out[[0, 2, 3]], solved = _newton_equilibria(params, targets, np.r_[xv_0, rest_pressures(xv_0)])
+    for k in np.flatnonzero(~solved):
         # The pressure force grows monotonically with the spool opening: bracket and solve.
-        xv = brentq(lambda s, target=target: pressure_force(s) - target, -1.0, 1.0, xtol=1e-14, rtol=1e-14)
-        out[:, j] = (xv, 0.0, *rest_pressures(xv))
+        xv = brentq(lambda s, target=targets[k]: pressure_force(s) - target, -1.0, 1.0, xtol=1e-14, rtol=1e-14)
+        out[:, k] = (xv, 0.0, *rest_pressures(xv))
     return out[:, 0] if np.ndim(load_force) == 0 else out
+
+
+def _newton_equilibria(params: ServoHydraulicCylinder, targets: np.ndarray,
+                       start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    r"""``([x_v; p_A; p_B] (3, n), converged (n,))``: Newton's method on the rest balances
+    :math:`Q_A = Q_B = 0`, :math:`p_A A_A - p_B A_B = F` for all ``targets`` :math:`F` (N)
+    at once, from the equilibrium ``start`` of one of them (forward-difference Jacobian);
+    converged where the scaled residual falls below 1e-12 with the spool in [-1, 1] and
+    the pressures in [p_t, p_s] (the others are left to the bracketed search)."""
+    ps, n = params.supply_pressure, len(targets)
+    q_scale, f_scale = params.orifice_coefficient * math.sqrt(ps), params.piston_area * ps
+
+    def residual(z: np.ndarray) -> np.ndarray:
+        q_a, q_b = valve_flows(params, z[0], z[1] * ps, z[2] * ps)
+        force = z[1] * ps * params.piston_area - z[2] * ps * params.annulus_area
+        return np.stack([q_a / q_scale, q_b / q_scale, (force - targets) / f_scale])
+
+    z = np.repeat((np.asarray(start, dtype=float) / [1.0, ps, ps])[:, None], n, axis=1)
+    r = residual(z)
+    for _ in range(30):
+        if np.max(np.abs(r)) < 1e-13:
+            break
+        jac = np.stack([(residual(z + 1e-7 * e[:, None]) - r) / 1e-7 for e in np.eye(3)], axis=-1)
+        z = z - np.linalg.solve(np.moveaxis(jac, 1, 0), np.moveaxis(r, 1, 0)[..., None])[..., 0].T
+        r = residual(z)
+    inside = (np.abs(z[0]) <= 1.0) & (z[1:] * ps >= params.tank_pressure).all(0) & (z[1:] <= 1.0).all(0)
+    return z * np.array([1.0, ps, ps])[:, None], inside & (np.max(np.abs(r), axis=0) < 1e-12)
 
 
 class SteadyMotion(NamedTuple):

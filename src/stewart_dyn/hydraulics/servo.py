@@ -105,16 +105,31 @@ def valve_flows(params: ServoHydraulicCylinder, xv: Any, p_a: Any, p_b: Any) -> 
     p = params
     x = ops.clip(xv, -1.0, 1.0)
     x_pos, x_neg = ops.fmax(x, 0.0), ops.fmax(-x, 0.0)
+    ps, pt = p.supply_pressure, p.tank_pressure
+    shape_a, shape_b = open_land_shapes(ops, x, p_a, p_b, ps, pt, p.laminar_pressure)
 
-    def land(opening: Any, dp: Any) -> Any:
-        shape = dp / ops.sqrt(ops.sqrt(dp * dp + p.laminar_pressure**2))
+    def land(opening: Any, shape: Any, dp: Any) -> Any:
         return p.orifice_coefficient * opening * shape + p.valve_leakage * dp
 
-    ps, pt = p.supply_pressure, p.tank_pressure
     q_int = p.internal_leakage * (p_a - p_b)
-    q_a = land(x_pos, ps - p_a) - land(x_neg, p_a - pt) - q_int
-    q_b = land(x_neg, ps - p_b) - land(x_pos, p_b - pt) + q_int
+    q_a = land(x_pos, shape_a, ps - p_a) - land(x_neg, shape_a, p_a - pt) - q_int
+    q_b = land(x_neg, shape_b, ps - p_b) - land(x_pos, shape_b, p_b - pt) + q_int
     return q_a, q_b
+
+
+def open_land_shapes(ops: Any, opening: Any, p_a: Any, p_b: Any, supply: Any, tank: Any,
+                     laminar: Any) -> tuple[Any, Any]:
+    r"""The orifice shape :math:`\Delta p/(\Delta p^2 + \Delta p_{lam}^2)^{1/4}` of the land
+    of each chamber that the spool ``opening`` opens (P→A and B→T for ``opening >= 0``,
+    else A→T and P→B): one shape per chamber instead of one per land, since a closed
+    land's orifice term is zero times its shape (the flows are unchanged, bit for bit).
+    Pressures in Pa."""
+
+    def shape(dp: Any) -> Any:
+        return dp / ops.sqrt(ops.sqrt(dp * dp + laminar**2))
+
+    return (shape(ops.where_nonneg(opening, supply - p_a, p_a - tank)),
+            shape(ops.where_nonneg(opening, p_b - tank, supply - p_b)))
 
 
 def _bounded_rate(params: ServoHydraulicCylinder, ops: Any, pressure: Any, net_flow: Any,

@@ -50,7 +50,7 @@ import numpy as np
 
 from ..hydraulics import ServoHydraulicCylinder, end_stop_force, friction_force
 from ..hydraulics._ops import backend
-from ..hydraulics.servo import MIN_VOLUME_FRACTION, N_HYDRAULIC_STATES, _bounded_rate
+from ..hydraulics.servo import MIN_VOLUME_FRACTION, N_HYDRAULIC_STATES, _bounded_rate, open_land_shapes
 
 #: Per-leg parameter rows (six entries each): multipliers (-) of the nominal value,
 #: except ``null_bias`` and ``hysteresis`` (fractions of the full spool command) and
@@ -169,17 +169,18 @@ def spread_hydraulics(params: ServoHydraulicCylinder, state: Any, u: Any, x_rel:
     opening = ca.fmin(ca.fmax(xv, -1.0), 1.0)
     x_pos, x_neg = ca.fmax(opening, 0.0), ca.fmax(-opening, 0.0)
 
-    def land(a: Any, dp: Any) -> Any:
-        return p.orifice_coefficient * a * (dp / ca.sqrt(ca.sqrt(dp * dp + p.laminar_pressure**2))) \
-            + p.valve_leakage * dp
+    pt = p.tank_pressure
+    shape_a, shape_b = open_land_shapes(backend(xv), opening, p_a, p_b, ps, pt, p.laminar_pressure)
 
-    from_supply_a, from_supply_b = land(x_pos, ps - p_a), land(x_neg, ps - p_b)
+    def land(a: Any, shape: Any, dp: Any) -> Any:
+        return p.orifice_coefficient * a * shape + p.valve_leakage * dp
+
+    from_supply_a, from_supply_b = land(x_pos, shape_a, ps - p_a), land(x_neg, shape_b, ps - p_b)
     demand = ca.sum2(ca.fmax(from_supply_a, 0.0) + ca.fmax(from_supply_b, 0.0))
     phi = ca.fmin(1.0, par[parameter_index("pump_flow")] / ca.fmax(demand, 1e-12))
     q_int = p.internal_leakage * (p_a - p_b)
-    pt = p.tank_pressure
-    q_a = phi * from_supply_a - land(x_neg, p_a - pt) - q_int
-    q_b = phi * from_supply_b - land(x_pos, p_b - pt) + q_int
+    q_a = phi * from_supply_a - land(x_neg, shape_a, p_a - pt) - q_int
+    q_b = phi * from_supply_b - land(x_pos, shape_b, p_b - pt) + q_int
     stroke_half = 0.5 * p.stroke
     vol_a = ca.fmax(p.dead_volume_a + p.piston_area * (stroke_half + x), MIN_VOLUME_FRACTION * p.dead_volume_a)
     vol_b = ca.fmax(p.dead_volume_b + p.annulus_area * (stroke_half - x), MIN_VOLUME_FRACTION * p.dead_volume_b)
