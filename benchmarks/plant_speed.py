@@ -19,7 +19,9 @@ is microseconds of wall time per simulated millisecond per trajectory):
   5 ms, and one step per 10 ms controller period beside it), SIMD across trajectories
   (:mod:`stewart_dyn.simd`) and scalar; and, as the GA runs them,
   the simulation and experiment plants in closed loop with a 100 Hz leg PD controller
-  (``ClosedLoop.run``, 10 s references), SIMD and scalar.
+  (``ClosedLoop.run``, 10 s references, loaded start: the time includes everything a run
+  does, initial equilibria, noise, records), SIMD and scalar; the experiment plant at its
+  default multirate step (:mod:`stewart_dyn.multirate`) and single rate.
 
 Open-loop input: the leg forces that hold the platform at home plus per-leg sinusoids
 (20-60 N, 0.2-1 Hz, random phase), held over 10 ms (what a 100 Hz controller does).
@@ -37,8 +39,9 @@ Accuracy, each against a fine-step reference of the same model and input:
   :math:`l_j = \\lVert p + R b_j - a_j \\rVert`, every 10 ms; the figure is the maximum
   over samples, legs and trajectories;
 * closed loop (ours only; MuJoCo has no servo-hydraulics): leg lengths at the controller
-  instants at the default step against the same run at a finer step (simulation plant
-  0.1 ms, experiment plant a quarter of its step), same controller, references and noise;
+  instants at the default step against the same run at a finer step, single rate
+  (simulation plant 0.1 ms, experiment plant a quarter of its step), same controller,
+  references and noise;
   on the simulation plant also the runs whose Eq. 23 direction decisions moved
   (``benchmarks/step_decisions.py``).
 """
@@ -269,15 +272,16 @@ def max_dev(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def closed_loop_accuracy(plat, config: PlantConfig, fine_dt: float, ref, threads: int) -> str:
-    """Leg-length deviation (m) of ``config``'s step from ``fine_dt`` (s), and on
-    the simulation plant the runs whose Eq. 23 direction decisions moved (a switch at a
-    controller instant, :mod:`stewart_dyn.hydraulics.direction`)."""
-    runs = [closed_loop(plat, dataclasses.replace(config, plant_dt=dt), threads, LANES).run(ref, seed=0)
-            for dt in (config.plant_dt, fine_dt)]
+    """Leg-length deviation (m) of ``config``'s step from ``fine_dt`` (s) (single rate:
+    every stage evaluates the whole model), and on the simulation plant the runs whose
+    Eq. 23 direction decisions moved (a switch at a controller instant,
+    :mod:`stewart_dyn.hydraulics.direction`)."""
+    fine = dataclasses.replace(config, plant_dt=fine_dt, multibody_dt=None)
+    runs = [closed_loop(plat, cfg, threads, LANES).run(ref, seed=0) for cfg in (config, fine)]
     for res in runs:
         check_closed_loop(res)
     dev = np.abs(runs[0].l - runs[1].l).max(axis=(1, 2))
-    text = f"{dev.max():19.2e}   (vs {fine_dt * 1e3:g} ms)"
+    text = f"{dev.max():19.2e}   (vs {fine_dt * 1e3:g} ms, single rate)"
     if config.kind == "simulation":
         sigma = slice(12, 18)
         moved = (runs[0].x[..., sigma] != runs[1].x[..., sigma]).any(axis=(1, 2))
@@ -315,9 +319,10 @@ def main() -> None:
     opens = {(sim.plant_dt, lanes): OpenLoopPlant(plat, sim, sim.plant_dt, ns, th, lanes) for lanes in (LANES, 1)}
     opens[(one_step.plant_dt, LANES)] = OpenLoopPlant(plat, sim, one_step.plant_dt, ns, th, LANES)
     U = opens[(sim.plant_dt, 1)].inputs(forces)
-    loops = {(cfg.kind, cfg.plant_dt, lanes): closed_loop(plat, cfg, th, lanes)
-             for cfg in (sim, exp) for lanes in (LANES, 1)}
-    loops[(sim.kind, one_step.plant_dt, LANES)] = closed_loop(plat, one_step, th, LANES)
+    single_rate = dataclasses.replace(exp, multibody_dt=None)
+    loops = {(cfg.kind, cfg.plant_dt, cfg.multibody_dt, lanes): closed_loop(plat, cfg, th, lanes)
+             for cfg in (sim, exp, single_rate) for lanes in (LANES, 1)}
+    loops[(sim.kind, one_step.plant_dt, None, LANES)] = closed_loop(plat, one_step, th, LANES)
     ref = closed_loop_reference(plat, n, args.seconds)
 
     print(f"CPU: {cpu_model()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start")
@@ -336,18 +341,21 @@ def main() -> None:
           f"{opens[(sim.plant_dt, 1)].dynamics.n_instructions()} CasADi instructions per evaluation, "
           f"{PLANT_METHOD['simulation']} at {sim.plant_dt * 1e3:g} ms (PlantConfig.simulation(); also one "
           f"step per {sim.control_dt * 1e3:g} ms period, below); experiment "
-          f"plant (servo-hydraulics, {exp.n_cylinder_states} cylinder states): {PLANT_METHOD['experiment']} at "
-          f"{exp.plant_dt * 1e3:g} ms; compile/load {sum(o.compile_seconds for o in opens.values()):.1f} s "
+          f"plant (servo-hydraulics, {exp.n_cylinder_states} cylinder states): multibody terms held over "
+          f"{exp.multibody_dt * 1e3:g} ms (stewart_dyn.multirate), {PLANT_METHOD['experiment']} at "
+          f"{exp.plant_dt * 1e3:g} ms, and single rate beside it; compile/load "
+          f"{sum(o.compile_seconds for o in opens.values()):.1f} s "
           f"(open loop), {sum(lp.compile_seconds for lp in loops.values()):.1f} s (closed loop)")
 
     rows = {name: (lambda r=r, c=mj_ctrl[name]: r.run(c)) for name, r in mj_runs.items()}
-    def label(dt: float, lanes: int, kind: str = "simulation") -> str:
-        return f"{PLANT_METHOD[kind]} {dt * 1e3:g} ms, {f'SIMD x{lanes}' if lanes > 1 else 'scalar'}"
+    def label(dt: float, lanes: int, kind: str = "simulation", multibody_dt: float | None = None) -> str:
+        held = f"multibody held {multibody_dt * 1e3:g} ms + " if multibody_dt else ""
+        return f"{held}{PLANT_METHOD[kind]} {dt * 1e3:g} ms, {f'SIMD x{lanes}' if lanes > 1 else 'scalar'}"
 
     for (dt, lanes), o in opens.items():
         rows[f"ours: simulation plant, open loop, {label(dt, lanes)}"] = lambda o=o: o.run(U)
-    for (kind, dt, lanes), lp in loops.items():
-        rows[f"ours: {kind} plant, closed loop (PD), {label(dt, lanes, kind)}"] = \
+    for (kind, dt, held, lanes), lp in loops.items():
+        rows[f"ours: {kind} plant, closed loop (PD), {label(dt, lanes, kind, held)}"] = \
             lambda lp=lp: check_closed_loop(lp.run(ref))
     sim_ms = {k: (closed_ms if "closed loop" in k else open_ms) for k in rows}
     times = interleaved(rows, args.repeats)
@@ -368,8 +376,8 @@ def main() -> None:
         print(f"{'open loop, ours ' + label(dt, lanes):66s} {max_dev(o.leg_lengths(n_acc), l_ref):19.2e}")
     print(f"{'open loop, MuJoCo RK4 0.1 ms, tolerance 1e-12 (model difference)':66s} {max_dev(l_mj_ref, l_ref):19.2e}")
     ref_acc = closed_loop_reference(plat, n_acc, args.seconds)
-    for cfg, fine_dt in ((sim, 1e-4), (one_step, 1e-4), (exp, exp.plant_dt / 4)):
-        print(f"{f'closed loop, ours {cfg.kind}, {PLANT_METHOD[cfg.kind]} {cfg.plant_dt * 1e3:g} ms':66s} "
+    for cfg, fine_dt in ((sim, 1e-4), (one_step, 1e-4), (exp, exp.plant_dt / 4), (single_rate, exp.plant_dt / 4)):
+        print(f"{'closed loop, ours ' + cfg.kind + ', ' + label(cfg.plant_dt, LANES, cfg.kind, cfg.multibody_dt):66s} "
               f"{closed_loop_accuracy(plat, cfg, fine_dt, ref_acc, th)}")
     print(f"(open loop: first {n_acc} trajectories, {args.open_seconds:g} s, leg lengths every "
           f"{FORCE_DT * 1e3:g} ms from the platform pose, legs up to "

@@ -12,9 +12,12 @@ from stewart_dyn.symbolic import build_symbolic_model
 N_STATES = 1000
 
 
-@pytest.fixture(scope="module")
-def sym(platform):
-    return build_symbolic_model(platform)
+@pytest.fixture(scope="module", params=["closed_form", "chain"])
+def sym(platform, request):
+    """Both formulations of the mechanism (:mod:`stewart_dyn.leg_dynamics`, the chain)."""
+    model = build_symbolic_model(platform, formulation=request.param)
+    assert model.formulation == request.param
+    return model
 
 
 @pytest.fixture(scope="module")

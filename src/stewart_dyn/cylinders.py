@@ -23,6 +23,7 @@ import numpy as np
 from .hydraulics import (N_HYDRAULIC_STATES, NominalCylinder, ServoHydraulicCylinder, equilibrium_state,
                          hydraulic_derivatives, next_direction, nominal_force)
 from .hydraulics.direction import initial_direction
+from .symbolic import spd_solve
 
 LEGS = tuple(f"leg{j + 1}" for j in range(6))
 
@@ -88,7 +89,7 @@ class NominalCylinders:
         M, h, G, J, jd, ld = (mechanism[k] for k in ("M", "h", "G", "J", "jd", "ld"))
         cyl = self.cylinder
         force = nominal_force(cyl, u, ld, z)
-        qdd = ca.solve(M + cyl.m_a * J.T @ J, J.T @ (force - cyl.m_a * jd) - h - G)
+        qdd = spd_solve(M + cyl.m_a * J.T @ J, J.T @ (force - cyl.m_a * jd) - h - G)
         return qdd, ca.SX.zeros(6), force - cyl.m_a * (J @ qdd + jd)
 
     def latch(self, z: Any, ld: Any) -> Any:
@@ -122,7 +123,7 @@ class ValveCylinders:
     def accelerations(self, mechanism: dict[str, Any], z: Any, u: Any, l_rel: Any) -> tuple[Any, Any, Any]:
         M, h, G, J, ld = (mechanism[k] for k in ("M", "h", "G", "J", "ld"))
         zdot, force = hydraulic_derivatives(self.hydraulics, z, u, l_rel, ld)
-        return ca.solve(M, J.T @ force - h - G), zdot, force
+        return spd_solve(M, J.T @ force - h - G), zdot, force
 
     def latch(self, z: Any, ld: Any) -> Any:
         return z

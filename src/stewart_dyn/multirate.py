@@ -36,6 +36,7 @@ import casadi as ca
 import numpy as np
 
 from .hydraulics import hydraulic_derivatives
+from .symbolic import spd_solve
 
 #: Entries of the held multibody terms: P (36, column-major), b (6), J (36), l_0 (6)
 #: with :math:`l = l_0 + J q`.
@@ -70,7 +71,7 @@ def held_multibody_terms(sym, plat, config, dt: float) -> ca.Function:
     q_m = x_mid[:6]
     M, bias = _mass_terms(sym, plat, config, q_m, qd, x_mid)
     J = sym["jacobian"](q_m)
-    solved = ca.solve(M, ca.horzcat(J.T, bias))
+    solved = spd_solve(M, ca.horzcat(J.T, bias))
     l_0 = sym["ik"](q_m) - ca.DM(plat.mid_stroke_lengths) - J @ q_m
     w = ca.cse(ca.vertcat(ca.vec(solved[:, :6]), solved[:, 6], ca.vec(J), l_0))
     return ca.Function("held_multibody_terms", [x], [w], ["x"], ["w"])

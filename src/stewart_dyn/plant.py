@@ -38,6 +38,7 @@ from .hydraulics import NominalCylinder, ServoHydraulicCylinder
 from .hydraulics.valves import ValveName, valve_preset
 from .options import PLANT_KINDS, PlantKind
 from .status import ROLLOUT_STATUSES, status_texts
+from .symbolic import spd_solve
 
 if TYPE_CHECKING:
     from .robustness.spread import PlantSpread
@@ -277,7 +278,7 @@ def _spread_dynamics(sym, plat, config: PlantConfig) -> ca.Function:
     assert isinstance(first, int) and isinstance(last, int)      # plant parameters, not leg rows
     com = par[first:last + 1]
     dM, dh, dG = payload_function(np.array(plat.model.gravity.linear))(q, qd, mass, com)
-    qdd = ca.solve(M + dM, J.T @ (U_P + f_ext) - h - dh - G - dG)
+    qdd = spd_solve(M + dM, J.T @ (U_P + f_ext) - h - dh - G - dG)
     out = ca.cse(ca.vertcat(qd, qdd, zdot, parameter_derivative(), U_P))
     return ca.Function("plant_dynamics", [x, u], [out[:-6], out[-6:]], ["x", "u"], ["xdot", "U_P"])
 

@@ -22,15 +22,25 @@ the same mechanism than :mod:`stewart_dyn.dynamics`, which is checked against it
   bodies); the leg terms are projected by :math:`\partial d_j/\partial q`.
 
 All functions are :class:`casadi.Function` over ``SX`` (C code generation, ``map``).
+:func:`build_symbolic_model` forms the mechanism's terms in closed form
+(:mod:`stewart_dyn.leg_dynamics`, about a third of the instructions) when the URDF meets
+that module's assumptions, and by the chain formulation here otherwise or on request
+(``formulation="chain"``): two formulations of one mechanism, checked against each other.
 """
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 import numpy as np
 import pinocchio as pin
+
+from .exceptions import ConfigurationError
+
+logger = logging.getLogger(__name__)
 
 _AXES = {"X": 0, "Y": 1, "Z": 2}
 
@@ -57,6 +67,57 @@ def _joint_motion(shortname: str, value):
     t = ca.SX.zeros(3)
     t[axis] = value
     return ca.SX.eye(3), t
+
+
+def spd_solve(A, b):
+    r""":math:`x = A^{-1}b` for a symmetric positive definite ``A`` (n x n SX), unrolled.
+
+    :math:`A = LDL^T` (unit lower :math:`L`, diagonal :math:`D`, no square roots, no
+    pivoting: stable for SPD matrices), then forward and back substitution. With
+    :math:`U_{ik} = L_{ik}D_k`:
+
+    .. math::
+
+        U_{ik} = A_{ik} - \sum_{j<k} L_{ij}U_{kj},\quad L_{ik} = U_{ik}/D_k,\quad
+        D_k = A_{kk} - \sum_{j<k} L_{kj}U_{kj},\qquad
+        Ly = b,\quad L^T x = D^{-1}y.
+
+    Only the lower triangle of ``A`` is read. ``b`` is n x m (any number of columns); the
+    result has its shape. For a 6x6 system: 184 CSE'd SX instructions against 588 for
+    ``ca.solve`` (``tests/test_leg_dynamics.py``).
+    """
+    A, b = ca.SX(A), ca.SX(b)
+    n = A.size1()
+    L: list[list[Any]] = [[0] * n for _ in range(n)]
+    U: list[list[Any]] = [[0] * n for _ in range(n)]
+    inv_d: list[Any] = []
+    for k in range(n):
+        d_k = A[k, k]
+        for j in range(k):
+            d_k = d_k - L[k][j] * U[k][j]
+        inv_d.append(1 / d_k)
+        for i in range(k + 1, n):
+            u_ik = A[i, k]
+            for j in range(k):
+                u_ik = u_ik - L[i][j] * U[k][j]
+            U[i][k] = u_ik
+            L[i][k] = u_ik * inv_d[k]
+    cols = []
+    for c in range(b.size2()):
+        y: list[Any] = []
+        for i in range(n):
+            y_i = b[i, c]
+            for j in range(i):
+                y_i = y_i - L[i][j] * y[j]
+            y.append(y_i)
+        x: list[Any] = [0] * n
+        for i in reversed(range(n)):
+            x_i = y[i] * inv_d[i]
+            for j in range(i + 1, n):
+                x_i = x_i - L[j][i] * x[j]
+            x[i] = x_i
+        cols.append(ca.vertcat(*x))
+    return ca.horzcat(*cols)
 
 
 def chain_poses(model: pin.Model, joint_ids: list[int], values, base=None):
@@ -167,6 +228,8 @@ class SymbolicModel:
 
     functions: dict[str, ca.Function] = field(default_factory=dict)
     home_pose: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    #: ``"closed_form"`` or ``"chain"``: how the mechanism's terms were formed.
+    formulation: str = "chain"
 
     def __getitem__(self, name: str) -> ca.Function:
         return self.functions[name]
@@ -206,26 +269,67 @@ def _body_sum(terms):
     return M, h, g
 
 
-def build_symbolic_model(plat) -> SymbolicModel:
-    """Build the CasADi model of a :class:`~stewart_dyn.platform.Platform`."""
+def chain_formulation(plat, q, qd) -> dict[str, ca.SX]:
+    r"""The mechanism's terms by the general chain formulation (this module's docstring).
+
+    Same keys as :func:`stewart_dyn.leg_dynamics.closed_form_terms`: ``l, J, jdot_qd,
+    M, h, G`` (SX expressions of ``q`` (m, rad) and ``qd`` (m/s, rad/s); SI units).
+    """
     model = plat.model
     gravity = np.array(model.gravity.linear)
-    q, qd, U = ca.SX.sym("q", 6), ca.SX.sym("qd", 6), ca.SX.sym("U", 6)
     R = euler_rotation(q)
     pose_ids, q_index = _pose_chain(model, plat)
     terms = [chain_terms(model, pose_ids, [q[k] for k in q_index], [qd[k] for k in q_index],
                          q, qd, gravity)]
-    d_all, lengths = [], []
+    lengths = []
     for j in range(6):
         d = q[:3] + R @ ca.DM(plat.platform_anchors[j]) - ca.DM(plat.base_anchors[j])
-        d_all.append(d)
         lengths.append(ca.norm_2(d))
         Jd = ca.jacobian(d, q)
         terms.append(_projected_leg_terms(plat, j, d, Jd @ qd, Jd, q, qd, gravity))
     M, h, G = _body_sum(terms)
     l = ca.vertcat(*lengths)
     J = ca.jacobian(l, q)
-    jdot_qd = ca.jtimes(J @ qd, q, qd)
+    return {"l": l, "J": J, "jdot_qd": ca.jtimes(J @ qd, q, qd), "M": M, "h": h, "G": G}
+
+
+#: Formulations of :func:`build_symbolic_model`.
+FORMULATIONS = ("auto", "closed_form", "chain")
+
+
+def mechanism_terms(plat, q, qd, formulation: str = "auto") -> tuple[dict[str, ca.SX], str]:
+    r"""``(terms, used)``: the mechanism's terms (keys of :func:`chain_formulation`) and
+    the formulation used.
+
+    ``"closed_form"`` is :mod:`stewart_dyn.leg_dynamics` (about a third of the chain's
+    instructions), raising :class:`~stewart_dyn.exceptions.ConfigurationError` if the URDF
+    breaks its assumptions; ``"chain"`` the general formulation of this module; ``"auto"``
+    the closed form when the URDF satisfies its assumptions, else the chain, with the
+    reason logged (INFO, logger ``stewart_dyn.symbolic``).
+    """
+    from .leg_dynamics import closed_form_parameters, closed_form_terms
+
+    if formulation not in FORMULATIONS:
+        raise ConfigurationError(f"formulation must be one of {', '.join(FORMULATIONS)}, got {formulation!r}")
+    if formulation != "chain":
+        try:
+            return closed_form_terms(closed_form_parameters(plat), q, qd), "closed_form"
+        except ConfigurationError as exc:
+            if formulation == "closed_form":
+                raise
+            logger.info("%s: %s; using the chain formulation", plat.urdf_path, exc)
+    return chain_formulation(plat, q, qd), "chain"
+
+
+def build_symbolic_model(plat, formulation: str = "auto") -> SymbolicModel:
+    """Build the CasADi model of a :class:`~stewart_dyn.platform.Platform`.
+
+    ``formulation`` (``"auto"``, ``"closed_form"``, ``"chain"``) chooses how the mechanism's
+    terms are formed, see :func:`mechanism_terms`; both give the same numbers to rounding.
+    """
+    q, qd, U = ca.SX.sym("q", 6), ca.SX.sym("qd", 6), ca.SX.sym("U", 6)
+    terms, used = mechanism_terms(plat, q, qd, formulation)
+    l, J, jdot_qd, M, h, G = (terms[k] for k in ("l", "J", "jdot_qd", "M", "h", "G"))
     Mqd = M @ qd
     dMqd = ca.jacobian(Mqd, q)
     C = 0.5 * (ca.jtimes(M, q, qd) + dMqd - dMqd.T)
@@ -249,4 +353,4 @@ def build_symbolic_model(plat) -> SymbolicModel:
                                  ["q", "qd"], ["Mt", "Ct_ld", "Gt"]),
         "leg_space_coriolis": ca.Function("leg_space_coriolis", [q, qd], [Ct], ["q", "qd"], ["Ct"]),
     }
-    return SymbolicModel(functions=f, home_pose=plat.home_pose.copy())
+    return SymbolicModel(functions=f, home_pose=plat.home_pose.copy(), formulation=used)
