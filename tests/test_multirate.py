@@ -90,7 +90,7 @@ def test_configuration_is_validated():
     assert PlantConfig.simulation().multibody_dt is None
     with pytest.raises(ConfigurationError, match="experiment plant"):
         PlantConfig.simulation(multibody_dt=1e-3)
-    with pytest.raises(ConfigurationError, match=r"multiple of plant_dt \(0.00025 s\)"):
+    with pytest.raises(ConfigurationError, match=r"multiple of plant_dt \(0.0002 s\)"):
         PlantConfig.experiment(multibody_dt=1.1e-3)
     with pytest.raises(ConfigurationError, match="divides control_dt"):
         PlantConfig.experiment(multibody_dt=3e-3)

@@ -96,9 +96,8 @@ def test_simulation_plant_default_step_keeps_a_ga_populations_decisions(platform
 
 
 def test_experiment_plant_default_step_matches_a_finer_reference(platform):
-    """The default multirate step (multibody terms held over 1 ms, RK4 at 0.25 ms) against
-    the single-rate plant at 1/16 ms (measured 0.51 um; the single-rate plant at its
-    0.25 ms step: 0.66 um)."""
+    """The default multirate step (multibody terms held over 1 ms, RK4 at 0.2 ms) against
+    the single-rate plant at 0.05 ms."""
     base, (coarse, fine), _ = fig6_lengths(platform, "experiment", (1, 4), multibody_dt=None)
     assert base.multibody_dt == 1e-3
     assert np.abs(coarse - fine).max() <= TOLERANCE

@@ -13,8 +13,8 @@ along). Two methods:
 
 ``"rk4"``
     classical Runge-Kutta, 4 stages, order 4; real-axis stability interval [-2.79, 0].
-    The experiment plant's step (0.25 ms) is bounded by stability (seal friction at rest,
-    about -7e3 1/s), where more stages per step do not pay.
+    The experiment plant's step (0.2 ms) is bounded by the seal friction at rest (about
+    -7e3 1/s, h lambda = -1.4), where more stages per step do not pay.
 ``"rk6"``
     Butcher's 7-stage method of order 6 (J. C. Butcher, "On Runge-Kutta processes of high
     order", J. Austral. Math. Soc. 4, 1964). The simulation plant's step is bounded by

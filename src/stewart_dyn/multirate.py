@@ -2,7 +2,7 @@ r"""The experiment plant's multirate step: multibody terms held, hydraulics sub-
 
 The valve-driven plant is stiff in its cylinder states (seal friction at rest about
 -7e3 1/s, the oil-column resonance about 540 rad/s), which bounds its RK4 step to
-0.25 ms, while the multibody terms of Eq. 21 (mass matrix, velocity-product and gravity
+0.2 ms, while the multibody terms of Eq. 21 (mass matrix, velocity-product and gravity
 terms, leg Jacobian and lengths; most of an evaluation's instructions) change on the time
 scale of the motion. Over a multibody step :math:`H` (``PlantConfig.multibody_dt``,
 1 ms by default) they are evaluated once, at the predicted midpoint

@@ -14,7 +14,7 @@ Two plants (docs/design.md, "Actuators and plants"):
 
 The cylinders are a :class:`~stewart_dyn.cylinders.CylinderModel` (:attr:`PlantConfig.cylinders`).
 The plant state advances by fixed-step Runge-Kutta (:data:`stewart_dyn.integrators.PLANT_METHOD`:
-two 6th-order steps per 10 ms period on the simulation plant, RK4 at 0.25 ms on the stiff
+two 6th-order steps per 10 ms period on the simulation plant, RK4 at 0.2 ms on the stiff
 hydraulics); the controller (any :class:`~stewart_dyn.control.base.DiscreteController`)
 runs every ``control_dt`` with zero-order hold. A chunk of controller periods is one CasADi
 function (steps unrolled per period, periods folded by ``mapaccum``) generated as C,
@@ -44,7 +44,7 @@ if TYPE_CHECKING:
     from .robustness.spread import PlantSpread
 
 #: The experiment plant's multirate step (s): multibody terms held over 1 ms while the
-#: hydraulics advance by RK4 at 0.25 ms (:mod:`stewart_dyn.multirate`).
+#: hydraulics advance by RK4 at 0.2 ms (:mod:`stewart_dyn.multirate`).
 MULTIBODY_DT = 1.0e-3
 #: Status codes of a trajectory in a rollout (:class:`~stewart_dyn.status.Status`) -> text.
 STATUS = status_texts(ROLLOUT_STATUSES)
@@ -169,7 +169,7 @@ class PlantConfig:
 
     @classmethod
     def experiment(cls, valve: ValveName = "proportional", **kw) -> "PlantConfig":
-        """The stand-in for the real platform: valve-driven hydraulics at 4 kHz, 20 um RMS
+        """The stand-in for the real platform: valve-driven hydraulics at 5 kHz, 20 um RMS
         noise, 1 um resolution, one-sample delay, end stops (runs stop 20 mm beyond the
         stroke). The valve is the pilot-operated proportional one
         (:func:`~stewart_dyn.hydraulics.valves.proportional_valve`, the rig whose P loop is
@@ -177,11 +177,15 @@ class PlantConfig:
         with a high-bandwidth servo valve (:mod:`stewart_dyn.hydraulics.valves`), and
         ``hydraulics=`` any other parameter set.
 
-        The 0.25 ms step is inside the RK4 stability limit of every smooth mode of the
-        hydraulics, but above the 0.20 ms limit of a cylinder stalled against its end stop
-        at full valve opening (:func:`stewart_dyn.hydraulics.stiffness_hint`): there it
-        stays bounded but overshoots; use ``plant_dt=1e-4`` for end-stop studies."""
-        kw.setdefault("plant_dt", 2.5e-4)
+        The 0.2 ms RK4 step (the multibody terms held over 1 ms, :mod:`stewart_dyn.multirate`)
+        is inside the RK4 stability limit of every smooth mode of the hydraulics and at the
+        0.20 ms limit of a cylinder stalled against its end stop at full valve opening
+        (:func:`stewart_dyn.hydraulics.stiffness_hint`); use ``plant_dt=1e-4`` for end-stop
+        studies. It is bounded by accuracy in the seal friction at rest (about -7e3 1/s):
+        over 40 PD runs of 10 s (``benchmarks/plant_speed.py``) the leg lengths stay within
+        5.5 um of a 1/32 ms single-rate reference, where 0.25 ms reached 10-34 um on the
+        slowest runs (3e-8 m with the friction at rest made 4x less stiff)."""
+        kw.setdefault("plant_dt", 2.0e-4)
         kw.setdefault("multibody_dt", MULTIBODY_DT)
         kw.setdefault("sensor", SensorModel(resolution=1e-6, noise_std=2e-5, delay_samples=1))
         kw.setdefault("stroke_margin", 0.02)
