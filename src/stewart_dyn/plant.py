@@ -37,6 +37,7 @@ from .cylinders import CylinderModel, NominalCylinders, ValveCylinders
 from .hydraulics import NominalCylinder, ServoHydraulicCylinder
 from .hydraulics.valves import ValveName, valve_preset
 from .options import PLANT_KINDS, PlantKind
+from .sensors import SensorModel, measurement
 from .status import ROLLOUT_STATUSES, status_texts
 from .symbolic import spd_solve
 
@@ -51,32 +52,6 @@ STATUS = status_texts(ROLLOUT_STATUSES)
 #: A state entry beyond this magnitude counts as diverged (the factory value of
 #: ``defaults["plant.divergence_bound"]``, which the rollout reads when it is built).
 DIVERGENCE_BOUND = FACTORY["plant.divergence_bound"]
-
-
-@dataclass(frozen=True)
-class SensorModel:
-    """Leg-length sensors (position only, the paper's partial state feedback).
-
-    Attributes
-    ----------
-    resolution : float
-        Quantization step (m); 0 for none.
-    noise_std : float
-        White measurement noise, standard deviation (m).
-    delay_samples : int
-        0: the controller sees the sample taken at its own instant; 1: the previous one.
-    """
-
-    resolution: float = 0.0
-    noise_std: float = 0.0
-    delay_samples: int = 0
-
-    def __post_init__(self) -> None:
-        if not (self.resolution >= 0 and self.noise_std >= 0):
-            raise ConfigurationError(f"sensor resolution and noise_std must be >= 0 m, got "
-                                     f"{self.resolution}, {self.noise_std}")
-        if self.delay_samples not in (0, 1):
-            raise ConfigurationError(f"sensor delay_samples must be 0 or 1, got {self.delay_samples}")
 
 
 @dataclass(frozen=True)
@@ -377,14 +352,6 @@ class StateLayout:
         the plant state ``x``, ``status``, ``t_event`` (:func:`control_period`)."""
         return _slices(("y", "l", "u", "leg_force", "diag", "x", "status", "t_event"),
                        (6, 6, 6, 6, n_diag, self.nx, 1, 1))
-
-
-def measurement(lengths, noise, sensor: SensorModel):
-    """Measured leg lengths: true ``lengths`` + noise, quantized to the resolution (m)."""
-    y = lengths + noise
-    if sensor.resolution > 0:
-        y = sensor.resolution * ca.floor(y / sensor.resolution + 0.5)
-    return y
 
 
 def control_period(sym, plat, config: PlantConfig, controller, f: ca.Function) -> ca.Function:
