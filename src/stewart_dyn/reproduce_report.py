@@ -161,7 +161,8 @@ def delay_note(evs: dict[str, PlantEvaluation], delay: int, dt: float) -> str:
                      f"{m['SMCSPO no delay']['rms_error_mm']:.2f} mm without, "
                      f"{m['SMCSPO aligned reference']['rms_error_mm']:.2f} mm with the delay and the reference "
                      f"aligned to it (SMC {m['SMC aligned reference']['rms_error_mm']:.2f} mm aligned, "
-                     f"{m['SMC']['rms_error_mm']:.2f} mm not)")
+                     f"{m['SMC']['rms_error_mm']:.2f} mm not, lead coefficient "
+                     f"{lead_coefficient(ev.results['SMC'], delay, dt):.2f})")
     return ("The sample delay: a loop that drives a reading one period old to the current reference leads the "
             "motion by one period, an error e = c ldot_d T with c = 1 if that is all of it (the lead "
             "coefficient, least squares over the motion). " + "; ".join(parts) + ".")
