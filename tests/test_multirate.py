@@ -71,8 +71,7 @@ def test_multibody_step_converges(platform, sym):
     """One 10 ms period from moving states (random chamber pressures: accelerations of tens
     of m/s^2), the hydraulics at 1/32 ms: the error of holding the multibody terms over H
     against the single-rate plant falls with H, by more than 10x from 5 to 1.25 ms (measured
-    11-22x: the midpoint terms are second order, the velocity products held at the
-    initial rates first order with a small constant)."""
+    21-205x; the random pressures' transients keep it from a clean asymptotic order)."""
     base = replace(PlantConfig.experiment(), plant_dt=1 / 32000)
     rng = np.random.default_rng(7)
     for _ in range(3):
