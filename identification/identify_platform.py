@@ -8,7 +8,8 @@
 
 Writes ``identification.toml``, ``table1.csv``, ``table1.md`` (and ``comparison.md`` when
 the system knows its true parameters) and ``figures/`` under ``--out`` (default
-``identification/results/<system>``), printing progress as it goes.
+``identification/results/<system>``, ``experiment_servo`` for the servo-valve rig), printing
+progress as it goes.
 
 A system is a function ``(args) -> SystemSetup`` registered in :data:`SYSTEMS`; it supplies
 the respond factory ``factory(j, direction) -> respond``, the identification loop's gain
@@ -34,6 +35,13 @@ from stewart_dyn.identification.testsystems import (TABLE1, TABLE1_K_SV, TABLE1_
 from stewart_dyn.nominal import DIRECTIONS, N_LEGS
 
 HERE = Path(__file__).resolve().parent
+
+
+def default_folder(args: argparse.Namespace) -> str:
+    """The results folder of a system: its name, ``experiment_servo`` for the second rig (so
+    that the two rigs' results never overwrite each other)."""
+    servo = args.system == "experiment" and getattr(args, "valve", "proportional") == "servo"
+    return "experiment_servo" if servo else args.system
 
 
 @dataclass(frozen=True)
@@ -132,7 +140,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--system", choices=sorted(SYSTEMS), default="table1")
     parser.add_argument("--out", type=Path, default=None,
-                        help="output directory (default identification/results/<system>)")
+                        help="output directory (default identification/results/<system>, "
+                             "identification/results/experiment_servo for --valve servo)")
     parser.add_argument("--parametrization", choices=("physical", "modal"), default="physical",
                         help="table1: build the cylinders from the printed (M_TL, C_TL) or "
                              "(omega_n, zeta)")
@@ -172,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
     options = FitOptions(method=args.method, loop=setup.loop, delay=setup.delay)
     print(f"identifying '{args.system}': {N_LEGS} cylinders x {len(DIRECTIONS)} directions, "
           f"{design.duration_s:.1f} s per experiment, ramp {args.ramp_mm_s:g} mm/s")
-    out = args.out if args.out is not None else HERE / "results" / args.system
+    out = args.out if args.out is not None else HERE / "results" / default_folder(args)
     pid = run_platform_identification(setup.factory, setup.kp, setup.k_sv, out,
                                       reference=setup.reference, plots=not args.no_plots,
                                       design=design, ramp_speed=1e-3 * args.ramp_mm_s,

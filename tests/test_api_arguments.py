@@ -370,3 +370,24 @@ def test_text_outputs_are_atomic(tmp_path, platform, monkeypatch, writer):
     monkeypatch.undo()
     fn()
     assert {n: (tmp_path / n).read_bytes() for n in names} == first
+
+
+def test_identify_platform_keeps_the_two_rigs_results_apart():
+    """The servo-valve rig's default folder is not the proportional rig's (a run of one
+    must never overwrite the other's committed results)."""
+    import importlib.util
+    path = Path(__file__).resolve().parents[1] / "identification" / "identify_platform.py"
+    spec = importlib.util.spec_from_file_location("identify_platform", path)
+    assert spec is not None and spec.loader is not None
+    script = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = script                  # its dataclasses look their module up
+    try:
+        spec.loader.exec_module(script)
+    finally:
+        del sys.modules[spec.name]
+    folders = {tuple(argv): script.default_folder(script.parse_args(argv))
+               for argv in (["--system", "experiment"], ["--system", "experiment", "--valve", "servo"],
+                            ["--system", "simulation"])}
+    assert folders == {("--system", "experiment"): "experiment",
+                       ("--system", "experiment", "--valve", "servo"): "experiment_servo",
+                       ("--system", "simulation"): "simulation"}
