@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+import stewart_dyn.tuning.command as tune_command
 import stewart_dyn.tuning.runner as tuning
 from stewart_dyn import progress as prog
 from stewart_dyn.cli import main
@@ -109,7 +110,7 @@ def test_tune_help_shows_every_default(capsys):
         main(["tune", "--help"])
     assert exit_.value.code == 0
     text = " ".join(capsys.readouterr().out.split())
-    d = tuning.default_settings()
+    d = tune_command.default_settings()
     for fragment in (f"--generations N number of generations (default: {d.generations}",
                      f"population size (default: {d.population}", f"(default: {d.seed}",
                      "(default: results)", "--quiet", "--seed",
@@ -121,7 +122,7 @@ def test_tune_help_shows_every_default(capsys):
 
 def test_tune_seed_and_config_files(captured_tuning, tmp_path):
     assert main(["tune", "--seed", "7", "--out", str(tmp_path)]) == 2
-    assert captured_tuning["settings"] == tuning.default_settings().with_changes(seed=7)
+    assert captured_tuning["settings"] == tune_command.default_settings().with_changes(seed=7)
     cfg = tmp_path / "cfg.toml"                           # a [tuning] settings file: as before
     FAST.to_toml(cfg)
     assert main(["tune", "--config", str(cfg), "--seed", "5", "--out", str(tmp_path)]) == 2

@@ -3,7 +3,8 @@ r"""GA tuning of the SMCSPO design (Sec. 3.2, Fig. 5, Eqs. 18-20), one package:
 * :mod:`.settings`: :class:`TuningSettings`, validated, TOML;
 * :mod:`.fitness`: the fitness of Eqs. 19-20 (or the true-error objective) of a whole
   population in one compiled batch, locally or on dask;
-* :mod:`.runner`: the pymoo GA with checkpoints and resume, outputs, ``stewart-dyn tune``;
+* :mod:`.runner`: the pymoo GA with checkpoints and resume, outputs;
+* :mod:`.command`: ``stewart-dyn tune``;
 * :mod:`.checkpoint`: data-only checkpoints (JSON + npz);
 * :mod:`.landscape`: the fitness over a dense :math:`\lambda_d` grid, scipy's optimum;
 * :mod:`.pareto`: NSGA-II over the design variables, two objectives.
@@ -11,8 +12,9 @@ r"""GA tuning of the SMCSPO design (Sec. 3.2, Fig. 5, Eqs. 18-20), one package:
 
 from .fitness import STATUS, DaskFitness, Evaluation, RolloutFitness, fitness_values, sliding_error, split_population
 from .runner import (CHECKPOINT_FORMAT, CHECKPOINT_NAME, PAPER_GA, PAPER_LAMBDAS, GenerationRecord, TuningResult,
-                     load_checkpoint, main, plot_convergence, reproduce_stage, resume_conflict, run_tuning,
+                     load_checkpoint, plot_convergence, reproduce_stage, resume_conflict, run_tuning,
                      save_checkpoint, settings_from_scenario, write_outputs)
+from .command import main
 from .settings import TuningSettings
 
 __all__ = ["STATUS", "CHECKPOINT_FORMAT", "CHECKPOINT_NAME", "PAPER_GA", "PAPER_LAMBDAS", "DaskFitness",

@@ -4,7 +4,7 @@ import sys
 
 import matplotlib
 
-from .runner import main
+from .command import main
 
 matplotlib.use("Agg")
 sys.exit(main())

@@ -1,0 +1,143 @@
+"""``stewart-dyn tune``: the command line of the GA (:mod:`.runner`).
+
+The defaults are the GA of ``stewart-dyn reproduce`` (the packaged scenario's ``[tuning]``);
+``--config`` takes a ``[tuning]`` settings file or a scenario file, ``--paper`` the paper's
+scale (500 generations of 40), ``--resume`` continues from the checkpoint, ``--scheduler``
+evaluates on a dask cluster. A user error is one line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tomllib
+from pathlib import Path
+
+from ..exceptions import ConfigurationError, StewartDynError
+from . import runner
+from .fitness import DaskFitness
+from .settings import TuningSettings
+
+#: Tables and ``[tuning]`` fields that mark a scenario file (``reproduce --config``)
+#: rather than a ``[tuning]`` settings file.
+_SCENARIO_TABLES = {"design", "identification", "reference", "plant", "pareto"}
+_SCENARIO_FIELDS = {"lambda_min", "lambda_max", "enabled", "project_ga"}
+
+
+def default_settings() -> TuningSettings:
+    """``stewart-dyn tune`` without ``--config``: the GA of ``stewart-dyn reproduce``, from
+    the packaged scenario ``data/paper.toml`` (:func:`settings_from_scenario`)."""
+    from ..config import load_scenario
+    return runner.settings_from_scenario(load_scenario())
+
+
+def settings_from_file(path: str | Path) -> TuningSettings:
+    """The settings of ``--config``: a ``[tuning]`` settings file
+    (:meth:`TuningSettings.from_toml`, e.g. a ``tuning.toml`` result), or a scenario file as
+    ``stewart-dyn reproduce --config`` takes (packaged defaults + its tables)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return TuningSettings.from_toml(path)          # raises its ConfigurationError
+    table = data.get("tuning")
+    if set(data) & _SCENARIO_TABLES or (isinstance(table, dict) and set(table) & _SCENARIO_FIELDS):
+        from ..config import load_scenario
+        return runner.settings_from_scenario(load_scenario(path))
+    return TuningSettings.from_toml(path)
+
+
+def _defaults_epilog(d: TuningSettings) -> str:
+    lo, hi = d.lambda_d
+    return ("defaults without --config (the packaged scenario data/paper.toml, i.e. the paper GA of "
+            f"`stewart-dyn reproduce`): plant = {d.plant}, lambda_d in [{lo:g}, {hi:g}] rad/s, "
+            f"beta = {d.beta:g}, eps_o = {d.eps_o:g} m, eps_s = {d.eps_s:g} m/s, "
+            f"population = {d.population}, generations = {d.generations}, seed = {d.seed}, "
+            f"design_mode = {d.design_mode}, objective = {d.objective}, reference = "
+            f"{d.hold:g} s hold + {d.duration:g} s motion, delay_samples = {d.delay_samples}, "
+            f"weight W = {d.weight:g}, nominal model = the Eq. 25 split of the {d.plant} plant. "
+            "A --config file with a [tuning] table (fields: see stewart_dyn.tuning.settings) "
+            "replaces them; its missing fields take TuningSettings' built-in values. A scenario "
+            "file (like reproduce --config) is read as reproduce reads it.")
+
+
+def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
+    """The arguments of ``stewart-dyn tune`` (added to ``parser`` if given); the help
+    shows every default."""
+    d = default_settings()
+    parser = parser or argparse.ArgumentParser(prog="stewart-dyn tune",
+                                               description="GA tuning of lambda_d (Eqs. 19-20)")
+    parser.epilog = _defaults_epilog(d)
+    parser.add_argument("--config", default=None, metavar="FILE",
+                        help="TOML file with a [tuning] table, or a scenario file "
+                             "(default: the packaged scenario, see below)")
+    parser.add_argument("--out", default="results", metavar="DIR",
+                        help="output folder (default: results)")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue from the checkpoint DIR/tuning_checkpoint.npz (default: start afresh)")
+    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                        help="dask scheduler address, e.g. tcp://host:8786 (default: evaluate locally)")
+    parser.add_argument("--generations", type=int, default=None, metavar="N",
+                        help=f"number of generations (default: {d.generations}, or the --config file's)")
+    parser.add_argument("--population", type=int, default=None, metavar="N",
+                        help=f"population size (default: {d.population}, or the --config file's)")
+    parser.add_argument("--seed", type=int, default=None, metavar="N",
+                        help=f"GA random seed, also the sensor noise of the experiment plant "
+                             f"(default: {d.seed}, or the --config file's)")
+    parser.add_argument("--identification", default=None, metavar="FILE",
+                        help="identification.toml whose nominal model the GA designs with, e.g. "
+                             "results/identification_experiment.toml from reproduce (default: the "
+                             "--config file's, else the plant's analytic Eq. 25 split)")
+    parser.add_argument("--paper", action="store_true",
+                        help=f"the paper's GA scale: {runner.PAPER_GA['generations']} generations of "
+                             f"{runner.PAPER_GA['population']} (overridden by --generations/--population)")
+    parser.add_argument("-q", "--quiet", action="store_true",
+                        help="no progress lines or bars; only the final result line "
+                             "(errors still go to stderr)")
+    return parser
+
+
+def _dask_fitness(settings: TuningSettings, scheduler: str) -> DaskFitness:
+    """:class:`DaskFitness` on ``scheduler`` (``settings.scheduler``); a malformed address is a
+    user error."""
+    try:
+        return DaskFitness(settings, scheduler)
+    except ValueError as exc:
+        raise ConfigurationError(f"scheduler {settings.scheduler!r} is not a dask scheduler "
+                                 f"address such as tcp://host:8786 ({exc})") from None
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``stewart-dyn tune``: run the GA, write ``tuning.toml`` and the convergence plot."""
+    from ..progress import log_to_stdout
+    args = build_parser().parse_args(argv)
+    with log_to_stdout(args.quiet):
+        return _tune(args)
+
+
+def _tune(args: argparse.Namespace) -> int:
+    """:func:`main` after parsing, inside its reporting context."""
+    fitness = None
+    try:
+        settings = settings_from_file(args.config) if args.config else default_settings()
+        changes = dict(runner.PAPER_GA) if args.paper else {}
+        changes |= {k: getattr(args, k) for k in ("generations", "population", "seed", "scheduler", "identification")
+                    if getattr(args, k) is not None}
+        settings = settings.with_changes(**changes)
+        fitness = _dask_fitness(settings, settings.scheduler) if settings.scheduler else None
+        result = runner.run_tuning(settings, out_dir=args.out, resume=args.resume, fitness=fitness)
+        paths = runner.write_outputs(result, args.out)
+    except StewartDynError as exc:
+        print(f"stewart-dyn tune: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if isinstance(fitness, DaskFitness):
+            fitness.close()
+    best = ", ".join(f"{n} = {result.best[n]:.6g}" for n in settings.free_variables)
+    print(f"best {best}: f = {result.best_fitness:.6g} (S_e = {result.best_sliding_error:.6g} m/s); "
+          f"wrote {paths['toml']}, {paths['png']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
