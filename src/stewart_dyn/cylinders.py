@@ -33,6 +33,9 @@ class CylinderModel(Protocol):
 
     #: Whether :meth:`latch` changes the state (decisions at the controller instants).
     latches: bool
+    #: Whether a loaded start changes :meth:`initial_states` (cylinder states that hold a
+    #: force); if not, the plant does not compute the holding forces.
+    holds_load: bool
 
     @property
     def n_states(self) -> int:
@@ -77,6 +80,7 @@ class NominalCylinders:
 
     cylinder: NominalCylinder
     latches = True
+    holds_load = False          # Eq. 23's force is algebraic in the command
 
     @property
     def n_states(self) -> int:
@@ -112,6 +116,7 @@ class ValveCylinders:
 
     hydraulics: ServoHydraulicCylinder
     latches = False
+    holds_load = True           # chamber pressures that hold the load
 
     @property
     def n_states(self) -> int:

@@ -270,7 +270,7 @@ class ClosedLoop:
         qd0 = np.linalg.solve(J, reference.velocity[:, 0][..., None])[..., 0]
         x0 = [np.concatenate([q0, qd0], axis=1)]
         model = self.config.cylinders
-        hold = (plat.inverse_dynamics(q0, qd0, np.zeros((n, 6))) if self.config.loaded_start
+        hold = (plat.inverse_dynamics(q0, qd0, np.zeros((n, 6))) if self.config.loaded_start and model.holds_load
                 else np.zeros((n, 6)))
         x0.append(model.initial_states(np.einsum("nij,nj->ni", J, qd0), hold))
         if self.config.spread is not None:
