@@ -36,6 +36,10 @@ class CylinderModel(Protocol):
     #: Whether a loaded start changes :meth:`initial_states` (cylinder states that hold a
     #: force); if not, the plant does not compute the holding forces.
     holds_load: bool
+    #: Whether the rod forces are a function of the cylinder states and the leg motion
+    #: alone (not of the platform's acceleration), as a multirate step needs
+    #: (:mod:`stewart_dyn.multirate`).
+    state_forces: bool
 
     @property
     def n_states(self) -> int:
@@ -81,6 +85,7 @@ class NominalCylinders:
     cylinder: NominalCylinder
     latches = True
     holds_load = False          # Eq. 23's force is algebraic in the command
+    state_forces = False        # -M_A ldd: the force depends on the acceleration
 
     @property
     def n_states(self) -> int:
@@ -117,6 +122,7 @@ class ValveCylinders:
     hydraulics: ServoHydraulicCylinder
     latches = False
     holds_load = True           # chamber pressures that hold the load
+    state_forces = True
 
     @property
     def n_states(self) -> int:
@@ -127,8 +133,13 @@ class ValveCylinders:
 
     def accelerations(self, mechanism: dict[str, Any], z: Any, u: Any, l_rel: Any) -> tuple[Any, Any, Any]:
         M, h, G, J, ld = (mechanism[k] for k in ("M", "h", "G", "J", "ld"))
-        zdot, force = hydraulic_derivatives(self.hydraulics, z, u, l_rel, ld)
+        zdot, force = self.rates(z, u, l_rel, ld)
         return spd_solve(M, J.T @ force - h - G), zdot, force
+
+    def rates(self, z: Any, u: Any, l_rel: Any, ld: Any) -> tuple[Any, Any]:
+        """``(zdot, U_P)``: the cylinder states' rates and the rod forces (N) at the states
+        ``z``, commands ``u`` (V), piston positions ``l_rel`` (m) and rates ``ld`` (m/s)."""
+        return hydraulic_derivatives(self.hydraulics, z, u, l_rel, ld)
 
     def latch(self, z: Any, ld: Any) -> Any:
         return z

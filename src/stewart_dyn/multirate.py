@@ -38,7 +38,6 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .hydraulics import hydraulic_derivatives
 from .symbolic import spd_solve
 
 #: Entries of the held multibody terms: P (36, column-major), b (6), J (36), l_0 (6)
@@ -67,7 +66,7 @@ def _cylinders(config, x, u, l_rel, ld):
     nz = config.n_cylinder_states
     z = x[12:12 + nz]
     if config.spread is None:
-        zdot, force = hydraulic_derivatives(config.hydraulics, z, u, l_rel, ld)
+        zdot, force = config.cylinders.rates(z, u, l_rel, ld)
         return zdot, force, force, ca.SX(0, 1)
     from .robustness.physics import disturbance, parameter_derivative, spread_hydraulics
     par = x[12 + nz:]

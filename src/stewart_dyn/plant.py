@@ -118,9 +118,10 @@ class PlantConfig:
             self._check_multibody_dt(self.multibody_dt)
 
     def _check_multibody_dt(self, dt: float) -> None:
-        if self.kind != "experiment":
-            raise ConfigurationError(f"PlantConfig.multibody_dt applies to the experiment plant's valve-driven "
-                                     f"cylinders, got {dt} s on the '{self.kind}' plant (use None)")
+        if not self.cylinders.state_forces:
+            raise ConfigurationError(f"PlantConfig.multibody_dt applies to cylinders whose rod forces are "
+                                     f"functions of their states (the experiment plant's valve-driven ones), "
+                                     f"got {dt} s on the '{self.kind}' plant (use None)")
         inner, outer = dt / self.plant_dt, self.control_dt / dt
         if not dt > 0 or abs(inner - round(inner)) > 1e-9 or abs(outer - round(outer)) > 1e-9:
             raise ConfigurationError(f"PlantConfig.multibody_dt ({dt} s) must be a multiple of plant_dt "
