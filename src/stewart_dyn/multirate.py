@@ -50,12 +50,8 @@ def _mass_terms(sym, plat, config, q, qd, x):
     M, bias = sym["mass_matrix"](q), sym["bias"](q, qd) + sym["gravity"](q)
     if config.spread is None:
         return M, bias
-    from .robustness.physics import disturbance, parameter_index, payload_function
-    par = x[12 + config.n_cylinder_states:]
-    first, last = parameter_index("payload_x"), parameter_index("payload_z")
-    assert isinstance(first, int) and isinstance(last, int)      # plant parameters, not leg rows
-    mass, _ = disturbance(par)
-    dM, dh, dG = payload_function(np.array(plat.model.gravity.linear))(q, qd, mass, par[first:last + 1])
+    from .robustness.physics import payload_terms
+    dM, dh, dG = payload_terms(np.array(plat.model.gravity.linear), q, qd, x[12 + config.n_cylinder_states:])
     return M + dM, bias + dh + dG
 
 

@@ -244,8 +244,8 @@ def _spread_dynamics(sym, plat, config: PlantConfig) -> ca.Function:
 
     .. math:: (M_P + \Delta M)\ddot q = J^T(U_P + F_{ext}) - C_P\dot q - \Delta h - G_P - \Delta G
     """
-    from .robustness.physics import (N_PARAMETER_STATES, disturbance, parameter_derivative,
-                                     parameter_index, payload_function, spread_hydraulics)
+    from .robustness.physics import (N_PARAMETER_STATES, disturbance, parameter_derivative, payload_terms,
+                                     spread_hydraulics)
     nz = config.n_cylinder_states
     x, u = ca.SX.sym("x", 12 + nz + N_PARAMETER_STATES), ca.SX.sym("u", 6)
     q, qd, par = x[:6], x[6:12], x[12 + nz:]
@@ -253,11 +253,8 @@ def _spread_dynamics(sym, plat, config: PlantConfig) -> ca.Function:
     J = sym["jacobian"](q)
     zdot, U_P = spread_hydraulics(config.hydraulics, x[12:12 + nz], u,
                                   sym["ik"](q) - ca.DM(plat.mid_stroke_lengths), J @ qd, par)
-    mass, f_ext = disturbance(par)
-    first, last = parameter_index("payload_x"), parameter_index("payload_z")
-    assert isinstance(first, int) and isinstance(last, int)      # plant parameters, not leg rows
-    com = par[first:last + 1]
-    dM, dh, dG = payload_function(np.array(plat.model.gravity.linear))(q, qd, mass, com)
+    f_ext = disturbance(par)[1]
+    dM, dh, dG = payload_terms(np.array(plat.model.gravity.linear), q, qd, par)
     qdd = spd_solve(M + dM, J.T @ (U_P + f_ext) - h - dh - G - dG)
     out = ca.cse(ca.vertcat(qd, qdd, zdot, parameter_derivative(), U_P))
     return ca.Function("plant_dynamics", [x, u], [out[:-6], out[-6:]], ["x", "u"], ["xdot", "U_P"])

@@ -206,6 +206,16 @@ def payload_function(gravity: np.ndarray) -> ca.Function:
                        ["q", "qd", "m", "c"], ["dM", "dh", "dG"])
 
 
+def payload_terms(gravity: np.ndarray, q: Any, qd: Any, par: Any) -> tuple[Any, Any, Any]:
+    r"""``(dM, dh, dG)`` of the drawn payload (:func:`payload_function`) at the pose ``q``,
+    rates ``qd`` and the plant clock of the parameter block ``par`` (its mass from
+    :func:`disturbance`, its centre of mass from ``par``)."""
+    first, last = parameter_index("payload_x"), parameter_index("payload_z")
+    assert isinstance(first, int) and isinstance(last, int)      # plant parameters, not leg rows
+    mass, _ = disturbance(par)
+    return payload_function(gravity)(q, qd, mass, par[first:last + 1])
+
+
 def disturbance(par: Any) -> tuple[Any, Any]:
     """Payload mass (kg) and external leg forces (N, (6, 1)) at the plant clock."""
     tau = par[parameter_index("clock")]
@@ -218,4 +228,4 @@ def disturbance(par: Any) -> tuple[Any, Any]:
 
 __all__ = ["LEG_PARAMETERS", "PLANT_PARAMETERS", "N_PARAMETER_STATES", "UNLIMITED_FLOW", "NEVER", "EDGE",
            "parameter_index", "nominal_parameters", "parameter_derivative", "smooth_step",
-           "spread_hydraulics", "payload_function", "disturbance"]
+           "spread_hydraulics", "payload_function", "payload_terms", "disturbance"]
