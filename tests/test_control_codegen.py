@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stewart_dyn.control import build_controller, gains_from_lambda
+from stewart_dyn.control import N_REFERENCE, build_controller, gains_from_lambda
 from stewart_dyn.control.codegen import CompiledController, find_compiler, generate_c
 from stewart_dyn.control.single_cylinder import CylinderPlant, SineReference, simulate
 from stewart_dyn.nominal import NominalModel
@@ -28,7 +28,7 @@ def test_generated_c_matches_python(tmp_path, name):
     rng = np.random.default_rng(7)
     for scale in (1e-3, 1e-2, 1.0):          # inside and outside the boundary layers
         x = rng.normal(size=c.nx) * scale
-        y, r = rng.normal(size=6) * scale, rng.normal(size=18) * scale * 10
+        y, r = rng.normal(size=6) * scale, rng.normal(size=N_REFERENCE) * scale * 10
         for got, want in zip(cc.step(x, y, r, c.params), c.simulate_step(x, y, r)):
             np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-15)
     np.testing.assert_allclose(cc.init(y, r, c.params)[0], c.initial_state(y, r), atol=0)

@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 import pytest
 
-from stewart_dyn.control import (MAX_LAMBDA_DT, PARAM_NAMES, Gains, RobustnessWarning,
+from stewart_dyn.control import (MAX_LAMBDA_DT, PARAM_NAMES, PARAM_SCALARS, Gains, RobustnessWarning,
                                  gains_from_lambda, table2_ratios)
 from stewart_dyn.control.design import min_observer_layer, nominal_damping, observer_ratios
 from stewart_dyn.exceptions import ConfigurationError
@@ -128,17 +128,34 @@ def test_toml_round_trip(tmp_path, table1):
         Gains.load(tmp_path / "missing.toml")
 
 
+def test_gravity_feedforward_flag_round_trips_and_defaults_off(tmp_path, table1):
+    """``gravity_ff`` survives TOML; a gains file written before the flag existed loads with
+    the paper's bare law (False); a number instead of a boolean is refused."""
+    g = gains_from_lambda(20.0, eps_o=0.01, eps_s=2.0, beta=1.0, nominal=table1, gravity_ff=True)
+    back = Gains.load(g.save(tmp_path / "ff.toml"))
+    assert back.gravity_ff is True
+    np.testing.assert_array_equal(back.param_vector(), g.param_vector())
+    old = g.with_changes(gravity_ff=False).to_dict()
+    del old["gains"]["gravity_ff"]
+    assert Gains.from_dict(old).gravity_ff is False
+    with pytest.raises(ConfigurationError, match="'gravity_ff' must be true or false, got 1.0"):
+        g.with_changes(gravity_ff=1.0)
+
+
 def test_parameter_vector_layout(table1):
     g = gains_from_lambda(20.0, eps_o=0.01, eps_s=2.0, beta=1.0, nominal=table1, u_max=7.5)
     p = g.param_vector()
-    assert p.shape == (len(PARAM_NAMES),) == (49,)
+    n_s = len(PARAM_SCALARS)
+    assert p.shape == (len(PARAM_NAMES),) == (n_s + 36,)
     for name in ("k1", "k2", "alpha3", "eps_o", "K", "eps_s", "c", "beta", "u_max", "tau_v", "v_h"):
         assert p[PARAM_NAMES.index(name)] == getattr(g, name)
+    assert p[PARAM_NAMES.index("gravity_ff")] == 0.0
+    assert g.with_changes(gravity_ff=True).param_vector()[PARAM_NAMES.index("gravity_ff")] == 1.0
     for j in range(6):
         for d in range(2):
-            assert p[13 + 2 * j + d] == TABLE1_M[j][d]
+            assert p[n_s + 2 * j + d] == TABLE1_M[j][d]
             assert p[PARAM_NAMES.index(f"c_tl[{j},{d}]")] == TABLE1_C[j][d]
-            assert p[37 + 2 * j + d] == (3000.0, 2000.0)[d]
+            assert p[n_s + 24 + 2 * j + d] == (3000.0, 2000.0)[d]
 
 
 def test_min_observer_layer_formula():

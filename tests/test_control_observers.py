@@ -7,7 +7,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from stewart_dyn.control import (CONTROLLERS, N_PARAMS, build_controller, gains_from_lambda,
+from stewart_dyn.control import (CONTROLLERS, N_PARAMS, N_REFERENCE, build_controller, gains_from_lambda,
                                  sliding_observer, sliding_perturbation_observer, smcspo)
 from stewart_dyn.control.controllers import sliding_mode_controller
 from stewart_dyn.control.design import min_observer_layer
@@ -31,7 +31,7 @@ def constant_load_plant(psi: float = PSI) -> CylinderPlant:
 
 
 def run(controller, t_end=3.0, psi=PSI):
-    return simulate(controller, constant_load_plant(psi), lambda t: np.zeros(18), t_end)
+    return simulate(controller, constant_load_plant(psi), lambda t: np.zeros(N_REFERENCE), t_end)
 
 
 def test_spo_estimates_constant_perturbation_without_error():
@@ -94,11 +94,11 @@ def test_smc_velocity_filter_is_first_order():
     v_slope = 0.1
     x = c.initial_state(np.zeros(6))
     for k in range(1, 30):
-        x, _, diag = c.simulate_step(x, np.full(6, v_slope * k * g.dt), np.zeros(18))
+        x, _, diag = c.simulate_step(x, np.full(6, v_slope * k * g.dt), np.zeros(N_REFERENCE))
         np.testing.assert_allclose(c.diag_dict(diag)["x2_hat"], v_slope * (1 - a ** k), rtol=1e-12)
     raw = sliding_mode_controller(inertial_gains())
     x = raw.initial_state(np.zeros(6))
-    x, _, diag = raw.simulate_step(x, np.full(6, 0.002), np.zeros(18))
+    x, _, diag = raw.simulate_step(x, np.full(6, 0.002), np.zeros(N_REFERENCE))
     np.testing.assert_allclose(raw.diag_dict(diag)["x2_hat"], 0.2, rtol=1e-12)
 
 
@@ -108,7 +108,7 @@ def test_step_function_interface(name):
     c = build_controller(name, g)
     f = c.step
     assert f.name_in() == ["x", "y", "r", "p"] and f.name_out() == ["x_next", "u", "diag"]
-    assert [f.size1_in(i) for i in range(1, 4)] == [6, 18, N_PARAMS]
+    assert [f.size1_in(i) for i in range(1, 4)] == [6, N_REFERENCE, N_PARAMS]
     assert c.init.name_in() == ["y0", "r0", "p"] and c.init.name_out() == ["x0"]
     assert c.nd == 6 * len(c.diag_names) and c.dt == 0.01
     assert "ubar" in c.diag_names and "x2_hat" in c.diag_names
@@ -116,7 +116,7 @@ def test_step_function_interface(name):
     np.testing.assert_array_equal(x0[:6], 0.7)
     # batched evaluation (as in a compiled rollout) equals the single calls
     rng = np.random.default_rng(3)
-    X, Y, R = rng.normal(size=(c.nx, 4)) * 0.01, rng.normal(size=(6, 4)) * 0.01, rng.normal(size=(18, 4))
+    X, Y, R = rng.normal(size=(c.nx, 4)) * 0.01, rng.normal(size=(6, 4)) * 0.01, rng.normal(size=(N_REFERENCE, 4))
     out = f.map(4)(X, Y, R, np.tile(c.params[:, None], 4))
     for k in range(4):
         single = c.simulate_step(X[:, k], Y[:, k], R[:, k])
@@ -137,8 +137,8 @@ def test_command_mapping_direction_and_saturation():
     g = gains_from_lambda(LAM, eps_o=0.01, eps_s=2.0, beta=1.0, nominal=nom, u_max=10.0)
     c = sliding_perturbation_observer(g)   # ubar = ldd_d / alpha3 (feed-forward)
     assert c.nx == 24
-    r = np.zeros(18)
-    r[12:] = 2.0
+    r = np.zeros(N_REFERENCE)
+    r[12:18] = 2.0
     # (previous direction, x2_hat) -> column: inside the hysteresis band the state is kept
     for sigma, x2, k_sv in ((1.0, 0.0, 3000.0), (0.0, 0.0, 2000.0), (0.0, 1.5e-3, 2000.0),
                             (0.0, 3e-3, 3000.0), (1.0, -3e-3, 2000.0)):
@@ -148,14 +148,14 @@ def test_command_mapping_direction_and_saturation():
         np.testing.assert_allclose(u, (100.0 * 2.0 + 2000.0 * x2) / k_sv, rtol=1e-12)
         np.testing.assert_array_equal(x_next[18:], k_sv == 3000.0)
         np.testing.assert_allclose(c.diag_dict(diag)["ubar"], 2.0 / g.alpha3, rtol=1e-12)
-    r[12:] = 1000.0                          # 100 kN demanded > 30 kN available
+    r[12:18] = 1000.0                          # 100 kN demanded > 30 kN available
     x = np.zeros(24)
     x[6:12], x[18:] = 0.1, 1.0               # x2_hat = 0.1 m/s, expanding
     _, u, diag = c.simulate_step(x, np.zeros(6), r)
     np.testing.assert_allclose(u, 10.0)
     np.testing.assert_allclose(c.diag_dict(diag)["ubar"], (3000.0 * 10 - 2000.0 * 0.1) / (100.0 * g.alpha3))
     # the initial direction follows the reference's first rate
-    r0 = np.zeros(18)
+    r0 = np.zeros(N_REFERENCE)
     r0[6:12] = [-0.1, 0.1, 0, -0.1, 0.1, 0]
     np.testing.assert_array_equal(c.initial_state(np.zeros(6), r0)[18:], [0, 1, 1, 0, 1, 1])
 

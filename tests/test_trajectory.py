@@ -33,7 +33,7 @@ def test_smooth_start_is_c2():
 def test_pose_sine_batch_shapes(platform):
     t = np.arange(0, 1, 0.01)
     ref = pose_sine(platform, t, np.full((3, 6), 0.01), np.full((3, 6), 0.5))
-    assert ref.stacked().shape == (3, 100, 18)
+    assert ref.stacked().shape == (3, 100, 24)
 
 
 def test_bad_shapes_are_rejected():

@@ -8,10 +8,13 @@ plants start alike: at rest at home, the cylinders carrying no load (Eq. 23 has 
 that could carry it; the servo-hydraulic chambers start balanced at zero force), so each
 controller picks the platform's weight up during the hold.
 
-Runs (:data:`RUNS`), each a :class:`Run`: the SMC of Eq. 27 with its two velocity
-estimates (the raw backward difference, and the first-order filtered one whose time
-constant follows :func:`~stewart_dyn.control.design.smc_velocity_time_constant`), and
-SMCSPO with and without perturbation compensation. Diagnostic runs isolate causes: an
+Runs (:data:`RUNS`), each a :class:`Run`: the SMC of Eq. 27 as a practitioner builds it,
+with the model's gravity feed-forward where the plant's cylinders are force sources
+(:meth:`Run.feeds_gravity_forward`), with its two velocity estimates (the raw backward
+difference, and the first-order filtered one whose time constant follows
+:func:`~stewart_dyn.control.design.smc_velocity_time_constant`), the bare Eq. 27 of the
+paper (no feed-forward), and SMCSPO with and without perturbation compensation.
+Diagnostic runs isolate causes: the SMC's gravity feed-forward forced on, an
 ideal sensor (no noise, quantization or delay), no sample delay, and a controller whose
 nominal model has only the expansion column (what the identified retraction values do).
 All trajectories of a run are one compiled batch.
@@ -80,6 +83,10 @@ class Run:
         true reference. Without it a loop that drives a reading :math:`d` samples old to
         the current reference leads the motion by :math:`d` samples, an error of about
         :math:`\dot l_d\, d\, T`.
+    gravity_feedforward : bool or None
+        The valve command adds the reference's gravity holding force :math:`f_g/K_{SV}`
+        (:attr:`~stewart_dyn.control.design.Gains.gravity_ff`); ``None``: as a practitioner
+        builds the controller (:meth:`feeds_gravity_forward`).
     """
 
     controller: ControllerName
@@ -93,6 +100,25 @@ class Run:
     mode: DesignMode | None = None
     nominal: NominalModel | None = field(default=None, compare=False)
     aligned_reference: bool = False
+    gravity_feedforward: bool | None = None
+
+    def feeds_gravity_forward(self, config: PlantConfig) -> bool:
+        r"""Whether the run's valve command carries the gravity feed-forward on ``config``.
+
+        By default (``gravity_feedforward=None``) the SMC does where the plant's cylinders
+        are force sources, their rod force algebraic in the command (Eq. 23, the simulation
+        plant): there the weight needs the command :math:`f_g/K_{SV}`, and Eq. 27 alone
+        leaves the static error :math:`F/(M_{TL}\lambda_d^2)` (9.4 mm at 20 rad/s). A
+        valve-driven cylinder (the experiment plant,
+        :attr:`~stewart_dyn.cylinders.CylinderModel.holds_load`) holds the weight with its
+        chamber pressures at a centred spool: its holding command is (nearly) zero, the
+        valve-cylinder integrates and removes the offset by itself, and :math:`f_g/K_{SV}`
+        would drive the legs (measured: a +9.6 mm offset, 9.76 mm RMS instead of 0.51 mm).
+        SMCSPO keeps the paper's Eq. 15, its SPO estimating the weight as perturbation.
+        """
+        if self.gravity_feedforward is None:
+            return self.controller == "smc" and not config.cylinders.holds_load
+        return self.gravity_feedforward
 
     def plant(self, config: PlantConfig) -> PlantConfig:
         """``config`` with this run's sensor and valve changes."""
@@ -107,17 +133,22 @@ class Run:
 
 logger = logging.getLogger(__name__)
 
+#: The label of the paper's SMC, Eq. 27 with the nominal model of Eq. 5 and no load term.
+PAPER_SMC = "SMC (Eq. 27, no feed-forward)"
 #: The tracking table's runs: label -> Run.
 RUNS: dict[str, Run] = {
     "SMC": Run("smc"),
     "SMC filtered": Run("smc", filtered_velocity=True),
+    PAPER_SMC: Run("smc", gravity_feedforward=False),
     "SMCSPO": Run("smcspo"),
     "SMCSPO beta=0": Run("smcspo", beta=0.0),
     "SMCSPO paper design": Run("smcspo", mode="paper"),
 }
 #: Runs that isolate a cause: an ideal sensor, no sample delay, no retraction column, the
-#: reference aligned with the sensor's delay.
+#: reference aligned with the sensor's delay, the gravity feed-forward forced on (on a
+#: valve-driven plant, where the SMC's default leaves it off: :meth:`Run.feeds_gravity_forward`).
 DIAGNOSTIC_RUNS: dict[str, Run] = {
+    "SMC gravity feed-forward": Run("smc", gravity_feedforward=True),
     "SMC ideal sensor": Run("smc", sensor=SensorModel()),
     "SMCSPO ideal sensor": Run("smcspo", sensor=SensorModel()),
     "SMCSPO no delay": Run("smcspo", delay_samples=0),
@@ -227,16 +258,20 @@ def expansion_only(nominal: NominalModel) -> NominalModel:
     return NominalModel(m_tl, c_tl, k_sv, source=f"{nominal.source}, expansion column only")
 
 
-def run_gains(run: Run, design: DesignSection, nominal: NominalModel, dt: float) -> Gains:
-    """The Eq. 18 gains of ``run`` (the design's ``lambda_d``, ``eps_o``, ``eps_s``); a
+def run_gains(run: Run, design: DesignSection, nominal: NominalModel, dt: float, *,
+              plant: PlantConfig | None = None) -> Gains:
+    """The Eq. 18 gains of ``run`` (the design's ``lambda_d``, ``eps_o``, ``eps_s``) on the
+    plant ``plant`` (its cylinders decide the default gravity feed-forward,
+    :meth:`Run.feeds_gravity_forward`; ``None``: without it unless the run asks for it); a
     design that violates the robustness condition warns (:class:`RobustnessWarning`)."""
     lam = design.lambda_d if run.lambda_d is None else run.lambda_d
     tau_v = smc_velocity_time_constant(lam) if run.filtered_velocity else 0.0
     nominal = run.nominal if run.nominal is not None else nominal
     nom = expansion_only(nominal) if run.expansion_only else nominal
     mode = run.mode if run.mode is not None else design.mode
+    gravity_ff = run.feeds_gravity_forward(plant) if plant is not None else bool(run.gravity_feedforward)
     return gains_from_lambda(lam, eps_o=design.eps_o, eps_s=design.eps_s, beta=run.beta, nominal=nom, dt=dt,
-                             tau_v=tau_v, mode=mode)
+                             tau_v=tau_v, mode=mode, gravity_ff=gravity_ff)
 
 
 def evaluate_plant(platform, config: PlantConfig, nominal: NominalModel, design: DesignSection,
@@ -254,7 +289,7 @@ def evaluate_plant(platform, config: PlantConfig, nominal: NominalModel, design:
     bar = progress_bar(runs.items(), total=len(runs), desc=f"{out.plant} runs", unit="run",
                        enabled=None)
     for label, run in bar:
-        gains = run_gains(run, design, nominal, config.control_dt)
+        gains = run_gains(run, design, nominal, config.control_dt, plant=config)
         plant = run.plant(config)
         loop = ClosedLoop(platform, plant, build_controller(run.controller, gains), block=1)
         seen = reference.delayed(plant.sensor.delay_samples) if run.aligned_reference else reference
@@ -309,7 +344,7 @@ def settling_time(result: RolloutResult, tolerance: float = 1e-3) -> float:
     return float(result.t[last + 1]) if last + 1 < len(result.t) else float("inf")
 
 
-__all__ = ["Run", "RUNS", "OFFSET_RUNS", "evaluate_offset_start", "settling_time", "lead_coefficient",
+__all__ = ["Run", "RUNS", "PAPER_SMC", "OFFSET_RUNS", "evaluate_offset_start", "settling_time", "lead_coefficient",
            "saturation_fractions", "DIAGNOSTIC_RUNS", "SYMMETRIC_RUNS", "SERVO_RIG", "SERVO_RIG_RUNS", "PlantEvaluation",
            "evaluate_plant", "tracking_metrics",
            "true_leg_velocity", "true_direction", "actual_perturbation", "expansion_only"]

@@ -298,8 +298,9 @@ def rk4_step(f: ca.Function, dt: float, steps: int = 1) -> ca.Function:
 
 
 #: Per controller sample, the rollout's input is the controllers' reference
-#: ``r = [l_d, ld_d, ldd_d]`` (m, m/s, m/s^2, 6 each) and the sensor noise (m, 6).
-REFERENCE_WIDTH = 18
+#: ``r = [l_d, ld_d, ldd_d, f_g]`` (m, m/s, m/s^2, N, 6 each; ``control.base.N_REFERENCE``)
+#: and the sensor noise (m, 6).
+REFERENCE_WIDTH = 24
 NOISE_WIDTH = 6
 INPUT_WIDTH = REFERENCE_WIDTH + NOISE_WIDTH
 #: Names of the pose coordinates (``q``, m and rad; ``qd``, their rates).
@@ -355,7 +356,7 @@ class StateLayout:
 def control_period(sym, plat, config: PlantConfig, controller, f: ca.Function) -> ca.Function:
     """One controller sample: measure, control, hold the command over the plant steps.
 
-    ``(s, [r (18); noise (6)]) -> (s_next, record)`` with ``record = [y (6), l (6),
+    ``(s, [r (24); noise (6)]) -> (s_next, record)`` with ``record = [y (6), l (6),
     u (6), U_P (6), diag (nd), x (nx), status, t_event]`` at the sample instant: ``y`` is
     the sensor reading taken there (with a one-sample delay the controller acts on the
     previous one); ``status`` and ``t_event`` are those the trajectory has reached this

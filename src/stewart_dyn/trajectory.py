@@ -2,17 +2,24 @@ r"""Reference motions in leg space, sampled at the controller instants.
 
 A :class:`LegReference` holds desired leg lengths :math:`l_d` (m), rates
 :math:`\dot l_d` (m/s) and accelerations :math:`\ddot l_d` (m/s^2) for a batch of
-trajectories; :func:`from_pose_trajectory` maps a pose trajectory through the inverse
-kinematics (:math:`\dot l = J\dot q`, :math:`\ddot l = J\ddot q + \dot J\dot q`).
+trajectories, and the rod forces :math:`f_g` (N) that hold the platform's weight at the
+reference pose (the gravity feed-forward of the controllers,
+:mod:`stewart_dyn.control.decoupling`); :func:`from_pose_trajectory` maps a pose trajectory
+through the inverse kinematics (:math:`\dot l = J\dot q`,
+:math:`\ddot l = J\ddot q + \dot J\dot q`) and the static dynamics,
+:math:`f_g = J^{-T}G_P(q)` (Eq. 22 at rest, :func:`holding_forces`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
+import casadi as ca
 import numpy as np
 
 from .exceptions import InputError
+
+_SIGNALS = ("position", "velocity", "acceleration", "holding_force")
 
 
 @dataclass(frozen=True)
@@ -20,6 +27,9 @@ class LegReference:
     """Desired leg motion of ``N`` trajectories at ``T`` instants ``t`` (s).
 
     ``position``, ``velocity``, ``acceleration``: ``(N, T, 6)`` (m, m/s, m/s^2).
+    ``holding_force``: ``(N, T, 6)`` (N), the leg forces :math:`f_g = J^{-T}G_P(q_d)` that
+    hold the platform's weight at the reference pose (:func:`holding_forces`); empty (the
+    default): zeros, a reference without a pose (e.g. one leg at a time).
     The motion starts at ``t = 0``: instants ``t < 0`` are a hold at the start position
     (the evaluation protocol's settling time), excluded from tracking metrics and from the
     GA's :math:`S_e` (:attr:`motion`).
@@ -29,11 +39,14 @@ class LegReference:
     position: np.ndarray
     velocity: np.ndarray
     acceleration: np.ndarray
+    holding_force: np.ndarray = field(default_factory=lambda: np.empty(0))
 
     def __post_init__(self) -> None:
         t = np.asarray(self.t, dtype=float)
         object.__setattr__(self, "t", t)
-        for name in ("position", "velocity", "acceleration"):
+        if np.size(self.holding_force) == 0:
+            object.__setattr__(self, "holding_force", np.zeros(np.shape(self.position)))
+        for name in _SIGNALS:
             arr = np.asarray(getattr(self, name), dtype=float)
             if arr.ndim == 2:
                 arr = arr[None]
@@ -43,8 +56,9 @@ class LegReference:
             if not np.all(np.isfinite(arr)):
                 raise InputError(f"reference {name} has non-finite entries")
             object.__setattr__(self, name, arr)
-        if not (self.position.shape == self.velocity.shape == self.acceleration.shape):
-            raise InputError("reference position, velocity and acceleration differ in shape")
+        if len({getattr(self, name).shape for name in _SIGNALS}) > 1:
+            raise InputError("reference position, velocity, acceleration and holding_force differ in "
+                             f"shape: {[getattr(self, name).shape for name in _SIGNALS]}")
 
     @property
     def n_trajectories(self) -> int:
@@ -65,8 +79,9 @@ class LegReference:
         return float(max(0.0, -self.t[0]))
 
     def stacked(self) -> np.ndarray:
-        """``(N, T, 18)``: ``[l_d, ld_d, ldd_d]`` per instant, the controllers' ``r``."""
-        return np.concatenate([self.position, self.velocity, self.acceleration], axis=2)
+        """``(N, T, 24)``: ``[l_d, ld_d, ldd_d, f_g]`` per instant, the controllers' ``r``
+        (:data:`stewart_dyn.control.base.REFERENCE_SIGNALS`)."""
+        return np.concatenate([getattr(self, name) for name in _SIGNALS], axis=2)
 
     def delayed(self, samples: int) -> "LegReference":
         r"""The same instants with every signal ``samples`` instants late,
@@ -81,17 +96,37 @@ class LegReference:
         def late(a: np.ndarray) -> np.ndarray:
             return np.concatenate([np.repeat(a[:, :1], samples, axis=1), a[:, :-samples]], axis=1)
 
-        return LegReference(self.t, late(self.position), late(self.velocity), late(self.acceleration))
+        return LegReference(self.t, *(late(getattr(self, name)) for name in _SIGNALS))
 
     @classmethod
     def concatenate(cls, refs: list["LegReference"]) -> "LegReference":
         """Stack references with the same instants into one batch."""
-        return cls(refs[0].t, *(np.concatenate([getattr(r, k) for r in refs])
-                                for k in ("position", "velocity", "acceleration")))
+        return cls(refs[0].t, *(np.concatenate([getattr(r, k) for r in refs]) for k in _SIGNALS))
+
+
+def holding_forces(plat, q) -> np.ndarray:
+    r"""The leg forces that hold the platform at rest at the poses ``q`` (``(..., 6)``), N.
+
+    .. math:: f_g = J(q)^{-T} G_P(q)
+
+    (Eq. 22 at :math:`\dot q = \ddot q = 0`, :math:`\tilde G_P`; positive pushes the legs
+    apart), evaluated with the CasADi model of :mod:`stewart_dyn.symbolic` mapped over the
+    poses (about 10 us per pose; :meth:`Platform.inverse_dynamics
+    <stewart_dyn.platform.Platform.inverse_dynamics>` at zero rates gives the same forces
+    at 0.6 ms per pose).
+    """
+    from .symbolic import build_symbolic_model
+    q = np.asarray(q, dtype=float)
+    flat = q.reshape(-1, 6)
+    sym = build_symbolic_model(plat).functions
+    qs = ca.SX.sym("q", 6)
+    f = ca.Function("holding_force", [qs], [ca.solve(sym["jacobian"](qs).T, sym["gravity"](qs))])
+    return np.asarray(f.map(len(flat))(flat.T)).T.reshape(q.shape)
 
 
 def from_pose_trajectory(plat, t, q, qd, qdd) -> LegReference:
-    """Leg reference of pose trajectories ``q, qd, qdd`` of shape ``(T, 6)`` or ``(N, T, 6)``."""
+    """Leg reference of pose trajectories ``q, qd, qdd`` of shape ``(T, 6)`` or ``(N, T, 6)``,
+    with the holding forces :func:`holding_forces` of the poses."""
     q, qd, qdd = (np.asarray(a, dtype=float) for a in (q, qd, qdd))
     flat = lambda a: a.reshape(-1, 6)  # noqa: E731
     l = plat.inverse_kinematics(flat(q))
@@ -99,7 +134,8 @@ def from_pose_trajectory(plat, t, q, qd, qdd) -> LegReference:
     ld = np.einsum("nij,nj->ni", J, flat(qd))
     ldd = np.einsum("nij,nj->ni", J, flat(qdd)) + plat.jacobian_dot_times_qd(flat(q), flat(qd))
     shape = q.shape if q.ndim == 3 else (1,) + q.shape
-    return LegReference(t, l.reshape(shape), ld.reshape(shape), ldd.reshape(shape))
+    return LegReference(t, l.reshape(shape), ld.reshape(shape), ldd.reshape(shape),
+                        holding_forces(plat, q).reshape(shape))
 
 
 def pose_sine(plat, t, amplitude, frequency, phase=None, center=None) -> LegReference:
@@ -120,11 +156,13 @@ def pose_sine(plat, t, amplitude, frequency, phase=None, center=None) -> LegRefe
 
 
 def hold(plat, t, q=None, n: int = 1) -> LegReference:
-    """Hold a pose (default home) at rest for every instant of ``t``."""
+    """Hold a pose (default home) at rest for every instant of ``t``, with its holding
+    forces (:func:`holding_forces`)."""
     q = plat.home_pose if q is None else np.asarray(q, dtype=float)
     T = len(t)
     l = np.broadcast_to(plat.inverse_kinematics(q), (n, T, 6))
-    return LegReference(np.asarray(t, dtype=float), l, np.zeros((n, T, 6)), np.zeros((n, T, 6)))
+    f_g = np.broadcast_to(holding_forces(plat, q), (n, T, 6))
+    return LegReference(np.asarray(t, dtype=float), l, np.zeros((n, T, 6)), np.zeros((n, T, 6)), f_g)
 
 
 def smooth_start(t: np.ndarray, ramp: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -4,14 +4,15 @@ Every observer/controller is a :class:`DiscreteController` (CasADi step function
 :mod:`stewart_dyn.control.base`); gains come from :func:`gains_from_lambda` (Eq. 18).
 """
 
-from .base import N_PARAMS, PARAM_NAMES, PARAM_SCALARS, DiscreteController, ParamView
+from .base import (N_PARAMS, N_REFERENCE, PARAM_NAMES, PARAM_SCALARS, REFERENCE_SIGNALS, DiscreteController,
+                   ParamView)
 from .controllers import CONTROLLERS, build_controller, sliding_mode_controller, smcspo
 from .design import MAX_LAMBDA_DT, Gains, RobustnessWarning, gains_from_lambda, table2_ratios
 from .observers import sliding_observer, sliding_perturbation_observer
 
 __all__ = [
-    "CONTROLLERS", "DiscreteController", "Gains", "MAX_LAMBDA_DT", "N_PARAMS", "PARAM_NAMES",
-    "PARAM_SCALARS", "ParamView", "RobustnessWarning", "build_controller", "gains_from_lambda",
+    "CONTROLLERS", "DiscreteController", "Gains", "MAX_LAMBDA_DT", "N_PARAMS", "N_REFERENCE", "PARAM_NAMES",
+    "PARAM_SCALARS", "REFERENCE_SIGNALS", "ParamView", "RobustnessWarning", "build_controller", "gains_from_lambda",
     "sliding_mode_controller", "sliding_observer", "sliding_perturbation_observer", "smcspo",
     "table2_ratios",
 ]

@@ -47,7 +47,7 @@ from ..atomic import atomic_savefig
 from ..exceptions import ConfigurationError
 from ..nominal import NominalModel
 from ..options import DesignMode, LoopName
-from .base import N_DIRECTION_STATES, N_LEGS
+from .base import N_DIRECTION_STATES, N_LEGS, N_REFERENCE
 from .controllers import build_controller
 from .design import Gains, gains_from_lambda, min_observer_layer, robust_sliding_layer
 from .sampled_response import loop_matrix
@@ -92,7 +92,7 @@ def _rollout(gains: Gains, t_end: float, plant: PlantKind) -> tuple[ca.Function,
     z, p_step = ca.SX.sym("z", n_obs + 2 * N_LEGS), ca.SX.sym("P")
     y, v = z[n_obs:n_obs + N_LEGS], z[n_obs + N_LEGS:]
     xc = ca.vertcat(z[:n_obs], ca.DM.ones(N_DIRECTION_STATES))
-    xc_next, u, _ = ctrl.step(xc, y, ca.DM.zeros(3 * N_LEGS), ctrl.params)
+    xc_next, u, _ = ctrl.step(xc, y, ca.DM.zeros(N_REFERENCE), ctrl.params)
     w = p_step + (k / m * u if leg else 0.0)
     z_next = ca.vertcat(xc_next[:n_obs], phi[0, 0] * y + phi[0, 1] * v + phi[0, 2] * w,
                         phi[1, 1] * v + phi[1, 2] * w)

@@ -14,18 +14,25 @@ name      size   meaning
 ========  =====  =======================================================================
 ``x``     nx     controller / observer state (layout documented by each builder)
 ``y``     6      measured leg lengths :math:`l_j` (m), position only
-``r``     18     reference :math:`[l_d\,(m),\ \dot l_d\,(m/s),\ \ddot l_d\,(m/s^2)]`, 6 each
-``p``     49     parameter vector, layout :data:`PARAM_NAMES` (built by
+``r``     24     reference :math:`[l_d\,(m),\ \dot l_d\,(m/s),\ \ddot l_d\,(m/s^2),\ f_g\,(N)]`,
+                 6 each (:data:`REFERENCE_SIGNALS`); :math:`f_g` the rod forces that hold
+                 the platform's weight at the reference pose
+                 (:attr:`~stewart_dyn.trajectory.LegReference.holding_force`)
+``p``     50     parameter vector, layout :data:`PARAM_NAMES` (built by
                  :meth:`stewart_dyn.control.design.Gains.param_vector`)
 ``u``     6      valve command :math:`U_A` (V), saturated to :math:`\pm u_{max}`
 ``diag``  nd     diagnostics, 6 rows per group named in ``diag_names``
 ========  =====  =======================================================================
 
-Parameter layout (``p``, 49 entries): 13 scalars in the order of :data:`PARAM_SCALARS`,
-then the nominal model of Eq. 25 as three ``(6, 2)`` tables flattened row-major (leg
-``j``, direction ``d``: index ``13 + 2 j + d`` for :math:`M_{TL}` (kg), ``25 + 2 j + d``
-for :math:`C_{TL}` (N s/m), ``37 + 2 j + d`` for :math:`K_{SV}` (N/V), ``d = 0``
-expansion, ``d = 1`` retraction).
+Parameter layout (``p``, :data:`N_PARAMS` entries): the :math:`n_s` scalars of
+:data:`PARAM_SCALARS` in order, then the nominal model of Eq. 25 as three ``(6, 2)`` tables
+flattened row-major (leg ``j``, direction ``d``: index :math:`n_s + 2j + d` for
+:math:`M_{TL}` (kg), :math:`n_s + 12 + 2j + d` for :math:`C_{TL}` (N s/m),
+:math:`n_s + 24 + 2j + d` for :math:`K_{SV}` (N/V), ``d = 0`` expansion, ``d = 1``
+retraction).
+
+>>> len(PARAM_SCALARS), N_PARAMS, PARAM_NAMES[len(PARAM_SCALARS)]
+(14, 50, 'm_tl[0,0]')
 
 The step functions are CasADi ``SX`` graphs built only from operations that generate C
 (``fmin``, ``fmax``, ``if_else``, arithmetic), so the same object runs from numpy, inside
@@ -44,7 +51,9 @@ from ..exceptions import ConfigurationError
 N_LEGS = 6
 #: Every observer/controller state ends with the direction estimate :math:`\hat\sigma` of
 #: its six legs (:func:`~stewart_dyn.control.decoupling.estimated_direction`), a piecewise
-#: constant state that linear analyses hold fixed.
+#: constant state that linear analyses hold fixed; a controller whose direction needs more
+#: states (the SMC's rate filter) declares them in
+#: :attr:`DiscreteController.n_direction_states`.
 N_DIRECTION_STATES = N_LEGS
 
 #: Scalar parameters at the head of ``p``, with their units.
@@ -62,7 +71,13 @@ PARAM_SCALARS: tuple[str, ...] = (
     "u_max",   # valve command limit, V
     "tau_v",   # SMC velocity filter time constant, s (0: raw backward difference)
     "v_h",     # direction hysteresis of the nominal column choice, m/s (Eqs. 4-5, 23)
+    "gravity_ff",  # 1: the valve command adds the holding force f_g of r (Eq. 5), 0: bare, -
 )
+#: The four 6-vectors of the reference input ``r``, in order: desired leg lengths (m),
+#: rates (m/s), accelerations (m/s^2) and the gravity holding force :math:`f_g` (N).
+REFERENCE_SIGNALS: tuple[str, ...] = ("l_d", "ld_d", "ldd_d", "f_g")
+#: Size of ``r``.
+N_REFERENCE = N_LEGS * len(REFERENCE_SIGNALS)
 NOMINAL_TABLES: tuple[str, ...] = ("m_tl", "c_tl", "k_sv")
 #: Every entry of ``p`` by name: the scalars, then ``m_tl[j,d]``, ``c_tl[j,d]``, ``k_sv[j,d]``.
 PARAM_NAMES: tuple[str, ...] = PARAM_SCALARS + tuple(
@@ -80,7 +95,7 @@ def sat(v):
 
 
 class ParamView:
-    """Named, symbolic view of a parameter vector ``p`` (CasADi ``SX``, length 49).
+    """Named, symbolic view of a parameter vector ``p`` (CasADi ``SX``, length :data:`N_PARAMS`).
 
     Scalars are attributes (``pv.k1``); the nominal tables are attributes holding the
     pair ``(expansion, retraction)`` of 6-vectors (``pv.m_tl[0]``). The annotations below
@@ -103,6 +118,7 @@ class ParamView:
     u_max: ca.SX
     tau_v: ca.SX
     v_h: ca.SX
+    gravity_ff: ca.SX
     m_tl: tuple[ca.SX, ca.SX]
     c_tl: tuple[ca.SX, ca.SX]
     k_sv: tuple[ca.SX, ca.SX]
@@ -121,10 +137,10 @@ class ParamView:
 
 
 def symbols(nx: int) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ParamView]:
-    """Fresh symbols ``(x, y, r, p)`` of sizes ``(nx, 6, 18, 49)`` and the view of ``p``."""
+    """Fresh symbols ``(x, y, r, p)`` of sizes ``(nx, 6, 24, N_PARAMS)`` and the view of ``p``."""
     x = ca.SX.sym("x", nx)
     y = ca.SX.sym("y", N_LEGS)
-    r = ca.SX.sym("r", 3 * N_LEGS)
+    r = ca.SX.sym("r", N_REFERENCE)
     p = ca.SX.sym("p", N_PARAMS)
     return x, y, r, p, ParamView(p)
 
@@ -136,22 +152,25 @@ def split(v: ca.SX, parts: int) -> list[ca.SX]:
 
 @dataclass(frozen=True, kw_only=True, eq=False)
 class DiscreteController:
-    """A sampled observer/controller (see the module docstring for the signal layout).
+    r"""A sampled observer/controller (see the module docstring for the signal layout).
 
     Attributes
     ----------
     name : str
         Short identifier (``"so"``, ``"spo"``, ``"smc"``, ``"smcspo"``).
     step : casadi.Function
-        ``(x[nx], y[6], r[18], p[np]) -> (x_next[nx], u[6], diag[nd])``.
+        ``(x[nx], y[6], r[24], p[np]) -> (x_next[nx], u[6], diag[nd])``.
     init : casadi.Function
-        ``(y0[6], r0[18], p[np]) -> x0[nx]``.
+        ``(y0[6], r0[24], p[np]) -> x0[nx]``.
     dt : float
         Sample period (s); the step functions are discretized for this value.
     params : ndarray, shape (np,)
         Default parameter vector ``p``.
     diag_names : tuple of str
         Names of the 6-row groups of ``diag``, in order.
+    n_direction_states : int
+        The trailing states that only decide the direction :math:`\hat\sigma` (it last);
+        linear analyses hold them fixed (:func:`~.sampled_response.loop_matrix`).
     """
 
     name: str
@@ -160,6 +179,7 @@ class DiscreteController:
     dt: float = 0.01
     params: np.ndarray = field(default_factory=lambda: np.zeros(N_PARAMS))
     diag_names: tuple[str, ...] = ()
+    n_direction_states: int = N_DIRECTION_STATES
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "params", np.asarray(self.params, dtype=float).reshape(-1))
@@ -190,7 +210,7 @@ class DiscreteController:
     def initial_state(self, y0: np.ndarray, r0: np.ndarray | None = None,
                       p: np.ndarray | None = None) -> np.ndarray:
         """Numpy call of :attr:`init`; ``r0`` defaults to a zero reference."""
-        r0 = np.zeros(3 * N_LEGS) if r0 is None else r0
+        r0 = np.zeros(N_REFERENCE) if r0 is None else r0
         return np.asarray(self.init(y0, r0, self._p(p))).reshape(-1)
 
     def simulate_step(self, x: np.ndarray, y: np.ndarray, r: np.ndarray,
@@ -210,7 +230,8 @@ class DiscreteController:
 
 
 def make_controller(name: str, nx: int, body, init_body, params: np.ndarray, dt: float,
-                    diag_names: tuple[str, ...]) -> DiscreteController:
+                    diag_names: tuple[str, ...], n_direction_states: int = N_DIRECTION_STATES
+                    ) -> DiscreteController:
     """Build a :class:`DiscreteController` from symbolic bodies.
 
     Parameters
@@ -228,5 +249,5 @@ def make_controller(name: str, nx: int, body, init_body, params: np.ndarray, dt:
     _, y0, r0, p0, pv0 = symbols(nx)
     init = ca.Function(f"{name}_init", [y0, r0, p0], [init_body(y0, r0, pv0)],
                        ["y0", "r0", "p"], ["x0"])
-    return DiscreteController(name=name, step=step, init=init, dt=float(dt),
-                              params=params, diag_names=diag_names)
+    return DiscreteController(name=name, step=step, init=init, dt=float(dt), params=params,
+                              diag_names=diag_names, n_direction_states=n_direction_states)

@@ -107,6 +107,10 @@ class Gains:
     v_h : float
         Hysteresis (m/s) of the direction estimate that selects the nominal column
         (:func:`~stewart_dyn.control.decoupling.estimated_direction`); 2 mm/s.
+    gravity_ff : bool
+        The valve command adds the reference's gravity holding force :math:`f_g` (Eq. 5 with
+        the nominal load's gravity part, :mod:`stewart_dyn.control.decoupling`); ``False``
+        (default): the paper's Eqs. 5, 15 and 27 without a load term.
     dt : float
         Sample period (s).
     nominal : NominalModel
@@ -127,6 +131,7 @@ class Gains:
     u_max: float = 10.0
     tau_v: float = 0.0
     v_h: float = DEFAULT_HYSTERESIS
+    gravity_ff: bool = False
     dt: float = 0.01
     nominal: NominalModel = field(default_factory=lambda: NominalModel.uniform(
         100.0, 2000.0, 3000.0, 2000.0, source="Table 2 (M_eq, B_eq), K_SV 3000/2000 N/V"))
@@ -141,6 +146,8 @@ class Gains:
                 raise ConfigurationError(f"gain '{name}' must be > 0, got {value}")
             if name in _NONNEGATIVE and value < 0.0:
                 raise ConfigurationError(f"gain '{name}' must be >= 0, got {value}")
+        if not isinstance(self.gravity_ff, bool):
+            raise ConfigurationError(f"gain 'gravity_ff' must be true or false, got {self.gravity_ff!r}")
         if not isinstance(self.nominal, NominalModel):
             raise ConfigurationError(f"'nominal' must be a NominalModel, got {type(self.nominal)}")
 
@@ -184,8 +191,9 @@ class Gains:
                 f"{MAX_LAMBDA_DT / self.bandwidth:.6g} s")
 
     def param_vector(self) -> np.ndarray:
-        """The parameter vector ``p`` of :mod:`stewart_dyn.control.base` (49 entries)."""
-        head = [getattr(self, n) for n in PARAM_SCALARS]
+        """The parameter vector ``p`` of :mod:`stewart_dyn.control.base` (``N_PARAMS``
+        entries; ``gravity_ff`` as 0 or 1)."""
+        head = [float(getattr(self, n)) for n in PARAM_SCALARS]
         tables = [getattr(self.nominal, t).reshape(-1) for t in ("m_tl", "c_tl", "k_sv")]
         return np.concatenate([np.asarray(head, dtype=float), *tables])
 
@@ -280,7 +288,7 @@ def _positive(name: str, value: float) -> float:
 def gains_from_lambda(lambda_d: float, *, eps_o: float, eps_s: float, beta: float,
                       nominal: NominalModel, dt: float = 0.01, u_max: float = 10.0,
                       tau_v: float = 0.0, strict: bool = False,
-                      mode: DesignMode = "compensated") -> Gains:
+                      mode: DesignMode = "compensated", gravity_ff: bool = False) -> Gains:
     r"""Eq. 18: every observer and sliding pole at :math:`-\lambda_d`.
 
     .. math::
@@ -317,6 +325,8 @@ def gains_from_lambda(lambda_d: float, *, eps_o: float, eps_s: float, beta: floa
         Raise instead of warn when :math:`K < k_1^2/\varepsilon_o`.
     mode : {"compensated", "paper"}
         The design (module docstring).
+    gravity_ff : bool
+        Gravity feed-forward in the valve command (:attr:`Gains.gravity_ff`).
 
     Raises
     ------
@@ -340,7 +350,7 @@ def gains_from_lambda(lambda_d: float, *, eps_o: float, eps_s: float, beta: floa
     gains = Gains(lambda_d=lam, k1=(1 - rho) * l1 * eps_o, k2=(1 - rho) * l2 * eps_o,
                   alpha1=rho * l1, alpha2=rho * l2, alpha3=alpha3, eps_o=eps_o, K=lam * eps_s,
                   eps_s=eps_s, c=lam, beta=float(beta), u_max=u_max, tau_v=tau_v, dt=dt,
-                  nominal=nominal)
+                  gravity_ff=gravity_ff, nominal=nominal)
     gains.check_sampling()
     gains.check_robustness(strict=strict)
     return gains

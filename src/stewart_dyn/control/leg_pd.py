@@ -16,7 +16,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from .base import DiscreteController
+from .base import N_REFERENCE, DiscreteController
 
 N_PD_PARAMS = 19
 
@@ -32,13 +32,13 @@ def pd_params(kp, kd, u_max: float = 10.0, feedforward=None) -> np.ndarray:
 def leg_pd_controller(kp=40.0, kd=2.0, u_max: float = 10.0, feedforward=None,
                       dt: float = 0.01) -> DiscreteController:
     """A PD controller on each leg length with backward-difference velocity."""
-    x, y, r = ca.SX.sym("x", 6), ca.SX.sym("y", 6), ca.SX.sym("r", 18)
+    x, y, r = ca.SX.sym("x", 6), ca.SX.sym("y", 6), ca.SX.sym("r", N_REFERENCE)
     p = ca.SX.sym("p", N_PD_PARAMS)
     vel = (y - x) / dt
     kp_, kd_, u_ff = p[0:6], p[6:12], p[13:19]
     u = ca.fmin(ca.fmax(kp_ * (r[:6] - y) + kd_ * (r[6:12] - vel) + u_ff, -p[12]), p[12])
     step = ca.Function("leg_pd", [x, y, r, p], [y, u, vel], ["x", "y", "r", "p"], ["x_next", "u", "diag"])
-    y0, r0, p0 = ca.SX.sym("y0", 6), ca.SX.sym("r0", 18), ca.SX.sym("p", N_PD_PARAMS)
+    y0, r0, p0 = ca.SX.sym("y0", 6), ca.SX.sym("r0", N_REFERENCE), ca.SX.sym("p", N_PD_PARAMS)
     init = ca.Function("leg_pd_init", [y0, r0, p0], [y0 - dt * r0[6:12]], ["y0", "r0", "p"], ["x0"])
     return DiscreteController(name="leg_pd", step=step, init=init, dt=dt,
                               params=pd_params(kp, kd, u_max, feedforward), diag_names=("velocity",))

@@ -46,7 +46,7 @@ from typing import Callable, NamedTuple
 
 import casadi as ca
 
-from .base import N_LEGS, DiscreteController, ParamView, make_controller, sat, split
+from .base import N_LEGS, REFERENCE_SIGNALS, DiscreteController, ParamView, make_controller, sat, split
 from .decoupling import estimated_direction, reference_direction, valve_command
 from .design import Gains
 
@@ -121,7 +121,10 @@ def observer_controller(name: str, gains: Gains, with_perturbation: bool, law: O
     :func:`~stewart_dyn.control.decoupling.estimated_direction`). Initial state: the plant is
     assumed at rest at the first measurement, :math:`\hat x_1 = y_0`,
     :math:`\hat x_2 = \hat x_3 = 0` (:math:`\hat\Psi = 0`), :math:`\hat\sigma` from the
-    reference's first rate.
+    reference's first rate. The direction follows :math:`\hat x_2`
+    (:mod:`~stewart_dyn.control.decoupling`: its noise at rest is 0.09 mm/s, far below
+    :math:`v_h`); with ``gravity_ff = 1`` the valve command carries the reference's holding
+    force (Eq. 5) and :math:`\hat\Psi` estimates the rest of the perturbation.
 
     Available diagnostics: ``x1_tilde``, ``x2_hat``, ``psi_hat`` (SPO), ``ubar`` (the applied
     decoupled input), ``sigma_hat``, plus the law's extras.
@@ -133,9 +136,10 @@ def observer_controller(name: str, gains: Gains, with_perturbation: bool, law: O
         *xh, sigma_prev = split(x, n_states + 1)
         inn = innovation(xh[0], y, pv)
         psi = psi_hat(xh[1], xh[2], pv.alpha3) if with_perturbation else ca.SX.zeros(N_LEGS)
-        ubar, extra = law(xh, inn, psi, split(r, 3), pv)
+        ref = split(r, len(REFERENCE_SIGNALS))
+        ubar, extra = law(xh, inn, psi, ref, pv)
         sigma = estimated_direction(sigma_prev, xh[1], pv)
-        u, ubar_app = valve_command(ubar, xh[1], sigma, pv)
+        u, ubar_app = valve_command(ubar, xh[1], sigma, pv, holding_force=ref[3])
         update = spo_update if with_perturbation else so_update
         x_next = update(xh, ubar_app, inn, pv, dt)
         diag = {"x1_tilde": inn.x1_tilde, "x2_hat": xh[1], "psi_hat": psi, "ubar": ubar_app,

@@ -23,7 +23,7 @@ from scipy.linalg import expm
 from ..exceptions import ConfigurationError
 from ..nominal import NominalModel
 from ..options import LoopName
-from .base import N_DIRECTION_STATES
+from .base import N_REFERENCE
 from .controllers import build_controller
 from .design import Gains
 from .single_cylinder import CylinderPlant, simulate
@@ -113,7 +113,7 @@ def sampled_response(gains: Gains, name: LoopName, omega: float, amplitude: floa
         xc0[6:12] = x0[1]
         if name == "spo":
             xc0[12:18] = g.alpha3 * x0[1]  # Eq. 9: psi_hat = alpha3 (-x3 + alpha3 x2) = 0
-    res = simulate(controller, plant, lambda t: np.zeros(18), t_end, substeps=substeps, x0=x0,
+    res = simulate(controller, plant, lambda t: np.zeros(N_REFERENCE), t_end, substeps=substeps, x0=x0,
                    xc0=xc0)
     signals = {"x1_tilde": res.diag.get("x1_tilde"), "psi_hat": res.diag.get("psi_hat"),
                "s_hat": res.diag.get("s_hat"), "x2_tilde": res.diag["x2_hat"] - res.ld,
@@ -140,22 +140,23 @@ def loop_matrix(gains: Gains, name: LoopName) -> np.ndarray:
     :math:`\Delta t`) in closed loop with the controller; for ``"so"`` / ``"spo"`` the
     observer's error map :math:`\partial\hat x_{k+1}/\partial\hat x_k`. The loop is stable
     iff the spectral radius of this matrix is < 1.
-    The direction estimate :math:`\hat\sigma` (the last :data:`~.base.N_DIRECTION_STATES`
-    controller states, piecewise constant) is held at expansion.
+    The direction estimate (the last
+    :attr:`~.base.DiscreteController.n_direction_states` controller states, piecewise
+    constant :math:`\hat\sigma` last) is held at expansion.
     """
     controller = build_controller(name, gains)
     p = controller.params
-    n_cont = controller.nx - N_DIRECTION_STATES
+    n_cont = controller.nx - controller.n_direction_states
     xc = ca.SX.sym("xc", n_cont)
-    xc_full = ca.vertcat(xc, ca.DM.ones(N_DIRECTION_STATES))
+    xc_full = ca.vertcat(xc, ca.DM.ones(controller.n_direction_states))
     if name in ("so", "spo"):
-        x_next = controller.step(xc_full, ca.DM.zeros(6), ca.DM.zeros(18), p)[0][:n_cont]
+        x_next = controller.step(xc_full, ca.DM.zeros(6), ca.DM.zeros(N_REFERENCE), p)[0][:n_cont]
         return np.array(ca.Function("j", [xc], [ca.jacobian(x_next, xc)])(np.zeros(n_cont)))
     m, c, k = (float(getattr(gains.nominal, t)[0, 0]) for t in ("m_tl", "c_tl", "k_sv"))
     ac = np.array([[0.0, 1.0, 0.0], [0.0, -c / m, k / m], [0.0, 0.0, 0.0]])
     phi = expm(ac * controller.dt)  # augmented with the held command: exact ZOH
     x = ca.SX.sym("x", 2, 6)
-    x_next, u, _ = controller.step(xc_full, x[0, :].T, ca.DM.zeros(18), p)
+    x_next, u, _ = controller.step(xc_full, x[0, :].T, ca.DM.zeros(N_REFERENCE), p)
     x_next = x_next[:n_cont]
     plant_next = [phi[i, 0] * x[0, :].T + phi[i, 1] * x[1, :].T + phi[i, 2] * u for i in (0, 1)]
     z = ca.vertcat(ca.vec(x.T), xc)

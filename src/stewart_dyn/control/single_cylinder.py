@@ -31,7 +31,7 @@ import numpy as np
 from ..exceptions import SimulationError
 from ..hydraulics.direction import DEFAULT_HYSTERESIS, initial_direction, motion_direction
 from ..nominal import NominalModel
-from .base import N_LEGS, PARAM_SCALARS, DiscreteController
+from .base import N_LEGS, N_REFERENCE, PARAM_SCALARS, DiscreteController
 from .controllers import sliding_mode_controller, smcspo
 from .design import Gains
 
@@ -118,18 +118,21 @@ class CylinderPlant:
 @dataclass(frozen=True)
 class SineReference:
     r"""Smooth-start sine :math:`l_d = l_0 + A(1 - \cos\omega t)` (m), with its derivatives,
-    so that the plant starts at rest on the reference."""
+    so that the plant starts at rest on the reference; ``holding_force`` :math:`f_g` (N) the
+    load the gravity feed-forward holds (e.g. :attr:`CylinderPlant.gravity_force`)."""
 
     offset: float = 0.0
     amplitude: float = 0.05
     frequency: float = np.pi
+    holding_force: float = 0.0
 
     def __call__(self, t: float) -> np.ndarray:
-        """The reference vector ``[l_d, ld_d, ldd_d]`` (18,) at time ``t`` (s)."""
+        """The reference vector ``[l_d, ld_d, ldd_d, f_g]`` (24,) at time ``t`` (s)."""
         a, w = self.amplitude, self.frequency
         one = np.ones(N_LEGS)
         return np.concatenate([(self.offset + a * (1 - np.cos(w * t))) * one,
-                               a * w * np.sin(w * t) * one, a * w ** 2 * np.cos(w * t) * one])
+                               a * w * np.sin(w * t) * one, a * w ** 2 * np.cos(w * t) * one,
+                               self.holding_force * one])
 
 
 @dataclass(frozen=True)
@@ -139,7 +142,7 @@ class SimulationResult:
     t: np.ndarray           #: (N,) sample times, s
     l: np.ndarray           #: (N, 6) true leg length at the samples, m
     ld: np.ndarray          #: (N, 6) true leg velocity, m/s
-    r: np.ndarray           #: (N, 18) reference
+    r: np.ndarray           #: (N, 24) reference
     u: np.ndarray           #: (N, 6) valve command held over [t_k, t_k+1), V
     diag: dict              #: name -> (N, 6) diagnostics of the controller
     psi_actual: np.ndarray  #: (N, 6) actual perturbation of Eq. 6, m/s^2
@@ -158,7 +161,7 @@ def simulate(controller: DiscreteController, plant: CylinderPlant, reference,
     Parameters
     ----------
     reference : callable
-        ``reference(t) -> (18,)`` (e.g. :class:`SineReference`).
+        ``reference(t) -> (24,)`` (e.g. :class:`SineReference`).
     substeps : int
         RK4 steps per controller period.
     x0 : ndarray, shape (2, 6), optional
@@ -179,7 +182,7 @@ def simulate(controller: DiscreteController, plant: CylinderPlant, reference,
     xc = (controller.initial_state(plant.measure(x1, rng), reference(0.0), p) if xc0 is None
           else np.asarray(xc0, dtype=float))
     rec = {k: np.zeros((n, w)) for k, w in
-           (("l", N_LEGS), ("ld", N_LEGS), ("r", 3 * N_LEGS), ("u", N_LEGS),
+           (("l", N_LEGS), ("ld", N_LEGS), ("r", N_REFERENCE), ("u", N_LEGS),
             ("diag", controller.nd), ("psi", N_LEGS))}
     direction = initial_direction(x2)
     for k in range(n):

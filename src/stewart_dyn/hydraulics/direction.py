@@ -23,7 +23,9 @@ Two refinements make the rule well posed.
   at :math:`\dot l = 0` would make the force jump with the sign of an arbitrarily small
   velocity (negative damping :math:`\Delta K_{SV}U_A/\Delta\dot l` without bound) and
   chatter. The direction therefore changes only once the motion has clearly reversed,
-  :math:`|\dot l| > v_h`, and keeps its last value in between.
+  :math:`|\dot l| > v_h`, and keeps its last value in between. The hysteresis rejects
+  noise only in a rate signal whose noise is well below :math:`v_h`; it does not make a
+  noisy signal usable (next item).
 * Sampling. The spool follows the valve command, which a digital controller holds
   (zero-order hold) over its sample period; the metering edge in use, and with it the
   chamber fed, changes with the command, at the sample instants. The direction is
@@ -36,9 +38,16 @@ Who calls :func:`motion_direction`:
 
 * the simulation plant (:func:`stewart_dyn.plant.control_period`) with the true leg
   rate :math:`\dot l(t_k)`;
-* the controllers (:mod:`stewart_dyn.control.decoupling`) with their velocity estimate
-  :math:`\hat x_2` (position-only feedback: the SPO's, or the SMC's differentiated
-  measurement), to choose the nominal column of Eqs. 4-5;
+* the controllers (:mod:`stewart_dyn.control.decoupling`), to choose the nominal column of
+  Eqs. 4-5, with a rate signal whose noise is well below :math:`v_h`. The rule, with the
+  experiment plant's sensor (:math:`\sigma_y` = 20 um at :math:`\Delta t` = 10 ms): the raw
+  difference of the readings has the noise :math:`\sqrt2\sigma_y/\Delta t` = 2.83 mm/s,
+  above :math:`v_h`, and switched the column 33-38 times per second per leg at rest, so no
+  controller uses it. SMCSPO uses its observer's :math:`\hat x_2` (measured at rest:
+  0.091 mm/s std, 22 times below :math:`v_h`); the SMC the reference rate plus its
+  low-passed measured rate error (0.195 mm/s,
+  :data:`~stewart_dyn.control.controllers.DIRECTION_FILTER_TIME`). Measured: no switch at
+  rest for either;
 * identification (:func:`stewart_dyn.identification.experiment.direction_fraction` and the
   test systems of :mod:`stewart_dyn.identification.testsystems`) to check that a test
   moved the cylinder in the direction it identifies.
@@ -56,7 +65,9 @@ from ._ops import backend
 #: :math:`\sigma` of expansion (oil into the piston chamber) and retraction (annulus).
 EXPANSION, RETRACTION = 1.0, 0.0
 #: Default hysteresis :math:`v_h` (m/s): 2 mm/s, 1 % of the Fig. 6 peak leg rate
-#: (0.19 m/s) and above the velocity noise of a 100 Hz estimate from 20 um sensor noise.
+#: (0.19 m/s). It is below the 2.83 mm/s noise of a raw 100 Hz difference of readings
+#: with 20 um noise: the controllers decide the direction from signals ten or more times
+#: quieter (module docstring).
 DEFAULT_HYSTERESIS = 2.0e-3
 
 

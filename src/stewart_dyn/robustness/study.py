@@ -176,8 +176,8 @@ def run_unit(inputs: StudyInputs, unit: Unit, platform: Any = None) -> dict[str,
     run, idx = inputs.runs[unit.run], np.arange(unit.start, unit.stop)
     with warnings.catch_warnings(record=True) as caught:     # counted, reported once by run_study
         warnings.simplefilter("always", RobustnessWarning)
-        gains = [run_gains(run, inputs.design, inputs.plants.nominal(inputs.nominal, int(k)), inputs.config.control_dt)
-                 for k in idx]
+        gains = [run_gains(run, inputs.design, inputs.plants.nominal(inputs.nominal, int(k)), inputs.config.control_dt,
+                           plant=inputs.config) for k in idx]
     for w in caught:
         if not issubclass(w.category, RobustnessWarning):
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
