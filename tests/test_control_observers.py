@@ -11,7 +11,7 @@ from stewart_dyn.control import (CONTROLLERS, N_PARAMS, N_REFERENCE, build_contr
                                  sliding_observer, sliding_perturbation_observer, smcspo)
 from stewart_dyn.control.controllers import sliding_mode_controller
 from stewart_dyn.control.design import min_observer_layer
-from stewart_dyn.control.single_cylinder import CylinderPlant, simulate
+from stewart_dyn.control.single_cylinder import CylinderPlant, SineReference, simulate
 from stewart_dyn.exceptions import ConfigurationError
 from stewart_dyn.nominal import NominalModel
 
@@ -166,3 +166,35 @@ def test_unknown_controller_and_bad_params():
         build_controller("pid", g)
     with pytest.raises(ConfigurationError, match="params has 3 entries"):
         smcspo(g).with_params(np.zeros(3))
+
+
+def test_gravity_feedforward_adds_the_holding_force_to_eq5():
+    """gravity_ff = 1: U_A = (M a3 ubar + C v + f_g)/K_SV for SMC and the SPO family, with the
+    observer driven by the ubar the command realises after the load term; gravity_ff = 0:
+    the holding force in r is ignored (the paper's Eq. 5)."""
+    nom = NominalModel.uniform(100.0, 2000.0, 3000.0, 2000.0)
+    r = np.zeros(N_REFERENCE)
+    r[12:18], r[18:] = 2.0, 450.0                      # ldd_d (m/s^2), f_g (N)
+    for ff in (False, True):
+        g = gains_from_lambda(LAM, eps_o=0.01, eps_s=2.0, beta=1.0, nominal=nom, gravity_ff=ff)
+        spo = sliding_perturbation_observer(g)         # ubar = ldd_d / alpha3
+        x = spo.initial_state(np.zeros(6), r)
+        _, u, diag = spo.simulate_step(x, np.zeros(6), r)
+        np.testing.assert_allclose(u, (100.0 * 2.0 + 450.0 * ff) / 3000.0, rtol=1e-12)
+        np.testing.assert_allclose(spo.diag_dict(diag)["ubar"], 2.0 / g.alpha3, rtol=1e-12)
+        smc = sliding_mode_controller(g)               # at rest on the reference: ubar = ldd_d / alpha3
+        _, u, _ = smc.simulate_step(smc.initial_state(np.zeros(6), r), np.zeros(6), r)
+        np.testing.assert_allclose(u, (100.0 * 2.0 + 450.0 * ff) / 3000.0, rtol=1e-12)
+
+
+def test_smc_static_error_under_gravity_and_its_feedforward():
+    """On a force-driven cylinder carrying a weight F, the bare SMC (Eq. 27) settles at
+    e = -F/(M lambda_d^2) (boundary layer: s = eps_s Psi / K, e = s / c); with the weight as
+    holding force in r the gravity feed-forward removes the offset."""
+    plant = CylinderPlant(k_sv_retraction=3000.0, gravity_force=981.0, coulomb_force=0.0,
+                          disturbance_amplitude=0.0, sensor_resolution=0.0)
+    for ff, expected in ((False, -981.0 / (100.0 * LAM ** 2)), (True, 0.0)):
+        g = gains_from_lambda(LAM, eps_o=0.01, eps_s=2.0, beta=1.0, nominal=plant.nominal(), gravity_ff=ff)
+        ref = SineReference(amplitude=0.0, holding_force=981.0)
+        res = simulate(sliding_mode_controller(g), plant, ref, 4.0)
+        np.testing.assert_allclose(res.error[-1], expected, atol=1e-9)

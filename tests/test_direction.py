@@ -17,7 +17,7 @@ from stewart_dyn.plant import PlantConfig
 from stewart_dyn.simulate import ClosedLoop
 from stewart_dyn.split import linear_split
 from stewart_dyn.symbolic import build_symbolic_model
-from stewart_dyn.trajectory import paper_roll_translation
+from stewart_dyn.trajectory import hold, paper_roll_translation
 
 
 def test_motion_direction_hysteresis_numpy_and_casadi_agree():
@@ -90,3 +90,48 @@ def test_single_cylinder_plant_switches_with_the_motion():
     rising = res.r[:, 6] > 5e-3
     falling = res.r[:, 6] < -5e-3
     assert np.mean(sigma[rising] == 1) > 0.9 and np.mean(sigma[falling] == 0) > 0.9
+
+
+@pytest.fixture(scope="module")
+def experiment_loops(platform):
+    """SMC and SMCSPO on the experiment plant (20 um noise, one-sample delay, loaded start)."""
+    config = PlantConfig.experiment()
+    nominal = linear_split(platform, build_symbolic_model(platform), config.equivalent_cylinder).nominal
+    design = DesignSection(lambda_d=20.0, eps_o=0.0135, eps_s=0.5, beta=1.0, mode="compensated")
+    return {name: ClosedLoop(platform, config, build_controller(
+                name, run_gains(RUNS[label], design, nominal, config.control_dt, plant=config)), block=1)
+            for name, label in (("smc", "SMC"), ("smcspo", "SMCSPO"))}
+
+
+def test_no_column_switch_at_rest_under_sensor_noise(platform, experiment_loops):
+    """Holding home for 4 s with 20 um sensor noise: the raw difference of the readings is
+    noisier than the 2 mm/s hysteresis (sqrt(2) 20 um / 10 ms = 2.83 mm/s), yet neither
+    controller's nominal column switches: their direction signals (SMC: reference rate plus
+    the 0.1 s low-passed rate error, 0.195 mm/s; SMCSPO: x2_hat) stay far inside the band."""
+    rest = hold(platform, np.arange(0.0, 4.0 + 1e-9, 0.01))
+    for name, loop in experiment_loops.items():
+        res = loop.run(rest, seed=3)
+        raw_rate = np.diff(res.y[0], axis=0) / 0.01
+        assert 2.5e-3 < raw_rate.std() < 3.2e-3                    # the premise: noise above v_h
+        sigma = res.diag["sigma_hat"][0]
+        assert np.count_nonzero(np.diff(sigma, axis=0)) == 0, name
+        signal = res.diag["direction_rate" if name == "smc" else "x2_hat"][0][50:]
+        assert signal.std() < 0.15 * DEFAULT_HYSTERESIS, name
+
+
+def test_direction_follows_a_reversing_motion_under_noise(platform, experiment_loops):
+    """On the Fig. 6 motion (legs reversing, noise on) each controller's column follows the
+    true direction of Eq. 23's criterion, and the SMC's is the criterion on its signal."""
+    ref = paper_roll_translation(platform, duration=4.0, hold=1.0)
+    for name, loop in experiment_loops.items():
+        res = loop.run(ref, seed=1)
+        m = ref.motion
+        sigma_hat = res.diag["sigma_hat"][0]
+        truth = true_direction(true_leg_velocity(res)[0])
+        assert set(np.unique(sigma_hat[m])) == {0.0, 1.0}
+        assert np.mean(sigma_hat[m] == truth[m]) > 0.97, name
+        if name == "smc":
+            rate, expected, prev = res.diag["direction_rate"][0], np.empty_like(sigma_hat), sigma_hat[0]
+            for k in range(len(rate)):
+                prev = expected[k] = motion_direction(prev, rate[k])
+            np.testing.assert_array_equal(sigma_hat, expected)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from stewart_dyn.config import load_scenario
-from stewart_dyn.evaluation import actual_perturbation, evaluate_plant
+from stewart_dyn.evaluation import PAPER_SMC, actual_perturbation, evaluate_plant
 from stewart_dyn.exceptions import ConfigurationError
 from stewart_dyn.figures import fig7_simulation, metrics_table
 from stewart_dyn.hydraulics import NominalCylinder
@@ -50,12 +50,25 @@ def evaluation(platform):
                           scenario.design, ref, progress=None)
 
 
-def test_smcspo_beats_smc_on_the_simulation_plant(evaluation):
+def test_smcspo_beats_the_papers_smc_and_the_feedforward_removes_its_offset(evaluation):
+    """The simulation plant's cylinders are force sources: the bare Eq. 27 (the paper's SMC)
+    sits at the static gravity error e = -f_g/(M_TL lambda_d^2), which SMCSPO's perturbation
+    compensation removes; the practitioner's SMC (the evaluation's default here) carries the
+    holding force and has no such offset."""
     m = evaluation.metrics
     assert all(v["status"] == 0 for v in m.values())
-    assert m["SMCSPO"]["rms_error_mm"] < 0.5 * m["SMC"]["rms_error_mm"]
-    assert m["SMCSPO"]["rms_error_mm"] < 0.5 * m["SMC filtered"]["rms_error_mm"]
+    assert m["SMCSPO"]["rms_error_mm"] < 0.5 * m[PAPER_SMC]["rms_error_mm"]
     assert m["SMCSPO"]["rms_error_mm"] < m["SMCSPO beta=0"]["rms_error_mm"]
+    assert evaluation.gains["SMC"].gravity_ff and not evaluation.gains[PAPER_SMC].gravity_ff
+    ref, gains = evaluation.results["SMC"].reference, evaluation.gains[PAPER_SMC]
+    rest = (ref.t > -0.3) & (ref.t < 0)                  # the end of the hold, settled
+    predicted = -ref.holding_force[0][rest].mean(axis=0) / (gains.nominal.m_tl[:, 0] * gains.lambda_d ** 2)
+    np.testing.assert_allclose(evaluation.results[PAPER_SMC].error[0][rest].mean(axis=0), predicted, rtol=0.05)
+    assert np.abs(evaluation.results["SMC"].error[0][rest]).max() < 0.02 * np.abs(predicted).min()
+    motion = ref.motion
+    bare_offset = evaluation.results[PAPER_SMC].error[0][motion].mean(axis=0)
+    ff_offset = evaluation.results["SMC"].error[0][motion].mean(axis=0)
+    assert np.abs(ff_offset).max() < 0.1 * np.abs(bare_offset).min()
 
 
 def test_the_hold_settles_and_is_not_scored(evaluation):
@@ -97,7 +110,8 @@ def test_figures_and_table(evaluation, tmp_path):
     png = fig7_simulation(evaluation, tmp_path)
     assert png.exists() and png.with_suffix(".svg").exists()
     rows = metrics_table([evaluation])
-    assert {r["controller"] for r in rows} == {"SMC", "SMC filtered", "SMCSPO", "SMCSPO beta=0", "SMCSPO paper design"}
+    assert {r["controller"] for r in rows} == {"SMC", "SMC filtered", PAPER_SMC, "SMCSPO", "SMCSPO beta=0",
+                                               "SMCSPO paper design"}
 
 
 def test_both_plants_start_alike(platform):
@@ -173,3 +187,15 @@ def test_the_sample_delay_makes_the_loop_lead_by_one_sample(platform):
     assert (e * lead).sum() / (lead * lead).sum() == pytest.approx(1.0, abs=0.15)
     assert ev.metrics["aligned"]["rms_error_mm"] < ev.metrics["plain"]["rms_error_mm"] / 3.0
     assert ev.results["aligned"].reference is ref
+
+
+def test_smc_feeds_gravity_forward_where_the_cylinders_are_force_sources():
+    """Default: the SMC carries the holding force on the Eq. 23 plant (force algebraic in the
+    command), not on the valve-driven one (the chamber pressures hold the load at a centred
+    spool); SMCSPO keeps the paper's law; an explicit choice wins on both."""
+    from stewart_dyn.evaluation import RUNS, Run
+    sim, exp = PlantConfig.for_evaluation("simulation"), PlantConfig.for_evaluation("experiment")
+    assert RUNS["SMC"].feeds_gravity_forward(sim) and not RUNS["SMC"].feeds_gravity_forward(exp)
+    assert not any(RUNS[k].feeds_gravity_forward(c) for k in (PAPER_SMC, "SMCSPO") for c in (sim, exp))
+    assert Run("smc", gravity_feedforward=True).feeds_gravity_forward(exp)
+    assert Run("smcspo", gravity_feedforward=True).feeds_gravity_forward(sim)

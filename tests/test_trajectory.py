@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from stewart_dyn.exceptions import InputError
-from stewart_dyn.trajectory import LegReference, paper_roll_translation, pose_sine, smooth_start
+from stewart_dyn.trajectory import LegReference, hold, paper_roll_translation, pose_sine, smooth_start
 
 
 def test_paper_reference_is_consistent_and_inside_the_stroke(platform):
@@ -39,3 +39,25 @@ def test_pose_sine_batch_shapes(platform):
 def test_bad_shapes_are_rejected():
     with pytest.raises(InputError, match=r"must have shape \(N, 5, 6\)"):
         LegReference(np.arange(5), np.zeros((5, 5)), np.zeros((5, 6)), np.zeros((5, 6)))
+
+
+def test_holding_force_is_the_static_inverse_dynamics_and_travels_with_the_reference(platform):
+    """f_g = J^-T G_P(q_d) of the CasADi model equals Pinocchio's inverse dynamics at rest
+    (a second formulation); delayed, concatenate and stacked carry it; a reference built
+    without poses holds no force."""
+    ref = paper_roll_translation(platform, duration=2.0, hold=0.5)
+    q = np.stack([platform.forward_kinematics(ref.position[0, k]) for k in (0, 80, 160, 250)])
+    want = platform.inverse_dynamics(q, np.zeros_like(q), np.zeros_like(q))
+    np.testing.assert_allclose(ref.holding_force[0, [0, 80, 160, 250]], want, rtol=1e-9)
+    np.testing.assert_allclose(want[0], want[0, 0], rtol=1e-10)   # at home six legs share the weight alike
+    assert want.min() > 0.0                                       # every leg pushes
+    assert np.ptp(ref.holding_force[0], axis=0).max() > 5.0     # it changes with the pose
+    np.testing.assert_allclose(hold(platform, ref.t).holding_force[0, -1], want[0], rtol=1e-9)
+    late = ref.delayed(2)
+    np.testing.assert_array_equal(late.holding_force[0, 2:], ref.holding_force[0, :-2])
+    both = LegReference.concatenate([ref, late])
+    np.testing.assert_array_equal(both.stacked()[1, :, 18:], late.holding_force[0])
+    bare = LegReference(ref.t, ref.position, ref.velocity, ref.acceleration)
+    np.testing.assert_array_equal(bare.holding_force, 0.0)
+    with pytest.raises(InputError, match="holding_force must have shape"):
+        LegReference(ref.t, ref.position, ref.velocity, ref.acceleration, np.zeros((len(ref.t), 5)))
