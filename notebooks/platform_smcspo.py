@@ -57,8 +57,10 @@ print(format_table(split.table()))
 # poles placed with the nominal damping) these boundary layers satisfy the robustness
 # condition K >= k1^2/eps_o (the ratio K eps_o / k1^2 is printed); the paper's Table 2
 # design (`mode="paper"`) does not, and `gains_from_lambda` then warns (RobustnessWarning).
-# The SMC carries the model's gravity feed-forward (`gravity_ff=True`, as in the evaluation);
-# SMCSPO the paper's Eq. 15, its observer estimating the weight as perturbation.
+# Neither controller adds a gravity feed-forward here (`gravity_ff=False`): the valve-driven
+# cylinders hold the weight with their chamber pressures at a centred spool, and the
+# valve-cylinder integrates any steady command away (the evaluation's rule,
+# `stewart_dyn.evaluation.Run.feeds_gravity_forward`).
 
 # %%
 config = PlantConfig.for_evaluation("experiment", delay_samples=1)
@@ -67,8 +69,7 @@ reference = paper_roll_translation(plat, duration=4.0, hold=3.0)
 motion = reference.motion
 results = {}
 for name in ("smc", "smcspo"):
-    gains = gains_from_lambda(20.0, eps_o=0.0135, eps_s=0.5, beta=1.0, nominal=nominal,
-                              gravity_ff=name == "smc")
+    gains = gains_from_lambda(20.0, eps_o=0.0135, eps_s=0.5, beta=1.0, nominal=nominal)
     results[name] = ClosedLoop(plat, config, build_controller(name, gains), block=1).run(reference)
     e, u = results[name].error[0][motion], results[name].u[0][motion]
     tv = np.abs(np.diff(u, axis=0)).sum(axis=0).mean()

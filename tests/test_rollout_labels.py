@@ -22,7 +22,7 @@ def test_state_labels_name_every_state_entry():
     lay = StateLayout(18, 3, 5)
     rec = lay.record_slices(2)
     assert [rec[k].stop - rec[k].start for k in rec] == [6, 6, 6, 6, 2, 18, 1, 1]
-    assert INPUT_WIDTH == 24
+    assert INPUT_WIDTH == 30                 # r = [l_d, ld_d, ldd_d, f_g] (24) and the noise (6)
 
 
 def test_result_reads_states_by_name(platform):
