@@ -17,10 +17,17 @@ Gravity feed-forward (:math:`g_{ff}` = ``pv.gravity_ff``, 0 or 1). The paper's E
 no load term (:math:`g_{ff} = 0`): the platform's weight is part of :math:`\Psi`, which the
 SPO estimates and Eq. 15 compensates, while the SMC of Eq. 27 can only fight it with its
 boundary-layer gain, a static error :math:`e = -F/(M_{TL}\lambda_d^2)` on a force-driven
-cylinder (Eq. 23; 9.4 mm at :math:`\lambda_d` = 20 rad/s, :math:`F/M_{TL}` = 3.7 m/s^2).
+cylinder (Eq. 23, the simulation plant, :math:`\lambda_d` = 20 rad/s: predicted -9.1 to
+-9.3 mm per leg, measured -9.4 to -9.6 mm over the Fig. 6 motion).
 With :math:`g_{ff} = 1` the load term of the nominal model is its gravity part, the rod
 forces :math:`f_g = J^{-T}G_P(q_d)` (N) that hold the platform at the reference pose
-(the fourth 6-vector of ``r``), and :math:`\Psi` keeps only the rest of the load.
+(the fourth 6-vector of ``r``), and :math:`\Psi` keeps only the rest of the load. A
+valve-driven cylinder (the experiment plant) is no force source: its chamber pressures hold
+the weight at a centred spool and the valve-cylinder integrates a steady command, so there
+:math:`f_g/K_{SV}` drives the legs until the feedback cancels it, the mirror offset
+:math:`+F/(M_{TL}\lambda_d^2)` (measured +9.6 to +9.9 mm); the evaluation feeds gravity
+forward only where the cylinders are force sources
+(:meth:`stewart_dyn.evaluation.Run.feeds_gravity_forward`).
 
 Direction choice. The column ``d`` of the nominal tables (expansion or retraction, Table 1)
 is the cylinder's direction by the one criterion of the project,
@@ -49,7 +56,7 @@ switched 33-38 times per second per leg at rest. So:
 
 Saturation. :math:`U_A` is clipped to :math:`\pm u_{max}`; the observers are driven by the
 *applied* decoupled input
-:math:`\bar u_{app} = (K_{SV,d} U_{A,sat} - C_{TL,d}\hat x_2)/(M_{TL,d}\alpha_3)`, so that valve
+:math:`\bar u_{app} = (K_{SV,d} U_{A,sat} - C_{TL,d}\hat x_2 - g_{ff}f_g)/(M_{TL,d}\alpha_3)`, so that valve
 saturation is not mistaken for a perturbation (no observer wind-up).
 """
 
