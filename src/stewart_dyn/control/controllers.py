@@ -19,7 +19,8 @@ so that :math:`\dot s = -K\,\mathrm{sat}(s/\varepsilon_s) + \Psi`
 :math:`\Psi_0` (the weight, :math:`-F/M_{TL}`) then leaves the error
 :math:`e = \varepsilon_s\Psi_0/(cK) = \Psi_0/\lambda_d^2` (Eq. 18 gains): -9.3 to
 -9.5 mm per leg on the simulation plant at :math:`\lambda_d` = 20 rad/s. The practitioner's
-SMC (``gravity_ff = 1``, the evaluation's default for SMC) therefore adds the model's
+SMC (``gravity_ff = 1``, the evaluation's default for SMC on force-source cylinders, see
+:meth:`stewart_dyn.evaluation.Run.feeds_gravity_forward`) therefore adds the model's
 gravity holding force to Eq. 5, :math:`U_A = (M_{TL}\alpha_3\bar u + C_{TL}v + f_g)/K_{SV}`;
 ``gravity_ff = 0`` is the bare Eq. 27 of the paper.
 
