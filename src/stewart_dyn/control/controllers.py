@@ -17,8 +17,8 @@ with :math:`a = e^{-\Delta t/\tau_v}` (:math:`a = 0` for :math:`\tau_v = 0`);
 so that :math:`\dot s = -K\,\mathrm{sat}(s/\varepsilon_s) + \Psi`
 (:math:`s/\Psi = 1/(p + K/\varepsilon_s)` in the boundary layer). A static perturbation
 :math:`\Psi_0` (the weight, :math:`-F/M_{TL}`) then leaves the error
-:math:`e = \varepsilon_s\Psi_0/(cK) = \Psi_0/\lambda_d^2` (Eq. 18 gains): -9.3 to
--9.5 mm per leg on the simulation plant at :math:`\lambda_d` = 20 rad/s. The practitioner's
+:math:`e = \varepsilon_s\Psi_0/(cK) = \Psi_0/\lambda_d^2` (Eq. 18 gains): measured -9.4 to
+-9.6 mm per leg on the simulation plant at :math:`\lambda_d` = 20 rad/s. The practitioner's
 SMC (``gravity_ff = 1``, the evaluation's default for SMC on force-source cylinders, see
 :meth:`stewart_dyn.evaluation.Run.feeds_gravity_forward`) therefore adds the model's
 gravity holding force to Eq. 5, :math:`U_A = (M_{TL}\alpha_3\bar u + C_{TL}v + f_g)/K_{SV}`;
