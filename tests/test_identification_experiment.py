@@ -75,7 +75,8 @@ def test_proportional_rig_identifies_as_table1(platform, tmp_path):
         assert 13.0 <= result.fit.omega_n <= 16.0 and 0.65 <= result.fit.zeta <= 0.85
         assert paper[:, 2].min() <= result.physical.m_tl <= paper[:, 2].max()
         assert paper[:, 3].min() <= result.physical.c_tl <= paper[:, 3].max()
-        # C_TL / M_TL is the valve's main-stage pole (within the pilot's and the oil's share)
+        # C_TL / M_TL sits at the valve's main-stage pole (within the pilot's and the oil's share):
+        # built in, since that pole was chosen to match Table 1 and K_SV rests on an assumed C_A
         assert result.physical.c_tl / result.physical.m_tl == pytest.approx(PROPORTIONAL_MAIN_POLE, rel=0.12)
         omega[d] = result.fit.omega_n
     # omega_n^2 ~ K_p K_v p1: the direction ratio is the valve's velocity-gain ratio

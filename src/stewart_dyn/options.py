@@ -19,7 +19,7 @@ Direction = Literal["expansion", "retraction"]
 #: Eq. 18 design (:func:`~stewart_dyn.control.gains_from_lambda`).
 DesignMode = Literal["compensated", "paper"]
 #: GA objective (:class:`~stewart_dyn.tuning.TuningSettings`).
-Objective = Literal["sliding", "tracking"]
+Objective = Literal["sliding", "tracking", "measured", "measured_effort"]
 #: Loop structure of the identification model (:mod:`stewart_dyn.identification.model`).
 LoopStructure = Literal["continuous", "sampled"]
 #: Closed-loop controllers of :func:`~stewart_dyn.control.build_controller`.

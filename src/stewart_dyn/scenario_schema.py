@@ -15,6 +15,7 @@ from typing import Any
 
 from .control.design import DESIGN_MODES, MAX_LAMBDA_DT
 from .exceptions import ConfigurationError
+from .options import OBJECTIVES
 
 #: Controller sample period (s) of both plants: the sampling rule's dt.
 CONTROL_DT = 0.01
@@ -77,7 +78,7 @@ FIELDS: dict[tuple[str, str], Range | tuple] = {
     ("pareto", "eps_s_min"): Range(0.0, 100.0, "m/s"),
     ("pareto", "eps_s_max"): Range(0.0, 100.0, "m/s"),
     ("tuning", "design_mode"): DESIGN_MODES,
-    ("tuning", "objective"): ("sliding", "tracking"),
+    ("tuning", "objective"): OBJECTIVES,
     ("tuning", "plant"): ("simulation", "experiment"),
     ("tuning", "generations"): Range(1, 100000, "generations", closed_low=True),
     ("tuning", "population"): Range(2, 10000, "individuals", closed_low=True),

@@ -39,6 +39,12 @@ With Eq. 18 gains and Table 2's nominal damping the sampled loops lose stability
 (:func:`stewart_dyn.control.sampled_response.spectral_radius`); the design requires
 :math:`\lambda_d \Delta t \le 0.5` (:data:`MAX_LAMBDA_DT`; 50 rad/s at 100 Hz), where the
 spectral radii are 0.42 (SO), 0.70 (SPO), 0.87 (SMCSPO) and 0.75 (SMC).
+This rule assumes no loop delay. With the rig's one-sample delay (the command computed from
+the reading at :math:`t_k` acts from :math:`t_{k+1}`) the limits drop: on the identified
+experiment model to 44.6 rad/s (SMC), 56.4 (SMCSPO, paper design) and 62.5 (compensated),
+and with two samples to 33.6, 42.0 and 39.5 rad/s
+(:func:`stewart_dyn.control.stability.stable_lambda_limit`); the GA's bounds come from
+:func:`~stewart_dyn.control.stability.lambda_upper_bound`.
 """
 
 from __future__ import annotations
@@ -280,7 +286,7 @@ def _positive(name: str, value: float) -> float:
 def gains_from_lambda(lambda_d: float, *, eps_o: float, eps_s: float, beta: float,
                       nominal: NominalModel, dt: float = 0.01, u_max: float = 10.0,
                       tau_v: float = 0.0, strict: bool = False,
-                      mode: DesignMode = "compensated") -> Gains:
+                      mode: DesignMode = "compensated", sampling_rule: bool = True) -> Gains:
     r"""Eq. 18: every observer and sliding pole at :math:`-\lambda_d`.
 
     .. math::
@@ -317,6 +323,9 @@ def gains_from_lambda(lambda_d: float, *, eps_o: float, eps_s: float, beta: floa
         Raise instead of warn when :math:`K < k_1^2/\varepsilon_o`.
     mode : {"compensated", "paper"}
         The design (module docstring).
+    sampling_rule : bool
+        Enforce :data:`MAX_LAMBDA_DT`; ``False`` only for analyses that locate the stability
+        limit itself (:func:`stewart_dyn.control.stability.stable_lambda_limit`).
 
     Raises
     ------
@@ -341,7 +350,8 @@ def gains_from_lambda(lambda_d: float, *, eps_o: float, eps_s: float, beta: floa
                   alpha1=rho * l1, alpha2=rho * l2, alpha3=alpha3, eps_o=eps_o, K=lam * eps_s,
                   eps_s=eps_s, c=lam, beta=float(beta), u_max=u_max, tau_v=tau_v, dt=dt,
                   nominal=nominal)
-    gains.check_sampling()
+    if sampling_rule:
+        gains.check_sampling()
     gains.check_robustness(strict=strict)
     return gains
 

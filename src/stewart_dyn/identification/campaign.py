@@ -108,7 +108,10 @@ class PlatformIdentification:
         out: dict = {"format": "stewart-dyn identification 1",
                      "source": f"identification ({self.system})", "conditions": conditions}
         for (j, d), r in sorted(self.results.items()):
-            entry = {"k_sv": float(self.k_sv[j, DIRECTIONS.index(d)]), **r.to_record()}
+            k_sv = float(self.k_sv[j, DIRECTIONS.index(d)])
+            entry = {"k_sv": k_sv, **r.to_record()}
+            if "m_tl" in entry:   # independent of the C_A assumed behind K_SV (.closed_loop)
+                entry.update(m_tl_per_k_sv=entry["m_tl"] / k_sv, c_tl_per_k_sv=entry["c_tl"] / k_sv)
             out.setdefault(f"leg{j + 1}", {})[d] = entry
         return out
 

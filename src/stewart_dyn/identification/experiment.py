@@ -21,6 +21,7 @@ from ..options import Direction
 from ..exceptions import ConfigurationError
 from ..hydraulics.direction import DEFAULT_HYSTERESIS, EXPANSION, RETRACTION, motion_direction
 from ..nominal import DIRECTIONS
+from .closed_loop import ClosedLoopModel, paper_definition
 from .compression import CompressedResponse, compress, data_error
 from .fit import FitOptions, SecondOrderFit, fit_second_order
 from .verdict import unsupported_reason
@@ -28,6 +29,9 @@ from .model import PhysicalParameters, physical_parameters
 from .signal import ExperimentDesign
 
 __all__ = ["Respond", "IdentificationResult", "identify", "analyze", "direction_fraction"]
+
+#: Fields of each closed-loop reading stored as ``<reading>_<field>`` (e.g. ``analog_fit_m_tl``).
+PAPER_FIELDS = ("omega_n", "zeta", "m_tl", "c_tl")
 
 #: One experiment: sampled command ``u`` (m) -> sampled measured position ``y`` (m), same length.
 Respond = Callable[[np.ndarray], np.ndarray]
@@ -103,6 +107,13 @@ class IdentificationResult:
             return f"not identified ({self.not_identified}; flags: {', '.join(self.flags)})"
         return f"{text}  rel.res={f.rel_residual:.3g}  coh={f.mean_coherence:.3f}  ({verdict})"
 
+    def paper_definition(self) -> dict[str, ClosedLoopModel]:
+        r"""Table 1 in the paper's (closed-loop, analog) definition:
+        :func:`~.closed_loop.paper_definition` of this fit (empty without a loop gain)."""
+        if self.physical is None:
+            return {}
+        return paper_definition(self.fit, self.compressed, self.physical.loop_gain, self.fs)
+
     def to_record(self) -> dict:
         """TOML-ready per-direction entry of ``identification.toml`` (SI units); a fit
         that cannot support its values (:attr:`not_identified`) keeps only ``ok``,
@@ -119,6 +130,8 @@ class IdentificationResult:
         if p is not None:
             rec.update(m_tl=p.m_tl, c_tl=p.c_tl, m_tl_std=p.m_tl_std, c_tl_std=p.c_tl_std,
                        loop_gain=p.loop_gain)
+            for key, model in self.paper_definition().items():
+                rec.update({f"{key}_{name}": getattr(model, name) for name in PAPER_FIELDS})
         return {k: (float(v) if isinstance(v, (float, np.floating)) else v)
                 for k, v in rec.items()}
 

@@ -25,7 +25,8 @@ Quality measures and flags (a flagged fit is reported, never silently used):
 relative residual :math:`\|r\|/\|\hat H\|` in band; normalized residual
 :math:`\sum_k |r_k|^2 / \sum_k \sigma_k^2` (about 1 when the misfit is only noise);
 mean in-band coherence; bins below :math:`\omega_n`; 2-sigma relative uncertainty.
-Flags: ``not_converged``, ``out_of_range`` (:math:`\omega_n` outside the measured band,
+Flags (``model_mismatch`` needs both residuals above their limits, see
+:class:`FitOptions`): ``not_converged``, ``out_of_range`` (:math:`\omega_n` outside the measured band,
 :math:`\zeta \notin [0.02, 5]`, or, overdamped, the faster real pole
 :math:`\omega_n(\zeta + \sqrt{\zeta^2 - 1})` above the band: a first-order loop),
 ``low_resolution``, ``uncertain``, ``model_mismatch``, ``low_coherence``, ``static_gain``
@@ -79,10 +80,19 @@ class FitOptions:
     min_coherence : float
         Flag ``"low_coherence"`` below this mean in-band coherence.
     max_rel_residual : float
-        Flag ``"model_mismatch"`` above this relative residual when the normalized residual
-        also exceeds ``max_normalized_residual`` (misfit larger than the noise).
+        Flag ``"model_mismatch"`` when the relative residual exceeds this value AND the
+        normalized residual exceeds ``max_normalized_residual`` (or is unknown): the misfit
+        must be both larger than the noise (statistically significant) and a sizeable part
+        of the response (practically significant). A rule on the normalized residual alone
+        would flag a rig for having a good sensor: on the experiment plant's leg 1 the
+        normalized residual is 16.8 / 10.4 / 4.6 / 1.6 (expansion) at a sensor noise of
+        5 / 10 / 20 / 50 um, while the relative residual stays 3.0-4.2 % and
+        :math:`(\omega_n, \zeta)` move by less than 0.7 % (14.50-14.60 rad/s,
+        0.688-0.689) and stay within 0.7 % of the linearized plant's loop (14.49 rad/s,
+        0.692): the residual the noise no longer hides is the pilot stage's and the oil's
+        small extra lag, not a wrong model.
     max_normalized_residual : float
-        See ``max_rel_residual``.
+        See ``max_rel_residual`` (about 1 when the misfit is only noise).
     min_bins_below_omega_n : int
         Flag ``"low_resolution"`` when fewer DFT bins lie below :math:`\omega_n`.
     expected_gain, gain_tolerance : float or None, float

@@ -26,6 +26,13 @@ needs no knowledge of the cylinder model: on the simulation plant it reproduces
 :func:`~.on_plant.coupled_loop_prediction` (built by hand from Eq. 24), on the
 experiment plant it includes the valve's spool, the orifices' flow-pressure
 characteristic, the chamber compressibility and the friction.
+
+The agreement of an identification with this prediction (0.3 % in :math:`\omega_n`,
+0.4 % in :math:`\zeta` for the experiment plant's leg 1) is a *self-consistency check*:
+the data come from the same model that is linearized, so it shows that compression, fit
+and conversion recover what the model contains, not that the model or the method
+describes a real rig. Validating the method needs data the project's model did not
+produce (a recorded experiment, :mod:`.recorded`).
 """
 
 from __future__ import annotations
@@ -137,7 +144,8 @@ def linearized_loop_prediction(platform, config: PlantConfig, kp: float, leg: in
     r"""``(omega_n, zeta, g)`` (rad/s, -, -): the sampled-loop 2nd-order model
     (:func:`~.model.frequency_response`, ``loop="sampled"``) fitted by least squares to
     :func:`sampled_loop_response` over ``band_hz`` (200 points), i.e. what signal
-    compression on the same loop should identify."""
+    compression on the same loop should identify: agreement with it is a self-consistency
+    check of the method on the model's own data (module docstring), not a validation."""
     freqs = np.linspace(band_hz[0], band_hz[1], 200)
     d = config.sensor.delay_samples if delay is None else delay
     H = sampled_loop_response(platform, config, kp, leg, direction, hold_gain=hold_gain,

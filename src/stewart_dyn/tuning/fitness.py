@@ -7,7 +7,9 @@ r"""The GA fitness of Sec. 3.2 (Eqs. 19-20), evaluated for a whole population at
 
 with :math:`\hat s_j` the estimated sliding function of leg ``j`` (Eq. 10, the SMCSPO
 diagnostic ``s_hat``, m/s) at every controller instant of the motion (the reference's
-hold at home before it, where the controller settles, is not scored). :math:`S_e` is a
+hold at home before it, where the controller settles, is not scored). The settings'
+``objective`` replaces :math:`S_e` by another score :math:`S` (true error, measured error,
+measured error plus input activity: :mod:`stewart_dyn.tuning.objectives`). :math:`S_e` is a
 plain sum over samples (not multiplied by :math:`\Delta t`), so it has units of m/s and
 grows with the reference length. A run that diverges, leaves the stroke, yields a
 non-finite :math:`S_e`, or whose gains are rejected by Eq. 18's design checks gets
@@ -25,7 +27,7 @@ from __future__ import annotations
 import hashlib
 import math
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -42,23 +44,22 @@ from ..split import linear_split
 from ..status import status_texts
 from ..symbolic import build_symbolic_model
 from ..trajectory import LegReference, paper_roll_translation
+from .objectives import TRACKING_SLOPE, measured_score, sliding_error
 from .settings import TuningSettings, plant_config
 
 #: Status codes of an evaluation: the plant's (:data:`stewart_dyn.plant.STATUS`) and ours.
 STATUS = status_texts()
 NON_FINITE, INVALID_GAINS = 3, 4
-#: Slope :math:`c_0` (1/s) of the true-error objective, Table 2's :math:`c`.
-TRACKING_SLOPE = 20.0
 #: Trajectories per compiled call of the rollout (chunks sent to dask are multiples of it).
 BLOCK = 8
 
 
-def sliding_error(s_hat: np.ndarray) -> np.ndarray:
-    r"""Eq. 19: :math:`S_e = \sum_k \sum_j |\hat s_j(t_k)|` (m/s) of each trajectory.
-
-    ``s_hat`` has shape ``(N, T, 6)`` (or ``(T, 6)``); returns ``(N,)`` (or a scalar array).
-    """
-    return np.abs(np.asarray(s_hat, dtype=float)).sum(axis=(-2, -1))
+def fitness_from_score(score: np.ndarray, status: np.ndarray, weight: float = 1.0) -> np.ndarray:
+    r"""Eq. 20: :math:`f = W/(1 + S)`, and 0 where ``status != 0`` or :math:`S` is not finite."""
+    se = np.asarray(score, dtype=float)
+    ok = (np.asarray(status) == 0) & np.isfinite(se)
+    with np.errstate(invalid="ignore", over="ignore"):
+        return np.where(ok, weight / (1.0 + np.where(ok, se, 0.0)), 0.0)
 
 
 def fitness_values(s_hat: np.ndarray, status: np.ndarray, weight: float = 1.0) -> np.ndarray:
@@ -73,16 +74,14 @@ def fitness_values(s_hat: np.ndarray, status: np.ndarray, weight: float = 1.0) -
     weight : float
         :math:`W` (> 0).
     """
-    se = sliding_error(s_hat)
-    ok = (np.asarray(status) == 0) & np.isfinite(se)
-    with np.errstate(invalid="ignore", over="ignore"):
-        return np.where(ok, weight / (1.0 + np.where(ok, se, 0.0)), 0.0)
+    return fitness_from_score(sliding_error(s_hat), status, weight)
 
 
 @dataclass(frozen=True)
 class Evaluation:
-    """Fitness ``(N,)`` (Eq. 20), sliding error ``(N,)`` (Eq. 19, m/s; ``nan`` when not run)
-    and status ``(N,)`` (:data:`STATUS`) of ``N`` individuals."""
+    """Fitness ``(N,)`` (Eq. 20), score ``(N,)`` (Eq. 19's :math:`S_e` or the settings'
+    objective's :math:`S`, m/s; ``nan`` when not run) and status ``(N,)`` (:data:`STATUS`)
+    of ``N`` individuals."""
 
     fitness: np.ndarray
     sliding_error: np.ndarray
@@ -92,6 +91,14 @@ class Evaluation:
     def concatenate(cls, parts: list["Evaluation"]) -> "Evaluation":
         return cls(*(np.concatenate([getattr(p, k) for p in parts])
                      for k in ("fitness", "sliding_error", "status")))
+
+
+def with_noise(config: PlantConfig, noise_std: float | None) -> PlantConfig:
+    """``config`` with its sensor's white-noise standard deviation set to ``noise_std`` (m);
+    ``None`` keeps the plant's."""
+    if noise_std is None:
+        return config
+    return replace(config, sensor=replace(config.sensor, noise_std=float(noise_std)))
 
 
 def default_nominal(platform: Platform, sym: Any, kind: PlantKind) -> NominalModel:
@@ -157,7 +164,10 @@ class RolloutFitness:
                  nominal: NominalModel | None = None, reference: LegReference | None = None,
                  loop: ClosedLoop | None = None) -> None:
         self.settings = settings
-        self.config = plant_config(settings.plant, settings.delay_samples)
+        self.config = with_noise(plant_config(settings.plant, settings.delay_samples), settings.noise_std)
+        if loop is not None and loop.config.sensor.noise_std != self.config.sensor.noise_std:
+            raise ConfigurationError(f"the given loop's sensor noise ({loop.config.sensor.noise_std:g} m) is not "
+                                     f"the settings' noise_std ({self.config.sensor.noise_std:g} m)")
         self.platform = platform or (loop.platform if loop is not None else Platform.from_urdf())
         self.nominal, self.reference = problem_inputs(settings, self.platform, nominal, reference,
                                                       sym=loop.sym if loop is not None else None)
@@ -211,9 +221,8 @@ class RolloutFitness:
         status[np.setdiff1d(np.arange(n), valid)] = INVALID_GAINS
         if valid:
             res = self.rollout(gains)
-            s_hat = self._scored_sliding(res, gains)[:, self.reference.motion]   # the hold is not scored
-            se[valid] = sliding_error(s_hat)
-            fit[valid] = fitness_values(s_hat, res.status, self.settings.weight)
+            se[valid] = self.score(res)
+            fit[valid] = fitness_from_score(se[valid], res.status, self.settings.weight)
             status[valid] = np.where((res.status == 0) & ~np.isfinite(se[valid]), NON_FINITE, res.status)
         return Evaluation(fit, se, status)
 
@@ -224,15 +233,22 @@ class RolloutFitness:
                              params=np.stack([g.param_vector() for g in gains]), seed=self.settings.seed,
                              streams=np.zeros(len(gains), dtype=int))
 
-    def _scored_sliding(self, res, gains: list[Gains]) -> np.ndarray:
-        r"""The sliding function Eq. 19 sums: the estimate :math:`\hat s` (``"sliding"``) or
-        :math:`\dot e + c_0 e` of the true leg error with the fixed slope :math:`c_0` =
-        :data:`TRACKING_SLOPE` (``"tracking"``; fixed so that the score does not shrink with
-        the individual's own :math:`c = \lambda_d`), (N, T, 6) in m/s."""
-        if self.settings.objective == "sliding":
-            return res.diag["s_hat"]
-        from ..evaluation import true_leg_velocity
-        return true_leg_velocity(res) - res.reference.velocity + TRACKING_SLOPE * res.error
+    def score(self, res) -> np.ndarray:
+        r"""The score :math:`S` (m/s) of every trajectory of ``res`` over the motion (the hold
+        is not scored; :mod:`~stewart_dyn.tuning.objectives`): Eq. 19 on the estimate
+        :math:`\hat s` (``"sliding"``); on :math:`\dot e + c_0 e` of the true leg error with
+        the fixed :math:`c_0` = :data:`~.objectives.TRACKING_SLOPE` (``"tracking"``); on the
+        measured error :math:`y - l_d` (``"measured"``), plus the input activity
+        (``"measured_effort"``)."""
+        motion, objective = self.reference.motion, self.settings.objective
+        if objective == "sliding":
+            return sliding_error(res.diag["s_hat"][:, motion])
+        if objective == "tracking":
+            from ..evaluation import true_leg_velocity
+            s = true_leg_velocity(res) - res.reference.velocity + TRACKING_SLOPE * res.error
+            return sliding_error(s[:, motion])
+        u = res.u if objective == "measured_effort" else None
+        return measured_score(res.y, res.reference.position, u, self.config.control_dt, motion)
 
     def __call__(self, X: np.ndarray) -> np.ndarray:
         return self.evaluate(X).fitness

@@ -1,5 +1,7 @@
 r"""The GA's fitness (Eqs. 19-20) over a dense :math:`\lambda_d` grid: the landscape the GA
-searches, and how the plant's sample delay moves its optimum.
+searches, and how the plant's sample delay and the sensor noise move its optimum
+(:func:`noise_landscapes`, :func:`optimum_vs_noise`: with Eq. 19 the optimum is a trade-off
+between the error the loop leaves and the noise a faster loop feeds back).
 
 Every grid point is one individual of :class:`~stewart_dyn.tuning.fitness.RolloutFitness`
 (the same plant, nominal model, reference, noise seed and scoring as the GA), all points of
@@ -27,6 +29,8 @@ class Landscape:
     label: str
     lambdas: np.ndarray
     evaluation: Evaluation
+    #: sensor noise (m) of the setting, ``None``: the plant's default
+    noise_std: float | None = None
 
     @property
     def best_lambda(self) -> float:
@@ -84,6 +88,42 @@ def delay_landscapes(settings: TuningSettings, lambdas: np.ndarray, *, platform,
             for d in (0, 1)]
 
 
+def noise_landscapes(settings: TuningSettings, lambdas: np.ndarray, noise_levels, *, platform, nominal,
+                     reference) -> list[Landscape]:
+    """:func:`fitness_landscape` at each sensor noise standard deviation of ``noise_levels``
+    (m), same seed, objective and design otherwise; one landscape per level."""
+    out = []
+    for sigma in noise_levels:
+        s = settings.with_changes(noise_std=float(sigma))
+        ls = fitness_landscape(s, lambdas, platform=platform, nominal=nominal, reference=reference,
+                               label=f"{settings.plant} plant, noise {1e6 * float(sigma):g} um")
+        out.append(Landscape(ls.label, ls.lambdas, ls.evaluation, float(sigma)))
+    return out
+
+
+def optimum_vs_noise(landscapes: list[Landscape]) -> dict[str, np.ndarray | float]:
+    r"""The grid optimum :math:`\lambda_d^*` of each landscape against its noise
+    :math:`\sigma_y`, and the power law :math:`\lambda_d^* = a\,\sigma_y^{-p}` fitted by least
+    squares in :math:`\ln` (needs two or more distinct positive levels).
+
+    Returns
+    -------
+    dict
+        ``"noise_std"`` (m), ``"best_lambda"`` (rad/s), ``"best_fitness"`` (-), one per
+        landscape; ``"exponent"`` :math:`p` (-) and ``"coefficient"`` :math:`a`
+        (rad/s m^p).
+    """
+    sigma = np.array([np.nan if ls.noise_std is None else ls.noise_std for ls in landscapes])
+    if not (np.all(sigma > 0.0) and len(np.unique(sigma)) >= 2):
+        raise ConfigurationError(f"optimum_vs_noise needs landscapes with 2 or more distinct noise levels > 0 m, "
+                                 f"got {sigma.tolist()}")
+    best = np.array([ls.best_lambda for ls in landscapes])
+    slope, intercept = np.polyfit(np.log(sigma), np.log(best), 1)
+    return {"noise_std": sigma, "best_lambda": best,
+            "best_fitness": np.array([ls.evaluation.fitness.max() for ls in landscapes]),
+            "exponent": float(-slope), "coefficient": float(np.exp(intercept))}
+
+
 def _save(fig: plt.Figure, out: Path, name: str) -> Path:
     """``name``.png and .svg under ``out`` (atomic writes); closes the figure."""
     fig.tight_layout()
@@ -134,4 +174,4 @@ def plot_seed_band(landscapes: list[Landscape], out: Path, name: str = "ga_lands
 
 
 __all__ = ["Landscape", "fitness_landscape", "seed_landscapes", "scipy_optimum", "delay_landscapes",
-           "plot_landscapes", "plot_seed_band"]
+           "noise_landscapes", "optimum_vs_noise", "plot_landscapes", "plot_seed_band"]

@@ -134,7 +134,7 @@ class RobustFitness(RolloutFitness):
             res = self.loop.run(LegReference.concatenate([self.reference] * (b - a)),
                                 params=np.stack(params[a:b]), seed=self.settings.seed, streams=streams[a:b],
                                 plant_parameters=rows[a:b])
-            s = np.abs(self._scored_sliding(res, [])[:, self.reference.motion]).sum(axis=(1, 2))
+            s = self.score(res)
             values[a:b] = np.where((res.status == 0) & np.isfinite(s), s, np.inf)
         if owners:
             se[owners] = values.reshape(len(owners), K)

@@ -3,7 +3,7 @@ r"""Settings of the GA tuning of :math:`\lambda_d` (Sec. 3.2), validated, stored
 A settings file has one table ``[tuning]``; every field is optional::
 
     [tuning]
-    lambda_d = [5.0, 45.0]     # rad/s, bounds searched by the GA (Eq. 18 pole magnitude)
+    lambda_d = [5.0, 50.0]     # rad/s, bounds searched by the GA (Eq. 18 pole magnitude)
     beta = 1.0                 # -, fixed; or [lo, hi] to let the GA search it too (Eq. 15)
     eps_o = 0.0135             # m, observer boundary layer (Eq. 16), fixed or [lo, hi]
     eps_s = 0.5                # m/s, controller boundary layer (Eq. 12), fixed or [lo, hi]
@@ -17,7 +17,10 @@ A settings file has one table ``[tuning]``; every field is optional::
     delay_samples = 1          # controller sample delay of the plant; default: the plant's
     identification = "identification.toml"   # nominal model; default: the Eq. 25 split
     design_mode = "compensated"   # or "paper" (Table 2): gains_from_lambda's mode
-    objective = "sliding"      # Eq. 19 on the estimated s_hat; "tracking": on the true state
+    objective = "sliding"      # Eq. 19 on the estimated s_hat; "tracking": on the true state;
+                               # "measured": on the measured error y - l_d; "measured_effort":
+                               # that plus the input's total variation (tuning/objectives.py)
+    noise_std = 2e-5           # m, sensor white noise of the plant; default: the plant's
     checkpoint = "tuning_checkpoint.npz"     # default: beside the outputs
     scheduler = "tcp://host:8786"            # dask scheduler; default: evaluate locally
 
@@ -53,6 +56,8 @@ PLANTS = PLANT_KINDS
 #: Fitness objectives (:class:`~stewart_dyn.tuning.fitness.RolloutFitness`).
 OBJECTIVES = options.OBJECTIVES
 MAX_DURATION = 600.0
+#: Largest sensor noise (m) of ``noise_std``: 1 mm, far above any leg-length sensor's.
+MAX_NOISE = 1e-3
 #: Fields a resumed run may change (they do not alter the search).
 RUN_ONLY_FIELDS = ("generations", "checkpoint", "scheduler")
 
@@ -104,6 +109,10 @@ class TuningSettings:
     lambda_d : (float, float)
         Bounds of :math:`\lambda_d` (rad/s); the upper one obeys
         :math:`\lambda_d\Delta t \le` :data:`~stewart_dyn.control.design.MAX_LAMBDA_DT`.
+        Default upper bound: :func:`~stewart_dyn.control.stability.lambda_upper_bound` of
+        the default design on the Eq. 25 nominal model with one sample of loop delay,
+        :math:`\min(0.9 \cdot 63.3, 50)` = 50 rad/s (the stable limit of the sampled loop
+        with the delay, with a 10 % margin, capped by the sampling rule).
     beta, eps_o, eps_s : float or (float, float)
         Fixed value or GA bounds of :math:`\beta` (-), :math:`\varepsilon_o` (m),
         :math:`\varepsilon_s` (m/s).
@@ -125,17 +134,23 @@ class TuningSettings:
         ``mode`` of :func:`~stewart_dyn.control.gains_from_lambda` (``"compensated"`` or
         ``"paper"``).
     objective : str
-        ``"sliding"`` (the paper's Eq. 19 on the estimated :math:`\hat s`) or
+        ``"sliding"`` (the paper's Eq. 19 on the estimated :math:`\hat s`),
         ``"tracking"`` (the same sum on :math:`\dot e + c_0 e` of the true leg error,
         :math:`c_0` = 20 1/s fixed, which sees the error the estimate cannot, e.g. that of
-        the sample delay or of a sluggish observer; a simulation-study option).
+        the sample delay or of a sluggish observer; a simulation-study option),
+        ``"measured"`` (the same sum on the measured error :math:`y - l_d`, what a rig
+        computes) or ``"measured_effort"`` (``"measured"`` plus
+        :math:`w\,\mathrm{TV}(u)`); :mod:`stewart_dyn.tuning.objectives`.
+    noise_std : float or None
+        Standard deviation (m) of the sensor's white noise, in [0, 1e-3]; ``None``: the
+        plant's (20 um on the experiment plant).
     checkpoint : str or None
         Checkpoint file; ``None``: ``tuning_checkpoint.npz`` in the output folder.
     scheduler : str or None
         Address of a dask scheduler; ``None``: one local batch per generation.
     """
 
-    lambda_d: tuple[float, float] = (5.0, 45.0)
+    lambda_d: tuple[float, float] = (5.0, 50.0)
     beta: Spec = 1.0
     eps_o: Spec = 0.0135
     eps_s: Spec = 0.5
@@ -150,6 +165,7 @@ class TuningSettings:
     identification: str | None = None
     design_mode: DesignMode = "compensated"
     objective: Objective = "sliding"
+    noise_std: float | None = None
     checkpoint: str | None = None
     scheduler: str | None = None
 
@@ -182,6 +198,12 @@ class TuningSettings:
             raise ConfigurationError(f"field 'delay_samples' = {self.delay_samples!r} must be 0 or 1")
         if self.objective not in OBJECTIVES:
             raise ConfigurationError(f"field 'objective' = {self.objective!r}; allowed: {list(OBJECTIVES)}")
+        if self.noise_std is not None:
+            noise = _number("noise_std", self.noise_std)
+            if not 0.0 <= noise <= MAX_NOISE:
+                raise ConfigurationError(f"field 'noise_std' = {noise!r} lies outside the allowed range "
+                                         f"[0, {MAX_NOISE:g}] m")
+            object.__setattr__(self, "noise_std", noise)
         if self.design_mode not in DESIGN_MODES:
             raise ConfigurationError(f"field 'design_mode' = {self.design_mode!r}; allowed: "
                                      f"{list(DESIGN_MODES)}")
