@@ -165,8 +165,9 @@ class RolloutFitness:
                  loop: ClosedLoop | None = None) -> None:
         self.settings = settings
         self.config = with_noise(plant_config(settings.plant, settings.delay_samples), settings.noise_std)
-        if loop is not None and loop.config.sensor.noise_std != self.config.sensor.noise_std:
-            raise ConfigurationError(f"the given loop's sensor noise ({loop.config.sensor.noise_std:g} m) is not "
+        loop_config = getattr(loop, "config", None)     # (a stand-in loop may have none)
+        if loop_config is not None and loop_config.sensor.noise_std != self.config.sensor.noise_std:
+            raise ConfigurationError(f"the given loop's sensor noise ({loop_config.sensor.noise_std:g} m) is not "
                                      f"the settings' noise_std ({self.config.sensor.noise_std:g} m)")
         self.platform = platform or (loop.platform if loop is not None else Platform.from_urdf())
         self.nominal, self.reference = problem_inputs(settings, self.platform, nominal, reference,

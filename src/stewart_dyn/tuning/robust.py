@@ -33,7 +33,7 @@ from ..exceptions import ConfigurationError
 from ..nominal import NominalModel
 from ..simulate import ClosedLoop
 from ..trajectory import LegReference
-from .fitness import BLOCK, INVALID_GAINS, NON_FINITE, Evaluation, RolloutFitness
+from .fitness import BLOCK, INVALID_GAINS, NON_FINITE, Evaluation, RolloutFitness, with_noise
 from .settings import TuningSettings, plant_config
 
 #: Trajectories per rollout call of the robust fitness (bounds the record memory).
@@ -81,7 +81,8 @@ class RobustFitness(RolloutFitness):
                                    loop=cast(ClosedLoop, _Stub(platform)))    # duck-typed stand-in
             lo, hi = settings.bounds
             gains = probe.gains(settings.decode([0.5 * (a + b) for a, b in zip(lo, hi)]))
-            config = replace(plant_config(settings.plant, settings.delay_samples), spread=spread)
+            config = replace(with_noise(plant_config(settings.plant, settings.delay_samples), settings.noise_std),
+                             spread=spread)
             loop = ClosedLoop(platform, config, build_controller("smcspo", gains), block=BLOCK)
             nominal, reference = probe.nominal, probe.reference
         super().__init__(settings, platform=platform, nominal=nominal, reference=reference, loop=loop)
