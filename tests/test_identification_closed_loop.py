@@ -95,3 +95,25 @@ def test_model_mismatch_needs_both_residuals_above_their_limits(eps, normalized,
     assert fit.normalized_residual == pytest.approx(normalized, rel=1e-6)
     assert (fit.rel_residual > fit.options.max_rel_residual) == rel_above
     assert ("model_mismatch" in fit.flags) == flagged
+
+
+def test_table1_files_carry_both_definitions_and_the_ratios(tmp_path):
+    """write_outputs: identification.toml and table1.md hold ours, the paper's definition
+    (both readings), the assumption-free ratios and the printed Table 1, each labelled."""
+    from stewart_dyn.identification import identify_platform, write_outputs
+    from stewart_dyn.identification.testsystems import K_TABLE1, TABLE1_K_SV, TABLE1_KP, table1_factory
+    k_sv = np.array([[TABLE1_K_SV["expansion"], TABLE1_K_SV["retraction"]]] * 6)
+    pid = identify_platform(table1_factory(loop="sampled", delay=1), TABLE1_KP, k_sv, options=SAMPLED,
+                            legs=(0,), directions=("expansion",), system="table1")
+    files = write_outputs(pid, tmp_path, plots=False, progress=None)
+    md = files["table_md"].read_text()
+    for label in ("ours: omega_n", "paper's definition, dominant poles", "paper's definition, analog fit",
+                  "the paper's Table 1 (printed)", "M_TL/K_SV", "assumed C_A = 2000 N s/m"):
+        assert label in md
+    assert "| 1 | expansion | " in md and "16.00, 0.700; 90.8, 2034.1" in md
+    import tomllib
+    entry = tomllib.loads(files["toml"].read_text())["leg1"]["expansion"]
+    assert entry["m_tl_per_k_sv"] == pytest.approx(entry["m_tl"] / TABLE1_K_SV["expansion"])
+    assert entry["dominant_poles_omega_n"] < entry["omega_n"]
+    assert entry["analog_fit_m_tl"] == pytest.approx(K_TABLE1["expansion"] / entry["analog_fit_omega_n"] ** 2,
+                                                     rel=0.01)

@@ -17,7 +17,8 @@ parameters of that plant.
 * :func:`analog_closed_loop_fit` -- a direct fit of the analog closed loop
   (``loop = "continuous"``) without delay to the compressed response, what a fit that
   ignores the sample delay gives; its residual is larger (the delay's phase is not in the
-  model) and it may be flagged.
+  model: 10.8 % against 3.2 % on the experiment plant's leg 1 expansion), and it may be
+  flagged.
 
 The two definitions differ by the loop's own dynamics (delay, sampling), not by the plant:
 on the experiment plant's leg 1 expansion our (14.53 rad/s, 0.689) gives dominant poles
@@ -52,13 +53,15 @@ __all__ = ["ClosedLoopModel", "analog_closed_loop_fit", "assumption_free_ratios"
 class ClosedLoopModel:
     r"""A closed-loop 2nd-order description :math:`(\omega, \zeta)` and the Table 1
     conversion :math:`M = K/(g\omega^2)`, :math:`C = 2\zeta\omega M` (kg, N s/m), labelled
-    by ``definition``."""
+    by ``definition``; ``rel_residual`` (-) is the fit's relative residual (``nan`` for a
+    reading derived from another fit)."""
 
     definition: str
     omega_n: float
     zeta: float
     m_tl: float
     c_tl: float
+    rel_residual: float = float("nan")
 
 
 def _positive(name: str, value: float) -> float:
@@ -110,9 +113,10 @@ def assumption_free_ratios(omega_n: float, zeta: float, kp: float, static_gain: 
     return kp / (g * w * w), 2.0 * _positive("zeta", zeta) * kp / (g * w)
 
 
-def _model(definition: str, omega: float, zeta: float, loop_gain: float, g: float = 1.0) -> ClosedLoopModel:
+def _model(definition: str, omega: float, zeta: float, loop_gain: float, g: float = 1.0,
+           rel_residual: float = float("nan")) -> ClosedLoopModel:
     m = loop_gain / (g * omega * omega)
-    return ClosedLoopModel(definition, omega, zeta, m, 2.0 * zeta * omega * m)
+    return ClosedLoopModel(definition, omega, zeta, m, 2.0 * zeta * omega * m, rel_residual)
 
 
 def paper_definition(fit: SecondOrderFit, compressed: CompressedResponse | None, loop_gain: float,
@@ -128,5 +132,6 @@ def paper_definition(fit: SecondOrderFit, compressed: CompressedResponse | None,
         out["dominant_poles"] = _model("dominant closed-loop poles of the fitted sampled loop", w, z, k, fit.gain)
     if compressed is not None:
         a = analog_closed_loop_fit(compressed, fit.options)
-        out["analog_fit"] = _model("analog closed-loop 2nd-order fit, no delay", a.omega_n, a.zeta, k, a.gain)
+        out["analog_fit"] = _model("analog closed-loop 2nd-order fit, no delay", a.omega_n, a.zeta, k, a.gain,
+                                   a.rel_residual)
     return out

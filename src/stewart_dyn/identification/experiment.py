@@ -132,6 +132,8 @@ class IdentificationResult:
                        loop_gain=p.loop_gain)
             for key, model in self.paper_definition().items():
                 rec.update({f"{key}_{name}": getattr(model, name) for name in PAPER_FIELDS})
+                if key == "analog_fit":
+                    rec["analog_fit_rel_residual"] = model.rel_residual
         return {k: (float(v) if isinstance(v, (float, np.floating)) else v)
                 for k, v in rec.items()}
 

@@ -56,6 +56,7 @@ _REQUIRED = (*_POSITIVE, "ok")
 _OPTIONAL = {"flags", "identified", "reason", "static_gain", "omega_n_std", "zeta_std", "m_tl_std", "c_tl_std",
              "loop_gain", "rel_residual", "normalized_residual", "mean_coherence",
              "direction_fraction", "band_hz", "m_tl_per_k_sv", "c_tl_per_k_sv",
+             "analog_fit_rel_residual",
              *(f"{reading}_{name}" for reading in ("dominant_poles", "analog_fit") for name in PAPER_FIELDS)}
 _CONDITIONS = {"system", "kp_v_per_m", "ramp_speed_m_s", "created", "elapsed_s", "notes",
                *ExperimentDesign().to_dict(), *(f"fit_{f.name}" for f in fields(FitOptions))}
@@ -210,8 +211,11 @@ def _rows(pid, reference) -> list[dict]:
         if p:
             k_sv = float(pid.k_sv[j, DIRECTIONS.index(d)])
             row.update(m_tl_per_k_sv=p.m_tl / k_sv, c_tl_per_k_sv=p.c_tl / k_sv)
-            for reading, model in r.paper_definition().items():
+            readings = r.paper_definition()
+            for reading, model in readings.items():
                 row.update({f"{reading}_{name}": getattr(model, name) for name in PAPER_FIELDS})
+            if "analog_fit" in readings:
+                row["analog_fit_rel_residual"] = readings["analog_fit"].rel_residual
         if reference is not None and (j + 1, d) in reference:
             ref = reference[(j + 1, d)]
             for key, value in zip(("omega_n", "zeta", "m_tl", "c_tl"), ref):
@@ -228,7 +232,8 @@ _TABLE_NOTE = (
     "sampled P loop with its delay (the identification's fit_loop, fit_delay); M_TL = K/omega_n^2, "
     "C_TL = 2 zeta omega_n M_TL, K = Kp K_SV. Paper's (closed-loop) definition: an analog 2nd-order "
     "model of the closed-loop response read as M s^2 + C s + K, from the dominant closed-loop poles of "
-    "our fitted loop or from a direct analog fit without delay (identification.closed_loop).",
+    "our fitted loop or from a direct analog fit without delay (identification.closed_loop), with its "
+    "relative residual (ours: the rel_residual of the csv).",
     "",
     "K_SV on the experiment plant rests on an assumed C_A = 2000 N s/m (NominalCylinder.from_servo), and "
     "the valve's main-stage pole (22 1/s) was chosen so that the loop matches Table 1: C_TL/M_TL near "
@@ -242,12 +247,21 @@ def _cells(row: dict, keys: tuple[str, ...], formats: tuple[str, ...]) -> str:
     return ", ".join(format(row[k], f) for k, f in zip(keys, formats))
 
 
+def _printed(row: dict) -> str:
+    """The paper's Table 1 entry of the row's cylinder (its definition: closed loop)."""
+    from .testsystems import TABLE1
+    w, z, m, c = TABLE1[(row["leg"], row["direction"])]
+    return f"{w:.2f}, {z:.3f}; {m:.1f}, {c:.1f}"
+
+
 def _reading(row: dict, reading: str) -> str:
     """``omega, zeta; M, C`` of one closed-loop reading, ``-`` if absent."""
     keys = tuple(f"{reading}_{n}" for n in PAPER_FIELDS)
     if any(k not in row for k in keys):
         return "-"
-    return (f"{row[keys[0]]:.2f}, {row[keys[1]]:.3f}; {row[keys[2]]:.1f}, {row[keys[3]]:.1f}")
+    text = f"{row[keys[0]]:.2f}, {row[keys[1]]:.3f}; {row[keys[2]]:.1f}, {row[keys[3]]:.1f}"
+    residual = row.get(f"{reading}_rel_residual")
+    return text if residual is None else f"{text} (res. {100 * residual:.1f} %)"
 
 
 def write_tables(pid, out_dir: str | Path,
@@ -267,18 +281,20 @@ def write_tables(pid, out_dir: str | Path,
     atomic_write_text(csv_path, buf.getvalue())
     lines = [f"Estimation results, {pid.system} (cf. the paper's Table 1)", "", *_TABLE_NOTE,
              "| Cylinder No. | Direction | ours: omega_n (rad/s), zeta | ours: M_TL (kg), C_TL (N s/m) "
-             "| M_TL/K_SV (V s^2/m), C_TL/K_SV (V s/m) | paper's, dominant poles: omega_n, zeta; M_TL, C_TL "
-             "| paper's, analog fit: omega_n, zeta; M_TL, C_TL | fit |", "|---|---|---|---|---|---|---|---|"]
+             "| M_TL/K_SV (V s^2/m), C_TL/K_SV (V s/m) | paper's definition, dominant poles: omega_n, zeta; M_TL, C_TL "
+             "| paper's definition, analog fit: omega_n, zeta; M_TL, C_TL | the paper's Table 1 (printed) | fit |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for row in rows:
         if not row["identified"]:
             lines.append(f"| {row['leg']} | {row['direction']} | not identified ({row['reason']}) | - | - | - "
-                         f"| - | {row['flags']} |")
+                         f"| - | {_printed(row)} | {row['flags']} |")
             continue
         verdict = "ok" if row["ok"] else row["flags"]
         lines.append(f"| {row['leg']} | {row['direction']} | {row['omega_n_rad_s']:.2f}, "
                      f"{row['zeta']:.3f} | {row['m_tl_kg']:.1f}, {row['c_tl_n_s_m']:.1f} | "
                      f"{_cells(row, ('m_tl_per_k_sv', 'c_tl_per_k_sv'), ('.4g', '.4g'))} | "
-                     f"{_reading(row, 'dominant_poles')} | {_reading(row, 'analog_fit')} | {verdict} |")
+                     f"{_reading(row, 'dominant_poles')} | {_reading(row, 'analog_fit')} | {_printed(row)} "
+                     f"| {verdict} |")
     md_path = out / "table1.md"
     atomic_write_text(md_path, "\n".join(lines) + "\n")
     files = {"table_csv": csv_path, "table_md": md_path}
