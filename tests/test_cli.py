@@ -100,7 +100,7 @@ def test_tune_defaults_are_the_ga_of_reproduce(captured_tuning, monkeypatch, tmp
 def test_settings_from_scenario_applies_changes_and_validates():
     scenario = load_scenario()
     s = settings_from_scenario(scenario, seed=9, plant="simulation")
-    assert s.seed == 9 and s.plant == "simulation" and s.lambda_d == (8.0, 50.0)
+    assert s.seed == 9 and s.plant == "simulation" and s.lambda_d == (8.0, 42.3)
     with pytest.raises(tuning.ConfigurationError, match="population"):
         settings_from_scenario(scenario, population=1)
 

@@ -124,9 +124,10 @@ def test_default_ga_bounds_are_the_stable_bound_of_the_default_design():
     assert settings.lambda_d[1] == pytest.approx(bound, rel=3e-3)
 
 
-def test_computation_delay_makes_the_delay_limit_bind():
-    """With 1.5 samples the SMCSPO bound drops below the no-delay rule (50 rad/s)."""
-    assert lambda_upper_bound("paper", EXPERIMENT, DT, 1.5) < MAX_LAMBDA_DT / DT
+def test_the_bound_is_below_the_sampling_rule_and_falls_with_the_delay():
+    bounds = [lambda_upper_bound("paper", EXPERIMENT, DT, d) for d in (0.0, 1.0, 2.0)]
+    assert bounds[0] == MAX_LAMBDA_DT / DT          # without delay the rule binds
+    assert bounds[2] < bounds[1] < MAX_LAMBDA_DT / DT
 
 
 def test_bad_arguments_are_named():

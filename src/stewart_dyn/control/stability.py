@@ -32,8 +32,16 @@ with :math:`\rho \ge \rho_{max}` (grid scan, then bisection). The GA's upper bou
 :data:`BOUND_FRACTION` of that limit at :math:`\rho_{max} = 1`, and never above the
 no-delay sampling rule (:func:`lambda_upper_bound`):
 the radius climbs steeply near the limit, so a fixed fraction of :math:`\lambda_d` is a
-steadier margin than a radius threshold (module tests: at 90 % of the limit the radius is
-below 1 and a time-domain run of the loop decays).
+steadier margin than a radius threshold. The fraction covers what the nominal model leaves
+out (the valve's pilot stage, the oil, the direction switch, the saturations): on the
+experiment plant (identified nominal, one sample of delay, no sensor noise, the Fig. 6
+motion) the input's total variation per leg stays at 36-48 V up to 44 rad/s and jumps to
+279 V at 46 and 9780 V at 48 rad/s for the paper design (nominal-model limit 56.4 rad/s:
+the onset is at 0.80 of it), and rises from 45 V at 46 to 132 V at 50 rad/s for the
+compensated one (limit 62.5 rad/s: 0.78-0.80). :data:`BOUND_FRACTION` = 0.75 keeps the
+GA's range below both onsets. The module tests check the limit itself against a
+time-domain run of the nonlinear sampled controller on the nominal leg (decays at 90 %
+of the limit, grows at 110 %).
 """
 
 from __future__ import annotations
@@ -54,8 +62,9 @@ from .base import N_DIRECTION_STATES, N_LEGS
 from .controllers import build_controller
 from .design import Gains, gains_from_lambda, robust_sliding_layer
 
-#: Share of the stability limit used as the GA's upper bound of :math:`\lambda_d`.
-BOUND_FRACTION = 0.9
+#: Share of the stability limit used as the GA's upper bound of :math:`\lambda_d` (module
+#: docstring: the experiment plant's loop breaks into chatter at about 0.8 of the limit).
+BOUND_FRACTION = 0.75
 #: Observer boundary layer (m) of the linearized designs; the linear loop does not depend on it.
 _EPS_O = 0.0135
 
@@ -204,8 +213,7 @@ def lambda_upper_bound(mode: DesignMode, nominal: NominalModel, dt: float = 0.01
     :func:`stable_lambda_limit` at the plant's loop delay :math:`D`, and the no-delay
     sampling rule :data:`~.design.MAX_LAMBDA_DT` that :func:`~.design.gains_from_lambda`
     enforces. Measured on the identified experiment model: with :math:`D = 1` the SMCSPO
-    limits are 56.4 (paper) and 62.5 rad/s (compensated), so the rule (50 rad/s) binds;
-    with :math:`D \ge 1.25` (a computation delay on top of the sample) the delay does.
+    limits are 56.4 (paper) and 62.5 rad/s (compensated), bounds 42.3 and 46.9 rad/s.
     The SMC's own limit is lower (44.6 rad/s at :math:`D = 1`): a comparison that runs SMC
     at the GA's :math:`\lambda_d` must stay below it."""
     from .design import MAX_LAMBDA_DT

@@ -3,7 +3,7 @@ r"""Settings of the GA tuning of :math:`\lambda_d` (Sec. 3.2), validated, stored
 A settings file has one table ``[tuning]``; every field is optional::
 
     [tuning]
-    lambda_d = [5.0, 50.0]     # rad/s, bounds searched by the GA (Eq. 18 pole magnitude)
+    lambda_d = [5.0, 47.5]     # rad/s, bounds searched by the GA (Eq. 18 pole magnitude)
     beta = 1.0                 # -, fixed; or [lo, hi] to let the GA search it too (Eq. 15)
     eps_o = 0.0135             # m, observer boundary layer (Eq. 16), fixed or [lo, hi]
     eps_s = 0.5                # m/s, controller boundary layer (Eq. 12), fixed or [lo, hi]
@@ -111,8 +111,8 @@ class TuningSettings:
         :math:`\lambda_d\Delta t \le` :data:`~stewart_dyn.control.design.MAX_LAMBDA_DT`.
         Default upper bound: :func:`~stewart_dyn.control.stability.lambda_upper_bound` of
         the default design on the Eq. 25 nominal model with one sample of loop delay,
-        :math:`\min(0.9 \cdot 63.3, 50)` = 50 rad/s (the stable limit of the sampled loop
-        with the delay, with a 10 % margin, capped by the sampling rule).
+        :math:`0.75 \cdot 63.3` = 47.5 rad/s (the stable limit of the sampled loop with the
+        delay, with the margin of :data:`~stewart_dyn.control.stability.BOUND_FRACTION`).
     beta, eps_o, eps_s : float or (float, float)
         Fixed value or GA bounds of :math:`\beta` (-), :math:`\varepsilon_o` (m),
         :math:`\varepsilon_s` (m/s).
@@ -150,7 +150,7 @@ class TuningSettings:
         Address of a dask scheduler; ``None``: one local batch per generation.
     """
 
-    lambda_d: tuple[float, float] = (5.0, 50.0)
+    lambda_d: tuple[float, float] = (5.0, 47.5)
     beta: Spec = 1.0
     eps_o: Spec = 0.0135
     eps_s: Spec = 0.5
