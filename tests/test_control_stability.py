@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from stewart_dyn.control import build_controller
+from stewart_dyn.control.base import N_REFERENCE
 from stewart_dyn.control.design import MAX_LAMBDA_DT
 from stewart_dyn.control.sampled_response import loop_matrix
 from stewart_dyn.control.stability import (BOUND_FRACTION, delayed_loop_matrix, design_gains,
@@ -44,9 +45,9 @@ def _time_domain_growth(lambda_d: float, name: str, mode: str, delay: int, n: in
     m, c, k = (float(getattr(EXPERIMENT, t)[0, 0]) for t in ("m_tl", "c_tl", "k_sv"))
     x0 = 1e-8
     x, v = np.full(6, x0), np.zeros(6)
-    r = np.zeros(18)
+    r = np.zeros(N_REFERENCE)
     xc = ctrl.initial_state(x, r)
-    xc[-6:] = 1.0                     # direction held at expansion, as in the linear analysis
+    xc[-ctrl.n_direction_states:] = 1.0   # direction held at expansion, as in the linear analysis
     queue = [np.zeros(6)] * delay
     h = DT / substeps
     peaks = []

@@ -58,7 +58,7 @@ from ..atomic import atomic_savefig
 from ..exceptions import ConfigurationError
 from ..nominal import NominalModel
 from ..options import ControllerName, DesignMode
-from .base import N_DIRECTION_STATES, N_LEGS
+from .base import N_LEGS, N_REFERENCE
 from .controllers import build_controller
 from .design import Gains, gains_from_lambda, robust_sliding_layer
 
@@ -72,10 +72,11 @@ _EPS_O = 0.0135
 def _linearization(gains: Gains, name: ControllerName) -> tuple[np.ndarray, ...]:
     """``(A_c, B_c, C_c, D_c)`` of leg 1 (module docstring), at rest, direction held."""
     controller = build_controller(name, gains)
-    n_cont = controller.nx - N_DIRECTION_STATES
+    n_held = controller.n_direction_states
+    n_cont = controller.nx - n_held
     xc, y = ca.SX.sym("xc", n_cont), ca.SX.sym("y", N_LEGS)
-    x_next, u, _ = controller.step(ca.vertcat(xc, ca.DM.ones(N_DIRECTION_STATES)), y,
-                                   ca.DM.zeros(3 * N_LEGS), controller.params)
+    x_next, u, _ = controller.step(ca.vertcat(xc, ca.DM.ones(n_held)), y,
+                                   ca.DM.zeros(N_REFERENCE), controller.params)
     x_next = x_next[:n_cont]
     jac = ca.Function("lin", [xc, y], [ca.jacobian(x_next, xc), ca.jacobian(x_next, y),
                                        ca.jacobian(u, xc), ca.jacobian(u, y)])
