@@ -30,8 +30,10 @@ from .options import ControllerName, DesignMode
 from .control import build_controller, gains_from_lambda
 from .control.controllers import smc_velocity_time_constant
 from .control.design import Gains
+from .metrics import error_split, recovery_time, summarize, transient_metrics
 from .hydraulics.direction import DEFAULT_HYSTERESIS, initial_direction, motion_direction
 from .nominal import NominalModel
+from .exceptions import InputError
 from .plant import PlantConfig, SensorModel
 from .progress import messages
 from .progress import progress as progress_bar
@@ -144,12 +146,16 @@ SYMMETRIC_RUNS: dict[str, Run] = {
 
 @dataclass
 class PlantEvaluation:
-    """The runs of one plant: ``results[label]``, ``gains[label]``, ``metrics[label]``."""
+    """The runs of one plant: ``results[label]`` (the first seed's rollout), ``gains[label]``,
+    ``metrics[label]`` (medians and 90 % intervals over the ``seeds`` noise seeds) and
+    ``per_seed[label]`` (``(seeds,)`` arrays of every metric)."""
 
     plant: str
     gains: dict = field(default_factory=dict)
     results: dict[str, RolloutResult] = field(default_factory=dict)
     metrics: dict[str, dict[str, float]] = field(default_factory=dict)
+    per_seed: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    seeds: int = 1
 
 
 def true_leg_velocity(result: RolloutResult) -> np.ndarray:
@@ -171,45 +177,80 @@ def true_direction(ld: np.ndarray, hysteresis: float = DEFAULT_HYSTERESIS) -> np
     return sigma
 
 
-def tracking_metrics(result: RolloutResult, gains: Gains | None = None) -> dict[str, float]:
-    r"""Metrics of the first trajectory over the motion (the hold excluded).
+#: Noise seeds of every evaluated run (trajectories of one batch, streams ``(1, k)``,
+#: :meth:`~stewart_dyn.simulate.ClosedLoop.run`); the tables give the median and the 90 %
+#: interval over them (:func:`~stewart_dyn.metrics.summarize`).
+EVALUATION_SEEDS = 10
+#: The metrics reported with their 90 % interval over seeds (the others as medians).
+SPREAD_METRICS = ("rms_error_mm", "peak_error_mm", "offset_mean_mm", "offset_worst_mm", "dynamic_rms_mm",
+                  "input_total_variation_V")
 
-    RMS and peak leg error (mm), RMS leg-rate error (mm/s), mean input total variation per
-    leg (V), the fraction of samples in retraction and the fraction in which the
-    controller's direction estimate equals the true direction (both by
-    :func:`true_direction`), with ``gains`` the fractions of samples in which the observer
-    saturation (:math:`|\tilde x_1| \ge \varepsilon_o`) and the controller saturation
-    (:math:`|\hat s| \ge \varepsilon_s`) act, and the status code (0 ok).
+
+def trajectory_metrics(result: RolloutResult, gains: Gains | None = None) -> dict[str, np.ndarray]:
+    r"""Metrics of every trajectory over the motion (the hold excluded), ``(N,)`` arrays.
+
+    RMS, peak, offset and dynamic leg error (mm, :func:`~stewart_dyn.metrics.error_split`),
+    RMS leg-rate error (mm/s), mean input total variation per leg (V,
+    :math:`\frac16\sum_i\sum_k |u_{k+1,i} - u_{k,i}|`), the fraction of samples in
+    retraction and the fraction in which the controller's direction estimate equals the
+    true direction (both by :func:`true_direction`), with ``gains`` the saturation
+    fractions (:func:`saturation_fractions`), and the status code (0 ok).
     """
     m = result.reference.motion
-    e = result.error[0][m]
-    ld = true_leg_velocity(result)[0]
-    sigma = true_direction(ld)[m]
-    out = {"rms_error_mm": 1e3 * float(np.sqrt(np.mean(e**2))),
-           "peak_error_mm": 1e3 * float(np.abs(e).max()),
-           "rms_velocity_error_mm_s": 1e3 * float(np.sqrt(np.mean(
-               (ld[m] - result.reference.velocity[0][m]) ** 2))),
-           "input_total_variation_V": float(np.abs(np.diff(result.u[0][m], axis=0)).sum(axis=0).mean()),
-           "retraction_fraction": float(np.mean(sigma == 0.0))}
+    ld = true_leg_velocity(result)
+    sigma = np.stack([true_direction(v)[m] for v in ld])
+    out = error_split(result.error[:, m])
+    out["rms_velocity_error_mm_s"] = 1e3 * np.sqrt(np.mean((ld[:, m] - result.reference.velocity[:, m]) ** 2,
+                                                           axis=(1, 2)))
+    out["input_total_variation_V"] = np.abs(np.diff(result.u[:, m], axis=1)).sum(axis=1).mean(axis=1)
+    out["retraction_fraction"] = np.mean(sigma == 0.0, axis=(1, 2))
     if "sigma_hat" in result.diag:
-        out["direction_agreement"] = float(np.mean(result.diag["sigma_hat"][0][m] == sigma))
+        out["direction_agreement"] = np.mean(result.diag["sigma_hat"][:, m] == sigma, axis=(1, 2))
     if gains is not None:
         out.update(saturation_fractions(result, gains))
-    out["status"] = float(result.status[0])
+    out["status"] = result.status.astype(float)
     return out
 
 
-def saturation_fractions(result: RolloutResult, gains: Gains) -> dict[str, float]:
-    r"""Fractions of the motion's samples (all legs) in which the observer saturation of
-    Eq. 16 (:math:`|\tilde x_1| \ge \varepsilon_o`) and the controller saturation of
-    Eq. 12 (:math:`|\hat s| \ge \varepsilon_s`) act (``nan`` where a run has none)."""
+def tracking_metrics(result: RolloutResult, gains: Gains | None = None) -> dict[str, float]:
+    """:func:`trajectory_metrics` of the first trajectory, as floats."""
+    return {k: float(v[0]) for k, v in trajectory_metrics(result, gains).items()}
+
+
+def saturation_fractions(result: RolloutResult, gains: Gains) -> dict[str, np.ndarray]:
+    r"""Per trajectory the fractions of the motion's samples (all legs) in which the
+    observer saturation of Eq. 16 (:math:`|\tilde x_1| \ge \varepsilon_o`) and the
+    controller saturation of Eq. 12 (:math:`|\hat s| \ge \varepsilon_s`) act (``nan``
+    where a run has none), ``(N,)``."""
     m = result.reference.motion
     out = {}
     for key, name, layer in (("observer_saturated", "x1_tilde", gains.eps_o),
                              ("controller_saturated", "s_hat", gains.eps_s)):
         values = result.diag.get(name)
-        out[key] = float(np.mean(np.abs(values[0][m]) >= layer)) if values is not None else float("nan")
+        out[key] = (np.mean(np.abs(values[:, m]) >= layer, axis=(1, 2)) if values is not None
+                    else np.full(result.status.shape, np.nan))
     return out
+
+
+def robustness_flag(controller: ControllerName, gains: Gains) -> dict[str, float]:
+    r"""The robustness condition of Sec. 3.1, :math:`K \ge k_1^2/\varepsilon_o`, of an
+    SMCSPO design: ``robustness_ratio`` :math:`K\varepsilon_o/k_1^2` and
+    ``robust_condition`` (1: holds, 0: violated); ``nan`` for the SMC (no observer)."""
+    if controller != "smcspo":
+        return {"robustness_ratio": float("nan"), "robust_condition": float("nan")}
+    ratio = gains.robustness_ratio
+    return {"robustness_ratio": float(ratio), "robust_condition": float(ratio >= 1.0 - 1e-12)}
+
+
+def first_trajectory(result: RolloutResult) -> RolloutResult:
+    """``result`` cut to its first trajectory (noise stream 0), what figures show."""
+    one = slice(0, 1)
+    ref = result.reference
+    return dataclasses.replace(
+        result, y=result.y[one], l=result.l[one], u=result.u[one], leg_force=result.leg_force[one],
+        diag={k: v[one] for k, v in result.diag.items()}, x=result.x[one], status=result.status[one],
+        t_stop=result.t_stop[one],
+        reference=LegReference(ref.t, ref.position[one], ref.velocity[one], ref.acceleration[one]))
 
 
 def actual_perturbation(result: RolloutResult, alpha3: float) -> np.ndarray:
@@ -239,33 +280,69 @@ def run_gains(run: Run, design: DesignSection, nominal: NominalModel, dt: float)
                              tau_v=tau_v, mode=mode)
 
 
+def _seed_count(seeds: int) -> int:
+    """``seeds`` as an int >= 1, else InputError naming the argument and the range."""
+    if isinstance(seeds, bool) or not isinstance(seeds, (int, np.integer)) or seeds < 1:
+        raise InputError(f"evaluate_plant: seeds (noise seeds per run) must be an integer >= 1, got {seeds!r}")
+    return int(seeds)
+
+
+def evaluate_run(platform, config: PlantConfig, run: Run, gains: Gains, reference: LegReference, *,
+                 seeds: int = EVALUATION_SEEDS, q0: np.ndarray | None = None, transient: bool = False
+                 ) -> tuple[RolloutResult, dict[str, np.ndarray]]:
+    """``run`` over ``seeds`` noise seeds in one batch: ``reference`` repeated ``seeds``
+    times, trajectory ``k`` on noise stream ``(1, k)`` (stream 0 is the single-seed run of
+    earlier versions). Returns the first trajectory's result and the per-seed metrics
+    (:func:`trajectory_metrics`, :func:`robustness_flag`, with ``transient`` also
+    :func:`~stewart_dyn.metrics.transient_metrics` of the whole run)."""
+    plant = run.plant(config)
+    loop = ClosedLoop(platform, plant, build_controller(run.controller, gains), block=1)
+    batch = LegReference.concatenate([reference] * _seed_count(seeds))
+    seen = batch.delayed(plant.sensor.delay_samples) if run.aligned_reference else batch
+    result = dataclasses.replace(loop.run(seen, q0=q0, seed=1), reference=batch)
+    per_seed = trajectory_metrics(result, gains)
+    if transient:
+        per_seed.update(transient_metrics(result.t, result.error))
+    per_seed.update({k: np.full(seeds, v) for k, v in robustness_flag(run.controller, gains).items()})
+    return first_trajectory(result), per_seed
+
+
 def evaluate_plant(platform, config: PlantConfig, nominal: NominalModel, design: DesignSection,
                    reference: LegReference, *, runs: dict[str, Run] | None = None,
-                   q0: np.ndarray | None = None, progress=None, label: str | None = None
-                   ) -> PlantEvaluation:
-    """Run every entry of ``runs`` (default :data:`RUNS`) on ``config`` (noise seed 1),
-    starting at the pose ``q0`` (default: on the reference). One line per run to
-    ``progress`` (a callable; default the module's logger, :func:`~stewart_dyn.progress.messages`)
-    and a bar where the application enables bars (:mod:`stewart_dyn.progress`).
-    ``label`` names the plant in tables (default ``config.kind``)."""
-    out = PlantEvaluation(plant=config.kind if label is None else label)
+                   q0: np.ndarray | None = None, progress=None, label: str | None = None,
+                   seeds: int = EVALUATION_SEEDS, transient: bool = False) -> PlantEvaluation:
+    """Run every entry of ``runs`` (default :data:`RUNS`) on ``config`` over ``seeds`` noise
+    seeds (:func:`evaluate_run`), starting at the pose ``q0`` (default: on the reference).
+    ``metrics[label]`` holds the medians over seeds and, for :data:`SPREAD_METRICS`, the
+    90 % interval (``name_p05``, ``name_p95``; :func:`~stewart_dyn.metrics.summarize`);
+    ``per_seed[label]`` the per-seed values; ``results[label]`` the first seed's rollout.
+    One line per run to ``progress`` (a callable; default the module's logger,
+    :func:`~stewart_dyn.progress.messages`) and a bar where the application enables bars
+    (:mod:`stewart_dyn.progress`). ``label`` names the plant in tables (default ``config.kind``)."""
+    out = PlantEvaluation(plant=config.kind if label is None else label, seeds=_seed_count(seeds))
     runs = RUNS if runs is None else runs
     log = messages(progress, logger)
     bar = progress_bar(runs.items(), total=len(runs), desc=f"{out.plant} runs", unit="run",
                        enabled=None)
     for label, run in bar:
         gains = run_gains(run, design, nominal, config.control_dt)
-        plant = run.plant(config)
-        loop = ClosedLoop(platform, plant, build_controller(run.controller, gains), block=1)
-        seen = reference.delayed(plant.sensor.delay_samples) if run.aligned_reference else reference
-        result = dataclasses.replace(loop.run(seen, q0=q0, seed=1), reference=reference)
-        out.results[label], out.gains[label] = result, gains
-        out.metrics[label] = tracking_metrics(result, gains)
-        m = out.metrics[label]
-        log(f"  {out.plant:10s} {label:22s} rms {m['rms_error_mm']:6.2f} mm, peak "
-            f"{m['peak_error_mm']:6.2f} mm, input TV {m['input_total_variation_V']:8.2f} V, "
-            f"{result.status_text()[0]}")
+        result, per_seed = evaluate_run(platform, config, run, gains, reference, seeds=seeds, q0=q0,
+                                        transient=transient)
+        out.results[label], out.gains[label], out.per_seed[label] = result, gains, per_seed
+        out.metrics[label] = m = seed_summary(per_seed)
+        log(f"  {out.plant:10s} {label:22s} rms {m['rms_error_mm']:6.2f} mm [{m['rms_error_mm_p05']:.2f}, "
+            f"{m['rms_error_mm_p95']:.2f}] over {seeds} seeds, offset {m['offset_mean_mm']:5.2f} mm, dynamic "
+            f"{m['dynamic_rms_mm']:5.2f} mm, peak {m['peak_error_mm']:6.2f} mm, input TV "
+            f"{m['input_total_variation_V']:8.2f} V, {result.status_text()[0]}")
     return out
+
+
+def seed_summary(per_seed: dict[str, np.ndarray]) -> dict[str, float]:
+    """The table's entries of a run: medians over seeds of every metric, and the 90 %
+    interval of :data:`SPREAD_METRICS` (:func:`~stewart_dyn.metrics.summarize`)."""
+    full = summarize(per_seed)
+    return {k: v for k, v in full.items()
+            if not k.endswith(("_p05", "_p95")) or k[:-4] in SPREAD_METRICS}
 
 
 #: A start away from the reference (:func:`evaluate_offset_start`): where the saturations act.
@@ -280,12 +357,15 @@ def evaluate_offset_start(platform, config: PlantConfig, nominal: NominalModel, 
                           offset: float = -0.04, duration: float = 3.0, progress=None) -> PlantEvaluation:
     """:data:`OFFSET_RUNS` holding home after a start ``offset`` m in heave away from it
     (the platform released 40 mm low), so that the observer and controller errors start
-    far outside their boundary layers."""
+    far outside their boundary layers; over :data:`EVALUATION_SEEDS` seeds, with the
+    transient's metrics that exclude the initial offset (overshoot after the first zero
+    crossing, peak after :data:`~stewart_dyn.metrics.TRANSIENT_WINDOW`, settling time to
+    1 mm; :func:`~stewart_dyn.metrics.transient_metrics`)."""
     from .trajectory import hold
     ref = hold(platform, np.arange(0.0, duration + 0.5 * config.control_dt, config.control_dt))
     q0 = platform.home_pose + np.array([0.0, 0.0, offset, 0.0, 0.0, 0.0])
     return evaluate_plant(platform, config, nominal, design, ref, runs=OFFSET_RUNS, q0=q0,
-                          progress=progress)
+                          progress=progress, transient=True)
 
 
 def lead_coefficient(result: RolloutResult, samples: int, dt: float) -> float:
@@ -301,15 +381,14 @@ def lead_coefficient(result: RolloutResult, samples: int, dt: float) -> float:
 
 
 def settling_time(result: RolloutResult, tolerance: float = 1e-3) -> float:
-    """First instant (s) after which every leg stays within ``tolerance`` (m) of the reference."""
-    outside = np.abs(result.error[0]).max(axis=1) > tolerance
-    if not outside.any():
-        return float(result.t[0])
-    last = int(np.nonzero(outside)[0][-1])
-    return float(result.t[last + 1]) if last + 1 < len(result.t) else float("inf")
+    """First instant (s) after which every leg of the first trajectory stays within
+    ``tolerance`` (m) of the reference (:func:`~stewart_dyn.metrics.recovery_time` from
+    ``t[0]``; ``inf`` if the last sample is outside)."""
+    return float(result.t[0] + recovery_time(result.t, result.error[:1], tolerance)[0])
 
 
-__all__ = ["Run", "RUNS", "OFFSET_RUNS", "evaluate_offset_start", "settling_time", "lead_coefficient",
-           "saturation_fractions", "DIAGNOSTIC_RUNS", "SYMMETRIC_RUNS", "SERVO_RIG", "SERVO_RIG_RUNS", "PlantEvaluation",
-           "evaluate_plant", "tracking_metrics",
+__all__ = ["Run", "RUNS", "OFFSET_RUNS", "EVALUATION_SEEDS", "SPREAD_METRICS", "evaluate_offset_start",
+           "evaluate_run", "first_trajectory", "robustness_flag", "seed_summary", "settling_time",
+           "lead_coefficient", "saturation_fractions", "trajectory_metrics", "DIAGNOSTIC_RUNS", "SYMMETRIC_RUNS",
+           "SERVO_RIG", "SERVO_RIG_RUNS", "PlantEvaluation", "evaluate_plant", "tracking_metrics",
            "true_leg_velocity", "true_direction", "actual_perturbation", "expansion_only"]
