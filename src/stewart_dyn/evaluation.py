@@ -242,15 +242,17 @@ def robustness_flag(controller: ControllerName, gains: Gains) -> dict[str, float
     return {"robustness_ratio": float(ratio), "robust_condition": float(ratio >= 1.0 - 1e-12)}
 
 
-def first_trajectory(result: RolloutResult) -> RolloutResult:
-    """``result`` cut to its first trajectory (noise stream 0), what figures show."""
+def first_trajectory(result: RolloutResult, reference: LegReference | None = None) -> RolloutResult:
+    """``result`` cut to its first trajectory (noise stream 0), what figures show, with
+    ``reference`` (one trajectory; default the first of the result's)."""
     one = slice(0, 1)
-    ref = result.reference
+    ref = result.reference if reference is None else reference
     return dataclasses.replace(
         result, y=result.y[one], l=result.l[one], u=result.u[one], leg_force=result.leg_force[one],
         diag={k: v[one] for k, v in result.diag.items()}, x=result.x[one], status=result.status[one],
         t_stop=result.t_stop[one],
-        reference=LegReference(ref.t, ref.position[one], ref.velocity[one], ref.acceleration[one]))
+        reference=ref if reference is not None else LegReference(ref.t, ref.position[one], ref.velocity[one],
+                                                                 ref.acceleration[one]))
 
 
 def actual_perturbation(result: RolloutResult, alpha3: float) -> np.ndarray:
@@ -292,19 +294,21 @@ def evaluate_run(platform, config: PlantConfig, run: Run, gains: Gains, referenc
                  ) -> tuple[RolloutResult, dict[str, np.ndarray]]:
     """``run`` over ``seeds`` noise seeds in one batch: ``reference`` repeated ``seeds``
     times, trajectory ``k`` on noise stream ``(1, k)`` (stream 0 is the single-seed run of
-    earlier versions). Returns the first trajectory's result and the per-seed metrics
+    earlier versions). A sensor without noise makes the run deterministic: one trajectory
+    (its spread is 0). Returns the first trajectory's result and the per-seed metrics
     (:func:`trajectory_metrics`, :func:`robustness_flag`, with ``transient`` also
-    :func:`~stewart_dyn.metrics.transient_metrics` of the whole run)."""
+    :func:`~stewart_dyn.metrics.transient_metrics` of the whole run), ``(seeds,)`` or ``(1,)``."""
     plant = run.plant(config)
+    seeds = _seed_count(seeds) if plant.sensor.noise_std > 0.0 else 1
     loop = ClosedLoop(platform, plant, build_controller(run.controller, gains), block=1)
-    batch = LegReference.concatenate([reference] * _seed_count(seeds))
+    batch = LegReference.concatenate([reference] * seeds)
     seen = batch.delayed(plant.sensor.delay_samples) if run.aligned_reference else batch
     result = dataclasses.replace(loop.run(seen, q0=q0, seed=1), reference=batch)
     per_seed = trajectory_metrics(result, gains)
     if transient:
         per_seed.update(transient_metrics(result.t, result.error))
     per_seed.update({k: np.full(seeds, v) for k, v in robustness_flag(run.controller, gains).items()})
-    return first_trajectory(result), per_seed
+    return first_trajectory(result, reference if reference.n_trajectories == 1 else None), per_seed
 
 
 def evaluate_plant(platform, config: PlantConfig, nominal: NominalModel, design: DesignSection,
@@ -315,7 +319,8 @@ def evaluate_plant(platform, config: PlantConfig, nominal: NominalModel, design:
     seeds (:func:`evaluate_run`), starting at the pose ``q0`` (default: on the reference).
     ``metrics[label]`` holds the medians over seeds and, for :data:`SPREAD_METRICS`, the
     90 % interval (``name_p05``, ``name_p95``; :func:`~stewart_dyn.metrics.summarize`);
-    ``per_seed[label]`` the per-seed values; ``results[label]`` the first seed's rollout.
+    ``per_seed[label]`` the per-seed values (one for a noise-free sensor);
+    ``results[label]`` the first seed's rollout.
     One line per run to ``progress`` (a callable; default the module's logger,
     :func:`~stewart_dyn.progress.messages`) and a bar where the application enables bars
     (:mod:`stewart_dyn.progress`). ``label`` names the plant in tables (default ``config.kind``)."""
@@ -331,7 +336,7 @@ def evaluate_plant(platform, config: PlantConfig, nominal: NominalModel, design:
         out.results[label], out.gains[label], out.per_seed[label] = result, gains, per_seed
         out.metrics[label] = m = seed_summary(per_seed)
         log(f"  {out.plant:10s} {label:22s} rms {m['rms_error_mm']:6.2f} mm [{m['rms_error_mm_p05']:.2f}, "
-            f"{m['rms_error_mm_p95']:.2f}] over {seeds} seeds, offset {m['offset_mean_mm']:5.2f} mm, dynamic "
+            f"{m['rms_error_mm_p95']:.2f}] over {len(per_seed['status'])} seeds, offset {m['offset_mean_mm']:5.2f} mm, dynamic "
             f"{m['dynamic_rms_mm']:5.2f} mm, peak {m['peak_error_mm']:6.2f} mm, input TV "
             f"{m['input_total_variation_V']:8.2f} V, {result.status_text()[0]}")
     return out

@@ -82,6 +82,13 @@ def spread(values: np.ndarray) -> tuple[float, float, float]:
     v = v[~np.isnan(v)]
     if v.size == 0:
         return (float("nan"),) * 3
+    finite = v[np.isfinite(v)]
+    if finite.size < v.size:       # +inf as the largest finite number; a quantile beyond every finite value is inf
+        top = float(np.finfo(float).max)
+        q = np.percentile(np.where(v == np.inf, top, v), (50.0, *SPREAD_PERCENTILES))
+        bound = finite.max() if finite.size else -np.inf
+        med, lo, hi = (np.inf if x > bound else float(x) for x in q)
+        return float(med), float(lo), float(hi)
     lo, hi = np.percentile(v, SPREAD_PERCENTILES)
     return float(np.median(v)), float(lo), float(hi)
 
@@ -102,9 +109,10 @@ def summarize(per_seed: dict[str, np.ndarray]) -> dict[str, float]:
 
 def paired_difference(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
     r"""Median and 90 % interval (:func:`spread`) of the per-seed differences
-    :math:`a_s - b_s` of two runs that saw the same noise seeds ``s``."""
+    :math:`a_s - b_s` of two runs that saw the same noise seeds ``s``; a run with one entry
+    (a deterministic, noise-free run) is the same for every seed."""
     a, b = np.asarray(a, dtype=float).ravel(), np.asarray(b, dtype=float).ravel()
-    if a.shape != b.shape:
+    if a.shape != b.shape and 1 not in (a.size, b.size):
         raise InputError(f"paired difference of {a.size} and {b.size} seeds: the runs must share their seeds")
     return spread(a - b)
 
