@@ -126,7 +126,9 @@ def test_evaluate_plant_spreads_over_distinct_noise_seeds(platform):
     stream (distinct metrics), the table's median inside the 90 % interval, the first seed
     the single-seed run; on the noise-free simulation plant one deterministic trajectory."""
     from stewart_dyn.config import load_scenario
+    from stewart_dyn.control import RobustnessWarning
     from stewart_dyn.evaluation import Run, evaluate_plant
+    from stewart_dyn.evaluation_notes import robustness_note
     from stewart_dyn.hydraulics import NominalCylinder
     from stewart_dyn.plant import PlantConfig
     from stewart_dyn.split import linear_split
@@ -151,5 +153,13 @@ def test_evaluate_plant_spreads_over_distinct_noise_seeds(platform):
                          progress=None, seeds=10)
     assert sim.per_seed["SMC"]["rms_error_mm"].shape == (1,)
     assert sim.metrics["SMC"]["rms_error_mm_p05"] == sim.metrics["SMC"]["rms_error_mm_p95"]
+    with pytest.warns(RobustnessWarning):
+        paper = evaluate_plant(platform, config, nominal, design, ref, runs={"paper": Run("smcspo", mode="paper")},
+                               progress=None, seeds=2)
+    g, m = paper.gains["paper"], paper.metrics["paper"]
+    assert m["robustness_ratio"] == pytest.approx(g.K * g.eps_o / g.k1 ** 2) and m["robust_condition"] == 0.0
+    assert np.isnan(ev.metrics["SMC"]["robust_condition"])
+    assert "VIOLATE" in robustness_note({"experiment": paper}) and "paper (K eps_o/k1^2" in robustness_note(
+        {"experiment": paper})
     with pytest.raises(InputError, match=r"seeds .* integer >= 1, got 0"):
         evaluate_plant(platform, config, nominal, design, ref, runs=runs, progress=None, seeds=0)

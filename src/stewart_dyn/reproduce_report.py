@@ -16,7 +16,9 @@ from typing import TYPE_CHECKING
 from .options import PlantKind
 from .control.design import table2_ratios
 from .control.plots import plot_fig3, plot_fig4
-from .evaluation import SERVO_RIG, PlantEvaluation, lead_coefficient, settling_time
+from .evaluation import SERVO_RIG, PlantEvaluation, lead_coefficient
+from .evaluation_notes import difference, ga_robustness_note, robustness_note, spread_note
+from .metrics import TRANSIENT_WINDOW
 from .plant import PlantConfig
 from .figures import (fig6_reference, fig7_simulation, fig8_compensation, fig_experiment,
                       metrics_table, save, write_csv)
@@ -170,19 +172,23 @@ def delay_note(evs: dict[str, PlantEvaluation], delay: int, dt: float) -> str:
 
 def design_note(evs: dict[str, PlantEvaluation]) -> str:
     """The compensated design against the paper's (Table 2) on both plants."""
-    return "Design: " + "; ".join(
-        f"{kind} plant SMCSPO {ev.metrics['SMCSPO']['rms_error_mm']:.2f} mm RMS with the compensated design, "
-        f"{ev.metrics['SMCSPO paper design']['rms_error_mm']:.2f} mm with the paper's"
+    return "Design, SMCSPO RMS error with the compensated design vs the paper's: " + "; ".join(
+        f"{kind} plant {difference(ev, 'SMCSPO', 'SMCSPO paper design', digits=3)}"
         for kind, ev in evs.items()) + "."
 
 
 def offset_rows(offsets: dict[str, PlantEvaluation]) -> list[dict]:
-    """Peak, settling time and saturation activity of the start 40 mm low."""
-    return [{"plant": kind, "controller": label, "peak_error_mm": round(m["peak_error_mm"], 2),
-             "settling_time_1mm_s": round(settling_time(ev.results[label]), 2),
+    """The start 40 mm low, medians over the noise seeds: the transient without its initial
+    offset (overshoot after the first zero crossing, peak after the first
+    :data:`~stewart_dyn.metrics.TRANSIENT_WINDOW` s, settling time to 1 mm), the saturation
+    activity and the robustness condition of the SMCSPO designs."""
+    return [{"plant": kind, "controller": label, "overshoot_mm": round(m["overshoot_mm"], 2),
+             f"peak_after_{TRANSIENT_WINDOW:g}s_mm": round(m["peak_after_window_mm"], 3),
+             "settling_time_1mm_s": round(m["settling_s"], 2),
              "observer_saturated": round(m["observer_saturated"], 3),
              "controller_saturated": round(m["controller_saturated"], 3),
-             "input_total_variation_V": round(m["input_total_variation_V"], 2)}
+             "input_total_variation_V": round(m["input_total_variation_V"], 2),
+             "robust_condition": m["robust_condition"]}
             for kind, ev in offsets.items() for label, m in ev.metrics.items()]
 
 
@@ -247,9 +253,10 @@ def frequency_note(lambda_d: float) -> dict[str, str]:
 def compensation_note(ev: PlantEvaluation) -> str:
     """Fig. 8 measured: beta = 1 against beta = 0."""
     m = ev.metrics
-    return (f"{ev.plant} plant: beta = 1 {m['SMCSPO']['rms_error_mm']:.2f} mm RMS, beta = 0 "
-            f"{m['SMCSPO beta=0']['rms_error_mm']:.2f} mm: without compensation the gravity load per leg "
-            "stays as an offset (the SMC has no integral action either).")
+    return (f"{ev.plant} plant, beta = 1 vs beta = 0: RMS {difference(ev, 'SMCSPO', 'SMCSPO beta=0', digits=3)}; "
+            f"offset (leg mean of |mean error|) {m['SMCSPO']['offset_mean_mm']:.3f} vs "
+            f"{m['SMCSPO beta=0']['offset_mean_mm']:.3f} mm, dynamic RMS {m['SMCSPO']['dynamic_rms_mm']:.3f} vs "
+            f"{m['SMCSPO beta=0']['dynamic_rms_mm']:.3f} mm.")
 
 
 def _figures(results: PipelineResults, figs: Path) -> dict[str, Path]:
@@ -304,7 +311,8 @@ def write_pipeline_report(plat, results: PipelineResults, out: Path, seconds: fl
                       f"rates up to {1e3 * abs(results.reference.velocity[0]).max():.0f} mm/s.",
                 captions=["Fig. 6 (ours): leg-length and leg-rate references of the six cylinders"]),
         section("Fig. 7: simulation, SMCSPO", "fig7", [f["f7"]], [[r for r in rows if r["plant"] == "simulation"]],
-                notes=protocol + " " + direction_note(sim) + " " + design_note(plants),
+                notes=protocol + " " + spread_note(plants) + " " + direction_note(sim) + " " + design_note(plants)
+                + " " + robustness_note(plants),
                 captions=["Fig. 7 (ours): SMCSPO on the simulation plant: errors, input, Psi^ against the "
                           "actual Psi, s^ (table: every run on this plant)"]),
         section("Fig. 8: perturbation compensation", "fig8", [f["f8"]], notes=compensation_note(sim),
@@ -324,8 +332,12 @@ def write_pipeline_report(plat, results: PipelineResults, out: Path, seconds: fl
                 [lands.figures["seeds"], lands.figures["delay"], lands.figures["objectives"]],
                 notes=landscape_note(lands, tuned)),
         section("A start 40 mm below home: where the sliding-mode terms act", None, tables=[off],
-                notes="Both plants released 40 mm low in heave and held at home; the fractions of samples in "
-                      "which the observer (|x~1| >= eps_o) and controller (|s^| >= eps_s) saturations act."),
+                notes="Both plants released 40 mm low in heave and held at home; medians over the noise seeds. "
+                      "The transient's metrics leave the initial 40 mm out: the overshoot is the largest error "
+                      "after each leg's first zero crossing, the residual peak the largest error after "
+                      f"{TRANSIENT_WINDOW:g} s, the settling time the last exit from 1 mm; the fractions of samples "
+                      "in which the observer (|x~1| >= eps_o) and controller (|s^| >= eps_s) saturations act; "
+                      "robust_condition 0: the design violates K >= k1^2/eps_o (Section 3.1)."),
         *results.extra_sections,
     ]
     for k, (label, result) in enumerate(tuned.items()):
@@ -336,7 +348,8 @@ def write_pipeline_report(plat, results: PipelineResults, out: Path, seconds: fl
             notes=f"{st.generations} generations of {st.population} on the {st.plant} plant over "
                   f"[{st.lambda_d[0]:g}, {st.lambda_d[1]:g}] rad/s, {st.design_mode} design, {st.objective} "
                   f"objective: best lambda_d = {result.best['lambda_d']:.2f} rad/s, f = {result.best_fitness:.4g} "
-                  "(paper: 500 generations, 21.43); S_e covers the motion only."))
+                  "(paper: 500 generations, 21.43); S_e covers the motion only. "
+                  + ga_robustness_note(evs.get(st.plant), f"SMCSPO {label}")))
     anim = _animation(plat, exp, out)
     preamble = (f"stewart-dyn reproduce, {time.strftime('%Y-%m-%d %H:%M')}, {seconds:.0f} s. "
                 "Simulation plant: multibody (Pinocchio-checked CasADi model) + Eq. 23 cylinders; "
