@@ -256,21 +256,25 @@ def test_study_resume_gives_the_same_result(setup, tmp_path, monkeypatch):
     ckpt = tmp_path / "robustness_checkpoint.npz"
     done = read_checkpoint(ckpt, inputs.fingerprint())
     assert len(done) == 4
+    # a disturbance unit runs its plants with and without the disturbance: the undisturbed
+    # half is the fig6 unit of the same plants, written with it (2 rollouts for 4 units)
     first = sorted(done)[0]
-    _write_checkpoint(ckpt, inputs.fingerprint(), {first: done[first]})     # as if killed after one unit
+    assert first.startswith("SMCSPO|disturbance|0-2")
+    twin = first.replace("|disturbance|", "|fig6|")
+    _write_checkpoint(ckpt, inputs.fingerprint(), {k: done[k] for k in (first, twin)})  # killed after one unit
     import stewart_dyn.robustness.study as study
     calls = []
     real = study.run_unit
     monkeypatch.setattr(study, "run_unit", lambda *a, **k: calls.append(a[0].unit_key(a[1])) or real(*a, **k))
     resumed = run_study(inputs, batch=2, out=tmp_path, resume=True, platform=plat, log=None)
-    assert first not in calls and len(calls) == 3
+    assert first not in calls and calls == [first.replace("0-2", "2-4")]
     for key, metrics in full.metrics.items():
         for name, values in metrics.items():
             np.testing.assert_array_equal(resumed.metrics[key][name], values)
     calls.clear()
     more = replace(inputs, runs={**inputs.runs, "SMC": RUNS["SMC"]})       # one more run: its units only
     wider = run_study(more, batch=2, out=tmp_path, resume=True, platform=plat, log=None)
-    assert len(calls) == 4 and all(c.startswith("SMC|") for c in calls)
+    assert len(calls) == 2 and all(c.startswith("SMC|disturbance") for c in calls)
     np.testing.assert_array_equal(wider.metrics[("SMCSPO", "fig6")]["rms_mm"], full.metrics[("SMCSPO", "fig6")]["rms_mm"])
     other = replace(inputs, seed=3)
     with pytest.raises(ConfigurationError, match="other inputs"):
@@ -374,3 +378,54 @@ def test_command_line_study_and_resume(tmp_path):
     assert main(["robustness", "--config", str(cfg), "--out", str(out), "--quiet", "--resume"]) == 0
     assert (out / "tables" / "robustness_summary.csv").read_text() == first
     assert main(["robustness", "--config", str(cfg), "--out", str(out), "--quiet", "--resume", "--seed", "4"]) == 2
+
+
+def test_disturbance_windows_and_metrics_by_hand():
+    """Windows from each event to the next (in time order) or the motion's end; the metrics
+    of the deviation from the undisturbed twin, the saturations of the disturbed half."""
+    from types import SimpleNamespace
+
+    from stewart_dyn.robustness.disturbance import disturbance_metrics, disturbance_windows
+    d = {"step_time": 2.0, "pulse_time": 6.0}
+    w = disturbance_windows(d, 10.0)
+    assert w["step"] == (2.0, 6.0) and w["pulse"][0] == 6.0 and w["pulse"][1] == pytest.approx(10.0)
+    assert disturbance_windows({"step_time": 5.0, "pulse_time": 1.0}, 8.0)["pulse"] == (1.0, 5.0)
+    t = np.round(np.arange(0.0, 10.0 + 1e-9, 0.5), 9)
+    undisturbed = np.full((1, len(t), 6), 3e-4)                    # the motion's own error: cancels
+    disturbed = undisturbed.copy()
+    disturbed[0, (t >= 6.0) & (t < 7.0), 0] += 2e-3                # 2 mm on leg 1 for 1 s after the pulse
+    disturbed[0, t >= 2.0, 1] += 5e-4                              # the step's lasting 0.5 mm offset
+    x1 = np.zeros((2, len(t), 6))
+    x1[0, t == 6.0, 0] = 1.0                                       # one saturated sample of 9 x 6 in the window
+    res = SimpleNamespace(t=t, error=np.concatenate([disturbed, undisturbed]), diag={"x1_tilde": x1})
+    m = disturbance_metrics(res, 1, w, np.array([0.5]), np.array([0.1]))
+    assert m["pulse_peak_mm"][0] == pytest.approx(2.0)
+    assert m["pulse_iae_mm_s"][0] == pytest.approx(2.0 * 1.0 + 0.5 * 0.5 * 7)   # leg 1 for 2 samples, then the step's leg
+    assert m["pulse_recovery_s"][0] == np.inf                      # the step's offset stays above 0.1 mm
+    assert m["step_peak_mm"][0] == pytest.approx(0.5) and m["step_recovery_s"][0] == np.inf
+    assert m["pulse_observer_saturated"][0] == pytest.approx(1 / (9 * 6))
+    assert m["step_observer_saturated"][0] == 0.0 and np.isnan(m["pulse_controller_saturated"][0])
+    late = disturbance_metrics(res, 1, {"step": (20.0, 30.0)}, np.array([0.5]), np.array([0.1]))
+    assert np.isnan(late["step_peak_mm"][0])                        # beyond the reference: not measured
+
+
+def test_study_pairs_each_disturbed_plant_with_its_undisturbed_twin(setup):
+    """The fig6 metrics that come from the disturbance units' twins equal a fig6-only study;
+    a 10 kN pulse inside a short motion moves the leg measurably and the window metrics
+    exist for the disturbance scenario only."""
+    plat, _, config, spread, nominal, ref = setup
+    short = replace(spread, disturbance=tuple({**dict(spread.disturbance), "step_time": 0.1,
+                                                "pulse_time": 0.3}.items()))
+    plants = short.draw(2, 4, hydraulics=config.hydraulics, platform=plat)
+    inputs = StudyInputs(replace(config, spread=short), short, plants, nominal, load_scenario().design, ref,
+                         {"SMCSPO": RUNS["SMCSPO"]})
+    both = run_study(inputs, batch=2, platform=plat, log=None)
+    alone = run_study(inputs, batch=2, scenarios=("fig6",), platform=plat, log=None)
+    np.testing.assert_allclose(both.metrics[("SMCSPO", "fig6")]["rms_mm"], alone.metrics[("SMCSPO", "fig6")]["rms_mm"],
+                               rtol=1e-9)
+    dist = both.metrics[("SMCSPO", "disturbance")]
+    assert np.all(dist["pulse_peak_mm"] > 0.05) and np.all(dist["pulse_iae_mm_s"] > 0)
+    assert np.all(np.isnan(both.metrics[("SMCSPO", "fig6")]["pulse_peak_mm"]))
+    assert np.all(np.isin(dist["robust_condition"], (0.0, 1.0)))
+    row = next(r for r in both.summary() if r["scenario"] == "disturbance")
+    assert row["pulse_peak_mm_median"] == pytest.approx(np.median(dist["pulse_peak_mm"]))

@@ -74,23 +74,27 @@ def error_split(e: np.ndarray) -> dict[str, np.ndarray]:
             "dynamic_rms_mm": 1e3 * np.sqrt(np.mean((a - offset[:, None]) ** 2, axis=(1, 2)))}
 
 
-def spread(values: np.ndarray) -> tuple[float, float, float]:
-    """``(median, 5th, 95th percentile)`` of ``values`` over seeds (:data:`SPREAD_PERCENTILES`,
-    numpy's linear interpolation between order statistics); ``nan`` entries are ignored,
-    ``inf`` entries count (a run that never recovers)."""
+def percentiles(values: np.ndarray, q: tuple[float, ...]) -> tuple[float, ...]:
+    """Percentiles ``q`` (%) of ``values`` (numpy's linear interpolation between order
+    statistics); ``nan`` entries are ignored (all ``nan``: ``nan``), ``+inf`` entries count
+    (a run that never recovers): a percentile interpolated towards one is ``inf``."""
     v = np.asarray(values, dtype=float).ravel()
     v = v[~np.isnan(v)]
     if v.size == 0:
-        return (float("nan"),) * 3
+        return (float("nan"),) * len(q)
     finite = v[np.isfinite(v)]
-    if finite.size < v.size:       # +inf as the largest finite number; a quantile beyond every finite value is inf
-        top = float(np.finfo(float).max)
-        q = np.percentile(np.where(v == np.inf, top, v), (50.0, *SPREAD_PERCENTILES))
-        bound = finite.max() if finite.size else -np.inf
-        med, lo, hi = (np.inf if x > bound else float(x) for x in q)
-        return float(med), float(lo), float(hi)
-    lo, hi = np.percentile(v, SPREAD_PERCENTILES)
-    return float(np.median(v)), float(lo), float(hi)
+    if finite.size == v.size:
+        return tuple(float(x) for x in np.percentile(v, q))
+    top = float(np.finfo(float).max)           # +inf as the largest float, mapped back below
+    bound = finite.max() if finite.size else -np.inf
+    return tuple(np.inf if x > bound else float(x) for x in np.percentile(np.where(v == np.inf, top, v), q))
+
+
+def spread(values: np.ndarray) -> tuple[float, float, float]:
+    """``(median, 5th, 95th percentile)`` of ``values`` over seeds (:data:`SPREAD_PERCENTILES`,
+    :func:`percentiles`)."""
+    med, lo, hi = percentiles(values, (50.0, *SPREAD_PERCENTILES))
+    return med, lo, hi
 
 
 def summarize(per_seed: dict[str, np.ndarray]) -> dict[str, float]:
@@ -204,5 +208,5 @@ def transient_metrics(t: np.ndarray, e: np.ndarray, *, window: float = TRANSIENT
 
 
 __all__ = ["RECOVERY_TOLERANCE", "SPREAD_PERCENTILES", "TRANSIENT_WINDOW", "compared", "differs", "error_split",
-           "first_crossing", "paired_difference", "recovery_time", "spread", "summarize", "transient_metrics",
+           "first_crossing", "paired_difference", "percentiles", "recovery_time", "spread", "summarize", "transient_metrics",
            "window_metrics"]

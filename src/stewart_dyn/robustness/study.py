@@ -7,9 +7,17 @@ over the motion) under each controller of :func:`study_runs`, in two scenarios: 
 and leg-force pulse of the spread file, which the controller does not know). The
 controller's nominal model carries the plant's nominal-model error (per-leg multipliers of
 :math:`M_{TL}, C_{TL}`). Per trajectory: RMS and peak leg error over the motion (mm, all
-legs), input total variation (V, mean over legs of :math:`\sum_k |u_{k+1} - u_k|`) and the
-status; a run *fails* when its status is not ok, its RMS error exceeds
-``failure_rms_mm`` or its peak error ``failure_peak_mm``.
+legs), input total variation (V, mean over legs of :math:`\sum_k |u_{k+1} - u_k|`), the
+status, whether the SMCSPO design meets Sec. 3.1's :math:`K \ge k_1^2/\varepsilon_o`
+(``robust_condition``, 1/0, ``nan`` for the SMC) and, in the disturbance scenario, the
+metrics of each event's window (:mod:`stewart_dyn.robustness.disturbance`: peak deviation
+from the undisturbed run, its integral, the recovery time, the saturation activity); a
+run *fails* when its status is not ok, its RMS error exceeds ``failure_rms_mm`` or its
+peak error ``failure_peak_mm``.
+
+A disturbance unit runs its plants twice in one batch, with and without the disturbance
+(same noise streams): the undisturbed half is the ``"fig6"`` scenario's unit of the same
+plants, so the pairing costs no extra rollout.
 
 The work is cut into units (run, scenario, block of plants), each one batched
 :class:`~stewart_dyn.simulate.ClosedLoop` call in which every trajectory is another plant;
@@ -34,6 +42,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ..metrics import percentiles
 from ..progress import messages
 from ..atomic import atomic_open
 from ..control import RobustnessWarning, build_controller
@@ -46,14 +55,17 @@ from ..plant import PlantConfig
 from ..progress import progress as progress_bar
 from ..simulate import ClosedLoop
 from ..trajectory import LegReference
+from .disturbance import DISTURBANCE_METRICS, disturbance_metrics, disturbance_windows
 from .spread import PlantSet, PlantSpread
 
 logger = logging.getLogger(__name__)
 
 SCENARIOS = ("fig6", "disturbance")
-METRICS = ("rms_mm", "peak_mm", "tv_V", "status")
+METRICS = ("rms_mm", "peak_mm", "tv_V", "status", "robust_condition", *DISTURBANCE_METRICS)
 CHECKPOINT_NAME = "robustness_checkpoint.npz"
-SCHEMA = "stewart-dyn robustness checkpoint v1"
+SCHEMA = "stewart-dyn robustness checkpoint v2"
+#: Prefix of the undisturbed twin's metrics in a disturbance unit's result.
+TWIN = "undisturbed:"
 
 
 def study_runs(design: DesignSection, lambda_ga: float, ga_mode: DesignMode) -> dict[str, Run]:
@@ -126,17 +138,22 @@ class StudyResult:
         return failures(m, self.failure_rms_mm, self.failure_peak_mm)
 
     def summary(self) -> list[dict]:
-        """One row per run and scenario: medians and 90 % quantiles, failure rate."""
+        """One row per run and scenario: medians and 90 % quantiles (of the disturbance
+        windows' metrics too, ``nan`` outside the disturbance scenario), failure rate, the
+        fraction of plants whose SMCSPO design violates the robustness condition."""
         rows = []
         for scenario in self.scenarios:
             for run in self.runs:
                 m = self.metrics[(run, scenario)]
                 row: dict[str, Any] = {"scenario": scenario, "controller": run, "plants": len(m["rms_mm"])}
-                for name in ("rms_mm", "peak_mm", "tv_V"):
-                    row[f"{name}_median"] = float(np.median(m[name]))
-                    row[f"{name}_q90"] = float(np.quantile(m[name], 0.9))
+                nan = np.full(len(m["rms_mm"]), np.nan)    # metrics a result may lack (nan: not measured)
+                for name in ("rms_mm", "peak_mm", "tv_V", *DISTURBANCE_METRICS):
+                    row[f"{name}_median"], row[f"{name}_q90"] = percentiles(m.get(name, nan), (50.0, 90.0))
                 row["failure_rate"] = float(np.mean(self.failed(run, scenario)))
                 row["not_ok"] = int(np.sum(m["status"] != 0))
+                flag = m.get("robust_condition", nan)
+                row["robust_condition_violated"] = (float(np.mean(flag == 0.0)) if not np.all(np.isnan(flag))
+                                                    else float("nan"))
                 rows.append(row)
         return rows
 
@@ -183,12 +200,22 @@ def run_unit(inputs: StudyInputs, unit: Unit, platform: Any = None) -> dict[str,
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     n_violations = sum(issubclass(w.category, RobustnessWarning) for w in caught)
     loop = _loop(inputs, run.controller, gains[0], platform)
-    params = inputs.plants.parameters[idx]
-    rows = inputs.spread.with_disturbance(params) if unit.scenario == "disturbance" else params
-    res = loop.run(LegReference.concatenate([inputs.reference] * len(idx)),
-                   params=np.stack([g.param_vector() for g in gains]), seed=inputs.seed, streams=idx,
-                   plant_parameters=rows)
-    out = trajectory_metrics(res)
+    params, n = inputs.plants.parameters[idx], len(idx)
+    paired = unit.scenario == "disturbance"      # the disturbed plants, then the same undisturbed
+    rows = np.concatenate([inputs.spread.with_disturbance(params), params]) if paired else params
+    copies = 2 if paired else 1
+    res = loop.run(LegReference.concatenate([inputs.reference] * (copies * n)),
+                   params=np.tile(np.stack([g.param_vector() for g in gains]), (copies, 1)), seed=inputs.seed,
+                   streams=np.tile(idx, copies), plant_parameters=rows)
+    every = trajectory_metrics(res)
+    every["robust_condition"] = np.tile([float(g.robustness_ratio >= 1.0 - 1e-12) if run.controller == "smcspo"
+                                         else np.nan for g in gains], copies)
+    nan = {name: np.full(n, np.nan) for name in DISTURBANCE_METRICS}
+    out = {k: v[:n] for k, v in every.items()} | nan
+    if paired:
+        out |= disturbance_metrics(res, n, disturbance_windows(dict(inputs.spread.disturbance), res.t[-1]),
+                                   np.array([g.eps_o for g in gains]), np.array([g.eps_s for g in gains]))
+        out |= {TWIN + k: v[n:] for k, v in every.items()} | {TWIN + k: v for k, v in nan.items()}
     out["warnings"] = np.array([n_violations], dtype=float)
     out["seconds"] = np.array([time.perf_counter() - t0])
     return out
@@ -272,13 +299,16 @@ def run_study(inputs: StudyInputs, *, scenarios: tuple[str, ...] = SCENARIOS, ba
     if done:
         say(f"resumed {len(done)} units from {ckpt}")
     units = [u for u in plan_units(inputs.plants.n, list(inputs.runs), list(scenarios), batch)
-             if inputs.unit_key(u) not in done]
+             if _needed(inputs, u, scenarios, done)]
     n_warn = 0
     with progress_bar(total=len(units), desc="robustness units", unit="unit",
                       enabled=None) as bar:
         for unit, metrics in _execute(inputs, units, scheduler, platform):
             n_warn += int(metrics.pop("warnings")[0])
+            twin = {k[len(TWIN):]: metrics.pop(k) for k in list(metrics) if k.startswith(TWIN)}
             done[inputs.unit_key(unit)] = metrics
+            if twin:
+                done[inputs.unit_key(dataclasses.replace(unit, scenario="fig6"))] = twin
             if ckpt is not None:
                 ckpt.parent.mkdir(parents=True, exist_ok=True)
                 _write_checkpoint(ckpt, key, done)
@@ -299,6 +329,17 @@ def run_study(inputs: StudyInputs, *, scenarios: tuple[str, ...] = SCENARIOS, ba
              if "seconds" in done[inputs.unit_key(u)]]
     return StudyResult(list(inputs.runs), list(scenarios), inputs.plants, metrics, failure_rms_mm,
                        failure_peak_mm, seconds=float(np.sum(timed)), timed_units=len(timed))
+
+
+def _needed(inputs: StudyInputs, unit: Unit, scenarios: tuple[str, ...], done: dict) -> bool:
+    """Whether ``unit`` must run: with the disturbance scenario a fig6 unit is the undisturbed
+    twin of its disturbance unit, which runs while either of the two is missing."""
+    if unit.scenario == "fig6" and "disturbance" in scenarios:
+        return False
+    keys = [inputs.unit_key(unit)]
+    if unit.scenario == "disturbance":
+        keys.append(inputs.unit_key(dataclasses.replace(unit, scenario="fig6")))
+    return any(k not in done for k in keys)
 
 
 def _execute(inputs: StudyInputs, units: list[Unit], scheduler: str | None, platform: Any):
@@ -329,5 +370,5 @@ def _execute(inputs: StudyInputs, units: list[Unit], scheduler: str | None, plat
         client.close()
 
 
-__all__ = ["CHECKPOINT_NAME", "METRICS", "SCENARIOS", "StudyInputs", "StudyResult", "Unit", "plan_units",
+__all__ = ["CHECKPOINT_NAME", "METRICS", "TWIN", "SCENARIOS", "StudyInputs", "StudyResult", "Unit", "plan_units",
            "read_checkpoint", "run_study", "run_unit", "study_runs", "trajectory_metrics"]
