@@ -323,18 +323,32 @@ def test_outputs_and_report_section(setup, tmp_path):
     plants = spread.draw(12, 1, hydraulics=config.hydraulics, platform=plat)
     rng = np.random.default_rng(0)
     runs = ["SMC", "SMCSPO"]
+    from stewart_dyn.robustness.disturbance import DISTURBANCE_METRICS
     metrics = {(r, s): {"rms_mm": rng.lognormal(0, 0.3, 12), "peak_mm": rng.lognormal(1.2, 0.3, 12),
-                        "tv_V": rng.lognormal(3, 0.2, 12), "status": np.r_[np.zeros(11), 2.0]}
+                        "tv_V": rng.lognormal(3, 0.2, 12), "status": np.r_[np.zeros(11), 2.0],
+                        "robust_condition": np.full(12, np.nan) if r == "SMC" else np.r_[np.zeros(3), np.ones(9)]}
+                       | {k: (rng.lognormal(0, 0.3, 12) if s == "disturbance" else np.full(12, np.nan))
+                          for k in DISTURBANCE_METRICS}
                for r in runs for s in ("fig6", "disturbance")}
-    result = StudyResult(runs, ["fig6", "disturbance"], plants, metrics, failure_rms_mm=2.0, failure_peak_mm=10.0)
+    metrics[("SMC", "disturbance")]["step_recovery_s"][:6] = np.inf          # 6 of 12 plants never recover
+    result = StudyResult(runs, ["fig6", "disturbance"], plants, metrics, failure_rms_mm=2.0, failure_peak_mm=10.0,
+                         disturbance=dict(spread.disturbance))
     rows = result.summary()
     assert rows[0]["not_ok"] == 1 and rows[0]["failure_rate"] >= 1 / 12
+    assert rows[1]["robust_condition_violated"] == pytest.approx(0.25) and np.isnan(rows[0]["robust_condition_violated"])
+    assert np.isnan(rows[0]["pulse_peak_mm_median"]) and rows[2]["step_recovery_s_q90"] == np.inf
+    from stewart_dyn.robustness.plots import disturbance_rows
+    table = disturbance_rows(result)
+    assert [(r["controller"], r["event"]) for r in table] == [("SMC", "step"), ("SMC", "pulse"), ("SMCSPO", "step"),
+                                                              ("SMCSPO", "pulse")]
+    assert table[0]["not recovered"] == "50 %" and table[2]["robustness condition violated"] == "25 % of plants"
     paths = write_outputs(result, tmp_path)
     for key in ("box", "cdf", "drivers"):
         assert paths[key].exists() and paths[key].with_suffix(".svg").exists()
     assert paths["summary"].read_text().count("\n") == 5
     html = study_section(result, paths)
-    assert html.count("<img") == 3 and "Robustness" in html
+    assert html.count("<img") == 3 and "Robustness" in html and "Disturbance windows" in html
+    assert "10 kN pulse on leg 1 at 6 s" in html
 
 
 def test_flow_cap_and_hysteresis_band(setup):

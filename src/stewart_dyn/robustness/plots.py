@@ -22,6 +22,8 @@ from typing import Any
 import numpy as np
 
 from ..atomic import atomic_write_text
+from ..metrics import percentiles
+from .disturbance import EVENTS, event_label
 from .study import StudyResult
 
 LABELS = {"rms_mm": "RMS leg error over the motion (mm)", "peak_mm": "peak leg error (mm)",
@@ -33,6 +35,8 @@ DRIVERS = {"max_abs_null_bias": "max |null bias| over the legs (-)",
            "m_tl_scale_mean": "controller M_TL / nominal, leg mean (-)",
            "flow_gain_mean": "valve flow gain / nominal, leg mean (-)",
            "coulomb_friction_mean": "Coulomb friction / nominal, leg mean (-)"}
+#: The disturbance windows' metrics of every plant in ``robustness_plants.csv``.
+PLANT_WINDOW_METRICS = tuple(f"{e}_{m}" for e in EVENTS for m in ("peak_mm", "iae_mm_s", "recovery_s"))
 SCENARIO_TITLES = {"fig6": "Fig. 6 motion", "disturbance": "Fig. 6 motion + payload step + leg-force pulse"}
 
 
@@ -158,8 +162,10 @@ def plant_rows(result: StudyResult) -> list[dict]:
                                "flow_gain_mean": float(np.mean(d["leg.flow_gain"][k])),
                                "coulomb_friction_mean": float(np.mean(d["leg.coulomb_friction"][k]))}
         for (run, scenario), m in result.metrics.items():
-            for metric in ("rms_mm", "peak_mm", "tv_V", "status"):
-                row[f"{scenario}:{run}:{metric}"] = float(m[metric][k])
+            names = ("rms_mm", "peak_mm", "tv_V", "status", "robust_condition") + (
+                PLANT_WINDOW_METRICS if scenario == "disturbance" else ())
+            for metric in names:
+                row[f"{scenario}:{run}:{metric}"] = float(m[metric][k]) if metric in m else float("nan")
         rows.append(row)
     return rows
 
@@ -197,8 +203,58 @@ def study_section(result: StudyResult, paths: dict[str, Path]) -> str:
                               if result.timed_units else ""))
     for text in result.extra.values():
         notes += f" {text}"
+    tables = [table]
+    if "disturbance" in result.scenarios:
+        window_rows = disturbance_rows(result)
+        tables.append(window_rows)
+        notes += " " + disturbance_note(result, window_rows)
     return section("Robustness: SMC vs SMCSPO over drawn plants (Monte Carlo)", None,
-                   [paths["box"], paths["cdf"], paths["drivers"]], tables=[table], notes=notes)
+                   [paths["box"], paths["cdf"], paths["drivers"]], tables=tables, notes=notes)
 
 
-__all__ = ["plot_boxes", "plot_cdfs", "plot_drivers", "plant_rows", "study_section", "write_outputs"]
+def _median_q90(m: dict[str, np.ndarray], name: str, fmt: str) -> str:
+    """``"median / q90"`` of a metric over the plants (``inf``: no recovery in the window)."""
+    med, q90 = percentiles(m[name], (50.0, 90.0))
+    return f"{med:{fmt}} / {q90:{fmt}}"
+
+
+def disturbance_rows(result: StudyResult) -> list[dict]:
+    """The disturbance windows' table: per controller and event, over the plants, the
+    median / 90 % quantile of the peak deviation, its integral and the recovery time, the
+    fraction of plants that do not recover within the window, the saturation activity."""
+    rows = []
+    for run in result.runs:
+        m = result.metrics[(run, "disturbance")]
+        for event in EVENTS:
+            rec = m[f"{event}_recovery_s"]
+            rows.append({"controller": run, "event": event,
+                         "peak deviation median / q90 (mm)": _median_q90(m, f"{event}_peak_mm", ".3f"),
+                         "IAE median / q90 (mm s)": _median_q90(m, f"{event}_iae_mm_s", ".4f"),
+                         "recovery to 0.1 mm median / q90 (s)": _median_q90(m, f"{event}_recovery_s", ".2f"),
+                         "not recovered": f"{100 * np.mean(np.isinf(rec)):.0f} %",
+                         "observer / controller saturated": (
+                             f"{np.nanmedian(m[f'{event}_observer_saturated']):.3f} / "
+                             f"{np.nanmedian(m[f'{event}_controller_saturated']):.3f}"
+                             if not np.all(np.isnan(m[f"{event}_observer_saturated"])) else "-"),
+                         "robustness condition violated": (
+                             f"{100 * np.mean(m['robust_condition'] == 0.0):.0f} % of plants"
+                             if not np.all(np.isnan(m["robust_condition"])) else "-")})
+    return rows
+
+
+def disturbance_note(result: StudyResult, rows: list[dict]) -> str:
+    """What the disturbance windows show, from their numbers."""
+    d = result.disturbance
+    events = "; ".join(f"{event}: " + ", ".join(f"{r['controller']} {r['peak deviation median / q90 (mm)']} mm"
+                                               for r in rows if r["event"] == event) for event in EVENTS)
+    what = " and ".join(event_label(e, d) for e in EVENTS) if d else "the payload step and the leg-force pulse"
+    return ("Disturbance windows (second table): each disturbed plant is run beside the same plant without the "
+            "disturbance (same noise), and the deviation between the two is judged from each event to the next "
+            f"(or the motion's end): {what}. Peak deviation median / 90 % quantile over the plants, {events}. "
+            "Recovery: the time after which every leg's deviation stays within 0.1 mm (inf: not within the "
+            "window; the payload step stays, so a controller without integral action keeps an offset). The "
+            "whole-run RMS of the first table averages a 0.2 s event over the motion.")
+
+
+__all__ = ["PLANT_WINDOW_METRICS", "disturbance_note", "disturbance_rows", "plot_boxes", "plot_cdfs", "plot_drivers",
+           "plant_rows", "study_section", "write_outputs"]

@@ -121,7 +121,8 @@ class StudyInputs:
 class StudyResult:
     """``metrics[(run, scenario)][name]``: ``(n_plants,)`` arrays of :data:`METRICS`;
     ``seconds``: the rollout wall time summed over the ``timed_units`` units whose time the
-    checkpoint holds (all units of a study run in one session, resumed or not)."""
+    checkpoint holds (all units of a study run in one session, resumed or not);
+    ``disturbance``: the ``[disturbance]`` fields of the disturbance scenario."""
 
     runs: list[str]
     scenarios: list[str]
@@ -132,6 +133,7 @@ class StudyResult:
     seconds: float = 0.0
     timed_units: int = 0
     extra: dict[str, Any] = field(default_factory=dict)
+    disturbance: dict[str, float] = field(default_factory=dict)
 
     def failed(self, run: str, scenario: str) -> np.ndarray:
         m = self.metrics[(run, scenario)]
@@ -328,7 +330,8 @@ def run_study(inputs: StudyInputs, *, scenarios: tuple[str, ...] = SCENARIOS, ba
              for u in plan_units(inputs.plants.n, list(inputs.runs), list(scenarios), batch)
              if "seconds" in done[inputs.unit_key(u)]]
     return StudyResult(list(inputs.runs), list(scenarios), inputs.plants, metrics, failure_rms_mm,
-                       failure_peak_mm, seconds=float(np.sum(timed)), timed_units=len(timed))
+                       failure_peak_mm, seconds=float(np.sum(timed)), timed_units=len(timed),
+                       disturbance=dict(inputs.spread.disturbance))
 
 
 def _needed(inputs: StudyInputs, unit: Unit, scenarios: tuple[str, ...], done: dict) -> bool:
