@@ -100,6 +100,18 @@ def test_figures_and_table(evaluation, tmp_path):
     assert {r["controller"] for r in rows} == {"SMC", "SMC filtered", "SMCSPO", "SMCSPO beta=0", "SMCSPO paper design"}
 
 
+def test_report_notes_state_differences_against_the_seed_spread(evaluation):
+    """The notes compare runs by their paired per-seed differences and name the designs that
+    violate the robustness condition (the paper design, K eps_o/k1^2 < 1)."""
+    from stewart_dyn.reproduce_report import compensation_note, design_note
+    from stewart_dyn.evaluation_notes import robustness_note, spread_note
+    assert "noise spread" in compensation_note(evaluation) and "offset" in compensation_note(evaluation)
+    assert "noise spread" in design_note({"simulation": evaluation})
+    assert "SMCSPO paper design" in robustness_note({"simulation": evaluation})
+    assert evaluation.metrics["SMCSPO paper design"]["robust_condition"] == 0.0
+    assert "10 sensor-noise seeds" in spread_note({"simulation": evaluation})
+
+
 def test_both_plants_start_alike(platform):
     """Protocol configs: unloaded start on both plants (the servo chambers balanced at zero
     rod force), the scenario's sample delay on both."""
@@ -139,10 +151,16 @@ def test_a_start_away_from_home_exercises_the_sliding_terms(platform):
                                progress=None)
     for label in ("SMCSPO", "SMCSPO paper design"):
         m = ev.metrics[label]
-        assert m["status"] == 0 and m["peak_error_mm"] > 30.0
+        assert m["status"] == 0 and m["peak_error_mm"] > 30.0          # the initial offset itself
+        # the transient's metrics leave it out: overshoot after the first crossing, the late residual
+        assert m["overshoot_mm"] < 5.0 and m["peak_after_window_mm"] < 1.0
         assert m["controller_saturated"] > 0.02 and m["observer_saturated"] == 0.0
         assert settling_time(ev.results[label]) < 1.5
+        assert m["settling_s"] == pytest.approx(settling_time(ev.results[label]), abs=0.02)  # seed median vs seed 0
     assert np.isnan(ev.metrics["SMC filtered"]["observer_saturated"])
+    from stewart_dyn.reproduce_report import offset_rows
+    rows = offset_rows({"simulation": ev})
+    assert {r["controller"] for r in rows} == set(ev.metrics) and "overshoot_mm" in rows[0]
 
 
 def test_reference_delayed_shifts_every_signal(platform):
