@@ -109,7 +109,8 @@ def test_report_notes_state_differences_against_the_seed_spread(evaluation):
     assert "noise spread" in design_note({"simulation": evaluation})
     assert "SMCSPO paper design" in robustness_note({"simulation": evaluation})
     assert evaluation.metrics["SMCSPO paper design"]["robust_condition"] == 0.0
-    assert "10 sensor-noise seeds" in spread_note({"simulation": evaluation})
+    from stewart_dyn.evaluation import EVALUATION_SEEDS
+    assert EVALUATION_SEEDS >= 10 and f"{EVALUATION_SEEDS} sensor-noise seeds" in spread_note({"simulation": evaluation})
 
 
 def test_both_plants_start_alike(platform):

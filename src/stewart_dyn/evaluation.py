@@ -179,8 +179,9 @@ def true_direction(ld: np.ndarray, hysteresis: float = DEFAULT_HYSTERESIS) -> np
 
 #: Noise seeds of every evaluated run (trajectories of one batch, streams ``(1, k)``,
 #: :meth:`~stewart_dyn.simulate.ClosedLoop.run`); the tables give the median and the 90 %
-#: interval over them (:func:`~stewart_dyn.metrics.summarize`).
-EVALUATION_SEEDS = 10
+#: interval over them (:func:`~stewart_dyn.metrics.summarize`). 12, a multiple of the 4
+#: SIMD lanes: 10 seeds leave two trajectories to the scalar code and cost as much.
+EVALUATION_SEEDS = 12
 #: The metrics reported with their 90 % interval over seeds (the others as medians).
 SPREAD_METRICS = ("rms_error_mm", "peak_error_mm", "offset_mean_mm", "offset_worst_mm", "dynamic_rms_mm",
                   "input_total_variation_V")
@@ -198,7 +199,7 @@ def trajectory_metrics(result: RolloutResult, gains: Gains | None = None) -> dic
     """
     m = result.reference.motion
     ld = true_leg_velocity(result)
-    sigma = np.stack([true_direction(v)[m] for v in ld])
+    sigma = true_direction(ld.transpose(1, 0, 2)).transpose(1, 0, 2)[:, m]     # all trajectories per step
     out = error_split(result.error[:, m])
     out["rms_velocity_error_mm_s"] = 1e3 * np.sqrt(np.mean((ld[:, m] - result.reference.velocity[:, m]) ** 2,
                                                            axis=(1, 2)))
