@@ -331,6 +331,7 @@ def test_outputs_and_report_section(setup, tmp_path):
                           for k in DISTURBANCE_METRICS}
                for r in runs for s in ("fig6", "disturbance")}
     metrics[("SMC", "disturbance")]["step_recovery_s"][:6] = np.inf          # 6 of 12 plants never recover
+    metrics[("SMC", "disturbance")]["step_observer_saturated"][:] = np.nan     # no observer
     result = StudyResult(runs, ["fig6", "disturbance"], plants, metrics, failure_rms_mm=2.0, failure_peak_mm=10.0,
                          disturbance=dict(spread.disturbance))
     rows = result.summary()
@@ -342,6 +343,7 @@ def test_outputs_and_report_section(setup, tmp_path):
     assert [(r["controller"], r["event"]) for r in table] == [("SMC", "step"), ("SMC", "pulse"), ("SMCSPO", "step"),
                                                               ("SMCSPO", "pulse")]
     assert table[0]["not recovered"] == "50 %" and table[2]["robustness condition violated"] == "25 % of plants"
+    assert table[0]["observer / controller saturated (median)"].startswith("- / ")     # the SMC has no observer
     paths = write_outputs(result, tmp_path)
     for key in ("box", "cdf", "drivers"):
         assert paths[key].exists() and paths[key].with_suffix(".svg").exists()

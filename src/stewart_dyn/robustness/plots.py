@@ -218,6 +218,11 @@ def _median_q90(m: dict[str, np.ndarray], name: str, fmt: str) -> str:
     return f"{med:{fmt}} / {q90:{fmt}}"
 
 
+def _fraction(values: np.ndarray) -> str:
+    """The median of a saturation fraction over the plants, ``-`` where a controller has none."""
+    return "-" if np.all(np.isnan(values)) else f"{np.nanmedian(values):.3f}"
+
+
 def disturbance_rows(result: StudyResult) -> list[dict]:
     """The disturbance windows' table: per controller and event, over the plants, the
     median / 90 % quantile of the peak deviation, its integral and the recovery time, the
@@ -232,10 +237,8 @@ def disturbance_rows(result: StudyResult) -> list[dict]:
                          "IAE median / q90 (mm s)": _median_q90(m, f"{event}_iae_mm_s", ".4f"),
                          "recovery to 0.1 mm median / q90 (s)": _median_q90(m, f"{event}_recovery_s", ".2f"),
                          "not recovered": f"{100 * np.mean(np.isinf(rec)):.0f} %",
-                         "observer / controller saturated": (
-                             f"{np.nanmedian(m[f'{event}_observer_saturated']):.3f} / "
-                             f"{np.nanmedian(m[f'{event}_controller_saturated']):.3f}"
-                             if not np.all(np.isnan(m[f"{event}_observer_saturated"])) else "-"),
+                         "observer / controller saturated (median)": " / ".join(
+                             _fraction(m[f"{event}_{part}_saturated"]) for part in ("observer", "controller")),
                          "robustness condition violated": (
                              f"{100 * np.mean(m['robust_condition'] == 0.0):.0f} % of plants"
                              if not np.all(np.isnan(m["robust_condition"])) else "-")})
@@ -245,15 +248,15 @@ def disturbance_rows(result: StudyResult) -> list[dict]:
 def disturbance_note(result: StudyResult, rows: list[dict]) -> str:
     """What the disturbance windows show, from their numbers."""
     d = result.disturbance
-    events = "; ".join(f"{event}: " + ", ".join(f"{r['controller']} {r['peak deviation median / q90 (mm)']} mm"
-                                               for r in rows if r["event"] == event) for event in EVENTS)
+    events = "; ".join(f"{event}: " + ", ".join(
+        f"{r['controller']} {r['peak deviation median / q90 (mm)']} mm, recovered after "
+        f"{r['recovery to 0.1 mm median / q90 (s)']} s" for r in rows if r["event"] == event) for event in EVENTS)
     what = " and ".join(event_label(e, d) for e in EVENTS) if d else "the payload step and the leg-force pulse"
     return ("Disturbance windows (second table): each disturbed plant is run beside the same plant without the "
             "disturbance (same noise), and the deviation between the two is judged from each event to the next "
-            f"(or the motion's end): {what}. Peak deviation median / 90 % quantile over the plants, {events}. "
-            "Recovery: the time after which every leg's deviation stays within 0.1 mm (inf: not within the "
-            "window; the payload step stays, so a controller without integral action keeps an offset). The "
-            "whole-run RMS of the first table averages a 0.2 s event over the motion.")
+            f"(or the motion's end): {what}. Peak deviation and recovery time (the time after which every "
+            "leg's deviation stays within 0.1 mm; inf: not within the window), median / 90 % quantile over the "
+            f"plants: {events}. The whole-run RMS of the first table averages these events over the motion.")
 
 
 __all__ = ["PLANT_WINDOW_METRICS", "disturbance_note", "disturbance_rows", "plot_boxes", "plot_cdfs", "plot_drivers",
