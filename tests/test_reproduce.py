@@ -110,6 +110,13 @@ def test_report_notes_state_differences_against_the_seed_spread(evaluation):
     assert "SMCSPO paper design" in robustness_note({"simulation": evaluation})
     assert evaluation.metrics["SMCSPO paper design"]["robust_condition"] == 0.0
     from stewart_dyn.evaluation import EVALUATION_SEEDS
+    from stewart_dyn.evaluation_notes import display_rows
+    shown = display_rows(metrics_table([evaluation]), "simulation")
+    m = evaluation.metrics["SMCSPO"]
+    row = next(r for r in shown if r["controller"] == "SMCSPO")
+    assert row["rms_error_mm [90 %]"] == (f"{round(m['rms_error_mm'], 4):.4g} [{round(m['rms_error_mm_p05'], 4):.4g}, "
+                                          f"{round(m['rms_error_mm_p95'], 4):.4g}]")
+    assert not any(k.endswith(("_p05", "_p95")) for k in row) and "robust_condition" in row
     assert EVALUATION_SEEDS >= 10 and f"{EVALUATION_SEEDS} sensor-noise seeds" in spread_note({"simulation": evaluation})
 
 

@@ -44,6 +44,25 @@ def robustness_note(evs: dict[str, PlantEvaluation]) -> str:
             "robust_condition = 0; evaluated as designed): " + ", ".join(bad) + ".")
 
 
+def display_rows(rows: list[dict], plant: str) -> list[dict]:
+    """The tracking table's rows of ``plant`` for the report: each metric with a 90 %
+    interval as one cell ``"median [p05, p95]"`` (the CSV keeps the three columns)."""
+    out = []
+    for row in rows:
+        if row["plant"] != plant:
+            continue
+        cells: dict = {}
+        for key, value in row.items():
+            if key.endswith(("_p05", "_p95")) and key[:-4] in row:
+                continue
+            if f"{key}_p05" in row:
+                cells[f"{key} [90 %]"] = f"{value:.4g} [{row[key + '_p05']:.4g}, {row[key + '_p95']:.4g}]"
+            else:
+                cells[key] = value
+        out.append(cells)
+    return out
+
+
 def ga_robustness_note(ev: PlantEvaluation | None, run: str) -> str:
     """Whether the GA's design (evaluated as ``run``) meets K >= k1^2/eps_o (Section 3.1)."""
     m = ev.metrics.get(run) if ev is not None else None
@@ -54,4 +73,4 @@ def ga_robustness_note(ev: PlantEvaluation | None, run: str) -> str:
             f"(K eps_o/k1^2 = {m['robustness_ratio']:.2g}).")
 
 
-__all__ = ["difference", "ga_robustness_note", "robustness_note", "spread_note"]
+__all__ = ["difference", "display_rows", "ga_robustness_note", "robustness_note", "spread_note"]

@@ -17,7 +17,7 @@ from .options import PlantKind
 from .control.design import table2_ratios
 from .control.plots import plot_fig3, plot_fig4
 from .evaluation import SERVO_RIG, PlantEvaluation, lead_coefficient
-from .evaluation_notes import difference, ga_robustness_note, robustness_note, spread_note
+from .evaluation_notes import difference, display_rows, ga_robustness_note, robustness_note, spread_note
 from .metrics import TRANSIENT_WINDOW
 from .plant import PlantConfig
 from .figures import (fig6_reference, fig7_simulation, fig8_compensation, fig_experiment,
@@ -129,8 +129,8 @@ def chattering_note(ev: PlantEvaluation) -> str:
     tv = {k: m[k]["input_total_variation_V"] for k in ("SMC", "SMC ideal sensor", "SMC filtered", "SMCSPO")}
     text = (f"Input total variation per leg: SMC (raw backward difference) {tv['SMC']:.0f} V; the same with "
             f"an ideal sensor (no noise, quantization or delay) {tv['SMC ideal sensor']:.0f} V; with the filtered "
-            f"velocity estimate {tv['SMC filtered']:.0f} V (RMS error {m['SMC filtered']['rms_error_mm']:.2f} mm "
-            f"against {m['SMC']['rms_error_mm']:.2f} mm raw); SMCSPO {tv['SMCSPO']:.0f} V, "
+            f"velocity estimate {tv['SMC filtered']:.0f} V (RMS error filtered vs raw "
+            f"{difference(ev, 'SMC filtered', 'SMC', digits=3)}); SMCSPO {tv['SMCSPO']:.0f} V, "
             f"{m['SMCSPO']['rms_error_mm']:.2f} mm. ")
     if tv["SMC ideal sensor"] < 0.5 * tv["SMC"]:
         return text + ("The ideal sensor removes most of the SMC's extra input activity: it is the sensor noise "
@@ -310,7 +310,7 @@ def write_pipeline_report(plat, results: PipelineResults, out: Path, seconds: fl
                       f"{1e3 * abs(results.reference.position[0] - results.reference.position[0, 0]).max():.0f} mm, "
                       f"rates up to {1e3 * abs(results.reference.velocity[0]).max():.0f} mm/s.",
                 captions=["Fig. 6 (ours): leg-length and leg-rate references of the six cylinders"]),
-        section("Fig. 7: simulation, SMCSPO", "fig7", [f["f7"]], [[r for r in rows if r["plant"] == "simulation"]],
+        section("Fig. 7: simulation, SMCSPO", "fig7", [f["f7"]], [display_rows(rows, "simulation")],
                 notes=protocol + " " + spread_note(plants) + " " + direction_note(sim) + " " + design_note(plants)
                 + " " + robustness_note(plants),
                 captions=["Fig. 7 (ours): SMCSPO on the simulation plant: errors, input, Psi^ against the "
@@ -318,7 +318,7 @@ def write_pipeline_report(plat, results: PipelineResults, out: Path, seconds: fl
         section("Fig. 8: perturbation compensation", "fig8", [f["f8"]], notes=compensation_note(sim),
                 captions=["Fig. 8 (ours): leg 1 error and input with beta = 1 and beta = 0"]),
         section("Fig. 9: 'experiment', SMC", "fig9", [f["f9"], f["f9f"], *([f["f9s"]] if "f9s" in f else [])],
-                [[r for r in rows if r["plant"] == "experiment"], *([servo_rows] if servo_rows else [])],
+                [display_rows(rows, "experiment"), *([display_rows(servo_rows, SERVO_RIG)] if servo_rows else [])],
                 notes=protocol + " " + chattering_note(exp) + (" " + servo_note(servo) if servo else ""),
                 captions=["Fig. 9 (ours): SMC with the raw backward-difference velocity (proportional-valve rig)",
                           "Fig. 9 (ours, practitioner's baseline): SMC with the filtered velocity",
