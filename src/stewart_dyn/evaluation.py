@@ -14,7 +14,9 @@ constant follows :func:`~stewart_dyn.control.design.smc_velocity_time_constant`)
 SMCSPO with and without perturbation compensation. Diagnostic runs isolate causes: an
 ideal sensor (no noise, quantization or delay), no sample delay, and a controller whose
 nominal model has only the expansion column (what the identified retraction values do).
-All trajectories of a run are one compiled batch.
+All trajectories of a run are one compiled batch: the run over :data:`EVALUATION_SEEDS`
+sensor-noise seeds (:func:`evaluate_run`), reported as medians with 90 % intervals, the
+offset (mean error per leg) apart from the dynamic error (:mod:`stewart_dyn.metrics`).
 """
 
 from __future__ import annotations
