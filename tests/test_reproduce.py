@@ -114,6 +114,26 @@ def test_figures_and_table(evaluation, tmp_path):
                                                "SMCSPO paper design"}
 
 
+def test_report_notes_state_differences_against_the_seed_spread(evaluation):
+    """The notes compare runs by their paired per-seed differences and name the designs that
+    violate the robustness condition (the paper design, K eps_o/k1^2 < 1)."""
+    from stewart_dyn.reproduce_report import compensation_note, design_note
+    from stewart_dyn.evaluation_notes import robustness_note, spread_note
+    assert "noise spread" in compensation_note(evaluation) and "offset" in compensation_note(evaluation)
+    assert "noise spread" in design_note({"simulation": evaluation})
+    assert "SMCSPO paper design" in robustness_note({"simulation": evaluation})
+    assert evaluation.metrics["SMCSPO paper design"]["robust_condition"] == 0.0
+    from stewart_dyn.evaluation import EVALUATION_SEEDS
+    from stewart_dyn.evaluation_notes import display_rows
+    shown = display_rows(metrics_table([evaluation]), "simulation")
+    m = evaluation.metrics["SMCSPO"]
+    row = next(r for r in shown if r["controller"] == "SMCSPO")
+    assert row["rms_error_mm [90 %]"] == (f"{round(m['rms_error_mm'], 4):.4g} [{round(m['rms_error_mm_p05'], 4):.4g}, "
+                                          f"{round(m['rms_error_mm_p95'], 4):.4g}]")
+    assert not any(k.endswith(("_p05", "_p95")) for k in row) and "robust_condition" in row
+    assert EVALUATION_SEEDS >= 10 and f"{EVALUATION_SEEDS} sensor-noise seeds" in spread_note({"simulation": evaluation})
+
+
 def test_both_plants_start_alike(platform):
     """Protocol configs: unloaded start on both plants (the servo chambers balanced at zero
     rod force), the scenario's sample delay on both."""
@@ -153,10 +173,16 @@ def test_a_start_away_from_home_exercises_the_sliding_terms(platform):
                                progress=None)
     for label in ("SMCSPO", "SMCSPO paper design"):
         m = ev.metrics[label]
-        assert m["status"] == 0 and m["peak_error_mm"] > 30.0
+        assert m["status"] == 0 and m["peak_error_mm"] > 30.0          # the initial offset itself
+        # the transient's metrics leave it out: overshoot after the first crossing, the late residual
+        assert m["overshoot_mm"] < 5.0 and m["peak_after_window_mm"] < 1.0
         assert m["controller_saturated"] > 0.02 and m["observer_saturated"] == 0.0
         assert settling_time(ev.results[label]) < 1.5
+        assert m["settling_s"] == pytest.approx(settling_time(ev.results[label]), abs=0.02)  # seed median vs seed 0
     assert np.isnan(ev.metrics["SMC filtered"]["observer_saturated"])
+    from stewart_dyn.reproduce_report import offset_rows
+    rows = offset_rows({"simulation": ev})
+    assert {r["controller"] for r in rows} == set(ev.metrics) and "overshoot_mm" in rows[0]
 
 
 def test_reference_delayed_shifts_every_signal(platform):
