@@ -123,7 +123,7 @@ def plant_system(args: argparse.Namespace) -> SystemSetup:
     notes = (f"{args.system} plant{rig}; digital P loop {kp:g} V/m on the leg under test, "
              f"{hold:g} V/m + {args.hold_damping:g} V s/m on the holding legs; reference: the "
              "analytic Eq. 25 split at home")
-    return SystemSetup(factory, kp, k_sv, reference, "sampled", config.sensor.delay_samples, notes)
+    return SystemSetup(factory, kp, k_sv, reference, "sampled", config.delay.loop_samples, notes)
 
 
 #: Systems selectable with ``--system``; the project's plants register here.

@@ -44,7 +44,8 @@ from stewart_dyn.split import linear_split
 from stewart_dyn.symbolic import build_symbolic_model
 
 LEG = 1  # 1..6, as in Table 1
-idn = load_scenario().identification  # the settings `stewart-dyn reproduce` uses
+scenario = load_scenario()  # the settings `stewart-dyn reproduce` uses
+idn = scenario.identification
 print({k: getattr(idn, k) for k in ("kp", "hold_gain", "hold_damping", "ramp_mm_s", "amplitude_mm",
                            "delay_samples")})
 
@@ -69,16 +70,16 @@ plt.show()
 # `plant_respond_factory` turns the plant into `respond(u) -> y` per leg and direction: the
 # P loop ($K_p$) on the leg under test, stiffer holding loops on the others, every leg on
 # the ramp; `identify` runs the experiment, compresses and fits. The fit models the
-# sampled loop (zero-order hold and the controller's sensor delay).
+# sampled loop (zero-order hold and the loop's delay, wherever it sits).
 
 # %%
 plat = Platform.from_urdf()
-config = PlantConfig.for_evaluation("simulation", idn.delay_samples)
+config = PlantConfig.for_evaluation("simulation", scenario.plant.identification_delay(idn.delay_samples))
 factory = plant_respond_factory(plat, config, idn.kp, ramp_speed=ramp, hold_gain=idn.hold_gain,
                                 hold_damping=idn.hold_damping,
                                 start_offset=0.5 * ramp * design.duration_s)
 k_sv = spool_constants(config)
-options = FitOptions(loop="sampled", delay=config.sensor.delay_samples)
+options = FitOptions(loop="sampled", delay=config.delay.loop_samples)
 results = {}
 for i, direction in enumerate(DIRECTIONS):
     results[direction] = identify(factory(LEG - 1, direction), design.for_direction(direction, ramp),

@@ -59,7 +59,7 @@ print(format_table(split.table()))
 # design (`mode="paper"`) does not, and `gains_from_lambda` then warns (RobustnessWarning).
 
 # %%
-config = PlantConfig.for_evaluation("experiment", delay_samples=1)
+config = PlantConfig.for_evaluation("experiment")  # the command one period late (LoopDelay())
 nominal = linear_split(plat, sym, config.equivalent_cylinder).nominal
 reference = paper_roll_translation(plat, duration=4.0, hold=3.0)
 motion = reference.motion

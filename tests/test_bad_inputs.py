@@ -39,7 +39,13 @@ SCENARIOS = [
     ("[identification]\nkp = 0", r"identification.kp = 0.0 lies outside"),
     ("[identification]\namplitude_mm = -1", r"identification.amplitude_mm = -1.0 lies outside"),
     ("[identification]\ndelay_samples = 3", r"identification.delay_samples = 3; allowed: \[0, 1\]"),
-    ("[plant]\ndelay_samples = 2", r"plant.delay_samples = 2; allowed"),
+    ("[plant]\ndelay_samples = 5", r"plant.delay_samples = 5; allowed"),
+    ("[plant]\ndelay_placement = 'sensor'", r"plant.delay_placement = 'sensor'; allowed: \['none', 'command'"),
+    ("[plant]\ncomputation_delay = 0.95", r"plant.computation_delay = 0.95 lies outside the allowed range \[0, 0.9\]"),
+    ("[plant]\ncomputation_delay = 0.3",
+     r"computation_delay = 0.3: LoopDelay.computation = 0.3: the computation delay 0.003 s must be a multiple "
+     r"of the plant's integration step plant_dt \(0.005 s\)"),
+    ("[plant]\ndelay_placement = 'none'\ncomputation_delay = 0.5", r"needs a delay placement"),
     ("[tuning]\npopulation = 0", r"tuning.population = 0 lies outside the allowed range \[2, 10000\]"),
     ("[tuning]\ngenerations = 0", r"tuning.generations = 0 lies outside"),
     ("[tuning]\nseed = -1", r"tuning.seed = -1 lies outside"),
@@ -91,7 +97,8 @@ def test_bad_urdf_files(tmp_path, case):
 TUNING = [
     ("[tuning]\nlambda_d = [5.0, 60.0]", r"'lambda_d' = \(5.0, 60.0\) lies outside"),
     ("[tuning]\nhold = -1.0", r"'hold' = -1.0 lies outside"),
-    ("[tuning]\ndelay_samples = 2", r"'delay_samples' = 2 must be 0 or 1"),
+    ("[tuning]\ndelay_samples = 5", r"'delay_samples' = 5 must be an integer in \[0, 4\]"),
+    ("[tuning]\ndelay_placement = 'late'", r"'delay_placement' = 'late'.*LoopDelay.placement must be one of"),
     ("[tuning]\ndesign_mode = 'magic'", r"'design_mode' = 'magic'; allowed"),
     ("[tuning]\nobjective = 'speed'", r"'objective' = 'speed'; allowed"),
     ("[tuning]\nweight = 0.0", r"'weight' = 0.0 lies outside"),
@@ -163,6 +170,7 @@ def test_cli_user_errors_exit_2_with_one_line(argv, fragment, tmp_path):
 
 def test_rollout_arguments(platform):
     from stewart_dyn.control.leg_pd import leg_pd_controller
+    from stewart_dyn.loop_delay import LoopDelay
     from stewart_dyn.plant import PlantConfig, SensorModel
     from stewart_dyn.simulate import ClosedLoop
     from stewart_dyn.trajectory import LegReference
@@ -170,8 +178,16 @@ def test_rollout_arguments(platform):
         ClosedLoop(platform, PlantConfig.simulation(control_dt=0.02), leg_pd_controller())
     with pytest.raises(StewartDynError, match="plant_dt"):
         PlantConfig.simulation(plant_dt=0.003)
-    with pytest.raises(StewartDynError, match="delay_samples"):
-        SensorModel(delay_samples=2)
+    with pytest.raises(StewartDynError, match=r"LoopDelay.samples must be an integer in \[0, 4\], got 9"):
+        PlantConfig.simulation(delay=LoopDelay("command", 9))
+    with pytest.raises(StewartDynError, match=r"LoopDelay.computation must be a fraction .* \[0, 1\), got 1.0"):
+        LoopDelay("reading", 1, 1.0)
+    with pytest.raises(StewartDynError, match=r"multiple of the multirate step multibody_dt \(0.001 s\)"):
+        PlantConfig.experiment(delay=LoopDelay("command", 1, 0.25))
+    with pytest.raises(StewartDynError, match="PlantConfig.delay must be a LoopDelay, got 1"):
+        PlantConfig.simulation(delay=1)
+    with pytest.raises(StewartDynError, match="noise_std"):
+        SensorModel(noise_std=-1.0)
     with pytest.raises(StewartDynError, match="shape"):
         LegReference(np.arange(3) * 0.01, np.zeros((3, 5)), np.zeros((3, 5)), np.zeros((3, 5)))
     with pytest.raises(StewartDynError, match="non-finite"):

@@ -116,7 +116,7 @@ def test_tune_help_shows_every_default(capsys):
                      "(default: results)", "--quiet", "--seed",
                      f"plant = {d.plant}", f"lambda_d in [{d.lambda_d[0]:g}, {d.lambda_d[1]:g}] rad/s",
                      f"eps_s = {d.eps_s:g} m/s", f"design_mode = {d.design_mode}",
-                     f"objective = {d.objective}", f"delay_samples = {d.delay_samples}"):
+                     f"objective = {d.objective}", f"loop delay = {d.delay.describe()}"):
         assert fragment in text, fragment
 
 

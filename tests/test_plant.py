@@ -9,6 +9,7 @@ from stewart_dyn.control.leg_pd import leg_pd_controller
 from stewart_dyn.dynamics import _task_space_bias
 from stewart_dyn.exceptions import InputError
 from stewart_dyn.integrators import PLANT_METHOD, TABLEAUX
+from stewart_dyn.loop_delay import LoopDelay
 from stewart_dyn.hydraulics import NominalCylinder, ServoHydraulicCylinder
 from stewart_dyn.plant import PlantConfig, SensorModel
 from stewart_dyn.simulate import ClosedLoop
@@ -129,8 +130,8 @@ def test_bad_input_is_rejected_before_compiling(platform, hold_command):
 
 
 def test_sensor_noise_quantization_and_delay(platform, hold_command):
-    sensor = SensorModel(resolution=1e-5, noise_std=2e-5, delay_samples=1)
-    loop = ClosedLoop(platform, PlantConfig.simulation(sensor=sensor),
+    sensor = SensorModel(resolution=1e-5, noise_std=2e-5)
+    loop = ClosedLoop(platform, PlantConfig.simulation(sensor=sensor, delay=LoopDelay("reading", 1)),
                       leg_pd_controller(0.0, 0.0, feedforward=hold_command), chunk=50, block=2)
     res = loop.run(hold(platform, np.arange(0, 2.0, 0.01)), seed=3)
     steps = res.y / 1e-5

@@ -102,13 +102,14 @@ def test_figures_and_table(evaluation, tmp_path):
 
 def test_both_plants_start_alike(platform):
     """Protocol configs: unloaded start on both plants (the servo chambers balanced at zero
-    rod force), the scenario's sample delay on both."""
+    rod force), the command one period late on both (the scenario's loop delay)."""
     from stewart_dyn.control.leg_pd import leg_pd_controller
+    from stewart_dyn.loop_delay import NO_DELAY, LoopDelay
     from stewart_dyn.trajectory import hold
     for kind in ("simulation", "experiment"):
-        cfg = PlantConfig.for_evaluation(kind, 1)
-        assert cfg.sensor.delay_samples == 1 and not cfg.loaded_start
-    cfg = PlantConfig.for_evaluation("experiment", 0)
+        cfg = PlantConfig.for_evaluation(kind)
+        assert cfg.delay == LoopDelay("command", 1) == load_scenario().plant.delay and not cfg.loaded_start
+    cfg = PlantConfig.for_evaluation("experiment", NO_DELAY)
     hyd = cfg.hydraulics
     x0 = ClosedLoop(platform, cfg, leg_pd_controller(1.0, 0.0)).initial_states(
         hold(platform, np.arange(0, 0.1, 0.01)), None)[0]
@@ -133,7 +134,7 @@ def test_a_start_away_from_home_exercises_the_sliding_terms(platform):
     observer, which starts on the measurement, stays in its layer; every run settles."""
     from stewart_dyn.evaluation import evaluate_offset_start, settling_time
     sym = build_symbolic_model(platform)
-    config = PlantConfig.for_evaluation("simulation", 1)
+    config = PlantConfig.for_evaluation("simulation")
     nominal = linear_split(platform, sym, config.cylinder).nominal
     ev = evaluate_offset_start(platform, config, nominal, load_scenario().design, duration=2.0,
                                progress=None)
@@ -158,14 +159,15 @@ def test_reference_delayed_shifts_every_signal(platform):
 
 
 def test_the_sample_delay_makes_the_loop_lead_by_one_sample(platform):
-    """Experiment plant, one-sample delay: SMCSPO drives the 10 ms old reading to the current
-    reference, so the true error is the reference rate times one period (regression
-    coefficient ~1); given the reference of the reading's instant the error shrinks by > 3x."""
-    from stewart_dyn.evaluation import Run
-    config = PlantConfig.for_evaluation("experiment", 1)
+    """Experiment plant, a stale sensor one period late: SMCSPO that drives the 10 ms old
+    reading to the current reference makes the true error the reference rate times one
+    period (regression coefficient ~1); given the reference of the reading's instant the
+    error shrinks by > 3x."""
+    from stewart_dyn.evaluation import STALE_SENSOR, Run
+    config = PlantConfig.for_evaluation("experiment", STALE_SENSOR)
     nominal = linear_split(platform, build_symbolic_model(platform), config.equivalent_cylinder).nominal
     ref = paper_roll_translation(platform, duration=4.0, hold=1.5)
-    runs = {"plain": Run("smcspo"), "aligned": Run("smcspo", aligned_reference=True)}
+    runs = {"plain": Run("smcspo", pair_reference=False, predict=False), "aligned": Run("smcspo", predict=False)}
     ev = evaluate_plant(platform, config, nominal, load_scenario().design, ref, runs=runs, progress=None)
     m = ref.motion
     e = ev.results["plain"].error[0][m]

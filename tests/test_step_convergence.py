@@ -45,7 +45,7 @@ def fig6_lengths(platform, kind: str, divisors, **changes):
     """Leg lengths (T, 6) (m) of the Fig. 6 SMCSPO run at ``plant_dt / d`` for each ``d``
     (after the first, with the plant ``changes``), and the tracking metrics of the first."""
     scenario = load_scenario()
-    base = PlantConfig.for_evaluation(kind, scenario.plant.delay_samples)
+    base = PlantConfig.for_evaluation(kind, scenario.plant.delay)
     cylinder = (base.cylinder if kind == "simulation"
                 else NominalCylinder.from_servo(base.hydraulics, basis="velocity"))
     nominal = linear_split(platform, build_symbolic_model(platform), cylinder).nominal

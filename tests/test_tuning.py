@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from stewart_dyn.exceptions import ConfigurationError
+from stewart_dyn.loop_delay import LoopDelay
 from stewart_dyn.trajectory import paper_roll_translation
 from stewart_dyn.tuning import (CHECKPOINT_NAME, STATUS, DaskFitness, GenerationRecord, RolloutFitness,
                                 TuningResult, TuningSettings, fitness_values, load_checkpoint, main,
@@ -74,7 +75,7 @@ def test_sliding_error_covers_the_motion_only(platform):
     """Eq. 19 sums |s_hat| over the motion: the hold at home before it is not scored."""
     settings = TuningSettings(duration=1.0, hold=0.5, delay_samples=1)
     fitness = RolloutFitness(settings, platform=platform)
-    assert fitness.config.sensor.delay_samples == 1 and fitness.reference.hold_duration == 0.5
+    assert fitness.config.delay == LoopDelay("command", 1) and fitness.reference.hold_duration == 0.5
     ev = fitness.evaluate(np.array([[20.0]]))
     params = fitness.gains(settings.decode([20.0])).param_vector()
     res = fitness.loop.run(fitness.reference, params=params[None], seed=settings.seed)
@@ -210,7 +211,7 @@ def test_settings_toml_round_trip_and_relative_paths(tmp_path):
     ("lambda = [5.0, 45.0]", r"unknown field\(s\) \['lambda'\]; allowed: \['lambda_d'"),
     ("scheduler = ''", r"'scheduler' = '' must be a non-empty string"),
     ("hold = -1.0", r"'hold' = -1.0 lies outside the allowed range \[0, 600\] s"),
-    ("delay_samples = 2", r"'delay_samples' = 2 must be 0 or 1"),
+    ("delay_samples = 5", r"'delay_samples' = 5 must be an integer in \[0, 4\]"),
 ])
 def test_settings_toml_errors_name_file_field_value_range(tmp_path, body, pattern):
     path = tmp_path / "bad.toml"

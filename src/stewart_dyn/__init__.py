@@ -8,11 +8,12 @@
 
 from .exceptions import (ConfigurationError, ForwardKinematicsError, IdentificationError, InputError, ModelError,
                          SimulationError, SingularityError, StewartDynError, WorkspaceError)
+from .loop_delay import LoopDelay
 from .nominal import NominalModel
 from .platform import Platform
 
 __all__ = [
-    "Platform", "NominalModel", "StewartDynError", "ModelError", "ConfigurationError",
+    "Platform", "NominalModel", "LoopDelay", "StewartDynError", "ModelError", "ConfigurationError",
     "IdentificationError", "InputError", "WorkspaceError", "SingularityError", "ForwardKinematicsError",
     "SimulationError",
 ]

@@ -131,7 +131,7 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
         from .identification import load_identification
         nominal = load_identification(args.identification, allow_flagged=True).nominal
     else:
-        config = PlantConfig.for_evaluation("experiment", scenario.plant.delay_samples,
+        config = PlantConfig.for_evaluation("experiment", scenario.plant.delay,
                                             valve=scenario.plant.valve)
         nominal = linear_split(plat, build_symbolic_model(plat), config.equivalent_cylinder).nominal
     with log_to_stdout(args.quiet):

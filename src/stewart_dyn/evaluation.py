@@ -12,8 +12,10 @@ Runs (:data:`RUNS`), each a :class:`Run`: the SMC of Eq. 27 with its two velocit
 estimates (the raw backward difference, and the first-order filtered one whose time
 constant follows :func:`~stewart_dyn.control.design.smc_velocity_time_constant`), and
 SMCSPO with and without perturbation compensation. Diagnostic runs isolate causes: an
-ideal sensor (no noise, quantization or delay), no sample delay, and a controller whose
-nominal model has only the expansion column (what the identified retraction values do).
+ideal sensor (no noise or quantization), no loop delay, the delay as a stale sensor
+(:class:`~stewart_dyn.loop_delay.LoopDelay` placement ``"reading"``: the reference paired
+with the reading, SMCSPO's one-step predictor, and today's unpaired loops), and a controller
+whose nominal model has only the expansion column (what the identified retraction values do).
 All trajectories of a run are one compiled batch.
 """
 
@@ -28,9 +30,10 @@ import numpy as np
 
 from .options import ControllerName, DesignMode
 from .control import build_controller, gains_from_lambda
-from .control.controllers import smc_velocity_time_constant
+from .control.controllers import PREDICTORS, smc_velocity_time_constant
 from .control.design import Gains
 from .hydraulics.direction import DEFAULT_HYSTERESIS, initial_direction, motion_direction
+from .loop_delay import NO_DELAY, LoopDelay
 from .nominal import NominalModel
 from .plant import PlantConfig, SensorModel
 from .progress import messages
@@ -60,8 +63,8 @@ class Run:
         Design pole (rad/s); ``None``: the design's.
     sensor : SensorModel or None
         Replaces the plant's sensor (e.g. ``SensorModel()``, ideal); ``None``: the plant's.
-    delay_samples : int or None
-        Replaces the plant sensor's sample delay; ``None``: the plant's.
+    delay : LoopDelay or None
+        Replaces the plant's loop delay (:mod:`stewart_dyn.loop_delay`); ``None``: the plant's.
     expansion_only : bool
         The controller's nominal model uses its expansion column in both directions.
     symmetric_valve : bool
@@ -73,13 +76,17 @@ class Run:
     nominal : NominalModel or None
         Replaces the plant's nominal model in the design (e.g. the analytic Eq. 25 split
         beside the identified one); ``None``: the one the evaluation is given.
-    aligned_reference : bool
-        The controller gets the reference delayed by the sensor's sample delay
-        (:meth:`~stewart_dyn.trajectory.LegReference.delayed`), so that it compares each
-        reading with the reference of the instant it was taken; metrics stay against the
-        true reference. Without it a loop that drives a reading :math:`d` samples old to
-        the current reference leads the motion by :math:`d` samples, an error of about
-        :math:`\dot l_d\, d\, T`.
+    pair_reference : bool
+        With a stale reading (placement ``"reading"``) the controller gets the reference of
+        the reading's instant (:class:`~stewart_dyn.simulate.ClosedLoop` ``pair_reference``;
+        SMCSPO with ``predict`` predicts the present and keeps the current reference);
+        metrics stay against the true reference. Without it a loop that drives a reading
+        :math:`d` samples old to the current reference leads the motion by :math:`d`
+        samples, an error of about :math:`\dot l_d\, d\, T`. No effect on other placements.
+    predict : bool
+        With a stale reading of one period, SMCSPO runs its observer's one-step predictor
+        with the held input (:func:`~stewart_dyn.control.observers.observer_controller`).
+        No effect on other placements or on SMC.
     """
 
     controller: ControllerName
@@ -87,22 +94,32 @@ class Run:
     filtered_velocity: bool = False
     lambda_d: float | None = None
     sensor: SensorModel | None = None
-    delay_samples: int | None = None
+    delay: LoopDelay | None = None
     expansion_only: bool = False
     symmetric_valve: bool = False
     mode: DesignMode | None = None
     nominal: NominalModel | None = field(default=None, compare=False)
-    aligned_reference: bool = False
+    pair_reference: bool = True
+    predict: bool = True
 
     def plant(self, config: PlantConfig) -> PlantConfig:
-        """``config`` with this run's sensor and valve changes."""
+        """``config`` with this run's sensor, loop delay and valve changes."""
         sensor = self.sensor if self.sensor is not None else config.sensor
-        if self.delay_samples is not None:
-            sensor = dataclasses.replace(sensor, delay_samples=self.delay_samples)
+        delay = self.delay if self.delay is not None else config.delay
         cylinder = config.cylinder
         if self.symmetric_valve:
             cylinder = dataclasses.replace(cylinder, k_sv_retraction=cylinder.k_sv_expansion)
-        return dataclasses.replace(config, sensor=sensor, cylinder=cylinder)
+        return dataclasses.replace(config, sensor=sensor, delay=delay, cylinder=cylinder)
+
+    def predicts(self, config: PlantConfig) -> bool:
+        """Whether the run's controller predicts its stale reading on ``config`` (this run's
+        plant): ``predict``, SMCSPO, a reading one period old."""
+        return (self.predict and self.controller in PREDICTORS and config.delay.reading_samples == 1)
+
+    def loop(self, platform, config: PlantConfig, gains: Gains) -> ClosedLoop:
+        """The compiled closed loop of this run on ``config`` (this run's plant)."""
+        controller = build_controller(self.controller, gains, predict=self.predicts(config))
+        return ClosedLoop(platform, config, controller, block=1, pair_reference=self.pair_reference)
 
 
 logger = logging.getLogger(__name__)
@@ -115,15 +132,22 @@ RUNS: dict[str, Run] = {
     "SMCSPO beta=0": Run("smcspo", beta=0.0),
     "SMCSPO paper design": Run("smcspo", mode="paper"),
 }
-#: Runs that isolate a cause: an ideal sensor, no sample delay, no retraction column, the
-#: reference aligned with the sensor's delay.
+#: The loop delay as a stale sensor: the plant's one period in the reading instead of the
+#: command (:class:`~stewart_dyn.loop_delay.LoopDelay`).
+STALE_SENSOR = LoopDelay("reading", 1)
+#: Runs that isolate a cause: an ideal sensor, no loop delay, no retraction column, the
+#: delay as a stale sensor (paired and predicted; SMCSPO paired only; neither, the loops
+#: that drive the stale reading to the current reference).
 DIAGNOSTIC_RUNS: dict[str, Run] = {
     "SMC ideal sensor": Run("smc", sensor=SensorModel()),
     "SMCSPO ideal sensor": Run("smcspo", sensor=SensorModel()),
-    "SMCSPO no delay": Run("smcspo", delay_samples=0),
+    "SMCSPO no delay": Run("smcspo", delay=NO_DELAY),
     "SMCSPO expansion only": Run("smcspo", expansion_only=True),
-    "SMC aligned reference": Run("smc", aligned_reference=True),
-    "SMCSPO aligned reference": Run("smcspo", aligned_reference=True),
+    "SMC stale sensor": Run("smc", delay=STALE_SENSOR),
+    "SMCSPO stale sensor": Run("smcspo", delay=STALE_SENSOR),
+    "SMCSPO stale sensor, no predictor": Run("smcspo", delay=STALE_SENSOR, predict=False),
+    "SMC stale sensor, unpaired": Run("smc", delay=STALE_SENSOR, pair_reference=False),
+    "SMCSPO stale sensor, unpaired": Run("smcspo", delay=STALE_SENSOR, pair_reference=False, predict=False),
 }
 #: The label of the second experiment rig (the high-bandwidth servo valve) in tables.
 SERVO_RIG = "experiment, servo valve"
@@ -134,7 +158,7 @@ SERVO_RIG_RUNS: dict[str, Run] = {
     "SMC filtered": Run("smc", filtered_velocity=True),
     "SMC ideal sensor": Run("smc", sensor=SensorModel()),
     "SMCSPO": Run("smcspo"),
-    "SMCSPO aligned reference": Run("smcspo", aligned_reference=True),
+    "SMCSPO stale sensor": Run("smcspo", delay=STALE_SENSOR),
 }
 #: Simulation plant only: Eq. 23 without the direction switch.
 SYMMETRIC_RUNS: dict[str, Run] = {
@@ -255,10 +279,7 @@ def evaluate_plant(platform, config: PlantConfig, nominal: NominalModel, design:
                        enabled=None)
     for label, run in bar:
         gains = run_gains(run, design, nominal, config.control_dt)
-        plant = run.plant(config)
-        loop = ClosedLoop(platform, plant, build_controller(run.controller, gains), block=1)
-        seen = reference.delayed(plant.sensor.delay_samples) if run.aligned_reference else reference
-        result = dataclasses.replace(loop.run(seen, q0=q0, seed=1), reference=reference)
+        result = run.loop(platform, run.plant(config), gains).run(reference, q0=q0, seed=1)
         out.results[label], out.gains[label] = result, gains
         out.metrics[label] = tracking_metrics(result, gains)
         m = out.metrics[label]
@@ -310,6 +331,7 @@ def settling_time(result: RolloutResult, tolerance: float = 1e-3) -> float:
 
 
 __all__ = ["Run", "RUNS", "OFFSET_RUNS", "evaluate_offset_start", "settling_time", "lead_coefficient",
-           "saturation_fractions", "DIAGNOSTIC_RUNS", "SYMMETRIC_RUNS", "SERVO_RIG", "SERVO_RIG_RUNS", "PlantEvaluation",
+           "saturation_fractions", "DIAGNOSTIC_RUNS", "STALE_SENSOR",
+           "SYMMETRIC_RUNS", "SERVO_RIG", "SERVO_RIG_RUNS", "PlantEvaluation",
            "evaluate_plant", "tracking_metrics",
            "true_leg_velocity", "true_direction", "actual_perturbation", "expansion_only"]

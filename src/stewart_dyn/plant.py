@@ -10,7 +10,10 @@ Two plants (docs/design.md, "Actuators and plants"):
 * ``"experiment"``: the same multibody with valve-driven cylinders
   (:func:`stewart_dyn.hydraulics.hydraulic_derivatives`: spool, orifices, chambers,
   friction, end stops; the valve of :mod:`stewart_dyn.hydraulics.valves`) and noisy,
-  quantized, delayed position sensors.
+  quantized position sensors.
+
+Both carry the digital loop's delay (:class:`~stewart_dyn.loop_delay.LoopDelay`,
+:attr:`PlantConfig.delay`): by default the command computed at a tick acts one period later.
 
 The cylinders are a :class:`~stewart_dyn.cylinders.CylinderModel` (:attr:`PlantConfig.cylinders`).
 The plant state advances by fixed-step Runge-Kutta (:data:`stewart_dyn.integrators.PLANT_METHOD`:
@@ -36,6 +39,7 @@ from .integrators import PLANT_METHOD, held_step, rk_step
 from .cylinders import CylinderModel, NominalCylinders, ValveCylinders
 from .hydraulics import NominalCylinder, ServoHydraulicCylinder
 from .hydraulics.valves import ValveName, valve_preset
+from .loop_delay import NO_DELAY, LoopDelay
 from .options import PLANT_KINDS, PlantKind
 from .sensors import SensorModel, measurement
 from .status import ROLLOUT_STATUSES, status_texts
@@ -68,6 +72,10 @@ class PlantConfig:
     control_dt : float
         Controller sample period (s), 0.01 in the paper.
     sensor : SensorModel
+    delay : LoopDelay
+        The loop's delay and where it sits (:mod:`stewart_dyn.loop_delay`); default none
+        (:data:`~stewart_dyn.loop_delay.NO_DELAY`), the experiment plant and the evaluation
+        protocol: the command one period late (``LoopDelay()``).
     cylinder : NominalCylinder
         Eq. 23 parameters (simulation plant).
     hydraulics : ServoHydraulicCylinder
@@ -97,6 +105,7 @@ class PlantConfig:
     plant_dt: float = 1.0e-3
     control_dt: float = 0.01
     sensor: SensorModel = field(default_factory=SensorModel)
+    delay: LoopDelay = NO_DELAY
     cylinder: NominalCylinder = field(default_factory=NominalCylinder)
     hydraulics: ServoHydraulicCylinder = field(default_factory=ServoHydraulicCylinder)
     stroke_margin: float = 0.0
@@ -116,6 +125,19 @@ class PlantConfig:
                                      f"control_dt ({self.control_dt} s)")
         if self.multibody_dt is not None:
             self._check_multibody_dt(self.multibody_dt)
+        if not isinstance(self.delay, LoopDelay):
+            raise ConfigurationError(f"PlantConfig.delay must be a LoopDelay, got {self.delay!r}")
+        self.computation_steps()
+
+    def computation_steps(self) -> int:
+        """Plant steps (``multibody_dt`` steps on the multirate plant) in the first segment of
+        a period, the computation delay :math:`fT` of :attr:`delay`; a ConfigurationError
+        unless :math:`fT` is a whole number of them."""
+        if self.delay.computation == 0:
+            return 0
+        step, what = ((self.plant_dt, "the plant's integration step plant_dt") if self.multibody_dt is None
+                      else (self.multibody_dt, "the multirate step multibody_dt"))
+        return self.delay.split_steps(int(round(self.control_dt / step)), step, self.control_dt, what)
 
     def _check_multibody_dt(self, dt: float) -> None:
         if not self.cylinders.state_forces:
@@ -146,7 +168,8 @@ class PlantConfig:
     @classmethod
     def experiment(cls, valve: ValveName = "proportional", **kw) -> "PlantConfig":
         """The stand-in for the real platform: valve-driven hydraulics at 5 kHz, 20 um RMS
-        noise, 1 um resolution, one-sample delay, end stops (runs stop 20 mm beyond the
+        noise, 1 um resolution, the command acting one period after its reading
+        (``LoopDelay()``), end stops (runs stop 20 mm beyond the
         stroke). The valve is the pilot-operated proportional one
         (:func:`~stewart_dyn.hydraulics.valves.proportional_valve`, the rig whose P loop is
         second order in the band Table 1 measured); ``valve="servo"`` builds the second rig
@@ -163,25 +186,25 @@ class PlantConfig:
         slowest runs (3e-8 m with the friction at rest made 4x less stiff)."""
         kw.setdefault("plant_dt", 2.0e-4)
         kw.setdefault("multibody_dt", MULTIBODY_DT)
-        kw.setdefault("sensor", SensorModel(resolution=1e-6, noise_std=2e-5, delay_samples=1))
+        kw.setdefault("sensor", SensorModel(resolution=1e-6, noise_std=2e-5))
+        kw.setdefault("delay", LoopDelay())
         kw.setdefault("stroke_margin", 0.02)
         if "hydraulics" not in kw:
             kw["hydraulics"] = valve_preset(valve)
         return cls(kind="experiment", **kw)
 
     @classmethod
-    def for_evaluation(cls, kind: PlantKind, delay_samples: int | None = None,
+    def for_evaluation(cls, kind: PlantKind, delay: LoopDelay | None = None,
                        valve: ValveName = "proportional") -> "PlantConfig":
         """The plant ``kind`` as the evaluation protocol runs it: default parameters, both
-        plants starting unloaded (``loaded_start=False``), and the controller's sample
-        delay ``delay_samples`` (``None``: the plant's default, 0 simulation, 1
-        experiment; the paper's setting, "the sampling period is the dominant time delay"
-        (Sect. 4.2), is 1 on both); ``valve`` chooses the experiment rig's valve preset."""
+        plants starting unloaded (``loaded_start=False``), and the loop ``delay``
+        (``None``: ``LoopDelay()``, the command computed at a tick acting one period later,
+        on both plants: the paper's "the sampling period is the dominant time delay",
+        Sect. 4.2); ``valve`` chooses the experiment rig's valve preset."""
         if kind not in PLANT_KINDS:
             raise ConfigurationError(f"plant kind must be 'simulation' or 'experiment', got {kind!r}")
         base = cls.simulation() if kind == "simulation" else cls.experiment(valve=valve)
-        sensor = base.sensor if delay_samples is None else replace(base.sensor, delay_samples=delay_samples)
-        return replace(base, sensor=sensor, loaded_start=False)
+        return replace(base, delay=LoopDelay() if delay is None else delay, loaded_start=False)
 
     @property
     def cylinders(self) -> CylinderModel:
@@ -272,17 +295,36 @@ def latch_directions(sym, config: PlantConfig, x):
     return ca.vertcat(x[:12], model.latch(x[12:12 + nz], ld), x[12 + nz:])
 
 
-def plant_step(sym, plat, config: PlantConfig, f: ca.Function) -> ca.Function:
-    """``(x, u) -> (x_next, U_P)`` over one controller period: ``config.substeps`` steps of
-    the plant's Runge-Kutta method on ``f`` (:func:`continuous_dynamics`), or, with
-    ``config.multibody_dt``, the multirate step of :mod:`stewart_dyn.multirate`."""
+def plant_step(sym, plat, config: PlantConfig, f: ca.Function, steps: int | None = None) -> ca.Function:
+    """``(x, u) -> (x_next, U_P)`` over ``steps`` steps of the plant's Runge-Kutta method on
+    ``f`` (:func:`continuous_dynamics`; default ``config.substeps``, one controller period),
+    or, with ``config.multibody_dt``, over ``steps`` multirate steps of
+    :mod:`stewart_dyn.multirate` (default one period's)."""
     method = PLANT_METHOD[config.kind]
     if config.multibody_dt is None:
-        return rk_step(f, config.plant_dt, config.substeps, method)
+        return rk_step(f, config.plant_dt, config.substeps if steps is None else steps, method)
     from .multirate import held_dynamics, held_multibody_terms
     inner = int(round(config.multibody_dt / config.plant_dt))
+    outer = config.substeps // inner if steps is None else steps
     return held_step(held_multibody_terms(sym, plat, config, config.multibody_dt), held_dynamics(config),
-                     config.plant_dt, inner, config.substeps // inner, method)
+                     config.plant_dt, inner, outer, method)
+
+
+def delayed_plant_step(sym, plat, config: PlantConfig, f: ca.Function) -> ca.Function:
+    r"""``(x, u_early, u_late) -> (x_next, U_P)`` over one controller period with the
+    computation delay :math:`fT` of ``config.delay``: ``u_early`` (the previous command)
+    over :math:`[kT, (k+f)T)`, then ``u_late``; ``U_P`` at :math:`kT`. Without a computation
+    delay, :func:`plant_step` with ``u_late`` (``u_early`` unused)."""
+    x, ue, ul = ca.MX.sym("x", f.size1_in(0)), ca.MX.sym("u_early", 6), ca.MX.sym("u_late", 6)
+    first = config.computation_steps()
+    if first == 0:
+        x_next, force = plant_step(sym, plat, config, f)(x, ul)
+    else:
+        per_period = config.substeps if config.multibody_dt is None else int(
+            round(config.control_dt / config.multibody_dt))
+        x_mid, force = plant_step(sym, plat, config, f, first)(x, ue)
+        x_next = plant_step(sym, plat, config, f, per_period - first)(x_mid, ul)[0]
+    return ca.Function("delayed_plant_step", [x, ue, ul], [x_next, force])
 
 
 def rk4_step(f: ca.Function, dt: float, steps: int = 1) -> ca.Function:
@@ -327,22 +369,32 @@ def plant_state_labels(config: PlantConfig) -> tuple[str, ...]:
 
 @dataclass(frozen=True)
 class StateLayout:
-    """Offsets of the folded rollout state ``s = [x, xc, y_prev, status, t_event, t, p]``
-    (plant state, controller state, previous reading, outcome, its time, clock, controller
-    parameters) and of the record of each sample (:meth:`record_slices`)."""
+    """Offsets of the folded rollout state ``s = [x, xc, commands, readings, status,
+    t_event, t, p]`` (plant state, controller state, the commands in flight and the past
+    readings of the loop delay (:class:`~stewart_dyn.loop_delay.LoopDelay`, oldest first,
+    6 per entry), outcome, its time, clock, controller parameters) and of the record of each
+    sample (:meth:`record_slices`)."""
 
     nx: int
     nc: int
     npar: int
+    n_commands: int = 0
+    n_readings: int = 0
+
+    @classmethod
+    def of(cls, nx: int, controller, config: PlantConfig) -> "StateLayout":
+        """The layout of ``controller`` on a plant of ``nx`` states with ``config.delay``."""
+        return cls(nx, controller.nx, controller.params.size, config.delay.command_queue,
+                   config.delay.reading_queue)
 
     @property
     def size(self) -> int:
-        return self.nx + self.nc + 6 + 3 + self.npar
+        return self.nx + self.nc + 6 * (self.n_commands + self.n_readings) + 3 + self.npar
 
     def slices(self) -> dict[str, slice]:
         """The parts of the folded state by name."""
-        return _slices(("x", "xc", "y_prev", "status", "t_event", "t", "p"),
-                       (self.nx, self.nc, 6, 1, 1, 1, self.npar))
+        return _slices(("x", "xc", "commands", "readings", "status", "t_event", "t", "p"),
+                       (self.nx, self.nc, 6 * self.n_commands, 6 * self.n_readings, 1, 1, 1, self.npar))
 
     def record_slices(self, n_diag: int) -> dict[str, slice]:
         """The columns of a sample's record by name: readings ``y``, true lengths ``l``,
@@ -352,29 +404,46 @@ class StateLayout:
                        (6, 6, 6, 6, n_diag, self.nx, 1, 1))
 
 
+def _queue(entries: ca.MX, new: ca.MX) -> tuple[ca.MX, ca.MX]:
+    """``(oldest, shifted)``: the oldest 6-vector of a queue (``new`` if empty) and the queue
+    with it dropped and ``new`` appended."""
+    if entries.numel() == 0:
+        return new, entries
+    return entries[:6], ca.vertcat(entries[6:], new)
+
+
 def control_period(sym, plat, config: PlantConfig, controller, f: ca.Function) -> ca.Function:
-    """One controller sample: measure, control, hold the command over the plant steps.
+    r"""One controller sample: measure, control, hold the command over the plant steps.
 
     ``(s, [r (18); noise (6)]) -> (s_next, record)`` with ``record = [y (6), l (6),
     u (6), U_P (6), diag (nd), x (nx), status, t_event]`` at the sample instant: ``y`` is
-    the sensor reading taken there (with a one-sample delay the controller acts on the
-    previous one); ``status`` and ``t_event`` are those the trajectory has reached this
-    instant with, so that a run's outcome is read from its last real sample, never from
-    steps beyond it. The nominal cylinders' directions are updated here, once per
+    the sensor reading taken there and ``u`` the command computed there. The loop delay
+    (``config.delay``, :mod:`stewart_dyn.loop_delay`) decides what the controller sees and
+    what the plant gets: with ``"reading"`` placement the controller acts on
+    :math:`y_{k-d}` (the queue of past readings), with ``"command"`` placement the plant
+    gets :math:`u_{k-d}` (the queue of commands in flight), and a computation delay
+    :math:`fT` holds the previous command over the first part of the period
+    (:func:`delayed_plant_step`). ``status`` and ``t_event`` are those the trajectory has
+    reached this instant with, so that a run's outcome is read from its last real sample,
+    never from steps beyond it. The nominal cylinders' directions are updated here, once per
     period (:func:`latch_directions`). A trajectory whose new state is not finite (or
     beyond ``defaults["plant.divergence_bound"]``) or whose legs leave the stroke by more than
     ``stroke_margin`` is frozen with its status and time.
     """
-    lay = StateLayout(f.size1_in(0), controller.nx, controller.params.size)
+    lay = StateLayout.of(f.size1_in(0), controller, config)
     sl = lay.slices()
     s, rw = ca.MX.sym("s", lay.size), ca.MX.sym("rw", INPUT_WIDTH)
-    x, xc, y_prev, status, t = s[sl["x"]], s[sl["xc"]], s[sl["y_prev"]], s[sl["status"]], s[sl["t"]]
+    x, xc, status, t = s[sl["x"]], s[sl["xc"]], s[sl["status"]], s[sl["t"]]
     l_now = sym["ik"](x[:6])
     y_now = measurement(l_now, rw[REFERENCE_WIDTH:], config.sensor)
-    y = y_prev if config.sensor.delay_samples else y_now
+    y, readings = _queue(s[sl["readings"]], y_now)
     xc_next, u, diag = controller.step(xc, y, rw[:REFERENCE_WIDTH], s[sl["p"]])
+    commands = s[sl["commands"]]
+    oldest, commands_next = _queue(commands, u)
+    # with a computation delay the queue holds one more command: its oldest acts over fT
+    u_early, u_late = (oldest, commands_next[:6]) if config.delay.computation > 0 else (oldest, oldest)
     x = latch_directions(sym, config, x)
-    x_next, force = plant_step(sym, plat, config, f)(x, u)
+    x_next, force = delayed_plant_step(sym, plat, config, f)(x, u_early, u_late)
     l_next = sym["ik"](x_next[:6])
     finite = ca.mmax(ca.fabs(ca.vertcat(x_next, xc_next))) < defaults["plant.divergence_bound"]
     lo, hi = plat.stroke[:, 0] - config.stroke_margin, plat.stroke[:, 1] + config.stroke_margin
@@ -384,7 +453,16 @@ def control_period(sym, plat, config: PlantConfig, controller, f: ca.Function) -
     new_status = ca.if_else(running, ca.if_else(finite, ca.if_else(inside, 0, 2), 1), status)
     t_next = t + config.control_dt
     t_event = ca.if_else(ca.logic_and(running, ca.logic_not(ok)), t_next, s[sl["t_event"]])
-    s_next = ca.vertcat(ca.if_else(ok, x_next, x), ca.if_else(ok, xc_next, xc), y_now,
+    s_next = ca.vertcat(ca.if_else(ok, x_next, x), ca.if_else(ok, xc_next, xc), commands_next, readings,
                         new_status, t_event, t_next, s[sl["p"]])
     record = ca.vertcat(y_now, l_now, u, force, diag, x, status, s[sl["t_event"]])
     return ca.Function("control_period", [s, rw], [s_next, record])
+
+
+def initial_queues(config: PlantConfig, y0: np.ndarray) -> np.ndarray:
+    """``(N, 6 (n_commands + n_readings))``: the loop delay's queues at the first instant for
+    the first readings ``y0`` ``(N, 6)``: no command in flight (0 V, the valves closed before
+    the controller starts) and the first reading as every past one."""
+    n = len(y0)
+    return np.concatenate([np.zeros((n, 6 * config.delay.command_queue)),
+                           np.tile(y0, (1, config.delay.reading_queue))], axis=1)

@@ -37,10 +37,10 @@ from .trajectory import paper_roll_translation
 logger = logging.getLogger(__name__)
 
 def plant_configs(scenario: Scenario) -> dict[PlantKind, PlantConfig]:
-    """Both plants as the scenario's protocol runs them (``[plant]`` sample delay and
+    """Both plants as the scenario's protocol runs them (``[plant]`` loop delay and
     experiment valve, unloaded start; :meth:`~stewart_dyn.plant.PlantConfig.for_evaluation`)."""
     plant = scenario.plant
-    return {kind: PlantConfig.for_evaluation(kind, plant.delay_samples, valve=plant.valve)
+    return {kind: PlantConfig.for_evaluation(kind, plant.delay, valve=plant.valve)
             for kind in PLANT_KINDS}
 
 
@@ -55,13 +55,14 @@ def identify_stage(plat, sym, scenario: Scenario, kind: PlantKind, out: Path, lo
     refused) and the analytic Eq. 25 split of the plant's equivalent cylinder."""
     idn = scenario.identification
     kp, hold_gain, delay = idn.loop(kind)
-    config = PlantConfig.for_evaluation(kind, delay, valve=scenario.plant.valve)
+    config = PlantConfig.for_evaluation(kind, scenario.plant.identification_delay(delay),
+                                        valve=scenario.plant.valve)
     design = ExperimentDesign(amplitude=1e-3 * idn.amplitude_mm)
     ramp = 1e-3 * idn.ramp_mm_s
     factory = plant_respond_factory(plat, config, kp, ramp_speed=ramp, hold_gain=hold_gain,
                                     hold_damping=idn.hold_damping, start_offset=0.5 * ramp * design.duration_s)
     split = linear_split(plat, sym, config.equivalent_cylinder)
-    options = FitOptions(loop="sampled", delay=config.sensor.delay_samples)
+    options = FitOptions(loop="sampled", delay=config.delay.loop_samples)
     rig = f", {scenario.plant.valve} valve" if kind == "experiment" else ""
     pid = identify_platform(factory, kp, spool_constants(config), design=design, ramp_speed=ramp,
                             options=options, system=f"{kind} plant{rig}",
@@ -118,7 +119,7 @@ def servo_rig_config(scenario: Scenario) -> PlantConfig | None:
     plant = scenario.plant
     if plant.valve == "servo":
         return None
-    return PlantConfig.for_evaluation("experiment", plant.delay_samples, valve="servo")
+    return PlantConfig.for_evaluation("experiment", plant.delay, valve="servo")
 
 
 def _settings(scenario: Scenario, ref, kind: PlantKind, **changes):
@@ -128,7 +129,9 @@ def _settings(scenario: Scenario, ref, kind: PlantKind, **changes):
     return TuningSettings(lambda_d=(t.lambda_min, t.lambda_max), beta=d.beta, eps_o=d.eps_o,
                           eps_s=d.eps_s, seed=t.seed, plant=kind, duration=float(ref.t[-1]),
                           hold=ref.hold_duration, design_mode=t.design_mode, objective=t.objective,
-                          delay_samples=scenario.plant.delay_samples).with_changes(**changes)
+                          delay_samples=scenario.plant.delay_samples,
+                          delay_placement=scenario.plant.delay_placement,
+                          computation_delay=scenario.plant.computation_delay).with_changes(**changes)
 
 
 @dataclass

@@ -98,11 +98,11 @@ def table1_section(results: "PipelineResults", out: Path) -> str:
 
 
 def _protocol(results: PipelineResults) -> str:
-    ref, delay = results.reference, results.scenario.plant.delay_samples
+    ref, delay = results.reference, results.scenario.plant.delay.describe()
     design = results.scenario.design
     return (f"Protocol: {ref.hold_duration:g} s hold at home under control before the {ref.t[-1]:g} s "
-            f"motion (metrics over the motion only); both plants start at rest, unloaded; controller "
-            f"sample delay {delay} on both plants; design '{design.mode}' at lambda_d = "
+            f"motion (metrics over the motion only); both plants start at rest, unloaded; loop "
+            f"delay ({delay}) on both plants; design '{design.mode}' at lambda_d = "
             f"{design.lambda_d:g} rad/s, eps_o = {design.eps_o:g} m, eps_s = {design.eps_s:g} m/s.")
 
 
@@ -126,7 +126,7 @@ def chattering_note(ev: PlantEvaluation) -> str:
     m = ev.metrics
     tv = {k: m[k]["input_total_variation_V"] for k in ("SMC", "SMC ideal sensor", "SMC filtered", "SMCSPO")}
     text = (f"Input total variation per leg: SMC (raw backward difference) {tv['SMC']:.0f} V; the same with "
-            f"an ideal sensor (no noise, quantization or delay) {tv['SMC ideal sensor']:.0f} V; with the filtered "
+            f"an ideal sensor (no noise or quantization) {tv['SMC ideal sensor']:.0f} V; with the filtered "
             f"velocity estimate {tv['SMC filtered']:.0f} V (RMS error {m['SMC filtered']['rms_error_mm']:.2f} mm "
             f"against {m['SMC']['rms_error_mm']:.2f} mm raw); SMCSPO {tv['SMCSPO']:.0f} V, "
             f"{m['SMCSPO']['rms_error_mm']:.2f} mm. ")
@@ -152,18 +152,21 @@ def servo_note(ev: PlantEvaluation) -> str:
 
 
 def delay_note(evs: dict[str, PlantEvaluation], delay: int, dt: float) -> str:
-    """The effect of the sample delay on tracking: the lead it causes, both plants."""
+    """The effect of the loop delay and its placement on tracking: the lead an unpaired stale
+    reading causes, both plants."""
     parts = []
     for kind, ev in evs.items():
-        m = ev.metrics
-        parts.append(f"{kind} plant SMCSPO {m['SMCSPO']['rms_error_mm']:.2f} mm RMS with the delay "
-                     f"(lead coefficient {lead_coefficient(ev.results['SMCSPO'], delay, dt):.2f}), "
-                     f"{m['SMCSPO no delay']['rms_error_mm']:.2f} mm without, "
-                     f"{m['SMCSPO aligned reference']['rms_error_mm']:.2f} mm with the delay and the reference "
-                     f"aligned to it (SMC {m['SMC aligned reference']['rms_error_mm']:.2f} mm aligned, "
-                     f"{m['SMC']['rms_error_mm']:.2f} mm not, lead coefficient "
-                     f"{lead_coefficient(ev.results['SMC'], delay, dt):.2f})")
-    return ("The sample delay: a loop that drives a reading one period old to the current reference leads the "
+        def rms(label: str, m: dict = ev.metrics) -> str:
+            return f"{m[label]['rms_error_mm']:.2f}"
+
+        unpaired = ev.results["SMCSPO stale sensor, unpaired"]
+        parts.append(f"{kind} plant SMCSPO {rms('SMCSPO')} mm RMS with the plant's delay, "
+                     f"{rms('SMCSPO no delay')} mm without; as a stale sensor {rms('SMCSPO stale sensor')} mm "
+                     f"(reference paired, one-step predictor), {rms('SMCSPO stale sensor, no predictor')} mm "
+                     f"paired only, {rms('SMCSPO stale sensor, unpaired')} mm unpaired (lead coefficient "
+                     f"{lead_coefficient(unpaired, delay, dt):.2f}); SMC {rms('SMC')} mm, stale sensor "
+                     f"{rms('SMC stale sensor')} mm paired, {rms('SMC stale sensor, unpaired')} mm unpaired")
+    return ("The loop delay: a loop that drives a reading one period old to the current reference leads the "
             "motion by one period, an error e = c ldot_d T with c = 1 if that is all of it (the lead "
             "coefficient, least squares over the motion). " + "; ".join(parts) + ".")
 

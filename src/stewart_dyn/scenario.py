@@ -23,6 +23,7 @@ from typing import Any
 
 from .exceptions import ConfigurationError
 from .hydraulics.valves import ValveName
+from .loop_delay import DelayPlacement, LoopDelay
 from .options import DesignMode, Objective, PlantKind
 
 
@@ -92,11 +93,25 @@ class ReferenceSection:
 
 @dataclass(frozen=True)
 class PlantSection:
-    """``[plant]``: the controller's sample ``delay_samples`` (0 or 1) of both plants and the
-    experiment rig's ``valve`` (:mod:`stewart_dyn.hydraulics.valves`)."""
+    """``[plant]``: the loop delay of both plants (``delay_placement``, ``delay_samples``,
+    ``computation_delay`` as a fraction of the control period,
+    :class:`~stewart_dyn.loop_delay.LoopDelay`) and the experiment rig's ``valve``
+    (:mod:`stewart_dyn.hydraulics.valves`)."""
 
+    delay_placement: DelayPlacement
     delay_samples: int
+    computation_delay: float
     valve: ValveName
+
+    @property
+    def delay(self) -> LoopDelay:
+        """The loop delay of both plants."""
+        return LoopDelay(self.delay_placement, self.delay_samples, self.computation_delay)
+
+    def identification_delay(self, samples: int) -> LoopDelay:
+        """An identification loop's delay: ``samples`` periods at this placement, no
+        computation delay (the sampled-loop model has whole samples)."""
+        return LoopDelay(self.delay_placement, samples, 0.0)
 
 
 @dataclass(frozen=True)

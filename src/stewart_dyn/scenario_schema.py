@@ -15,6 +15,7 @@ from typing import Any
 
 from .control.design import DESIGN_MODES, MAX_LAMBDA_DT
 from .exceptions import ConfigurationError
+from .loop_delay import DELAY_PLACEMENTS
 
 #: Controller sample period (s) of both plants: the sampling rule's dt.
 CONTROL_DT = 0.01
@@ -66,7 +67,9 @@ FIELDS: dict[tuple[str, str], Range | tuple] = {
     ("reference", "heave_hz"): Range(0.0, 5.0, "Hz"),
     ("reference", "ramp"): Range(0.0, 60.0, "s"),
     ("reference", "hold"): Range(0.0, 600.0, "s", closed_low=True),
-    ("plant", "delay_samples"): (0, 1),
+    ("plant", "delay_placement"): DELAY_PLACEMENTS,
+    ("plant", "delay_samples"): (0, 1, 2, 3, 4),
+    ("plant", "computation_delay"): Range(0.0, 0.9, "control periods", closed_low=True),
     ("plant", "valve"): ("proportional", "servo"),
     ("pareto", "population"): Range(4, 10000, "individuals", closed_low=True),
     ("pareto", "generations"): Range(1, 100000, "generations", closed_low=True),
@@ -134,7 +137,23 @@ def validate_scenario(scenario: dict, where: str | Path) -> dict:
         raise ConfigurationError(f"{where}: design.lambda_d = {design['lambda_d']!r} must lie within the GA's "
                                  f"[tuning.lambda_min, tuning.lambda_max] = [{tuning['lambda_min']:g}, "
                                  f"{tuning['lambda_max']:g}] rad/s")
+    _check_delay(scenario["plant"], where)
     return scenario
+
+
+def _check_delay(plant: dict, where: str | Path) -> None:
+    """``[plant]``'s loop delay on both plants as the evaluation runs them (a computation
+    delay must be a whole number of each plant's integration steps)."""
+    from .loop_delay import LoopDelay
+    from .plant import PlantConfig
+    try:
+        delay = LoopDelay(plant["delay_placement"], plant["delay_samples"], plant["computation_delay"])
+        for kind in ("simulation", "experiment"):
+            PlantConfig.for_evaluation(kind, delay)
+    except ConfigurationError as exc:
+        raise ConfigurationError(f"{where}: [plant] delay_placement = {plant['delay_placement']!r}, "
+                                 f"delay_samples = {plant['delay_samples']!r}, computation_delay = "
+                                 f"{plant['computation_delay']!r}: {exc}") from None
 
 
 __all__ = ["FIELDS", "ORDERED", "Range", "validate_scenario"]

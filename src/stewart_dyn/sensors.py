@@ -1,5 +1,6 @@
 """Leg-length sensors of the plants: position only (the paper's partial state feedback),
-with white noise, quantization and a sample delay (SI units: m)."""
+with white noise and quantization (SI units: m). A stale sensor is a placement of the loop
+delay (:class:`~stewart_dyn.loop_delay.LoopDelay`, ``placement="reading"``)."""
 
 from __future__ import annotations
 
@@ -20,20 +21,15 @@ class SensorModel:
         Quantization step (m); 0 for none.
     noise_std : float
         White measurement noise, standard deviation (m).
-    delay_samples : int
-        0: the controller sees the sample taken at its own instant; 1: the previous one.
     """
 
     resolution: float = 0.0
     noise_std: float = 0.0
-    delay_samples: int = 0
 
     def __post_init__(self) -> None:
         if not (self.resolution >= 0 and self.noise_std >= 0):
             raise ConfigurationError(f"sensor resolution and noise_std must be >= 0 m, got "
                                      f"{self.resolution}, {self.noise_std}")
-        if self.delay_samples not in (0, 1):
-            raise ConfigurationError(f"sensor delay_samples must be 0 or 1, got {self.delay_samples}")
 
 
 def measurement(lengths, noise, sensor: SensorModel):

@@ -30,7 +30,7 @@ from .compiled import NativeFunction, compile_native
 from .defaults import defaults
 from .exceptions import InputError, SimulationError, StewartDynWarning
 from .plant import (INPUT_WIDTH, NOISE_WIDTH, PlantConfig, StateLayout, continuous_dynamics, control_period,
-                    measurement, plant_state_labels)
+                    initial_queues, measurement, plant_state_labels)
 from .simd import LANES, native_lanes
 from .status import Status
 from .symbolic import build_symbolic_model
@@ -187,15 +187,25 @@ class ClosedLoop:
         Trajectories per SIMD call (:mod:`stewart_dyn.simd`; default :func:`default_lanes`,
         4 on a CPU with AVX2); 1: scalar code only. A batch runs in groups of ``lanes``,
         the remainder scalar (:func:`stewart_dyn.batch.lane_groups`).
+    pair_reference : bool, optional (keyword-only)
+        With a stale reading (``config.delay``, placement ``"reading"``) the controller gets
+        the reference of its reading's instant, :math:`r_{k-d}` with :math:`d` the reading's
+        age less what the controller predicts itself
+        (:attr:`~stewart_dyn.control.base.DiscreteController.predicts`,
+        :meth:`~stewart_dyn.trajectory.LegReference.delayed`); results keep the true
+        reference. Default ``False``: the current reference, as a loop that does not know
+        its sensor is late (and the identification's P loops, whose fitted model has the
+        delay in the loop only).
     """
 
     def __init__(self, platform, config: PlantConfig, controller, *, chunk: int = 100,
                  block: int | None = None, verbose: bool = False, threads: int | None = None,
-                 lanes: int | None = None) -> None:
+                 lanes: int | None = None, pair_reference: bool = False) -> None:
         if abs(controller.dt - config.control_dt) > 1e-12:
             raise InputError(f"controller '{controller.name}' samples at {controller.dt} s, the "
                              f"plant's control_dt is {config.control_dt} s")
         self.platform, self.config, self.controller = platform, config, controller
+        self.pair_reference = bool(pair_reference)
         self.chunk = _positive_int("chunk", chunk, "controller samples per compiled call")
         self.block = _positive_int("block", defaults["simulate.block"] if block is None else block,
                                    "trajectories per compiled call")
@@ -207,7 +217,7 @@ class ClosedLoop:
                              f"got {self.lanes}")
         self.sym = build_symbolic_model(platform)
         self.dynamics = continuous_dynamics(self.sym, platform, config)
-        self.layout = StateLayout(self.dynamics.size1_in(0), controller.nx, controller.params.size)
+        self.layout = StateLayout.of(self.dynamics.size1_in(0), controller, config)
         period = control_period(self.sym, platform, config, controller, self.dynamics)
         self.n_record = period.size1_out(1)
         self._fn = self._chunk_function(period)
@@ -327,10 +337,11 @@ class ClosedLoop:
             raise InputError(f"streams has {len(stream_ids)} entries for {n} trajectories")
         noise = np.stack([np.random.default_rng([seed, k]).normal(0.0, sensor.noise_std, (T, 6))
                           for k in stream_ids])
-        r = reference.stacked()
+        r = reference.delayed(self.reference_delay).stacked()
         y0 = np.asarray(measurement(self.platform.inverse_kinematics(x0[:, :6]), 0.0, sensor))
         xc0 = np.stack([ctrl.initial_state(y0[k], r[k, 0], p[k]) for k in range(n)])
-        s = np.concatenate([x0, xc0, y0, np.zeros((n, 2)), np.full((n, 1), reference.t[0]), p], axis=1)
+        s = np.concatenate([x0, xc0, initial_queues(self.config, y0), np.zeros((n, 2)),
+                            np.full((n, 1), reference.t[0]), p], axis=1)
         t_pad = -T % self.chunk
         rw = np.concatenate([r, noise], axis=2)
         rw = np.ascontiguousarray(np.concatenate([rw, np.repeat(rw[:, -1:], t_pad, 1)], axis=1))
@@ -339,6 +350,13 @@ class ClosedLoop:
         run_batch(lambda: self.compiled, vector, self.lanes, self.threads, s, rw, records,
                   self.chunk, progress)
         return self._result(reference, records[:, :T])
+
+    @property
+    def reference_delay(self) -> int:
+        """Periods by which the controller's reference lags the true one (``pair_reference``)."""
+        if not self.pair_reference:
+            return 0
+        return max(0, self.config.delay.reading_samples - int(getattr(self.controller, "predicts", 0)))
 
     def rollout_bytes(self, n: int, T: int) -> int:
         """Bytes :meth:`run` allocates for ``n`` trajectories of ``T`` samples (records,

@@ -152,6 +152,12 @@ class DiscreteController:
         Default parameter vector ``p``.
     diag_names : tuple of str
         Names of the 6-row groups of ``diag``, in order.
+    predicts : int
+        Periods by which the controller predicts a stale reading forward itself (the SPO's
+        one-step predictor, :func:`~stewart_dyn.control.observers.observer_controller`);
+        0: it takes its reading as the present. A loop that pairs the reference with the
+        reading (:class:`~stewart_dyn.simulate.ClosedLoop` ``pair_reference``) delays the
+        reference by the reading's age less this.
     """
 
     name: str
@@ -160,6 +166,7 @@ class DiscreteController:
     dt: float = 0.01
     params: np.ndarray = field(default_factory=lambda: np.zeros(N_PARAMS))
     diag_names: tuple[str, ...] = ()
+    predicts: int = 0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "params", np.asarray(self.params, dtype=float).reshape(-1))
@@ -210,7 +217,7 @@ class DiscreteController:
 
 
 def make_controller(name: str, nx: int, body, init_body, params: np.ndarray, dt: float,
-                    diag_names: tuple[str, ...]) -> DiscreteController:
+                    diag_names: tuple[str, ...], predicts: int = 0) -> DiscreteController:
     """Build a :class:`DiscreteController` from symbolic bodies.
 
     Parameters
@@ -220,6 +227,8 @@ def make_controller(name: str, nx: int, body, init_body, params: np.ndarray, dt:
         :class:`ParamView`).
     init_body : callable
         ``init_body(y0, r0, pv) -> x0``.
+    predicts : int
+        :attr:`DiscreteController.predicts`.
     """
     x, y, r, p, pv = symbols(nx)
     x_next, u, diag = body(x, y, r, pv)
@@ -229,4 +238,4 @@ def make_controller(name: str, nx: int, body, init_body, params: np.ndarray, dt:
     init = ca.Function(f"{name}_init", [y0, r0, p0], [init_body(y0, r0, pv0)],
                        ["y0", "r0", "p"], ["x0"])
     return DiscreteController(name=name, step=step, init=init, dt=float(dt),
-                              params=params, diag_names=diag_names)
+                              params=params, diag_names=diag_names, predicts=predicts)

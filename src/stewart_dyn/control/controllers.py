@@ -61,14 +61,17 @@ def _smcspo_law(xh, inn, psi, r, pv):
     return accel / pv.alpha3, {"s_hat": s_hat}
 
 
-def smcspo(gains: Gains) -> DiscreteController:
+def smcspo(gains: Gains, predict: bool = False) -> DiscreteController:
     """SMC with sliding perturbation observer (Eqs. 8-15), compensation gain ``gains.beta``.
 
     State ``[x1_hat, x2_hat, x3_hat, sigma_hat]`` (24); diag
-    ``("s_hat", "psi_hat", "x2_hat", "ubar", "x1_tilde", "sigma_hat")``.
+    ``("s_hat", "psi_hat", "x2_hat", "ubar", "x1_tilde", "sigma_hat")``. ``predict``: for a
+    reading one period old, the SPO's one-step predictor with the held input
+    (:func:`~stewart_dyn.control.observers.observer_controller`; state
+    ``[x1_hat, x2_hat, x3_hat, ubar_held, sigma_hat]``, 30).
     """
     return observer_controller("smcspo", gains, True, _smcspo_law,
-                               ("s_hat", "psi_hat", "x2_hat", "ubar", "x1_tilde", "sigma_hat"))
+                               ("s_hat", "psi_hat", "x2_hat", "ubar", "x1_tilde", "sigma_hat"), predict)
 
 
 #: Phase lag (rad) the SMC's velocity filter may add at the loop bandwidth :math:`\lambda_d`.
@@ -121,7 +124,7 @@ def sliding_mode_controller(gains: Gains) -> DiscreteController:
 
 
 #: Builders by name.
-CONTROLLERS: dict[str, Callable[[Gains], DiscreteController]] = {
+CONTROLLERS: dict[str, Callable[..., DiscreteController]] = {
     "so": sliding_observer,
     "spo": sliding_perturbation_observer,
     "smc": sliding_mode_controller,
@@ -129,8 +132,16 @@ CONTROLLERS: dict[str, Callable[[Gains], DiscreteController]] = {
 }
 
 
-def build_controller(name: LoopName, gains: Gains) -> DiscreteController:
-    """The controller ``name`` (one of :data:`CONTROLLERS`) for ``gains``."""
+#: Controllers built on an observer, which can predict a stale reading (``predict``).
+PREDICTORS = ("so", "spo", "smcspo")
+
+
+def build_controller(name: LoopName, gains: Gains, *, predict: bool = False) -> DiscreteController:
+    """The controller ``name`` (one of :data:`CONTROLLERS`) for ``gains``; ``predict``: the
+    observer's one-step predictor for a reading one period old (:data:`PREDICTORS` only)."""
     if name not in CONTROLLERS:
         raise ConfigurationError(f"unknown controller '{name}', choose one of {sorted(CONTROLLERS)}")
-    return CONTROLLERS[name](gains)
+    if predict and name not in PREDICTORS:
+        raise ConfigurationError(f"predict=True needs an observer-based controller {list(PREDICTORS)}, "
+                                 f"got '{name}'")
+    return CONTROLLERS[name](gains, predict=True) if predict else CONTROLLERS[name](gains)

@@ -112,7 +112,7 @@ ObserverLaw = Callable[[list, Innovation, ca.SX, list, ParamView], tuple[ca.SX, 
 
 
 def observer_controller(name: str, gains: Gains, with_perturbation: bool, law: ObserverLaw,
-                        diag_names: tuple[str, ...]) -> DiscreteController:
+                        diag_names: tuple[str, ...], predict: bool = False) -> DiscreteController:
     r"""Assemble an observer (SO or SPO) with a control law into a DiscreteController.
 
     State layout: ``[x1_hat(6), x2_hat(6), sigma_hat(6)]`` (SO) or ``[x1_hat(6), x2_hat(6),
@@ -123,30 +123,54 @@ def observer_controller(name: str, gains: Gains, with_perturbation: bool, law: O
     :math:`\hat x_2 = \hat x_3 = 0` (:math:`\hat\Psi = 0`), :math:`\hat\sigma` from the
     reference's first rate.
 
+    ``predict``: the one-step predictor for a stale sensor (the loop delay's ``"reading"``
+    placement, :mod:`stewart_dyn.loop_delay`): the reading :math:`y_{k-1}` arriving at
+    instant :math:`k` belongs to :math:`k-1`; the state holds the estimate of instant
+    :math:`k-1` and the decoupled input :math:`\bar u_{k-1}` applied over :math:`[k-1, k)`
+    (``[..., ubar_held(6), sigma_hat(6)]``, :math:`\bar u` initially 0), and at :math:`k`
+
+    .. math::
+
+        \nu_{k-1} &= (\eta, \zeta)(\hat x_{1,k-1} - y_{k-1})
+            \quad\text{(Eqs. 8, 16: the innovation of the reading at its own instant)}\\
+        \hat x_k &= \Phi\,\hat x_{k-1} + \Gamma\,w(\bar u_{k-1}, \nu_{k-1})
+            \quad\text{(the exact ZOH map above, the held input)}\\
+        \bar u_k &= \mathrm{law}(\hat x_k, \nu_{k-1}, \hat\Psi(\hat x_k), r_k)
+
+    i.e. the observer runs one sample behind the loop with the input the plant really had,
+    and the law acts on its prediction of the present against the current reference
+    :math:`r_k`, its innovation terms those of the latest reading. Since :math:`\hat x_k` is
+    the no-delay observer's own update from :math:`k-1`, a run on the same plant trajectory
+    gives the no-delay estimate at every instant (tests/test_loop_delay.py); the law
+    differs from the no-delay one only in its innovation terms, one sample old.
+
     Available diagnostics: ``x1_tilde``, ``x2_hat``, ``psi_hat`` (SPO), ``ubar`` (the applied
     decoupled input), ``sigma_hat``, plus the law's extras.
     """
     n_states = 3 if with_perturbation else 2
     dt = gains.dt
+    update = spo_update if with_perturbation else so_update
 
     def body(x, y, r, pv):
-        *xh, sigma_prev = split(x, n_states + 1)
+        parts = split(x, n_states + 1 + int(predict))
+        xh, sigma_prev = parts[:n_states], parts[-1]
         inn = innovation(xh[0], y, pv)
+        if predict:
+            xh = update(xh, parts[n_states], inn, pv, dt)
         psi = psi_hat(xh[1], xh[2], pv.alpha3) if with_perturbation else ca.SX.zeros(N_LEGS)
         ubar, extra = law(xh, inn, psi, split(r, 3), pv)
         sigma = estimated_direction(sigma_prev, xh[1], pv)
         u, ubar_app = valve_command(ubar, xh[1], sigma, pv)
-        update = spo_update if with_perturbation else so_update
-        x_next = update(xh, ubar_app, inn, pv, dt)
+        x_next = [*xh, ubar_app] if predict else update(xh, ubar_app, inn, pv, dt)
         diag = {"x1_tilde": inn.x1_tilde, "x2_hat": xh[1], "psi_hat": psi, "ubar": ubar_app,
                 "sigma_hat": sigma, **extra}
         return ca.vertcat(*x_next, sigma), u, ca.vertcat(*[diag[n] for n in diag_names])
 
     def init_body(y0, r0, pv):
-        return ca.vertcat(y0, ca.SX.zeros(N_LEGS * (n_states - 1)), reference_direction(r0))
+        return ca.vertcat(y0, ca.SX.zeros(N_LEGS * (n_states - 1 + int(predict))), reference_direction(r0))
 
-    return make_controller(name, N_LEGS * (n_states + 1), body, init_body, gains.param_vector(),
-                           dt, diag_names)
+    return make_controller(name, N_LEGS * (n_states + 1 + int(predict)), body, init_body,
+                           gains.param_vector(), dt, diag_names, predicts=int(predict))
 
 
 def _feedforward(xh, inn, psi, r, pv):
@@ -154,14 +178,16 @@ def _feedforward(xh, inn, psi, r, pv):
     return r[2] / pv.alpha3, {}
 
 
-def sliding_observer(gains: Gains) -> DiscreteController:
+def sliding_observer(gains: Gains, predict: bool = False) -> DiscreteController:
     """The SO (no perturbation state) with feed-forward command; diag
-    ``("x1_tilde", "x2_hat", "ubar")``."""
-    return observer_controller("so", gains, False, _feedforward, ("x1_tilde", "x2_hat", "ubar"))
+    ``("x1_tilde", "x2_hat", "ubar")``; ``predict``: for a stale reading
+    (:func:`observer_controller`)."""
+    return observer_controller("so", gains, False, _feedforward, ("x1_tilde", "x2_hat", "ubar"), predict)
 
 
-def sliding_perturbation_observer(gains: Gains) -> DiscreteController:
+def sliding_perturbation_observer(gains: Gains, predict: bool = False) -> DiscreteController:
     """The SPO of Eqs. 8-9 with feed-forward command; diag
-    ``("x1_tilde", "x2_hat", "psi_hat", "ubar")``."""
+    ``("x1_tilde", "x2_hat", "psi_hat", "ubar")``; ``predict``: for a stale reading
+    (:func:`observer_controller`)."""
     return observer_controller("spo", gains, True, _feedforward,
-                               ("x1_tilde", "x2_hat", "psi_hat", "ubar"))
+                               ("x1_tilde", "x2_hat", "psi_hat", "ubar"), predict)

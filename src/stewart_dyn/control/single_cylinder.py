@@ -28,8 +28,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..exceptions import SimulationError
+from ..exceptions import ConfigurationError, SimulationError
 from ..hydraulics.direction import DEFAULT_HYSTERESIS, initial_direction, motion_direction
+from ..loop_delay import NO_DELAY, LoopDelay
 from ..nominal import NominalModel
 from .base import N_LEGS, PARAM_SCALARS, DiscreteController
 from .controllers import sliding_mode_controller, smcspo
@@ -152,7 +153,8 @@ class SimulationResult:
 
 def simulate(controller: DiscreteController, plant: CylinderPlant, reference,
              t_end: float, substeps: int = 10, x0: np.ndarray | None = None,
-             p: np.ndarray | None = None, xc0: np.ndarray | None = None) -> SimulationResult:
+             p: np.ndarray | None = None, xc0: np.ndarray | None = None,
+             delay: LoopDelay = NO_DELAY, pair_reference: bool = False) -> SimulationResult:
     """Run ``controller`` on ``plant`` for ``t_end`` s.
 
     Parameters
@@ -167,7 +169,18 @@ def simulate(controller: DiscreteController, plant: CylinderPlant, reference,
         Controller parameter vector (default ``controller.params``).
     xc0 : ndarray, optional
         Initial controller state (default: ``controller.init`` at the first sample).
+    delay : LoopDelay
+        The loop delay in whole samples (:mod:`stewart_dyn.loop_delay`; as the platform's
+        rollout: a stale reading queue, commands in flight 0 V at the start; no computation
+        delay). ``u`` records the command computed at each sample.
+    pair_reference : bool
+        With a stale reading, the controller gets the reference of its reading's instant
+        less what it predicts itself (:class:`~stewart_dyn.simulate.ClosedLoop`).
     """
+    if delay.computation:
+        raise ConfigurationError(f"single-cylinder simulate: LoopDelay.computation must be 0 (whole "
+                                 f"samples only), got {delay.computation!r}")
+    lag = max(0, delay.reading_samples - controller.predicts) if pair_reference else 0
     p = controller.params if p is None else np.asarray(p, dtype=float)
     dt, n = controller.dt, int(round(t_end / controller.dt))
     if n < 1 or substeps < 1:
@@ -182,16 +195,21 @@ def simulate(controller: DiscreteController, plant: CylinderPlant, reference,
            (("l", N_LEGS), ("ld", N_LEGS), ("r", 3 * N_LEGS), ("u", N_LEGS),
             ("diag", controller.nd), ("psi", N_LEGS))}
     direction = initial_direction(x2)
+    readings = [plant.measure(x1, rng)] * delay.reading_samples
+    commands = [np.zeros(N_LEGS)] * delay.command_samples
     for k in range(n):
         t = k * dt
         r = reference(t)
-        xc, u, diag = controller.simulate_step(xc, plant.measure(x1, rng), r, p)
+        readings.append(plant.measure(x1, rng))
+        xc, u, diag = controller.simulate_step(xc, readings.pop(0), reference(max(0.0, t - lag * dt)), p)
+        commands.append(u)
+        applied = commands.pop(0)
         ubar = controller.diag_dict(diag)["ubar"]
         for name, val in (("l", x1), ("ld", x2), ("r", r), ("u", u), ("diag", diag)):
             rec[name][k] = val
         direction = plant.direction(direction, x2)
-        rec["psi"][k] = plant.acceleration(t, x2, plant.valve_force(u, direction)) - a3 * ubar
-        x1, x2 = plant.advance(t, x1, x2, u, dt, substeps, direction)
+        rec["psi"][k] = plant.acceleration(t, x2, plant.valve_force(applied, direction)) - a3 * ubar
+        x1, x2 = plant.advance(t, x1, x2, applied, dt, substeps, direction)
         if not (np.all(np.isfinite(x1)) and np.all(np.isfinite(x2))):
             raise SimulationError(f"controller '{controller.name}': plant state diverged at t = {t:.3f} s")
     return SimulationResult(t=np.arange(n) * dt, l=rec["l"], ld=rec["ld"], r=rec["r"], u=rec["u"],

@@ -12,7 +12,8 @@ discretized with a zero-order hold over the controller period :math:`T`,
 
 and closed by the identification's digital P(-D) loops on every leg
 (:func:`~stewart_dyn.identification.on_plant.plant_respond_factory`): the controller reads
-:math:`z^{-d} l` (sensor delay :math:`d`) and commands
+:math:`z^{-d} l` (a stale sensor, :math:`d` the loop delay's samples,
+:attr:`~stewart_dyn.loop_delay.LoopDelay.loop_samples`) and commands
 :math:`u = K_p (r - z^{-d} l) - K_d \frac{1 - z^{-1}}{T} z^{-d} l`, so that
 
 .. math::
@@ -20,9 +21,13 @@ and closed by the identification's digital P(-D) loops on every leg
     H_j(z) = z^{-d}\,\big[G (I + D G)^{-1}\big]_{jj} K_{p,j}, \qquad
     D(z) = \mathrm{diag}\big(K_p + K_d (1 - z^{-1})/T\big)\, z^{-d}.
 
-The 2nd-order sampled-loop model of :mod:`.model` fitted to :math:`H_j` by least squares
-over the identification band is the prediction (:func:`linearized_loop_prediction`). It
-needs no knowledge of the cylinder model: on the simulation plant it reproduces
+With the delay on the command side (:math:`u` computed from :math:`l`, acting :math:`d`
+periods later) the response of the reading :math:`l` itself is the same :math:`H_j`:
+:math:`(I + G z^{-d} D')^{-1} G z^{-d} K_p` with :math:`D' = z^{d} D` equals
+:math:`z^{-d} G (I + D G)^{-1} K_p` (push-through; the delay is a scalar), so one model
+identifies both placements. The 2nd-order sampled-loop model of :mod:`.model` fitted to
+:math:`H_j` by least squares over the identification band is the prediction
+(:func:`linearized_loop_prediction`). It needs no knowledge of the cylinder model: on the simulation plant it reproduces
 :func:`~.on_plant.coupled_loop_prediction` (built by hand from Eq. 24), on the
 experiment plant it includes the valve's spool, the orifices' flow-pressure
 characteristic, the chamber compressibility and the friction.
@@ -117,7 +122,7 @@ def sampled_loop_response(platform, config: PlantConfig, kp: float, leg: int, di
     A, B, C = _linear_model(platform, config, x0, u0)
     dt = config.control_dt
     Ad, Bd = _zoh(A, B, dt)
-    d = config.sensor.delay_samples if delay is None else delay
+    d = config.delay.loop_samples if delay is None else delay
     kps, kds = np.full(6, float(hold_gain)), np.full(6, float(hold_damping))
     kps[leg], kds[leg] = kp, 0.0
     eye_n, out = np.eye(len(Ad)), []
@@ -139,7 +144,7 @@ def linearized_loop_prediction(platform, config: PlantConfig, kp: float, leg: in
     :func:`sampled_loop_response` over ``band_hz`` (200 points), i.e. what signal
     compression on the same loop should identify."""
     freqs = np.linspace(band_hz[0], band_hz[1], 200)
-    d = config.sensor.delay_samples if delay is None else delay
+    d = config.delay.loop_samples if delay is None else delay
     H = sampled_loop_response(platform, config, kp, leg, direction, hold_gain=hold_gain,
                               hold_damping=hold_damping, ramp_speed=ramp_speed,
                               frequencies_hz=freqs, delay=d)

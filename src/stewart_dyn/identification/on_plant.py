@@ -52,7 +52,8 @@ def plant_respond_factory(platform, config: PlantConfig, kp: float, *, ramp_spee
 
     ``u`` is the reference of leg ``j`` relative to its start (m) at the controller's rate;
     ``y`` the sensor reading of leg ``j`` (m) the controller acted on at the same instants
-    (:func:`controller_reading`: delayed by the sensor's ``delay_samples``). ``ramp_speed`` (m/s)
+    (:func:`controller_reading`: delayed by the loop delay's stale-reading samples; with the
+    delay on the command side the controller acts on the current reading). ``ramp_speed`` (m/s)
     must be the one the experiment design uses (the other legs follow that ramp).
     ``hold_gain`` (V/m, default ``kp``) and ``hold_damping`` (V s/m) close the loops of
     the other legs: stiffer holding legs make the leg under test see the decoupled
@@ -82,7 +83,7 @@ def plant_respond_factory(platform, config: PlantConfig, kp: float, *, ramp_spee
             if res.status[0] != 0:
                 raise SimulationError(f"identification of leg{j + 1} ({direction}) stopped at "
                                       f"t = {res.t_stop[0]:.2f} s: {res.status_text()[0]}")
-            return controller_reading(res.y[0, :, j], config.sensor.delay_samples) - start[j] + u[0]
+            return controller_reading(res.y[0, :, j], config.delay.reading_samples) - start[j] + u[0]
 
         return respond
 

@@ -69,7 +69,7 @@ def _ga_pair(plat: Any, nominal: NominalModel, scenario: Scenario, spread: Plant
     tuning = settings_from_scenario(scenario, population=settings.tuning_population,
                                     generations=settings.tuning_generations, plant="experiment",
                                     duration=float(reference.t[-1]), hold=reference.hold_duration)
-    config = PlantConfig.for_evaluation("experiment", scenario.plant.delay_samples, valve=scenario.plant.valve)
+    config = PlantConfig.for_evaluation("experiment", scenario.plant.delay, valve=scenario.plant.valve)
     plants = spread.draw(settings.tuning_plants, settings.tuning_seed, hydraulics=config.hydraulics, platform=plat)
     robust = robust_tuning(tuning, plants, spread, quantile=settings.quantile, platform=plat, nominal=nominal,
                            reference=reference, out_dir=out / "robust_tuning", resume=resume, progress=log)
@@ -92,7 +92,7 @@ def robustness_stage(plat: Any, nominal: NominalModel, scenario: Scenario, out: 
     settings = settings or scenario.robustness
     say = messages(log, logger)
     spread = PlantSpread.from_toml(settings.spread or None)
-    config = replace(PlantConfig.for_evaluation("experiment", scenario.plant.delay_samples,
+    config = replace(PlantConfig.for_evaluation("experiment", scenario.plant.delay,
                                                 valve=scenario.plant.valve), spread=spread)
     reference = paper_roll_translation(plat, **scenario.reference.as_kwargs())
     lam, mode, where = default_ga(scenario)

@@ -54,7 +54,7 @@ def _defaults_epilog(d: TuningSettings) -> str:
             f"beta = {d.beta:g}, eps_o = {d.eps_o:g} m, eps_s = {d.eps_s:g} m/s, "
             f"population = {d.population}, generations = {d.generations}, seed = {d.seed}, "
             f"design_mode = {d.design_mode}, objective = {d.objective}, reference = "
-            f"{d.hold:g} s hold + {d.duration:g} s motion, delay_samples = {d.delay_samples}, "
+            f"{d.hold:g} s hold + {d.duration:g} s motion, loop delay = {d.delay.describe()}, "
             f"weight W = {d.weight:g}, nominal model = the Eq. 25 split of the {d.plant} plant. "
             "A --config file with a [tuning] table (fields: see stewart_dyn.tuning.settings) "
             "replaces them; its missing fields take TuningSettings' built-in values. A scenario "

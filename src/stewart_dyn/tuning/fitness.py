@@ -157,7 +157,7 @@ class RolloutFitness:
                  nominal: NominalModel | None = None, reference: LegReference | None = None,
                  loop: ClosedLoop | None = None) -> None:
         self.settings = settings
-        self.config = plant_config(settings.plant, settings.delay_samples)
+        self.config = plant_config(settings.plant, settings.delay)
         self.platform = platform or (loop.platform if loop is not None else Platform.from_urdf())
         self.nominal, self.reference = problem_inputs(settings, self.platform, nominal, reference,
                                                       sym=loop.sym if loop is not None else None)

@@ -81,7 +81,7 @@ class RobustFitness(RolloutFitness):
                                    loop=cast(ClosedLoop, _Stub(platform)))    # duck-typed stand-in
             lo, hi = settings.bounds
             gains = probe.gains(settings.decode([0.5 * (a + b) for a, b in zip(lo, hi)]))
-            config = replace(plant_config(settings.plant, settings.delay_samples), spread=spread)
+            config = replace(plant_config(settings.plant, settings.delay), spread=spread)
             loop = ClosedLoop(platform, config, build_controller("smcspo", gains), block=BLOCK)
             nominal, reference = probe.nominal, probe.reference
         super().__init__(settings, platform=platform, nominal=nominal, reference=reference, loop=loop)

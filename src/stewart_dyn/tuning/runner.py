@@ -316,7 +316,7 @@ def settings_from_scenario(scenario: Scenario, **changes: Any) -> TuningSettings
     """The GA settings of a scenario (:func:`stewart_dyn.config.load_scenario`): ``[tuning]``
     (plant, ``lambda_min``/``lambda_max`` bounds, population, generations, seed,
     design_mode, objective), ``[design]`` (fixed beta, eps_o, eps_s), ``[reference]``
-    (duration, hold) and ``[plant]`` (delay_samples); ``changes`` replace fields (validated).
+    (duration, hold) and ``[plant]`` (the loop delay); ``changes`` replace fields (validated).
 
     The GA of ``stewart-dyn reproduce`` and the defaults of ``stewart-dyn tune`` both come
     from here, so the two agree.
@@ -326,6 +326,8 @@ def settings_from_scenario(scenario: Scenario, **changes: Any) -> TuningSettings
                   eps_o=d.eps_o, eps_s=d.eps_s, population=t.population,
                   generations=t.generations, seed=t.seed, duration=float(ref.duration),
                   hold=float(ref.hold), delay_samples=scenario.plant.delay_samples,
+                  delay_placement=scenario.plant.delay_placement,
+                  computation_delay=scenario.plant.computation_delay,
                   design_mode=t.design_mode, objective=t.objective, plant=t.plant)
     return TuningSettings(**(values | changes))
 

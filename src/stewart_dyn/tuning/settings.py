@@ -14,7 +14,9 @@ A settings file has one table ``[tuning]``; every field is optional::
     plant = "simulation"       # or "experiment"
     duration = 10.0            # s of the Fig. 6 reference per evaluation
     hold = 3.0                 # s at home before the motion (not in S_e)
-    delay_samples = 1          # controller sample delay of the plant; default: the plant's
+    delay_samples = 1          # loop delay of the plant in periods (0-4); default 1
+    delay_placement = "command"   # or "reading" (a stale sensor) or "none" (stewart_dyn.loop_delay)
+    computation_delay = 0.0    # fraction of the period before the command acts
     identification = "identification.toml"   # nominal model; default: the Eq. 25 split
     design_mode = "compensated"   # or "paper" (Table 2): gains_from_lambda's mode
     objective = "sliding"      # Eq. 19 on the estimated s_hat; "tracking": on the true state
@@ -40,6 +42,7 @@ from .. import options
 from ..options import PLANT_KINDS, DesignMode, Objective, PlantKind
 from ..control.design import DESIGN_MODES, MAX_LAMBDA_DT
 from ..exceptions import ConfigurationError
+from ..loop_delay import MAX_DELAY_SAMPLES, DelayPlacement, LoopDelay
 from ..plant import PlantConfig
 
 #: Searchable design variables: (unit, smallest allowed value, whether it may equal it).
@@ -59,10 +62,10 @@ RUN_ONLY_FIELDS = ("generations", "checkpoint", "scheduler")
 Spec = float | tuple[float, float]
 
 
-def plant_config(kind: PlantKind, delay_samples: int | None = None) -> PlantConfig:
+def plant_config(kind: PlantKind, delay: LoopDelay | None = None) -> PlantConfig:
     """The plant of ``kind`` ("simulation" or "experiment") as the evaluation protocol runs
-    it (:meth:`~stewart_dyn.plant.PlantConfig.for_evaluation`)."""
-    return PlantConfig.for_evaluation(kind, delay_samples)
+    it with the loop ``delay`` (:meth:`~stewart_dyn.plant.PlantConfig.for_evaluation`)."""
+    return PlantConfig.for_evaluation(kind, delay)
 
 
 def _number(name: str, value: Any) -> float:
@@ -118,7 +121,11 @@ class TuningSettings:
     hold : float
         Hold at home (s) before the motion, under control; excluded from :math:`S_e`.
     delay_samples : int or None
-        Sample delay of the plant's sensor (0 or 1); ``None``: the plant's default.
+        The plant's loop delay in periods (0 to 4); ``None``: 1, the evaluation's default.
+    delay_placement : str
+        Where it sits: ``"command"``, ``"reading"`` or ``"none"`` (:attr:`delay`).
+    computation_delay : float
+        Computation delay as a fraction of the control period, [0, 1).
     identification : str or None
         ``identification.toml`` with the nominal model; ``None``: the Eq. 25 split.
     design_mode : str
@@ -147,6 +154,8 @@ class TuningSettings:
     duration: float = 10.0
     hold: float = 3.0
     delay_samples: int | None = None
+    delay_placement: DelayPlacement = "command"
+    computation_delay: float = 0.0
     identification: str | None = None
     design_mode: DesignMode = "compensated"
     objective: Objective = "sliding"
@@ -177,9 +186,15 @@ class TuningSettings:
             raise ConfigurationError(f"field 'hold' = {hold!r} lies outside the allowed range "
                                      f"[0, {MAX_DURATION:g}] s")
         object.__setattr__(self, "hold", hold)
-        if self.delay_samples is not None and (isinstance(self.delay_samples, bool)
-                                               or self.delay_samples not in (0, 1)):
-            raise ConfigurationError(f"field 'delay_samples' = {self.delay_samples!r} must be 0 or 1")
+        if self.delay_samples is not None and (isinstance(self.delay_samples, bool) or self.delay_samples
+                                               not in range(MAX_DELAY_SAMPLES + 1)):
+            raise ConfigurationError(f"field 'delay_samples' = {self.delay_samples!r} must be an integer "
+                                     f"in [0, {MAX_DELAY_SAMPLES}]")
+        try:
+            plant_config(self.plant, self.delay)
+        except ConfigurationError as exc:
+            raise ConfigurationError(f"fields 'delay_placement' = {self.delay_placement!r}, "
+                                     f"'computation_delay' = {self.computation_delay!r}: {exc}") from None
         if self.objective not in OBJECTIVES:
             raise ConfigurationError(f"field 'objective' = {self.objective!r}; allowed: {list(OBJECTIVES)}")
         if self.design_mode not in DESIGN_MODES:
@@ -189,6 +204,12 @@ class TuningSettings:
             value = getattr(self, name)
             if value is not None and (not isinstance(value, str) or not value):
                 raise ConfigurationError(f"field '{name}' = {value!r} must be a non-empty string")
+
+    @property
+    def delay(self) -> LoopDelay:
+        """The plant's loop delay (:class:`~stewart_dyn.loop_delay.LoopDelay`)."""
+        samples = 1 if self.delay_samples is None else self.delay_samples
+        return LoopDelay(self.delay_placement, samples, self.computation_delay)
 
     # -- design variables ------------------------------------------------------------
     @property
