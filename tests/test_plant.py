@@ -160,8 +160,9 @@ def test_experiment_plant_holds_and_moves(platform):
     ref = sine_reference(platform, seconds=2.0)
     res = loop.run(ref)
     assert res.status[0] == 0
-    # a P loop on a flow-source valve lags by about v / (v_max kp / U_max) = 0.1 / 13.5 m
-    assert np.abs(res.error[0, 100:]).max() < 0.015
+    # a P loop on a flow-source valve lags by about v / (v_max kp / U_max) = 0.1 / 13.5 m, and
+    # by v T = 1 mm more with the command acting one period late (the plant's LoopDelay)
+    assert np.abs(res.error[0, 100:]).max() < 0.016
     p = res.x[0, :, 12:].reshape(-1, 6, 4)[..., 2:]
     assert p.min() >= hyd.tank_pressure - 1.0 and p.max() <= hyd.supply_pressure + 1.0
 
