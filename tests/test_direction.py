@@ -35,7 +35,7 @@ def test_motion_direction_hysteresis_numpy_and_casadi_agree():
 @pytest.fixture(scope="module")
 def fig6_run(platform):
     """SMCSPO on the simulation plant (one-sample delay), 1 s hold + 4 s of the Fig. 6 motion."""
-    config = PlantConfig.for_evaluation("simulation", 1)
+    config = PlantConfig.for_evaluation("simulation")
     nominal = linear_split(platform, build_symbolic_model(platform), config.cylinder).nominal
     design = DesignSection(lambda_d=20.0, eps_o=0.0135, eps_s=0.5, beta=1.0, mode="compensated")
     gains = run_gains(RUNS["SMCSPO"], design, nominal, config.control_dt)

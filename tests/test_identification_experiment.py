@@ -18,6 +18,7 @@ from stewart_dyn.identification.linearized import linearized_loop_prediction
 from stewart_dyn.identification.on_plant import (coupled_loop_prediction, plant_respond_factory,
                                                  spool_constants)
 from stewart_dyn.identification.testsystems import TABLE1
+from stewart_dyn.loop_delay import NO_DELAY
 from stewart_dyn.plant import PlantConfig
 from stewart_dyn.split import EXPERIMENT_GAIN, IDENTIFICATION_GAIN
 
@@ -25,7 +26,7 @@ RAMP, HOLD_DAMPING = 0.015, 0.6
 
 
 def identify_rig(platform, valve: str, legs=(0,), directions=("expansion", "retraction")):
-    config = PlantConfig.for_evaluation("experiment", 1, valve=valve)
+    config = PlantConfig.for_evaluation("experiment", valve=valve)
     design = ExperimentDesign()
     factory = plant_respond_factory(platform, config, EXPERIMENT_GAIN, ramp_speed=RAMP,
                                     hold_gain=EXPERIMENT_GAIN, hold_damping=HOLD_DAMPING,
@@ -48,7 +49,7 @@ def test_proportional_valve_is_two_lags():
 def test_linearized_prediction_reproduces_the_hand_built_coupled_loop(platform):
     """A second formulation: the compiled model linearized and closed by the sampled P-D
     loops (no delay) against the Eq. 24 model built by hand (continuous loops)."""
-    config = PlantConfig.for_evaluation("simulation", 0)
+    config = PlantConfig.for_evaluation("simulation", NO_DELAY)
     for direction in ("expansion", "retraction"):
         lin = linearized_loop_prediction(platform, config, IDENTIFICATION_GAIN, 0, direction,
                                          hold_gain=60.0, hold_damping=HOLD_DAMPING)

@@ -46,7 +46,7 @@ def evaluation(platform):
     nominal = linear_split(platform, sym, NominalCylinder()).nominal
     scenario = load_scenario()
     ref = paper_roll_translation(platform, duration=3.0, hold=1.5)
-    return evaluate_plant(platform, PlantConfig.for_evaluation("simulation", 1), nominal,
+    return evaluate_plant(platform, PlantConfig.for_evaluation("simulation"), nominal,
                           scenario.design, ref, progress=None)
 
 

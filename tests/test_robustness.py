@@ -36,7 +36,7 @@ from stewart_dyn.tuning.robust import RobustFitness, plant_quantile
 def setup():
     plat = Platform.from_urdf()
     sym = build_symbolic_model(plat)
-    config = PlantConfig.for_evaluation("experiment", 1)
+    config = PlantConfig.for_evaluation("experiment")
     spread = PlantSpread.from_toml()
     nominal = linear_split(plat, sym, NominalCylinder.from_servo(config.hydraulics, basis="velocity")).nominal
     ref = paper_roll_translation(plat, duration=0.6, hold=0.3)
