@@ -72,7 +72,10 @@ def test_simulation_plant_default_step_matches_a_fine_reference(platform):
 
 
 def test_simulation_plant_default_step_keeps_a_ga_populations_decisions(platform):
-    settings = TuningSettings(plant="simulation")
+    # the GA's plant with its one-period loop delay, below 35 rad/s: with the delay a design at
+    # 41.5 rad/s chatters (1632 direction switches in 13 s), and there one decision moved by the
+    # step's error moves the legs by 18 mm (the stable range with the delay: issue 20, item 2)
+    settings = TuningSettings(plant="simulation", lambda_d=(5.0, 35.0))
     lo, hi = settings.bounds
     X = np.random.default_rng(0).uniform(lo, hi, (8, len(lo)))
     runs = []

@@ -24,7 +24,11 @@ from stewart_dyn.tuning import (CHECKPOINT_NAME, STATUS, DaskFitness, Generation
 
 #: 2 s of the Fig. 6 reference, no hold, the paper's design (Table 2): on the simulation plant
 #: f rises with lambda_d up to ~45 rad/s (a landscape for testing the GA's mechanics).
-FAST = TuningSettings(duration=2.0, hold=0.0, population=8, generations=4, seed=3, design_mode="paper")
+#: The GA machinery's test problem: the simulation plant without loop delay (the plant these
+#: tests were written on; with the default one-period delay lambda_d = 45 rad/s lies beyond
+#: the sampled loop's stability limit, S_e 796 instead of 20).
+FAST = TuningSettings(duration=2.0, hold=0.0, population=8, generations=4, seed=3, design_mode="paper",
+                      delay_placement="none")
 
 
 def interior_optimum(X: np.ndarray) -> np.ndarray:
