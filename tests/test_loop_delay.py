@@ -180,3 +180,17 @@ def test_the_predicted_stale_loop_lies_between_no_delay_and_unpredicted():
     # one law, the same reading/reference pairs: only the first period differs (0 V in flight)
     gap = np.abs(runs["command"].l - runs["paired"].l).max(axis=1)
     assert gap[1] > 1e-5 and gap[300:].max() < 1e-12
+
+
+def test_evaluation_runs_pair_and_predict_under_a_stale_sensor(platform):
+    """evaluation.Run under a stale sensor: SMC gets the reference of its reading's instant,
+    SMCSPO predicts and keeps the current one; neither with the command placement."""
+    from stewart_dyn.evaluation import STALE_SENSOR, Run
+    gains = linear_gains()
+    for delay, run, predicts, lag in ((STALE_SENSOR, Run("smcspo"), 1, 0), (STALE_SENSOR, Run("smc"), 0, 1),
+                                      (STALE_SENSOR, Run("smcspo", predict=False), 0, 1),
+                                      (STALE_SENSOR, Run("smc", pair_reference=False), 0, 0),
+                                      (LoopDelay(), Run("smcspo"), 0, 0)):
+        loop = run.loop(platform, run.plant(PlantConfig.for_evaluation("simulation", delay)), gains)
+        assert (loop.controller.predicts, loop.reference_delay) == (predicts, lag), (delay, run)
+    assert Run("smcspo", delay=NO_DELAY).plant(PlantConfig.for_evaluation("simulation")).delay == NO_DELAY
