@@ -24,6 +24,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal, get_args
 
+import casadi as ca
+import numpy as np
+
 from .exceptions import ConfigurationError
 
 DelayPlacement = Literal["none", "command", "reading"]
@@ -119,4 +122,22 @@ class LoopDelay:
 #: No delay at all.
 NO_DELAY = LoopDelay("none", 0)
 
-__all__ = ["DELAY_PLACEMENTS", "DelayPlacement", "LoopDelay", "MAX_DELAY_SAMPLES", "NO_DELAY"]
+
+def advance_queue(entries: ca.MX, new: ca.MX) -> tuple[ca.MX, ca.MX]:
+    """``(oldest, shifted)``: the oldest 6-vector of a rollout queue of commands or readings
+    (``new`` if the queue is empty) and the queue with it dropped and ``new`` appended."""
+    if entries.numel() == 0:
+        return new, entries
+    return entries[:6], ca.vertcat(entries[6:], new)
+
+
+def initial_queues(delay: LoopDelay, y0: np.ndarray) -> np.ndarray:
+    """``(N, 6 (command_queue + reading_queue))``: the queues of ``delay`` at the first
+    instant for the first readings ``y0`` ``(N, 6)`` (m): no command in flight (0 V, the
+    valves closed before the controller starts) and the first reading as every past one."""
+    n = len(y0)
+    return np.concatenate([np.zeros((n, 6 * delay.command_queue)),
+                           np.tile(y0, (1, delay.reading_queue))], axis=1)
+
+__all__ = ["DELAY_PLACEMENTS", "DelayPlacement", "LoopDelay", "MAX_DELAY_SAMPLES", "NO_DELAY", "advance_queue",
+           "initial_queues"]

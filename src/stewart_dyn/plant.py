@@ -39,7 +39,7 @@ from .integrators import PLANT_METHOD, held_step, rk_step
 from .cylinders import CylinderModel, NominalCylinders, ValveCylinders
 from .hydraulics import NominalCylinder, ServoHydraulicCylinder
 from .hydraulics.valves import ValveName, valve_preset
-from .loop_delay import NO_DELAY, LoopDelay
+from .loop_delay import NO_DELAY, LoopDelay, advance_queue
 from .options import PLANT_KINDS, PlantKind
 from .sensors import SensorModel, measurement
 from .status import ROLLOUT_STATUSES, status_texts
@@ -404,14 +404,6 @@ class StateLayout:
                        (6, 6, 6, 6, n_diag, self.nx, 1, 1))
 
 
-def _queue(entries: ca.MX, new: ca.MX) -> tuple[ca.MX, ca.MX]:
-    """``(oldest, shifted)``: the oldest 6-vector of a queue (``new`` if empty) and the queue
-    with it dropped and ``new`` appended."""
-    if entries.numel() == 0:
-        return new, entries
-    return entries[:6], ca.vertcat(entries[6:], new)
-
-
 def control_period(sym, plat, config: PlantConfig, controller, f: ca.Function) -> ca.Function:
     r"""One controller sample: measure, control, hold the command over the plant steps.
 
@@ -436,10 +428,10 @@ def control_period(sym, plat, config: PlantConfig, controller, f: ca.Function) -
     x, xc, status, t = s[sl["x"]], s[sl["xc"]], s[sl["status"]], s[sl["t"]]
     l_now = sym["ik"](x[:6])
     y_now = measurement(l_now, rw[REFERENCE_WIDTH:], config.sensor)
-    y, readings = _queue(s[sl["readings"]], y_now)
+    y, readings = advance_queue(s[sl["readings"]], y_now)
     xc_next, u, diag = controller.step(xc, y, rw[:REFERENCE_WIDTH], s[sl["p"]])
     commands = s[sl["commands"]]
-    oldest, commands_next = _queue(commands, u)
+    oldest, commands_next = advance_queue(commands, u)
     # with a computation delay the queue holds one more command: its oldest acts over fT
     u_early, u_late = (oldest, commands_next[:6]) if config.delay.computation > 0 else (oldest, oldest)
     x = latch_directions(sym, config, x)
@@ -457,12 +449,3 @@ def control_period(sym, plat, config: PlantConfig, controller, f: ca.Function) -
                         new_status, t_event, t_next, s[sl["p"]])
     record = ca.vertcat(y_now, l_now, u, force, diag, x, status, s[sl["t_event"]])
     return ca.Function("control_period", [s, rw], [s_next, record])
-
-
-def initial_queues(config: PlantConfig, y0: np.ndarray) -> np.ndarray:
-    """``(N, 6 (n_commands + n_readings))``: the loop delay's queues at the first instant for
-    the first readings ``y0`` ``(N, 6)``: no command in flight (0 V, the valves closed before
-    the controller starts) and the first reading as every past one."""
-    n = len(y0)
-    return np.concatenate([np.zeros((n, 6 * config.delay.command_queue)),
-                           np.tile(y0, (1, config.delay.reading_queue))], axis=1)

@@ -29,8 +29,9 @@ from .batch import run_batch
 from .compiled import NativeFunction, compile_native
 from .defaults import defaults
 from .exceptions import InputError, SimulationError, StewartDynWarning
+from .loop_delay import initial_queues
 from .plant import (INPUT_WIDTH, NOISE_WIDTH, PlantConfig, StateLayout, continuous_dynamics, control_period,
-                    initial_queues, measurement, plant_state_labels)
+                    measurement, plant_state_labels)
 from .simd import LANES, native_lanes
 from .status import Status
 from .symbolic import build_symbolic_model
@@ -340,7 +341,7 @@ class ClosedLoop:
         r = reference.delayed(self.reference_delay).stacked()
         y0 = np.asarray(measurement(self.platform.inverse_kinematics(x0[:, :6]), 0.0, sensor))
         xc0 = np.stack([ctrl.initial_state(y0[k], r[k, 0], p[k]) for k in range(n)])
-        s = np.concatenate([x0, xc0, initial_queues(self.config, y0), np.zeros((n, 2)),
+        s = np.concatenate([x0, xc0, initial_queues(self.config.delay, y0), np.zeros((n, 2)),
                             np.full((n, 1), reference.t[0]), p], axis=1)
         t_pad = -T % self.chunk
         rw = np.concatenate([r, noise], axis=2)
