@@ -12,6 +12,30 @@ reference). The nominal model is the identified table ``--identification`` (defa
 packaged pipeline's output for the plant in ``identification/results/<plant>/``) or, if it
 is missing, the analytic Eq. 25 split. Prints RMS / peak error (mm), input total variation
 (V) and the lead coefficient of each run.
+
+Measured on this machine (identified nominal models, compensated design, eps_s = 0.27 m/s),
+RMS error in mm (input total variation in V):
+
+=====================================  ============  ============  ============
+run                                    exp. l_d 20   exp. l_d 28   sim. l_d 20
+=====================================  ============  ============  ============
+SMC, none                              0.120 (106)   0.065 (189)   9.47 (0.7)
+SMC, command                           0.136 (106)   0.065 (192)   9.44 (2.0)
+SMC, reading paired                    0.136 (106)   0.065 (192)   9.44 (2.0)
+SMC, reading unpaired                  0.510 (106)   0.572 (192)   9.47 (2.0)
+SMCSPO, none                           0.082 (31)    0.043 (34)    1.52 (1.2)
+SMCSPO, command                        0.118 (31)    0.063 (34)    2.00 (1.5)
+SMCSPO, reading paired + predictor     0.082 (36)    0.043 (63)    1.29 (1.2)
+SMCSPO, reading paired, no predictor   0.118 (31)    0.063 (34)    2.00 (1.5)
+SMCSPO, reading unpaired               0.662 (31)    0.649 (34)    2.15 (1.5)
+=====================================  ============  ============  ============
+
+The command placement and the paired stale reading give the same runs (the same
+reading/reference pairs, the same plant input but for the first period); the unpaired
+stale reading leads the motion by a period (lead coefficient 1.03-1.04 on SMCSPO, 0.81-0.91
+on SMC); the predictor recovers the no-delay error on the experiment plant at the price of
+input activity at higher lambda_d (63 V against 34 V at 28 rad/s), and on the simulation
+plant (Eq. 23's direction switches, the nominal model's error) it is below the no-delay run.
 """
 
 from __future__ import annotations
