@@ -162,12 +162,15 @@ def test_the_sample_delay_makes_the_loop_lead_by_one_sample(platform):
     """Experiment plant, a stale sensor one period late: SMCSPO that drives the 10 ms old
     reading to the current reference makes the true error the reference rate times one
     period (regression coefficient ~1); given the reference of the reading's instant the
-    error shrinks by > 3x."""
+    error shrinks by > 3x, and the loop is the one whose command acts a period late (the same
+    reading/reference pairs and plant input but for the first period)."""
     from stewart_dyn.evaluation import STALE_SENSOR, Run
+    from stewart_dyn.loop_delay import LoopDelay
     config = PlantConfig.for_evaluation("experiment", STALE_SENSOR)
     nominal = linear_split(platform, build_symbolic_model(platform), config.equivalent_cylinder).nominal
     ref = paper_roll_translation(platform, duration=4.0, hold=1.5)
-    runs = {"plain": Run("smcspo", pair_reference=False, predict=False), "aligned": Run("smcspo", predict=False)}
+    runs = {"plain": Run("smcspo", pair_reference=False, predict=False), "aligned": Run("smcspo", predict=False),
+            "command": Run("smcspo", delay=LoopDelay("command", 1))}
     ev = evaluate_plant(platform, config, nominal, load_scenario().design, ref, runs=runs, progress=None)
     m = ref.motion
     e = ev.results["plain"].error[0][m]
@@ -175,3 +178,6 @@ def test_the_sample_delay_makes_the_loop_lead_by_one_sample(platform):
     assert (e * lead).sum() / (lead * lead).sum() == pytest.approx(1.0, abs=0.15)
     assert ev.metrics["aligned"]["rms_error_mm"] < ev.metrics["plain"]["rms_error_mm"] / 3.0
     assert ev.results["aligned"].reference is ref
+    # what the first period's different command (0 V in flight) leaves: 0.64 um over the motion
+    late = ev.results["command"].l[0][m] - ev.results["aligned"].l[0][m]
+    assert np.abs(late).max() < 2e-6
