@@ -37,14 +37,14 @@ def probe(predicts: int = 0) -> DiscreteController:
 
 @pytest.fixture(scope="module")
 def commands(platform) -> LegReference:
-    """Two trajectories of N samples whose 'positions' are valve commands (V): the hold
-    command plus a 2 Hz sine, and the same one period late (0 V first, as the queue)."""
+    """Three trajectories of N samples whose 'positions' are valve commands (V): the hold
+    command plus a 2 Hz sine, and the same one and two periods late (0 V first, as the queue)."""
     hold_v = platform.leg_space_dynamics(platform.home_pose, np.zeros(6))[2] / PlantConfig().cylinder.k_sv_expansion
     t = np.arange(N) * DT
     u = hold_v + 0.01 * np.sin(2 * np.pi * 2.0 * t)[:, None] * np.linspace(1.0, -1.0, 6)
-    late = np.vstack([np.zeros((1, 6)), u[:-1]])
-    zero = np.zeros((2, N, 6))
-    return LegReference(t, np.stack([u, late]), zero, zero)
+    late = [np.vstack([np.zeros((d, 6)), u[:-d]]) for d in (1, 2)]
+    zero = np.zeros((3, N, 6))
+    return LegReference(t, np.stack([u, *late]), zero, zero)
 
 
 def rollout(platform, delay: LoopDelay, reference: LegReference, predicts: int = 0, pair: bool = False):
@@ -56,15 +56,16 @@ def rollout(platform, delay: LoopDelay, reference: LegReference, predicts: int =
     return res
 
 
-def test_the_command_acts_one_period_after_its_instant(platform, commands):
-    """Command placement, one sample: the plant run equals the no-delay run of the command
-    sequence shifted by one period (0 V first), while the record keeps the command computed
+@pytest.mark.parametrize("samples", [1, 2])
+def test_the_command_acts_its_delay_after_its_instant(platform, commands, samples):
+    """Command placement, d samples: the plant run equals the no-delay run of the command
+    sequence shifted by d periods (0 V first), while the record keeps the command computed
     at each instant."""
-    late = rollout(platform, LoopDelay("command", 1), commands)
+    late = rollout(platform, LoopDelay("command", samples), commands)
     now = rollout(platform, NO_DELAY, commands)
-    np.testing.assert_allclose(late.u[0], commands.position[0])              # computed at k
-    np.testing.assert_allclose(late.x[0], now.x[1], rtol=0, atol=1e-12)     # applied at k + 1
-    assert np.abs(late.x[0] - now.x[0]).max() > 1e-4                          # the shift matters
+    np.testing.assert_allclose(late.u[0], commands.position[0])                  # computed at k
+    np.testing.assert_allclose(late.x[0], now.x[samples], rtol=0, atol=1e-12)   # applied at k + d
+    assert np.abs(late.x[0] - now.x[0]).max() > 1e-4                              # the shift matters
 
 
 def test_the_computation_delay_splits_the_period(platform, commands):
