@@ -46,7 +46,7 @@ def evaluation(platform):
     nominal = linear_split(platform, sym, NominalCylinder()).nominal
     scenario = load_scenario()
     ref = paper_roll_translation(platform, duration=3.0, hold=1.5)
-    return evaluate_plant(platform, PlantConfig.for_evaluation("simulation", 1), nominal,
+    return evaluate_plant(platform, PlantConfig.for_evaluation("simulation"), nominal,
                           scenario.design, ref, progress=None)
 
 
@@ -136,13 +136,14 @@ def test_report_notes_state_differences_against_the_seed_spread(evaluation):
 
 def test_both_plants_start_alike(platform):
     """Protocol configs: unloaded start on both plants (the servo chambers balanced at zero
-    rod force), the scenario's sample delay on both."""
+    rod force), the command one period late on both (the scenario's loop delay)."""
     from stewart_dyn.control.leg_pd import leg_pd_controller
+    from stewart_dyn.loop_delay import NO_DELAY, LoopDelay
     from stewart_dyn.trajectory import hold
     for kind in ("simulation", "experiment"):
-        cfg = PlantConfig.for_evaluation(kind, 1)
-        assert cfg.sensor.delay_samples == 1 and not cfg.loaded_start
-    cfg = PlantConfig.for_evaluation("experiment", 0)
+        cfg = PlantConfig.for_evaluation(kind)
+        assert cfg.delay == LoopDelay("command", 1) == load_scenario().plant.delay and not cfg.loaded_start
+    cfg = PlantConfig.for_evaluation("experiment", NO_DELAY)
     hyd = cfg.hydraulics
     x0 = ClosedLoop(platform, cfg, leg_pd_controller(1.0, 0.0)).initial_states(
         hold(platform, np.arange(0, 0.1, 0.01)), None)[0]
@@ -167,7 +168,7 @@ def test_a_start_away_from_home_exercises_the_sliding_terms(platform):
     observer, which starts on the measurement, stays in its layer; every run settles."""
     from stewart_dyn.evaluation import evaluate_offset_start, settling_time
     sym = build_symbolic_model(platform)
-    config = PlantConfig.for_evaluation("simulation", 1)
+    config = PlantConfig.for_evaluation("simulation")
     nominal = linear_split(platform, sym, config.cylinder).nominal
     ev = evaluate_offset_start(platform, config, nominal, load_scenario().design, duration=2.0,
                                progress=None)
@@ -198,14 +199,18 @@ def test_reference_delayed_shifts_every_signal(platform):
 
 
 def test_the_sample_delay_makes_the_loop_lead_by_one_sample(platform):
-    """Experiment plant, one-sample delay: SMCSPO drives the 10 ms old reading to the current
-    reference, so the true error is the reference rate times one period (regression
-    coefficient ~1); given the reference of the reading's instant the error shrinks by > 3x."""
-    from stewart_dyn.evaluation import Run
-    config = PlantConfig.for_evaluation("experiment", 1)
+    """Experiment plant, a stale sensor one period late: SMCSPO that drives the 10 ms old
+    reading to the current reference makes the true error the reference rate times one
+    period (regression coefficient ~1); given the reference of the reading's instant the
+    error shrinks by > 3x, and the loop is the one whose command acts a period late (the same
+    reading/reference pairs and plant input but for the first period)."""
+    from stewart_dyn.evaluation import STALE_SENSOR, Run
+    from stewart_dyn.loop_delay import LoopDelay
+    config = PlantConfig.for_evaluation("experiment", STALE_SENSOR)
     nominal = linear_split(platform, build_symbolic_model(platform), config.equivalent_cylinder).nominal
     ref = paper_roll_translation(platform, duration=4.0, hold=1.5)
-    runs = {"plain": Run("smcspo"), "aligned": Run("smcspo", aligned_reference=True)}
+    runs = {"plain": Run("smcspo", pair_reference=False, predict=False), "aligned": Run("smcspo", predict=False),
+            "command": Run("smcspo", delay=LoopDelay("command", 1))}
     ev = evaluate_plant(platform, config, nominal, load_scenario().design, ref, runs=runs, progress=None)
     m = ref.motion
     e = ev.results["plain"].error[0][m]
@@ -213,6 +218,9 @@ def test_the_sample_delay_makes_the_loop_lead_by_one_sample(platform):
     assert (e * lead).sum() / (lead * lead).sum() == pytest.approx(1.0, abs=0.15)
     assert ev.metrics["aligned"]["rms_error_mm"] < ev.metrics["plain"]["rms_error_mm"] / 3.0
     assert ev.results["aligned"].reference is ref
+    # what the first period's different command (0 V in flight) leaves: 0.64 um over the motion
+    late = ev.results["command"].l[0][m] - ev.results["aligned"].l[0][m]
+    assert np.abs(late).max() < 2e-6
 
 
 def test_smc_feeds_gravity_forward_where_the_cylinders_are_force_sources():

@@ -164,7 +164,7 @@ class RolloutFitness:
                  nominal: NominalModel | None = None, reference: LegReference | None = None,
                  loop: ClosedLoop | None = None) -> None:
         self.settings = settings
-        self.config = with_noise(plant_config(settings.plant, settings.delay_samples), settings.noise_std)
+        self.config = with_noise(plant_config(settings.plant, settings.delay), settings.noise_std)
         loop_config = getattr(loop, "config", None)     # (a stand-in loop may have none)
         if loop_config is not None and loop_config.sensor.noise_std != self.config.sensor.noise_std:
             raise ConfigurationError(f"the given loop's sensor noise ({loop_config.sensor.noise_std:g} m) is not "
