@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from stewart_dyn.control import gains_from_lambda, smcspo
-from stewart_dyn.control.base import DiscreteController
+from stewart_dyn.control.base import N_REFERENCE, DiscreteController
 from stewart_dyn.control.controllers import build_controller
 from stewart_dyn.control.observers import sliding_perturbation_observer
 from stewart_dyn.control.single_cylinder import CylinderPlant, SineReference, metrics, simulate
@@ -27,9 +27,9 @@ N = 30
 def probe(predicts: int = 0) -> DiscreteController:
     """Commands the reference's position column as volts (open loop) and records the reading
     it was given (``diag["reading"]``) and its reference (``diag["reference"]``)."""
-    x, y, r, p = ca.SX.sym("x", 1), ca.SX.sym("y", 6), ca.SX.sym("r", 18), ca.SX.sym("p", 1)
+    x, y, r, p = ca.SX.sym("x", 1), ca.SX.sym("y", 6), ca.SX.sym("r", N_REFERENCE), ca.SX.sym("p", 1)
     step = ca.Function("probe", [x, y, r, p], [x, r[:6], ca.vertcat(y, r[:6])])
-    y0, r0, p0 = ca.SX.sym("y0", 6), ca.SX.sym("r0", 18), ca.SX.sym("p0", 1)
+    y0, r0, p0 = ca.SX.sym("y0", 6), ca.SX.sym("r0", N_REFERENCE), ca.SX.sym("p0", 1)
     init = ca.Function("probe_init", [y0, r0, p0], [ca.SX.zeros(1)])
     return DiscreteController(name="probe", step=step, init=init, dt=DT, params=np.zeros(1),
                               diag_names=("reading", "reference"), predicts=predicts)

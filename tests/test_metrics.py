@@ -136,7 +136,7 @@ def test_evaluate_plant_spreads_over_distinct_noise_seeds(platform):
     from stewart_dyn.trajectory import paper_roll_translation
     nominal = linear_split(platform, build_symbolic_model(platform), NominalCylinder()).nominal
     ref = paper_roll_translation(platform, duration=1.0, hold=0.5)
-    config, design = PlantConfig.for_evaluation("experiment", 1), load_scenario().design
+    config, design = PlantConfig.for_evaluation("experiment"), load_scenario().design
     assert config.sensor.noise_std > 0
     runs = {"SMC": Run("smc")}
     ev = evaluate_plant(platform, config, nominal, design, ref, runs=runs, progress=None, seeds=10)
@@ -149,7 +149,7 @@ def test_evaluate_plant_spreads_over_distinct_noise_seeds(platform):
     assert ev.results["SMC"].y.shape[0] == 1                       # figures keep the first seed
     one = evaluate_plant(platform, config, nominal, design, ref, runs=runs, progress=None, seeds=1)
     assert one.metrics["SMC"]["rms_error_mm"] == pytest.approx(per["rms_error_mm"][0], rel=1e-12)
-    sim = evaluate_plant(platform, PlantConfig.for_evaluation("simulation", 1), nominal, design, ref, runs=runs,
+    sim = evaluate_plant(platform, PlantConfig.for_evaluation("simulation"), nominal, design, ref, runs=runs,
                          progress=None, seeds=10)
     assert sim.per_seed["SMC"]["rms_error_mm"].shape == (1,)
     assert sim.metrics["SMC"]["rms_error_mm_p05"] == sim.metrics["SMC"]["rms_error_mm_p95"]
