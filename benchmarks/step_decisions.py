@@ -16,9 +16,15 @@ with the Runge-Kutta method ``--method`` (default: the plant's,
 * the largest and median relative difference of the fitness (Eq. 20), and whether the
   best design is the reference's best.
 
+The default simulation plant is the paper's Eq. 26, which takes no decision; the runs here
+use the flow-switched cylinder (:mod:`stewart_dyn.hydraulics.linear`,
+``NominalCylinder.from_servo(..., flow_switching=True)``), the variant with a direction.
 A decision is a switch, so a step's error moves it with a probability that grows with
-the error; a moved decision changes :math:`K_{SV}` by a third for one period and moves
-the legs by mm. Measured on this machine (40 designs, 35 valid):
+the error. The figures below were measured with the former simulation plant, whose
+decision changed :math:`K_{SV}` (the force held at a command) by a third for one period
+and moved the legs by mm; they have not been re-measured for the flow-switched cylinder,
+whose decision changes only :math:`C_A` (by 23 %, at :math:`|\\dot l| = v_h`: under 1 N)
+(40 designs, 35 valid):
 
 * rk4 against 0.05 ms: 10 ms 12 of 35 moved (up to 6.9 mm, fitness up to 14 %, another
   best design), 5 ms 1 of 35 (2.7 mm, 0.7 %), 2 ms and 1 ms none (the others 8.8e-9 m and
@@ -38,18 +44,22 @@ import numpy as np
 
 from stewart_dyn import Platform, integrators
 from stewart_dyn.control import RobustnessWarning
+from stewart_dyn.hydraulics import NominalCylinder, ServoHydraulicCylinder
 from stewart_dyn.simulate import ClosedLoop
 from stewart_dyn.tuning.fitness import RolloutFitness
 from stewart_dyn.tuning.settings import TuningSettings
 
-#: Plant state entries of the latched directions (simulation plant: after q, qdot).
+#: Plant state entries of the latched directions (flow-switched cylinder: after q, qdot).
 SIGMA = slice(12, 18)
+#: The simulation plant's cylinder with a direction decision.
+SWITCHED = NominalCylinder.from_servo(ServoHydraulicCylinder(), flow_switching=True)
 
 
 def population_run(plat, settings: TuningSettings, X: np.ndarray, plant_dt: float):
     """Fitness evaluation and rollout of the designs ``X`` at ``plant_dt`` (s)."""
     fitness = RolloutFitness(settings, platform=plat)
-    loop = ClosedLoop(plat, dataclasses.replace(fitness.config, plant_dt=plant_dt), fitness.loop.controller)
+    loop = ClosedLoop(plat, dataclasses.replace(fitness.config, plant_dt=plant_dt, cylinder=SWITCHED),
+                      fitness.loop.controller)
     fitness = RolloutFitness(settings, platform=plat, loop=loop)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RobustnessWarning)     # judged by their fitness, as in the GA

@@ -1,7 +1,10 @@
 """The direction of Eq. 23: one criterion (stewart_dyn.hydraulics.direction), used by the
-simulation plant, the controllers and identification, decided at the controller instants."""
+flow-switched simulation cylinder, the controllers and identification, decided at the
+controller instants."""
 
 from __future__ import annotations
+
+import dataclasses
 
 import casadi as ca
 import numpy as np
@@ -10,6 +13,7 @@ import pytest
 from stewart_dyn.scenario import DesignSection
 from stewart_dyn.control import build_controller, gains_from_lambda
 from stewart_dyn.evaluation import RUNS, run_gains, tracking_metrics, true_direction, true_leg_velocity
+from stewart_dyn.hydraulics import NominalCylinder, ServoHydraulicCylinder
 from stewart_dyn.hydraulics.direction import (DEFAULT_HYSTERESIS, EXPANSION, RETRACTION,
                                               initial_direction, motion_direction)
 from stewart_dyn.identification.experiment import direction_fraction
@@ -34,13 +38,21 @@ def test_motion_direction_hysteresis_numpy_and_casadi_agree():
 
 @pytest.fixture(scope="module")
 def fig6_run(platform):
-    """SMCSPO on the simulation plant (one-sample delay), 1 s hold + 4 s of the Fig. 6 motion."""
-    config = PlantConfig.for_evaluation("simulation", 1)
+    """SMCSPO on the simulation plant (one-sample delay) with the flow-switched cylinder (the
+    variant with a direction), 1 s hold + 4 s of the Fig. 6 motion."""
+    cylinder = NominalCylinder.from_servo(ServoHydraulicCylinder(), flow_switching=True)
+    config = dataclasses.replace(PlantConfig.for_evaluation("simulation", 1), cylinder=cylinder)
     nominal = linear_split(platform, build_symbolic_model(platform), config.cylinder).nominal
     design = DesignSection(lambda_d=20.0, eps_o=0.0135, eps_s=0.5, beta=1.0, mode="compensated")
     gains = run_gains(RUNS["SMCSPO"], design, nominal, config.control_dt)
     loop = ClosedLoop(platform, config, build_controller("smcspo", gains), block=1)
     return loop.run(paper_roll_translation(platform, duration=4.0, hold=1.0))
+
+
+def test_default_simulation_plant_has_no_direction():
+    """Eq. 26, the paper's simulation: no latch state in the default simulation plant."""
+    config = PlantConfig.for_evaluation("simulation", 1)
+    assert config.n_cylinder_states == 0 and not config.cylinders.latches
 
 
 def test_plant_direction_is_the_motion_at_each_controller_instant(fig6_run):

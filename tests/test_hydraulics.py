@@ -259,20 +259,56 @@ def test_numpy_and_casadi_evaluations_agree() -> None:
     assert float(one_force) == pytest.approx(num_force[2], rel=1e-15)
 
 
-def test_nominal_cylinder_direction_ratio_is_area_ratio() -> None:
+def test_nominal_cylinder_is_eq26_with_the_valves_no_load_velocity() -> None:
+    """Eq. 26 by default: one K_SV, one C_A, and K_SV U_max / C_A the valve's no-load
+    velocity at full opening (0.454 m/s; the old stall-based K_SV gave 33 m/s)."""
     cyl = NominalCylinder()
-    assert cyl.k_sv_retraction / cyl.k_sv_expansion == pytest.approx(ALPHA, rel=1e-12)
-    assert cyl.k_sv_expansion == pytest.approx(P_S * A_A / 10.0, rel=1e-12)   # 6546 N/V
+    assert not cyl.switches and cyl.k_sv_retraction == cyl.k_sv_expansion == cyl.k_sv
+    v_full = steady_motion(ServoHydraulicCylinder(), 1.0).velocity
+    assert cyl.no_load_velocity(10.0) == pytest.approx(v_full, rel=1e-12)
+    assert cyl.no_load_velocity(10.0) == pytest.approx(hand_steady_motion(1.0, 0.0)[0], rel=0.01)
+    assert cyl.k_sv == pytest.approx(90.88, abs=0.01)
     u = np.array([4.0, -4.0, 0.0, 25.0])
-    direction = np.array([1.0, 0.0, 1.0, 1.0])               # expanding, retracting, ...
+    direction = np.array([1.0, 0.0, 1.0, 1.0])               # ignored by Eq. 26
     force = nominal_force(cyl, u, np.zeros(4), direction)
-    assert -force[1] / force[0] == pytest.approx(ALPHA, rel=1e-12)
-    assert force[2] == 0.0 and force[3] == pytest.approx(P_S * A_A, rel=1e-12)  # saturated
+    np.testing.assert_allclose(force, cyl.k_sv * np.clip(u, -10, 10), rtol=1e-15)  # saturated at 10 V
     assert nominal_force(cyl, 0.0, 0.1, 1.0) == pytest.approx(-2000.0 * 0.1)
     us, ls, ds = ca.SX.sym("u", 4), ca.SX.sym("l", 4), ca.SX.sym("d", 4)
     fun = ca.Function("nominal", [us, ls, ds], [nominal_force(cyl, us, ls, ds)])
     np.testing.assert_allclose(np.array(fun(u, 0.3 * u, direction)).ravel(),
                                nominal_force(cyl, u, 0.3 * u, direction), rtol=1e-14)
+
+
+@pytest.mark.parametrize("flow_switching", [False, True])
+def test_reversal_keeps_holding_force_and_no_load_speed_continuous(flow_switching) -> None:
+    """Through a reversal of the motion at a fixed command (the latch flips at |ldot| = v_h)
+    the force changes by (C_A,r - C_A,e) v_h only (< 1 N of a 368 N hold; the K_SV switch
+    stepped it by 33 %, 368 -> 248 N), and the no-load velocity K_SV U / C_A(sigma) is
+    continuous in the command, its gain switching by the valve's velocity-gain ratio."""
+    cyl = NominalCylinder.from_servo(ServoHydraulicCylinder(), flow_switching=flow_switching)
+    v_e, v_r = (abs(steady_motion(ServoHydraulicCylinder(), s).velocity) for s in (1.0, -1.0))
+    ratio = v_r / v_e if flow_switching else 1.0
+    assert cyl.retraction_velocity_ratio == pytest.approx(ratio, rel=1e-12)
+    if flow_switching:                                        # 0.81 = sqrt(A_B / A_A) within 2 %
+        assert ratio == pytest.approx(math.sqrt(ALPHA), rel=0.02)
+    u_hold = 367.6 / cyl.k_sv                                  # gravity per leg (V)
+    ld = -np.linspace(0.0, 3.0 * cyl.direction_hysteresis, 301)  # a leg starting to retract
+    sigma = np.ones_like(ld)
+    for k in range(1, len(ld)):                               # latched sample by sample
+        sigma[k] = next_direction(cyl, sigma[k - 1], ld[k])
+    force = nominal_force(cyl, np.full_like(ld, u_hold), ld, sigma)
+    assert force[0] == pytest.approx(367.6, rel=1e-12)
+    assert nominal_force(cyl, u_hold, 0.0, 0.0) == nominal_force(cyl, u_hold, 0.0, 1.0)
+    jump = np.max(np.abs(np.diff(force)))
+    smooth = cyl.c_a_retraction * np.max(np.abs(np.diff(ld)))  # the damping term alone
+    step = (cyl.c_a_retraction - cyl.c_a_expansion) * cyl.direction_hysteresis
+    assert jump <= smooth + step + 1e-9 and step < 1.0
+    assert sigma[-1] == 0.0                                  # the latch did flip
+    small = 1e-6
+    assert cyl.no_load_velocity(small, 1.0) == pytest.approx(cyl.k_sv * small / cyl.c_a, rel=1e-12)
+    assert cyl.no_load_velocity(-small, 0.0) == pytest.approx(-ratio * cyl.no_load_velocity(small, 1.0),
+                                                              rel=1e-12)
+    assert cyl.no_load_velocity(-10.0, 0.0) == pytest.approx(-(v_r if flow_switching else v_e), rel=1e-12)
 
 
 def test_direction_latch_has_hysteresis() -> None:
@@ -283,19 +319,19 @@ def test_direction_latch_has_hysteresis() -> None:
     d, vs = ca.SX.sym("d", 5), ca.SX.sym("v", 5)
     fun = ca.Function("latch", [d, vs], [next_direction(cyl, d, vs)])
     np.testing.assert_array_equal(np.array(fun(np.ones(5), v)).ravel(), [1, 0, 1, 1, 1])
-    with pytest.raises(ConfigurationError, match="k_sv_expansion"):
-        NominalCylinder(k_sv_expansion=0.0)
+    with pytest.raises(ConfigurationError, match="k_sv"):
+        NominalCylinder(k_sv=0.0)
+    with pytest.raises(ConfigurationError, match="retraction_velocity_ratio"):
+        NominalCylinder(retraction_velocity_ratio=-0.8)
 
 
 def test_nominal_cylinder_matched_to_the_servo_model() -> None:
-    stall = NominalCylinder.from_servo(ServoHydraulicCylinder(supply_pressure=14e6))
-    assert stall.k_sv_expansion == pytest.approx(14e6 * A_A / 10.0, rel=1e-12)
-    assert stall.k_sv_retraction == pytest.approx(14e6 * A_B / 10.0, rel=1e-12)
-    # Velocity basis: K_SV * 10 V / C_A equals the hand no-load velocity at full opening.
-    fast = NominalCylinder.from_servo(IDEAL, c_a=2000.0, basis="velocity")
-    assert fast.k_sv_expansion * 10.0 / 2000.0 == pytest.approx(
-        hand_steady_motion(1.0, 0.0)[0], rel=1e-3)
-    assert fast.k_sv_retraction * 10.0 / 2000.0 == pytest.approx(
+    stall = NominalCylinder.from_servo(ServoHydraulicCylinder(supply_pressure=14e6), basis="stall")
+    assert stall.k_sv == pytest.approx(14e6 * A_A / 10.0, rel=1e-12)
+    # Velocity basis: K_SV * 10 V / C_A(sigma) equals the hand no-load velocity at full opening.
+    fast = NominalCylinder.from_servo(IDEAL, c_a=2000.0, flow_switching=True)
+    assert fast.k_sv * 10.0 / fast.c_a_expansion == pytest.approx(hand_steady_motion(1.0, 0.0)[0], rel=1e-3)
+    assert fast.k_sv * 10.0 / fast.c_a_retraction == pytest.approx(
         -hand_steady_motion(-1.0, 0.0)[0], rel=1e-3)
     with pytest.raises(ConfigurationError, match="basis = 'flow'"):
         NominalCylinder.from_servo(IDEAL, basis="flow")

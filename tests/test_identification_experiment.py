@@ -81,7 +81,7 @@ def test_proportional_rig_identifies_as_table1(platform, tmp_path):
     # omega_n^2 ~ K_p K_v p1: the direction ratio is the valve's velocity-gain ratio
     cyl = config.equivalent_cylinder
     assert (omega["retraction"] / omega["expansion"]) ** 2 == pytest.approx(
-        cyl.k_sv_retraction / cyl.k_sv_expansion, rel=0.03)
+        cyl.retraction_velocity_ratio, rel=0.03)
     files = write_outputs(pid, tmp_path, plots=False, progress=None)
     assert "not identified" not in files["table_md"].read_text()
 

@@ -13,7 +13,7 @@ from stewart_dyn.plant import PlantConfig
 from stewart_dyn.split import IDENTIFICATION_GAIN, linear_split
 from stewart_dyn.symbolic import build_symbolic_model
 
-HOLD_GAIN, HOLD_DAMPING, RAMP = 60.0, 0.6, 0.015
+HOLD_GAIN, HOLD_DAMPING, RAMP = 4320.0, 43.2, 0.015   # data/paper.toml [identification]
 
 
 def identify_legs(platform, legs):
@@ -45,9 +45,11 @@ def check(platform, pid, config):
         assert result.physical.c_tl == pytest.approx(split.nominal.c_tl[j, col], rel=0.08)
         assert 1.03 < result.physical.m_tl / split.nominal.m_tl[j, col] < 1.13
     for j in {j for j, _ in pid.results}:
-        ratio = (omega[j, 1] / omega[j, 0]) ** 2      # K_SV,r / K_SV,e at the same mass
-        assert ratio == pytest.approx(NominalCylinder().k_sv_retraction / NominalCylinder().k_sv_expansion,
-                                      rel=0.03)
+        # Eq. 26: one K_SV, the same loop both ways (the former K_SV switch gave 0.673); the
+        # 3.4 % between directions is the ramp's operating point (moving out / in, from either
+        # side of home), which the prediction at home does not contain
+        ratio = (omega[j, 1] / omega[j, 0]) ** 2
+        assert ratio == pytest.approx(1.0, rel=0.05)
 
 
 def test_identification_on_simulation_plant_one_leg(platform):
@@ -69,7 +71,8 @@ def test_locked_legs_without_gravity_give_the_split(platform):
     plat.model.gravity.linear[:] = 0.0
     assert np.abs(gravity_stiffness(plat)).max() < 1e-6
     config = PlantConfig.simulation()
-    wn, z, g = coupled_loop_prediction(plat, config, IDENTIFICATION_GAIN, 0, "expansion", hold_gain=1e5)
+    # holding legs locked: 7.2e6 V/m, 6.5e8 N/m at K_SV = 90.9 N/V
+    wn, z, g = coupled_loop_prediction(plat, config, IDENTIFICATION_GAIN, 0, "expansion", hold_gain=7.2e6)
     assert g == pytest.approx(1.0, abs=2e-3)
     K = IDENTIFICATION_GAIN * config.cylinder.k_sv_expansion
     split = linear_split(plat, build_symbolic_model(plat), config.cylinder)

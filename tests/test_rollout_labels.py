@@ -15,7 +15,7 @@ from stewart_dyn.trajectory import hold
 
 def test_state_labels_name_every_state_entry():
     sim, exp = PlantConfig.simulation(), PlantConfig.experiment()
-    assert len(plant_state_labels(sim)) == 12 + sim.n_cylinder_states
+    assert len(plant_state_labels(sim)) == 12 + sim.n_cylinder_states == 12      # Eq. 26: none
     assert len(plant_state_labels(exp)) == 12 + exp.n_cylinder_states
     assert plant_state_labels(exp)[12:16] == ("xv.leg1", "xv_dot.leg1", "p_a.leg1", "p_b.leg1")
     assert len(set(plant_state_labels(exp))) == len(plant_state_labels(exp))
@@ -31,7 +31,7 @@ def test_result_reads_states_by_name(platform):
                       block=1)
     res = loop.run(hold(platform, np.arange(0.0, 0.2, 0.01)), seed=0)
     np.testing.assert_array_equal(res.state("q.z"), res.x[..., 2])
-    np.testing.assert_array_equal(res.state("sigma.leg6"), res.x[..., 17])
+    np.testing.assert_array_equal(res.state("qd.gamma"), res.x[..., 11])   # Eq. 26: no cylinder state
     assert res.outcomes == [Status.OK] and res.status_text() == ["ok"]
     with pytest.raises(InputError, match=r"unknown plant state 'q.w'.*'q.x'"):
         res.state("q.w")

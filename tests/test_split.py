@@ -24,27 +24,31 @@ def split(platform, sym):
     return linear_split(platform, sym, NominalCylinder())
 
 
-def test_split_reproduces_eq24(platform, sym, split):
+@pytest.mark.parametrize("flow_switching", [False, True])
+def test_split_reproduces_eq24(platform, sym, flow_switching):
     """Plant accelerations satisfy M_TL ldd + C_TL ld + F = K_SV U_A (Eq. 25) at home, at rest
-    and moving out or in, and Pinocchio's Eq. 22 + Eq. 23 (an independent formulation)."""
-    cyl = NominalCylinder()
-    f = continuous_dynamics(sym, platform, PlantConfig.simulation())
+    and moving out or in, and Pinocchio's Eq. 22 + Eq. 23 (an independent formulation); for
+    Eq. 26 (the default) and the flow-switched cylinder, whose C_A is the direction's."""
+    cyl = NominalCylinder.from_servo(ServoHydraulicCylinder(), flow_switching=flow_switching)
+    split = linear_split(platform, sym, cyl)
+    config = PlantConfig.simulation(cylinder=cyl)
+    f = continuous_dynamics(sym, platform, config)
     home = platform.home_pose
     J = platform.jacobian(home)
-    for ld_all, k_sv, col in ((0.0, cyl.k_sv_expansion, 0), (0.05, cyl.k_sv_expansion, 0),
-                              (-0.05, cyl.k_sv_retraction, 1), (0.0, cyl.k_sv_retraction, 1)):
+    for ld_all, col in ((0.0, 0), (0.05, 0), (-0.05, 1), (0.0, 1)):
         qd = np.linalg.solve(J, np.full(6, ld_all))
+        c_a = cyl.c_a_expansion if col == 0 else cyl.c_a_retraction
         for u in (np.full(6, 0.4), np.array([0.1, 0.9, 0.3, 0.5, 0.2, 0.7]), np.array([-0.2, 0.4, -0.5, 0.1, 0.3, -0.1])):
-            latch = np.full(6, 1.0 - col)                     # 1 expansion, 0 retraction
+            latch = np.full(config.n_cylinder_states, 1.0 - col)   # 1 expansion, 0 retraction
             qdd = np.asarray(f(np.concatenate([home, qd, latch]), u)[0]).ravel()[6:12]
             ldd = J @ qdd + platform.jacobian_dot_times_qd(home, qd)
             ld = J @ qd
             lhs = (split.nominal.m_tl[:, col] * ldd + split.nominal.c_tl[:, col] * ld
                    + np.asarray(split.F(home, qd, ldd)).ravel())
-            np.testing.assert_allclose(lhs, k_sv * u, rtol=1e-8, atol=1e-6)
+            np.testing.assert_allclose(lhs, cyl.k_sv * u, rtol=1e-8, atol=1e-6)
             Mt, Ct, Gt = platform.leg_space_dynamics(home, qd)
-            np.testing.assert_allclose((Mt + cyl.m_a * np.eye(6)) @ ldd + (Ct + cyl.c_a * np.eye(6)) @ ld + Gt,
-                                       k_sv * u, rtol=1e-8, atol=1e-6)
+            np.testing.assert_allclose((Mt + cyl.m_a * np.eye(6)) @ ldd + (Ct + c_a * np.eye(6)) @ ld + Gt,
+                                       cyl.k_sv * u, rtol=1e-8, atol=1e-6)
 
 
 def test_F_vanishes_to_first_order_apart_from_gravity(platform):
@@ -82,13 +86,19 @@ def test_friction_enters_F(platform, sym):
     np.testing.assert_allclose(diff, friction_force(hyd, 0.05), rtol=1e-12)
 
 
-def test_table1_like_values(split):
+def test_table1_like_values(platform, sym, split):
     rows = split.table()
     omega = np.array([[r["omega_n"] for r in rows if r["direction"] == d] for d in ("expansion", "retraction")])
     zeta = np.array([[r["zeta"] for r in rows if r["direction"] == d] for d in ("expansion", "retraction")])
     assert np.all((omega[0] > 15.0) & (omega[0] < 16.5))     # paper: 15.0-16.0 rad/s
     assert np.all((zeta[0] > 0.65) & (zeta[0] < 0.75))       # paper: 0.7
-    ratio = ServoHydraulicCylinder().area_ratio
-    np.testing.assert_allclose((omega[1] / omega[0]) ** 2, ratio, rtol=1e-12)
+    np.testing.assert_allclose(omega[1], omega[0], rtol=1e-12)   # Eq. 26: one model per leg
+    np.testing.assert_allclose(zeta[1], zeta[0], rtol=1e-12)
+    # The flow-switched cylinder: the same loop stiffness, the damping of the direction.
+    cyl = NominalCylinder.from_servo(ServoHydraulicCylinder(), flow_switching=True)
+    sw = linear_split(platform, sym, cyl).table()
+    z_sw = np.array([[r["zeta"] for r in sw if r["direction"] == d] for d in ("expansion", "retraction")])
+    np.testing.assert_allclose([r["omega_n"] for r in sw if r["direction"] == "retraction"], omega[0], rtol=1e-12)
+    np.testing.assert_allclose(z_sw[1] / z_sw[0], 1.0 / cyl.retraction_velocity_ratio, rtol=1e-9)
     text = format_table(rows)
     assert text.count("expansion") == 6 and "M_TL (kg), C_TL (N s/m)" in text

@@ -4,10 +4,11 @@ with a fine-step reference, with the direction of Eq. 23 decided once per contro
 period (stewart_dyn.hydraulics.direction).
 
 * simulation plant, two 6th-order Runge-Kutta steps per period (5 ms): the Fig. 6
-  SMCSPO run against 0.1 ms (measured 3.6e-10 m); the error falls with the 6th power of
-  the step (5 ms vs 2.5 ms: 73x), so the reference is converged far below the tolerance;
-  and a GA population (random designs over the GA's bounds, the GA's reference) against
-  0.1 ms, where every direction decision must be taken at the same instant: a decision is
+  SMCSPO run on the default Eq. 26 plant against 0.1 ms; the error falls with the 6th
+  power of the step, so the reference is converged far below the tolerance;
+  and a GA population (random designs over the GA's bounds, the GA's reference) on the
+  flow-switched cylinder against 0.1 ms, where every direction decision must be taken at
+  the same instant: a decision is
   a switch (|ldot| > v_h at a sample instant), so an integration error moves it with a
   probability that grows with the error, and a moved decision moves the legs by mm. One
   RK4 step per 10 ms period passes the Fig. 6 test (1.3 um) but moved the decisions of 12
@@ -29,7 +30,7 @@ import pytest
 from stewart_dyn.config import load_scenario
 from stewart_dyn.control import RobustnessWarning, build_controller
 from stewart_dyn.evaluation import RUNS, run_gains, tracking_metrics
-from stewart_dyn.hydraulics import NominalCylinder
+from stewart_dyn.hydraulics import NominalCylinder, ServoHydraulicCylinder
 from stewart_dyn.plant import PlantConfig
 from stewart_dyn.simulate import ClosedLoop
 from stewart_dyn.split import linear_split
@@ -46,9 +47,7 @@ def fig6_lengths(platform, kind: str, divisors, **changes):
     (after the first, with the plant ``changes``), and the tracking metrics of the first."""
     scenario = load_scenario()
     base = PlantConfig.for_evaluation(kind, scenario.plant.delay_samples)
-    cylinder = (base.cylinder if kind == "simulation"
-                else NominalCylinder.from_servo(base.hydraulics, basis="velocity"))
-    nominal = linear_split(platform, build_symbolic_model(platform), cylinder).nominal
+    nominal = linear_split(platform, build_symbolic_model(platform), base.equivalent_cylinder).nominal
     ref = paper_roll_translation(platform, **{**scenario.reference.as_kwargs(), "hold": 1.0})
     gains = run_gains(RUNS["SMCSPO"], scenario.design, nominal, base.control_dt)
     lengths, metrics = [], []
@@ -67,18 +66,21 @@ def test_simulation_plant_default_step_matches_a_fine_reference(platform):
     err, err_half = np.abs(coarse - fine).max(), np.abs(half - fine).max()
     assert err <= TOLERANCE
     assert err / err_half > 30         # 6th order (measured 73): the asymptotic regime
-    # the direction switches of Eq. 23 are exercised: about half the motion retracts
+    # the motion reverses: about half of it retracts (Eq. 26 has no switch there)
     assert 0.3 < metrics["retraction_fraction"] < 0.7
 
 
 def test_simulation_plant_default_step_keeps_a_ga_populations_decisions(platform):
+    """The flow-switched cylinder (the simulation plant's variant with a direction latch)."""
     settings = TuningSettings(plant="simulation")
     lo, hi = settings.bounds
     X = np.random.default_rng(0).uniform(lo, hi, (8, len(lo)))
+    switched = NominalCylinder.from_servo(ServoHydraulicCylinder(), flow_switching=True)
     runs = []
     for divisor in (1, 50):
         fitness = RolloutFitness(settings, platform=platform)
-        config = dataclasses.replace(fitness.config, plant_dt=fitness.config.plant_dt / divisor)
+        config = dataclasses.replace(fitness.config, plant_dt=fitness.config.plant_dt / divisor,
+                                     cylinder=switched)
         loop = ClosedLoop(platform, config, fitness.loop.controller)
         fitness = RolloutFitness(settings, platform=platform, loop=loop)
         with warnings.catch_warnings():

@@ -209,7 +209,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp = sub.add_parser("split", help="print the Eq. 25 nominal split as a Table 1-like table")
     sp.add_argument("--urdf", default=None, help=urdf_help)
     sp.add_argument("--gain", type=float, default=None, metavar="KP",
-                    help="P gain of the loop (V/m) (default: the identification gain, 3.55)")
+                    help="P gain of the loop (V/m) (default: the identification gain, 256)")
     sp.add_argument("--format", choices=FORMATS, default="text",
                     help="text: the markdown table (default); csv or json: one record per cylinder "
                          "and direction, units in the field names")

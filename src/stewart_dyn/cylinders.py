@@ -2,9 +2,10 @@ r"""The plants' cylinder models behind one protocol: what the six cylinders add 
 multibody model, their states, how they start and what Eq. 23 cylinder stands for them.
 
 :class:`~stewart_dyn.plant.PlantConfig` holds one (:attr:`~stewart_dyn.plant.PlantConfig.cylinders`):
-:class:`NominalCylinders` (the simulation plant: Eq. 23, a force source whose direction is
-latched at the controller instants) or :class:`ValveCylinders` (the experiment plant: spool,
-orifices, chambers, friction, end stops of :mod:`stewart_dyn.hydraulics.servo`). The plant
+:class:`NominalCylinders` (the simulation plant: the paper's Eq. 26 per leg, optionally its
+flow-switched variant whose direction is latched at the controller instants) or
+:class:`ValveCylinders` (the experiment plant: spool, orifices, chambers, friction, end
+stops of :mod:`stewart_dyn.hydraulics.servo`). The plant
 code asks the model, never the plant's kind.
 
 With the leg-space terms of the mechanism (:math:`M\ddot q + h + G = J^T U_P`,
@@ -31,8 +32,11 @@ LEGS = tuple(f"leg{j + 1}" for j in range(6))
 class CylinderModel(Protocol):
     """The six cylinders of a plant (SI units)."""
 
-    #: Whether :meth:`latch` changes the state (decisions at the controller instants).
-    latches: bool
+    @property
+    def latches(self) -> bool:
+        """Whether :meth:`latch` changes the state (decisions at the controller instants)."""
+        ...
+
     #: Whether a loaded start changes :meth:`initial_states` (cylinder states that hold a
     #: force); if not, the plant does not compute the holding forces.
     holds_load: bool
@@ -76,39 +80,48 @@ class CylinderModel(Protocol):
 
 @dataclass(frozen=True)
 class NominalCylinders:
-    r"""Eq. 23 on every leg: :math:`U_P = K_{SV}(\sigma)U_A - C_A\dot l - M_A\ddot l`, the
-    direction :math:`\sigma` a state latched at the controller instants; so that
+    r"""Eq. 26 on every leg (:mod:`stewart_dyn.hydraulics.linear`):
+    :math:`U_P = K_{SV}U_A - C_A\dot l - M_A\ddot l`, so that
 
     .. math:: (M + J^T M_A J)\ddot q = J^T(K_{SV}U_A - C_A\dot l - M_A\dot J\dot q) - h - G
+
+    No cylinder state; with the flow-switched variant
+    (:attr:`~stewart_dyn.hydraulics.NominalCylinder.switches`) :math:`C_A(\sigma)` and the
+    direction :math:`\sigma` a state per leg latched at the controller instants.
     """
 
     cylinder: NominalCylinder
-    latches = True
-    holds_load = False          # Eq. 23's force is algebraic in the command
+    holds_load = False          # Eq. 26's force is algebraic in the command
     state_forces = False        # -M_A ldd: the force depends on the acceleration
 
     @property
+    def latches(self) -> bool:
+        return self.cylinder.switches
+
+    @property
     def n_states(self) -> int:
-        return 6
+        return 6 if self.cylinder.switches else 0
 
     def state_labels(self) -> tuple[str, ...]:
-        return tuple(f"sigma.{leg}" for leg in LEGS)
+        return tuple(f"sigma.{leg}" for leg in LEGS) if self.cylinder.switches else ()
 
     def accelerations(self, mechanism: dict[str, Any], z: Any, u: Any, l_rel: Any) -> tuple[Any, Any, Any]:
         M, h, G, J, jd, ld = (mechanism[k] for k in ("M", "h", "G", "J", "jd", "ld"))
         cyl = self.cylinder
-        force = nominal_force(cyl, u, ld, z)
+        force = nominal_force(cyl, u, ld, z if cyl.switches else 1.0)
         qdd = spd_solve(M + cyl.m_a * J.T @ J, J.T @ (force - cyl.m_a * jd) - h - G)
-        return qdd, ca.SX.zeros(6), force - cyl.m_a * (J @ qdd + jd)
+        return qdd, ca.SX.zeros(self.n_states), force - cyl.m_a * (J @ qdd + jd)
 
     def latch(self, z: Any, ld: Any) -> Any:
         return next_direction(self.cylinder, z, ld)
 
     def initial_states(self, leg_rates: np.ndarray, hold_forces: np.ndarray) -> np.ndarray:
+        if not self.cylinder.switches:
+            return np.zeros((len(leg_rates), 0))
         return initial_direction(leg_rates)     # expansion at rest or moving out
 
     def hold_command(self, hold_forces: np.ndarray) -> np.ndarray:
-        return hold_forces / self.cylinder.k_sv_expansion   # at rest the directions are expansion
+        return hold_forces / self.cylinder.k_sv   # the force per volt at rest has no direction
 
     def equivalent(self) -> NominalCylinder:
         return self.cylinder
@@ -120,9 +133,12 @@ class ValveCylinders:
     states per leg (spool, its rate, both chamber pressures), :math:`M\ddot q = J^T U_P - h - G`."""
 
     hydraulics: ServoHydraulicCylinder
-    latches = False
     holds_load = True           # chamber pressures that hold the load
     state_forces = True
+
+    @property
+    def latches(self) -> bool:
+        return False
 
     @property
     def n_states(self) -> int:
@@ -154,7 +170,7 @@ class ValveCylinders:
         return self.hydraulics.command_max * equilibrium_state(self.hydraulics, hold_forces)[0]
 
     def equivalent(self) -> NominalCylinder:
-        return NominalCylinder.from_servo(self.hydraulics, basis="velocity")
+        return NominalCylinder.from_servo(self.hydraulics, basis="velocity", flow_switching=True)
 
 
 __all__ = ["CylinderModel", "NominalCylinders", "ValveCylinders"]

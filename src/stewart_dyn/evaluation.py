@@ -65,8 +65,9 @@ class Run:
     expansion_only : bool
         The controller's nominal model uses its expansion column in both directions.
     symmetric_valve : bool
-        Simulation plant: Eq. 23 with the expansion spool constant in both directions (no
-        direction switch at all; use with ``expansion_only``).
+        Simulation plant: the cylinder without a direction (Eq. 26,
+        ``retraction_velocity_ratio=1``); the default simulation cylinder already is, so
+        this matters for a flow-switched one only (use with ``expansion_only``).
     mode : str or None
         Design mode of :func:`~stewart_dyn.control.gains_from_lambda` (``"paper"``:
         Table 2); ``None``: the design's.
@@ -101,7 +102,7 @@ class Run:
             sensor = dataclasses.replace(sensor, delay_samples=self.delay_samples)
         cylinder = config.cylinder
         if self.symmetric_valve:
-            cylinder = dataclasses.replace(cylinder, k_sv_retraction=cylinder.k_sv_expansion)
+            cylinder = dataclasses.replace(cylinder, retraction_velocity_ratio=1.0)
         return dataclasses.replace(config, sensor=sensor, cylinder=cylinder)
 
 
@@ -136,7 +137,7 @@ SERVO_RIG_RUNS: dict[str, Run] = {
     "SMCSPO": Run("smcspo"),
     "SMCSPO aligned reference": Run("smcspo", aligned_reference=True),
 }
-#: Simulation plant only: Eq. 23 without the direction switch.
+#: Simulation plant only: the cylinder without a direction switch (Eq. 26; the default).
 SYMMETRIC_RUNS: dict[str, Run] = {
     "SMCSPO symmetric valve": Run("smcspo", expansion_only=True, symmetric_valve=True),
 }

@@ -3,7 +3,9 @@ r"""The simulated platform: compiled dynamics + cylinders + position sensors, ba
 Two plants (docs/design.md, "Actuators and plants"):
 
 * ``"simulation"``: the multibody model (:mod:`stewart_dyn.symbolic`) driven by nominal
-  cylinders, Eq. 23: :math:`U_P = K_{SV}U_A - C_A\dot l - M_A\ddot l`, so that
+  cylinders, per leg the paper's Eq. 26 (:mod:`stewart_dyn.hydraulics.linear`):
+  :math:`U_P = K_{SV}U_A - C_A\dot l - M_A\ddot l`, one :math:`K_{SV}` = 90.9 N/V (the
+  valve's 0.45 m/s no-load velocity at 10 V), so that
 
   .. math:: (M_P + J^T M_A J)\ddot q = J^T(K_{SV}U_A - C_A\dot l - M_A\dot J\dot q) - C_P\dot q - G_P
 
@@ -69,7 +71,7 @@ class PlantConfig:
         Controller sample period (s), 0.01 in the paper.
     sensor : SensorModel
     cylinder : NominalCylinder
-        Eq. 23 parameters (simulation plant).
+        Eq. 26 parameters (simulation plant), or the flow-switched variant.
     hydraulics : ServoHydraulicCylinder
         Servo-hydraulic parameters (experiment plant).
     stroke_margin : float
@@ -77,7 +79,7 @@ class PlantConfig:
     loaded_start : bool
         Experiment plant: start with the chamber pressures holding the static load
         (hydraulic equilibrium) instead of balanced at zero rod force. The simulation
-        plant's Eq. 23 force is algebraic in the command, so it always starts as the
+        plant's Eq. 26 force is algebraic in the command, so it always starts as the
         controller's first command makes it; the evaluation protocol starts both plants
         unloaded (``False``) and holds at home before the motion.
     multibody_dt : float or None
@@ -134,12 +136,14 @@ class PlantConfig:
 
     @classmethod
     def simulation(cls, **kw) -> "PlantConfig":
-        """The paper's simulation: nominal cylinders, ideal sensors, two 6th-order Runge-Kutta
-        steps per 10 ms controller period (5 ms, :data:`stewart_dyn.integrators.PLANT_METHOD`;
-        tests/test_step_convergence.py: 2.5e-9 m from a 0.1 ms reference over a GA population
-        and no direction of Eq. 23 decided at another instant; one RK4 step per period, 1.3 um
-        on Fig. 6, moved a third of a GA population's decisions by mm,
-        benchmarks/step_decisions.py)."""
+        """The paper's simulation: Eq. 26 cylinders (``cylinder=`` a flow-switched
+        :class:`~stewart_dyn.hydraulics.NominalCylinder` for the variant with a direction),
+        ideal sensors, two 6th-order Runge-Kutta steps per 10 ms controller period (5 ms,
+        :data:`stewart_dyn.integrators.PLANT_METHOD`; tests/test_step_convergence.py: the
+        Fig. 6 run and, with the flow-switched cylinder, a GA population within 10 um of a
+        0.1 ms reference and no direction decided at another instant; with the former
+        stall-based direction switch one RK4 step per period moved a third of a GA
+        population's decisions by mm, benchmarks/step_decisions.py)."""
         kw.setdefault("plant_dt", 5.0e-3)
         return cls(kind="simulation", **kw)
 
@@ -185,7 +189,7 @@ class PlantConfig:
 
     @property
     def cylinders(self) -> CylinderModel:
-        """The plant's cylinder model (:mod:`stewart_dyn.cylinders`): Eq. 23 on the simulation
+        """The plant's cylinder model (:mod:`stewart_dyn.cylinders`): Eq. 26 on the simulation
         plant, the valve-driven hydraulics on the experiment plant."""
         if self.kind == "simulation":
             return NominalCylinders(self.cylinder)
@@ -194,16 +198,17 @@ class PlantConfig:
     @property
     def equivalent_cylinder(self) -> NominalCylinder:
         r"""The Eq. 23 cylinder that stands for this plant's actuators (N/V, N s/m, kg):
-        ``cylinder`` itself on the simulation plant; on the experiment plant the one whose
-        no-load velocity :math:`K_{SV}U_A/C_A` is the valve's
+        ``cylinder`` itself on the simulation plant; on the experiment plant the flow-switched
+        one whose no-load velocities :math:`K_{SV}U_A/C_A(\sigma)` are the valve's
         (:meth:`~stewart_dyn.hydraulics.NominalCylinder.from_servo`, ``basis="velocity"``,
-        :math:`C_A` = 2000 N s/m). Identification turns its loop gain into N/m with these
+        ``flow_switching=True``, :math:`C_A` = 2000 N s/m expanding). Identification turns its loop gain into N/m with these
         :math:`K_{SV}`; the analytic nominal model of the experiment plant uses it too."""
         return self.cylinders.equivalent()
 
     @property
     def n_cylinder_states(self) -> int:
-        """Direction latches (simulation) or spool and pressures (experiment), all legs."""
+        """Direction latches (flow-switched simulation cylinder; none for Eq. 26) or spool
+        and pressures (experiment), all legs."""
         return self.cylinders.n_states
 
     @property
@@ -218,8 +223,9 @@ class PlantConfig:
 def continuous_dynamics(sym, plat, config: PlantConfig) -> ca.Function:
     r"""``xdot = f(x, u)``: plant state derivative for valve commands ``u`` (V).
 
-    State ``x = [q (6), qd (6), cylinder states]``: the directions :math:`\sigma`
-    (6, constant over a controller period, see :func:`latch_directions`) of the nominal cylinders,
+    State ``x = [q (6), qd (6), cylinder states]``: none for Eq. 26, the directions
+    :math:`\sigma` (6, constant over a controller period, see :func:`latch_directions`) of
+    flow-switched nominal cylinders,
     or the 4 servo-hydraulic states per leg (24, leg-major). Output also the leg forces
     :math:`U_P` (N).
     """

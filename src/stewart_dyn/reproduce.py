@@ -59,7 +59,7 @@ def identify_stage(plat, sym, scenario: Scenario, kind: PlantKind, out: Path, lo
     design = ExperimentDesign(amplitude=1e-3 * idn.amplitude_mm)
     ramp = 1e-3 * idn.ramp_mm_s
     factory = plant_respond_factory(plat, config, kp, ramp_speed=ramp, hold_gain=hold_gain,
-                                    hold_damping=idn.hold_damping, start_offset=0.5 * ramp * design.duration_s)
+                                    hold_damping=idn.loop_damping(kind), start_offset=0.5 * ramp * design.duration_s)
     split = linear_split(plat, sym, config.equivalent_cylinder)
     options = FitOptions(loop="sampled", delay=config.sensor.delay_samples)
     rig = f", {scenario.plant.valve} valve" if kind == "experiment" else ""

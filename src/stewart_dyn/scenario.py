@@ -45,8 +45,8 @@ class IdentificationSection:
     """``[identification]``: the signal-compression experiments of both plants.
 
     P gains ``kp``, ``hold_gain`` (V/m), ``hold_damping`` (V s/m) and ``delay_samples`` of the
-    simulation plant, ``experiment_kp``, ``experiment_hold_gain``, ``experiment_delay_samples``
-    of the experiment rig; the ramp ``ramp_mm_s`` (mm/s) and the TSP peak ``amplitude_mm`` (mm).
+    simulation plant, ``experiment_kp``, ``experiment_hold_gain``, ``experiment_hold_damping``,
+    ``experiment_delay_samples`` of the experiment rig; the ramp ``ramp_mm_s`` (mm/s) and the TSP peak ``amplitude_mm`` (mm).
     """
 
     kp: float
@@ -58,12 +58,17 @@ class IdentificationSection:
     experiment_kp: float
     experiment_hold_gain: float
     experiment_delay_samples: int
+    experiment_hold_damping: float
 
     def loop(self, kind: PlantKind) -> tuple[float, float, int]:
         """``(kp, hold_gain, delay_samples)`` of the identification loops on plant ``kind``."""
         if kind == "simulation":
             return self.kp, self.hold_gain, self.delay_samples
         return self.experiment_kp, self.experiment_hold_gain, self.experiment_delay_samples
+
+    def loop_damping(self, kind: PlantKind) -> float:
+        """The holding legs' derivative gain (V s/m) of the identification loops on plant ``kind``."""
+        return self.hold_damping if kind == "simulation" else self.experiment_hold_damping
 
 
 @dataclass(frozen=True)

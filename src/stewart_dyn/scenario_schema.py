@@ -56,6 +56,7 @@ FIELDS: dict[tuple[str, str], Range | tuple] = {
     ("identification", "delay_samples"): (0, 1),
     ("identification", "experiment_kp"): Range(0.0, 1e4, "V/m"),
     ("identification", "experiment_hold_gain"): Range(0.0, 1e4, "V/m"),
+    ("identification", "experiment_hold_damping"): Range(0.0, 1e3, "V s/m", closed_low=True),
     ("identification", "experiment_delay_samples"): (0, 1),
     ("reference", "duration"): Range(0.0, 600.0, "s"),
     ("reference", "roll_deg"): Range(0.0, 30.0, "deg", closed_low=True),

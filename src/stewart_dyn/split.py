@@ -17,8 +17,10 @@ velocity-proportional term at rest). :math:`F` is all the rest: configuration-de
 and coupling inertia :math:`(M_T(q) - M_{TL})\ddot l`, Coriolis/centrifugal
 :math:`\tilde C_P\dot l`, gravity :math:`G_T` and, for the servo-hydraulic cylinder, seal
 friction. The mechanism does not depend on the direction of motion, so
-:math:`M_{TL}, C_{TL}` are the same for expansion and retraction; :math:`K_{SV}` is not
-(piston / annulus area).
+:math:`M_{TL}` is the same for expansion and retraction, and so are :math:`C_{TL}` and
+:math:`K_{SV}` for Eq. 26; the flow-switched cylinder
+(:mod:`stewart_dyn.hydraulics.linear`) has :math:`C_A(\sigma)` in :math:`C_{TL}` per
+direction and one :math:`K_{SV}`.
 """
 
 from __future__ import annotations
@@ -32,9 +34,9 @@ from .hydraulics import NominalCylinder, ServoHydraulicCylinder, friction_force
 from .nominal import DIRECTIONS, NominalModel
 
 #: Proportional gain (V/m) of the identification loop of the default platform: with
-#: K_SV = 6546 N/V it gives the loop stiffness K = 23.2 kN/m that the paper's Table 1
-#: implies (M_TL omega_n^2 = 90.8 x 16^2).
-IDENTIFICATION_GAIN = 3.55
+#: the Eq. 26 cylinder's K_SV = 90.9 N/V it gives the loop stiffness K = 23.3 kN/m that the
+#: paper's Table 1 implies (M_TL omega_n^2 = 90.8 x 16^2).
+IDENTIFICATION_GAIN = 256.0
 #: Proportional gain (V/m) of the identification loop on the experiment plant's
 #: proportional-valve rig: with its velocity gain of 0.045 (m/s)/V a loop gain of 10 1/s,
 #: which puts the P loop at omega_n = 14.5 rad/s, zeta = 0.69 expanding
@@ -103,8 +105,9 @@ def linear_split(plat, sym, cylinder: NominalCylinder,
     m_tl = np.diag(M_T).copy()
     Ct = np.array(sym["leg_space_coriolis"](q0, zero))
     c_tl = np.diag(Ct) + cylinder.c_a
+    c_tl_dir = np.column_stack([c_tl, c_tl + cylinder.c_a_retraction - cylinder.c_a])
     k_sv = np.column_stack([np.full(6, cylinder.k_sv_expansion), np.full(6, cylinder.k_sv_retraction)])
-    nominal = NominalModel(np.repeat(m_tl[:, None], 2, 1), np.repeat(c_tl[:, None], 2, 1), k_sv,
+    nominal = NominalModel(np.repeat(m_tl[:, None], 2, 1), c_tl_dir, k_sv,
                            source="analytic split of Eq. 25 at the home pose")
     q, qd, ldd = ca.SX.sym("q", 6), ca.SX.sym("qd", 6), ca.SX.sym("ldd", 6)
     Mq, Cq_ld, Gq = complete_model(sym, cylinder)(q, qd)

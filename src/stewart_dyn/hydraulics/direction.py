@@ -10,9 +10,10 @@ chamber B to tank; :math:`x_v < 0` the reverse. The oil the valve meters enters 
 chamber, and by continuity that chamber grows: :math:`Q_A = A_A\dot l` when expanding,
 :math:`Q_B = -A_B\dot l` when retracting (compressibility aside). So the chamber the oil
 enters, the area that turns flow into velocity and the pressure that holds the load are
-those of the **direction of motion**: the spool constant of Eq. 23 (the stall force per
-volt, proportional to that area) and the :math:`M_{TL}, C_{TL}` that signal compression
-measures while a cylinder moves one way (Table 1) are the motion's. The sign of the
+those of the **direction of motion**: the velocity gain (flow per command over that
+area) and the :math:`M_{TL}, C_{TL}` that signal compression measures while a cylinder
+moves one way (Table 1) are the motion's; the force held at a command at rest is not
+(:mod:`stewart_dyn.hydraulics.linear`). The sign of the
 command is not the criterion: a leg that carries the platform's weight pushes at every
 instant, so a force-like command is positive even while the leg retracts, and a
 command-sign rule would never select retraction.
@@ -34,8 +35,9 @@ Two refinements make the rule well posed.
 
 Who calls :func:`motion_direction`:
 
-* the simulation plant (:func:`stewart_dyn.plant.control_period`) with the true leg
-  rate :math:`\dot l(t_k)`;
+* the simulation plant's flow-switched cylinder (:mod:`stewart_dyn.hydraulics.linear`;
+  the default Eq. 26 has no direction), at :func:`stewart_dyn.plant.control_period`,
+  with the true leg rate :math:`\dot l(t_k)`;
 * the controllers (:mod:`stewart_dyn.control.decoupling`) with their velocity estimate
   :math:`\hat x_2` (position-only feedback: the SPO's, or the SMC's differentiated
   measurement), to choose the nominal column of Eqs. 4-5;

@@ -62,7 +62,7 @@ def operating_point(platform, config: PlantConfig, direction: Direction, ramp_sp
     :math:`\pm` ``ramp_speed`` (m/s, + expansion) in steady motion (:math:`\ddot q = 0`).
 
     The leg forces are :math:`U_P` = ``inverse_dynamics(q, qd, 0)``; the nominal
-    cylinders' directions are the motion's and their command solves Eq. 23; the
+    cylinders' directions (if they switch) are the motion's and their command solves Eq. 26; the
     servo-hydraulic cylinders sit at the spool opening and chamber pressures of steady
     motion against :math:`U_P`.
     """
@@ -73,9 +73,9 @@ def operating_point(platform, config: PlantConfig, direction: Direction, ramp_sp
     force = platform.inverse_dynamics(q, qd, np.zeros(6))
     if config.kind == "simulation":
         cyl = config.cylinder
-        k_sv = cyl.k_sv_expansion if sign > 0 else cyl.k_sv_retraction
-        sigma = np.full(6, 1.0 if sign > 0 else 0.0)
-        return np.concatenate([q, qd, sigma]), (force + cyl.c_a * ldot) / k_sv
+        c_a = cyl.c_a_expansion if sign > 0 else cyl.c_a_retraction
+        sigma = np.full(config.n_cylinder_states, 1.0 if sign > 0 else 0.0)
+        return np.concatenate([q, qd, sigma]), (force + c_a * ldot) / cyl.k_sv
     rows = []
     for f_j, v_j in zip(force, ldot):
         s = _steady_spool(config, float(f_j), float(v_j))

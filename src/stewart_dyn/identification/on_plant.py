@@ -38,10 +38,17 @@ def hold_command(platform, config: PlantConfig, lengths: np.ndarray) -> np.ndarr
 
 
 def spool_constants(config: PlantConfig) -> np.ndarray:
-    """``(6, 2)`` :math:`K_{SV}` (N/V) used to turn the loop gain into N/m: those of the
-    plant's Eq. 23 cylinder (:attr:`~stewart_dyn.plant.PlantConfig.equivalent_cylinder`)."""
+    r"""``(6, 2)`` :math:`K_{SV}` (N/V) used to turn the loop gain into N/m, in Table 1's
+    convention (one :math:`C_A`, the direction in :math:`K_{SV}`): the plant's Eq. 23
+    cylinder (:attr:`~stewart_dyn.plant.PlantConfig.equivalent_cylinder`) gives
+    :math:`K_{SV}` expanding and :math:`r K_{SV}` retracting, :math:`r` its velocity-gain
+    ratio (1 for Eq. 26; 0.81 for the valve: 90.9 and 73.8 N/V). Dividing the retraction
+    row :math:`rM\ddot l + C\dot l = rK_{SV}U` by :math:`r` gives the flow-switched
+    cylinder's :math:`M\ddot l + (C/r)\dot l = K_{SV}U` with :math:`M_{TL}` scaled alike: one
+    model, two labellings; the controller uses the ratios :math:`M_{TL}/K_{SV}`,
+    :math:`C_{TL}/K_{SV}`, the same in both."""
     cyl = config.equivalent_cylinder
-    return np.tile([cyl.k_sv_expansion, cyl.k_sv_retraction], (6, 1))
+    return np.tile([cyl.k_sv, cyl.k_sv * cyl.retraction_velocity_ratio], (6, 1))
 
 
 def plant_respond_factory(platform, config: PlantConfig, kp: float, *, ramp_speed: float = 0.015,
@@ -131,12 +138,14 @@ def coupled_loop_prediction(platform, config: PlantConfig, kp: float, leg: int, 
     from scipy.optimize import least_squares
 
     cyl = config.cylinder
-    k_sv = cyl.k_sv_expansion if direction == DIRECTIONS[0] else cyl.k_sv_retraction
+    expanding = direction == DIRECTIONS[0]
+    k_sv = cyl.k_sv_expansion if expanding else cyl.k_sv_retraction
+    c_a = cyl.c_a_expansion if expanding else cyl.c_a_retraction
     zero = np.zeros(6)
     Mt = platform.leg_space_dynamics(platform.home_pose, zero)[0] + cyl.m_a * np.eye(6)
     stiff = np.full(6, hold_gain * k_sv)
-    damp = np.full(6, cyl.c_a + hold_damping * k_sv)
-    stiff[leg], damp[leg] = kp * k_sv, cyl.c_a
+    damp = np.full(6, c_a + hold_damping * k_sv)
+    stiff[leg], damp[leg] = kp * k_sv, c_a
     Kg = gravity_stiffness(platform)
     w = 2 * np.pi * np.linspace(band_hz[0], band_hz[1], 200)
     H = np.array([np.linalg.solve(-wi**2 * Mt + 1j * wi * np.diag(damp) + np.diag(stiff) + Kg,
