@@ -26,9 +26,11 @@ def split(platform, sym):
 
 @pytest.mark.parametrize("flow_switching", [False, True])
 def test_split_reproduces_eq24(platform, sym, flow_switching):
-    """Plant accelerations satisfy M_TL ldd + C_TL ld + F = K_SV U_A (Eq. 25) at home, at rest
-    and moving out or in, and Pinocchio's Eq. 22 + Eq. 23 (an independent formulation); for
-    Eq. 26 (the default) and the flow-switched cylinder, whose C_A is the direction's."""
+    """Plant accelerations satisfy Pinocchio's Eq. 22 + Eq. 23 (an independent formulation)
+    with the direction's C_A, at home, at rest and moving out or in, and the split's
+    M_TL ldd + C_TL ld + F = K_SV U_A (Eq. 25): exactly for Eq. 26 (the default); for the
+    flow-switched cylinder in Table 1's convention, whose retraction row is the plant's
+    times r with the inertia term M_TL ldd instead of r M_TL ldd (split module docstring)."""
     cyl = NominalCylinder.from_servo(ServoHydraulicCylinder(), flow_switching=flow_switching)
     split = linear_split(platform, sym, cyl)
     config = PlantConfig.simulation(cylinder=cyl)
@@ -43,9 +45,11 @@ def test_split_reproduces_eq24(platform, sym, flow_switching):
             qdd = np.asarray(f(np.concatenate([home, qd, latch]), u)[0]).ravel()[6:12]
             ldd = J @ qdd + platform.jacobian_dot_times_qd(home, qd)
             ld = J @ qd
-            lhs = (split.nominal.m_tl[:, col] * ldd + split.nominal.c_tl[:, col] * ld
-                   + np.asarray(split.F(home, qd, ldd)).ravel())
-            np.testing.assert_allclose(lhs, cyl.k_sv * u, rtol=1e-8, atol=1e-6)
+            r = cyl.retraction_velocity_ratio if col == 1 else 1.0
+            m_tl = split.nominal.m_tl[:, col]
+            lhs = (m_tl * ldd + split.nominal.c_tl[:, col] * ld
+                   + r * np.asarray(split.F(home, qd, ldd)).ravel() + (r - 1.0) * m_tl * ldd)
+            np.testing.assert_allclose(lhs, split.nominal.k_sv[:, col] * u, rtol=1e-8, atol=1e-6)
             Mt, Ct, Gt = platform.leg_space_dynamics(home, qd)
             np.testing.assert_allclose((Mt + cyl.m_a * np.eye(6)) @ ldd + (Ct + c_a * np.eye(6)) @ ld + Gt,
                                        cyl.k_sv * u, rtol=1e-8, atol=1e-6)
@@ -94,11 +98,10 @@ def test_table1_like_values(platform, sym, split):
     assert np.all((zeta[0] > 0.65) & (zeta[0] < 0.75))       # paper: 0.7
     np.testing.assert_allclose(omega[1], omega[0], rtol=1e-12)   # Eq. 26: one model per leg
     np.testing.assert_allclose(zeta[1], zeta[0], rtol=1e-12)
-    # The flow-switched cylinder: the same loop stiffness, the damping of the direction.
+    # The flow-switched cylinder in Table 1's convention: omega_n^2 scales with the velocity gain.
     cyl = NominalCylinder.from_servo(ServoHydraulicCylinder(), flow_switching=True)
     sw = linear_split(platform, sym, cyl).table()
-    z_sw = np.array([[r["zeta"] for r in sw if r["direction"] == d] for d in ("expansion", "retraction")])
-    np.testing.assert_allclose([r["omega_n"] for r in sw if r["direction"] == "retraction"], omega[0], rtol=1e-12)
-    np.testing.assert_allclose(z_sw[1] / z_sw[0], 1.0 / cyl.retraction_velocity_ratio, rtol=1e-9)
+    w_r = np.array([r["omega_n"] for r in sw if r["direction"] == "retraction"])
+    np.testing.assert_allclose((w_r / omega[0]) ** 2, cyl.retraction_velocity_ratio, rtol=1e-12)
     text = format_table(rows)
     assert text.count("expansion") == 6 and "M_TL (kg), C_TL (N s/m)" in text

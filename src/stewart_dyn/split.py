@@ -17,10 +17,19 @@ velocity-proportional term at rest). :math:`F` is all the rest: configuration-de
 and coupling inertia :math:`(M_T(q) - M_{TL})\ddot l`, Coriolis/centrifugal
 :math:`\tilde C_P\dot l`, gravity :math:`G_T` and, for the servo-hydraulic cylinder, seal
 friction. The mechanism does not depend on the direction of motion, so
-:math:`M_{TL}` is the same for expansion and retraction, and so are :math:`C_{TL}` and
-:math:`K_{SV}` for Eq. 26; the flow-switched cylinder
-(:mod:`stewart_dyn.hydraulics.linear`) has :math:`C_A(\sigma)` in :math:`C_{TL}` per
-direction and one :math:`K_{SV}`.
+:math:`M_{TL}, C_{TL}` are the same for expansion and retraction; so is :math:`K_{SV}` for
+Eq. 26 (the default cylinder), for which the split is exact in both directions.
+
+Direction convention (Table 1's: one :math:`C_A`, the direction's velocity gain in
+:math:`K_{SV}`): a cylinder whose retraction velocity gain is :math:`r` times the
+expansion one (the flow-switched cylinder of :mod:`stewart_dyn.hydraulics.linear`, and the
+valve's equivalent, :attr:`~stewart_dyn.plant.PlantConfig.equivalent_cylinder`) gets
+:math:`K_{SV,r} = r K_{SV}` at the same :math:`M_{TL}, C_{TL}`. That is the valve loop
+identification measures (a flow source behind the main-stage lag: :math:`C_{TL}/M_{TL}` the
+main stage's pole and :math:`K_{SV}/C_{TL}` the velocity gain, per direction). For the
+flow-switched *simulation* cylinder, whose retraction row is
+:math:`M\ddot l + (C_A/r)\dot l = K_{SV}U_A`, it matches damping and velocity gain but
+gives :math:`M_{TL}/K_{SV,r}` :math:`1/r` (23 %) above the plant's.
 """
 
 from __future__ import annotations
@@ -105,9 +114,9 @@ def linear_split(plat, sym, cylinder: NominalCylinder,
     m_tl = np.diag(M_T).copy()
     Ct = np.array(sym["leg_space_coriolis"](q0, zero))
     c_tl = np.diag(Ct) + cylinder.c_a
-    c_tl_dir = np.column_stack([c_tl, c_tl + cylinder.c_a_retraction - cylinder.c_a])
-    k_sv = np.column_stack([np.full(6, cylinder.k_sv_expansion), np.full(6, cylinder.k_sv_retraction)])
-    nominal = NominalModel(np.repeat(m_tl[:, None], 2, 1), c_tl_dir, k_sv,
+    r = cylinder.retraction_velocity_ratio
+    k_sv = np.column_stack([np.full(6, cylinder.k_sv), np.full(6, r * cylinder.k_sv)])
+    nominal = NominalModel(np.repeat(m_tl[:, None], 2, 1), np.repeat(c_tl[:, None], 2, 1), k_sv,
                            source="analytic split of Eq. 25 at the home pose")
     q, qd, ldd = ca.SX.sym("q", 6), ca.SX.sym("qd", 6), ca.SX.sym("ldd", 6)
     Mq, Cq_ld, Gq = complete_model(sym, cylinder)(q, qd)
