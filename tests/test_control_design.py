@@ -131,14 +131,16 @@ def test_toml_round_trip(tmp_path, table1):
 def test_parameter_vector_layout(table1):
     g = gains_from_lambda(20.0, eps_o=0.01, eps_s=2.0, beta=1.0, nominal=table1, u_max=7.5)
     p = g.param_vector()
-    assert p.shape == (len(PARAM_NAMES),) == (49,)
-    for name in ("k1", "k2", "alpha3", "eps_o", "K", "eps_s", "c", "beta", "u_max", "tau_v", "v_h"):
+    assert p.shape == (len(PARAM_NAMES),) == (50,)
+    for name in ("k1", "k2", "alpha3", "eps_o", "K", "eps_s", "c", "beta", "u_max", "tau_v", "v_h",
+                 "deadband_v"):
         assert p[PARAM_NAMES.index(name)] == getattr(g, name)
+    assert PARAM_NAMES.index("deadband_v") == 13 and g.deadband_v == 0.0     # appended; default off
     for j in range(6):
         for d in range(2):
-            assert p[13 + 2 * j + d] == TABLE1_M[j][d]
+            assert p[14 + 2 * j + d] == TABLE1_M[j][d]
             assert p[PARAM_NAMES.index(f"c_tl[{j},{d}]")] == TABLE1_C[j][d]
-            assert p[37 + 2 * j + d] == (3000.0, 2000.0)[d]
+            assert p[38 + 2 * j + d] == (3000.0, 2000.0)[d]
 
 
 def test_min_observer_layer_formula():

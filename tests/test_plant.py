@@ -182,7 +182,8 @@ def test_experiment_plant_holds_and_moves(platform):
     rest = hold(platform, np.arange(0, 0.5, 0.01))
     probe = ClosedLoop(platform, PlantConfig.experiment(), leg_pd_controller(40.0, 0.0))
     spool = probe.initial_states(rest, None)[0, 12::4]          # equilibrium spool offsets
-    assert np.all(np.abs(spool) < 0.01)                          # leakage only: < 1 % opening
+    lap = PlantConfig.experiment().hydraulics.valve_overlap      # 3 % (proportional valve)
+    assert np.all((np.abs(spool) > lap) & (np.abs(spool) < lap + 0.01))   # leakage: < 1 % beyond the lap
     loop = ClosedLoop(platform, PlantConfig.experiment(),
                       leg_pd_controller(300.0, 0.0, feedforward=hyd.command_max * spool), chunk=50, block=2)
     res_hold = loop.run(rest)

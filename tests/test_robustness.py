@@ -94,14 +94,14 @@ def test_null_bias_is_a_command_offset_of_that_leg_only(setup):
 
 def test_null_bias_drifts_the_open_loop_platform_at_the_predicted_velocity(setup):
     """All six valves biased by b, no command, loaded start: the legs extend at the steady
-    velocity of opening b against their static load (hydraulics.steady_motion). b = 8 %
-    keeps the drift (37 mm/s) clear of the Stribeck range (v_S = 10 mm/s), where friction's
+    velocity of opening b against their static load (hydraulics.steady_motion). An opening
+    of 8 % beyond the lands' overlap keeps the drift (37 mm/s) clear of the Stribeck range (v_S = 10 mm/s), where friction's
     falling branch makes a slow drift stick-slip instead of steady."""
     plat, sym, config, spread, _, _ = setup
     hyd = config.hydraulics
     f = continuous_dynamics(sym, plat, replace(config, spread=spread))
     par = nominal_parameters(hyd, payload_reference(plat)[1])
-    b = 0.08
+    b = hyd.valve_overlap + 0.08 * (1.0 - hyd.valve_overlap)   # an 8 % opening beyond the 3 % lap
     par[parameter_index("null_bias")] = b
     q0 = plat.home_pose
     hold = plat.inverse_dynamics(q0, np.zeros(6), np.zeros(6))
@@ -347,10 +347,11 @@ def test_flow_cap_and_hysteresis_band(setup):
     def land(a, dp):
         return h.orifice_coefficient * a * dp / (dp**2 + h.laminar_pressure**2) ** 0.25 + h.valve_leakage * dp
     ps, pt = h.supply_pressure, h.tank_pressure
-    demand = np.sum(land(xv, ps - pa) + land(0.0, ps - pb))
+    a = (xv - h.valve_overlap) / (1.0 - h.valve_overlap)          # the opening beyond the lap
+    demand = np.sum(land(a, ps - pa) + land(0.0, ps - pb))
     par[parameter_index("pump_flow")] = 0.5 * demand
     zdot = np.array(spread_hydraulics(h, ca.DM(state), ca.DM(u), ca.DM(x), ca.DM(v), ca.DM(par))[0]).reshape(6, 4)
-    q_a = 0.5 * land(xv, ps - pa) - land(0.0, pa - pt) - h.internal_leakage * (pa - pb)
+    q_a = 0.5 * land(a, ps - pa) - land(0.0, pa - pt) - h.internal_leakage * (pa - pb)
     vol_a = h.dead_volume_a + h.piston_area * 0.5 * h.stroke
     np.testing.assert_allclose(zdot[:, 2], h.bulk_modulus / vol_a * (q_a - h.piston_area * v), rtol=1e-12)
     par[parameter_index("hysteresis")] = 0.04

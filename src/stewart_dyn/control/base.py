@@ -15,16 +15,16 @@ name      size   meaning
 ``x``     nx     controller / observer state (layout documented by each builder)
 ``y``     6      measured leg lengths :math:`l_j` (m), position only
 ``r``     18     reference :math:`[l_d\,(m),\ \dot l_d\,(m/s),\ \ddot l_d\,(m/s^2)]`, 6 each
-``p``     49     parameter vector, layout :data:`PARAM_NAMES` (built by
+``p``     50     parameter vector, layout :data:`PARAM_NAMES` (built by
                  :meth:`stewart_dyn.control.design.Gains.param_vector`)
 ``u``     6      valve command :math:`U_A` (V), saturated to :math:`\pm u_{max}`
 ``diag``  nd     diagnostics, 6 rows per group named in ``diag_names``
 ========  =====  =======================================================================
 
-Parameter layout (``p``, 49 entries): 13 scalars in the order of :data:`PARAM_SCALARS`,
+Parameter layout (``p``, 50 entries): 14 scalars in the order of :data:`PARAM_SCALARS`,
 then the nominal model of Eq. 25 as three ``(6, 2)`` tables flattened row-major (leg
-``j``, direction ``d``: index ``13 + 2 j + d`` for :math:`M_{TL}` (kg), ``25 + 2 j + d``
-for :math:`C_{TL}` (N s/m), ``37 + 2 j + d`` for :math:`K_{SV}` (N/V), ``d = 0``
+``j``, direction ``d``: index ``14 + 2 j + d`` for :math:`M_{TL}` (kg), ``26 + 2 j + d``
+for :math:`C_{TL}` (N s/m), ``38 + 2 j + d`` for :math:`K_{SV}` (N/V), ``d = 0``
 expansion, ``d = 1`` retraction).
 
 The step functions are CasADi ``SX`` graphs built only from operations that generate C
@@ -62,6 +62,7 @@ PARAM_SCALARS: tuple[str, ...] = (
     "u_max",   # valve command limit, V
     "tau_v",   # SMC velocity filter time constant, s (0: raw backward difference)
     "v_h",     # direction hysteresis of the nominal column choice, m/s (Eqs. 4-5, 23)
+    "deadband_v",  # valve dead band compensated on the command, V (control.deadband; 0: none)
 )
 NOMINAL_TABLES: tuple[str, ...] = ("m_tl", "c_tl", "k_sv")
 #: Every entry of ``p`` by name: the scalars, then ``m_tl[j,d]``, ``c_tl[j,d]``, ``k_sv[j,d]``.
@@ -80,7 +81,7 @@ def sat(v):
 
 
 class ParamView:
-    """Named, symbolic view of a parameter vector ``p`` (CasADi ``SX``, length 49).
+    """Named, symbolic view of a parameter vector ``p`` (CasADi ``SX``, length 50).
 
     Scalars are attributes (``pv.k1``); the nominal tables are attributes holding the
     pair ``(expansion, retraction)`` of 6-vectors (``pv.m_tl[0]``). The annotations below
@@ -103,6 +104,7 @@ class ParamView:
     u_max: ca.SX
     tau_v: ca.SX
     v_h: ca.SX
+    deadband_v: ca.SX
     m_tl: tuple[ca.SX, ca.SX]
     c_tl: tuple[ca.SX, ca.SX]
     k_sv: tuple[ca.SX, ca.SX]
@@ -121,7 +123,7 @@ class ParamView:
 
 
 def symbols(nx: int) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ParamView]:
-    """Fresh symbols ``(x, y, r, p)`` of sizes ``(nx, 6, 18, 49)`` and the view of ``p``."""
+    """Fresh symbols ``(x, y, r, p)`` of sizes ``(nx, 6, 18, 50)`` and the view of ``p``."""
     x = ca.SX.sym("x", nx)
     y = ca.SX.sym("y", N_LEGS)
     r = ca.SX.sym("r", 3 * N_LEGS)

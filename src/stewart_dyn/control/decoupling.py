@@ -33,6 +33,7 @@ import casadi as ca
 
 from ..hydraulics.direction import initial_direction, motion_direction
 from .base import ParamView
+from .deadband import inverse_dead_band
 
 
 def estimated_direction(sigma_prev: ca.SX, x2_hat: ca.SX, pv: ParamView) -> ca.SX:
@@ -79,4 +80,4 @@ def valve_command(ubar: ca.SX, x2_hat: ca.SX, sigma: ca.SX, pv: ParamView) -> tu
     u_raw = (m * a3 * ubar + c * x2_hat) / k
     u = ca.fmin(ca.fmax(u_raw, -pv.u_max), pv.u_max)
     ubar_applied = (k * u - c * x2_hat) / (m * a3)
-    return u, ubar_applied
+    return inverse_dead_band(u, pv.deadband_v, pv.u_max), ubar_applied   # control.deadband (0 V: u)

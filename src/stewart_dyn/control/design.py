@@ -55,6 +55,7 @@ import tomli_w
 from .. import options
 from ..options import DesignMode
 from ..exceptions import ConfigurationError
+from ..hydraulics import ServoHydraulicCylinder
 from ..hydraulics.direction import DEFAULT_HYSTERESIS
 from ..nominal import NominalModel
 from .base import PARAM_SCALARS
@@ -73,7 +74,7 @@ class RobustnessWarning(UserWarning):
 
 
 _POSITIVE = ("k1", "k2", "alpha3", "eps_o", "K", "eps_s", "c", "u_max", "dt")
-_NONNEGATIVE = ("alpha1", "alpha2", "beta", "tau_v", "v_h")
+_NONNEGATIVE = ("alpha1", "alpha2", "beta", "tau_v", "v_h", "deadband_v")
 
 
 @dataclass(frozen=True)
@@ -107,6 +108,10 @@ class Gains:
     v_h : float
         Hysteresis (m/s) of the direction estimate that selects the nominal column
         (:func:`~stewart_dyn.control.decoupling.estimated_direction`); 2 mm/s.
+    deadband_v : float
+        Valve dead band (V) that the command compensates (inverse dead band,
+        :mod:`stewart_dyn.control.deadband`); 0 (default): none. :meth:`with_valve_deadband`
+        sets it from a valve's overlap.
     dt : float
         Sample period (s).
     nominal : NominalModel
@@ -127,6 +132,7 @@ class Gains:
     u_max: float = 10.0
     tau_v: float = 0.0
     v_h: float = DEFAULT_HYSTERESIS
+    deadband_v: float = 0.0
     dt: float = 0.01
     nominal: NominalModel = field(default_factory=lambda: NominalModel.uniform(
         100.0, 2000.0, 3000.0, 2000.0, source="Table 2 (M_eq, B_eq), K_SV 3000/2000 N/V"))
@@ -184,7 +190,7 @@ class Gains:
                 f"{MAX_LAMBDA_DT / self.bandwidth:.6g} s")
 
     def param_vector(self) -> np.ndarray:
-        """The parameter vector ``p`` of :mod:`stewart_dyn.control.base` (49 entries)."""
+        """The parameter vector ``p`` of :mod:`stewart_dyn.control.base` (50 entries)."""
         head = [getattr(self, n) for n in PARAM_SCALARS]
         tables = [getattr(self.nominal, t).reshape(-1) for t in ("m_tl", "c_tl", "k_sv")]
         return np.concatenate([np.asarray(head, dtype=float), *tables])
@@ -192,6 +198,13 @@ class Gains:
     def with_changes(self, **changes) -> "Gains":
         """A copy with some fields replaced (validated again)."""
         return replace(self, **changes)
+
+    def with_valve_deadband(self, valve: ServoHydraulicCylinder) -> "Gains":
+        r"""A copy that compensates the dead band of ``valve``'s land overlap,
+        ``deadband_v`` :math:`= o\,U_{max}` (:func:`~stewart_dyn.control.deadband.valve_deadband_v`;
+        0.3 V for the proportional rig's 3 %)."""
+        from .deadband import valve_deadband_v
+        return replace(self, deadband_v=valve_deadband_v(valve))
 
     # -- TOML -------------------------------------------------------------------------
     def to_dict(self) -> dict:

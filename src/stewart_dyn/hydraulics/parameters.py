@@ -69,6 +69,19 @@ class ServoHydraulicCylinder:
         :math:`2\pi\cdot 80` rad/s and 0.7 (the 90° phase point of such valves is 60-100 Hz).
     command_max : float
         Valve command giving full spool opening (V); the command saturates there. 10 V.
+    valve_overlap : float
+        Positive overlap (lap) of the metering lands, a fraction :math:`o` of the spool
+        stroke: a land opens only beyond :math:`|x_v| > o`, so that the valve has a dead band
+        of :math:`o\,U_{max}` in the command (:func:`~stewart_dyn.hydraulics.servo.valve_flows`).
+        0 (critically centred, zero lap): servo valves are ground to zero lap (overlap
+        within a few tenths of a per cent). Proportional valves for closed-loop use are
+        offered with zero or small positive lap (about 0-3 %), those for open-loop use
+        with 10-20 % (catalogue ranges, an assumption for a particular valve); the
+        proportional preset's value is argued in :mod:`stewart_dyn.hydraulics.valves`.
+    valve_slew_rate : float
+        Largest spool rate :math:`|\dot x_v|` (strokes per second, 1/s), e.g. the main
+        stage of a pilot-operated valve whose pilot flow saturates. 1e4: never reached by
+        the default spool (its peak rate on a full -1 to +1 step is about 460 1/s).
     valve_leakage : float
         Laminar leakage conductance of each metering land (m³/(s Pa)); 4e-13 gives a
         null leakage :math:`(p_s-p_t)\,G \approx 0.5` L/min at 21 MPa, typical of this size.
@@ -116,6 +129,9 @@ class ServoHydraulicCylinder:
                                         "spool natural frequency")
     valve_damping: float = _p(0.7, "-", 0.0, 5.0, "spool damping ratio")
     command_max: float = _p(10.0, "V", 0.0, 100.0, "command for full spool opening")
+    valve_overlap: float = _p(0.0, "-", 0.0, 0.3, "land overlap, fraction of the spool stroke",
+                              lo_open=False)
+    valve_slew_rate: float = _p(1.0e4, "1/s", 0.0, 1.0e6, "largest spool rate, strokes per second")
     valve_leakage: float = _p(4.0e-13, "m^3/(s Pa)", 0.0, 1.0e-9,
                               "laminar leakage conductance per metering land", lo_open=False)
     internal_leakage: float = _p(2.0e-14, "m^3/(s Pa)", 0.0, 1.0e-9,

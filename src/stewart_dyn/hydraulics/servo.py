@@ -79,12 +79,42 @@ def end_stop_force(params: ServoHydraulicCylinder, x_rel: Any, v: Any) -> Any:
     return f_hi - f_lo
 
 
+def metering_openings(ops: Any, xv: Any, overlap: Any) -> tuple[Any, Any]:
+    r"""Openings :math:`(a^+, a^-)` of the lands P→A, B→T and P→B, A→T for the spool ``xv``.
+
+    .. math::
+
+        a^\pm = \frac{\max(\pm x - o,\ 0)}{1 - o}, \qquad x = \mathrm{clip}(x_v, -1, 1)
+
+    with the overlap :math:`o` (fraction of the spool stroke, ``overlap``; 0 critically
+    centred): zero inside the dead band :math:`|x| \le o`, continuous at its edges, and 1
+    at full stroke, so the rated flow stays that of full opening.
+    """
+    x = ops.clip(xv, -1.0, 1.0)
+    full = 1.0 - overlap
+    return ops.fmax(x - overlap, 0.0) / full, ops.fmax(-x - overlap, 0.0) / full
+
+
+def slew_limited(ops: Any, vv: Any, acc: Any, slew: Any) -> tuple[Any, Any]:
+    r"""``(xv_dot, vv_dot)``: the spool rate :math:`\mathrm{clip}(v_v, -s, s)` with the slew
+    limit :math:`s` (1/s) and the rate state's derivative ``acc`` with anti-windup (it does
+    not grow further beyond :math:`\pm s`: :math:`\dot v_v = \min(a, 0)` for
+    :math:`v_v \ge s`, :math:`\max(a, 0)` for :math:`v_v \le -s`). Below the limit both
+    are returned unchanged, bit for bit."""
+    rate = ops.clip(vv, -slew, slew)
+    acc = ops.where_nonneg(vv - slew, ops.fmin(acc, 0.0),
+                           ops.where_nonneg(-vv - slew, ops.fmax(acc, 0.0), acc))
+    return rate, acc
+
+
 def valve_flows(params: ServoHydraulicCylinder, xv: Any, p_a: Any, p_b: Any) -> tuple[Any, Any]:
     r"""Flows into chambers A and B through the valve and the piston seal (m³/s).
 
-    Critically centred 4/3 valve, opening :math:`x = \mathrm{clip}(x_v, -1, 1)`:
-    lands P→A and B→T open for :math:`x > 0`, P→B and A→T for :math:`x < 0`. Each land
-    passes
+    4/3 valve with the land overlap :math:`o` (``valve_overlap``, 0: critically centred),
+    openings :math:`a^\pm` of :func:`metering_openings`: lands P→A and B→T open for
+    :math:`x_v > o`, P→B and A→T for :math:`x_v < -o`, none inside the dead band (where
+    only the lands' leakage :math:`G` flows, so the pressures at rest stay defined). Each
+    land passes
 
     .. math::
 
@@ -98,13 +128,13 @@ def valve_flows(params: ServoHydraulicCylinder, xv: Any, p_a: Any, p_b: Any) -> 
 
     .. math::
 
-        Q_A = Q(x^+, p_s - p_A) - Q(x^-, p_A - p_t) - C_i (p_A - p_B), \quad
-        Q_B = Q(x^-, p_s - p_B) - Q(x^+, p_B - p_t) + C_i (p_A - p_B)
+        Q_A = Q(a^+, p_s - p_A) - Q(a^-, p_A - p_t) - C_i (p_A - p_B), \quad
+        Q_B = Q(a^-, p_s - p_B) - Q(a^+, p_B - p_t) + C_i (p_A - p_B)
     """
     ops = backend(xv, p_a, p_b)
     p = params
     x = ops.clip(xv, -1.0, 1.0)
-    x_pos, x_neg = ops.fmax(x, 0.0), ops.fmax(-x, 0.0)
+    x_pos, x_neg = metering_openings(ops, xv, p.valve_overlap)
     ps, pt = p.supply_pressure, p.tank_pressure
     shape_a, shape_b = open_land_shapes(ops, x, p_a, p_b, ps, pt, p.laminar_pressure)
 
@@ -153,7 +183,8 @@ def _cylinder_rows(params: ServoHydraulicCylinder, rows: list, u: Any, x: Any, v
     xv, vv, p_a, p_b = rows
     w = p.valve_natural_frequency
     u_norm = ops.clip(u / p.command_max, -1.0, 1.0)
-    spool_acc = w * w * (u_norm - xv) - 2.0 * p.valve_damping * w * vv
+    spool_rate, spool_acc = slew_limited(ops, vv, w * w * (u_norm - xv) - 2.0 * p.valve_damping * w * vv,
+                                         p.valve_slew_rate)
 
     q_a, q_b = valve_flows(p, xv, p_a, p_b)
     half = 0.5 * p.stroke
@@ -166,7 +197,7 @@ def _cylinder_rows(params: ServoHydraulicCylinder, rows: list, u: Any, x: Any, v
 
     force = (p_a * p.piston_area - p_b * p.annulus_area
              - friction_force(p, v) - end_stop_force(p, x, v))
-    return [vv, spool_acc, dp_a, dp_b], force
+    return [spool_rate, spool_acc, dp_a, dp_b], force
 
 
 def _prepare(state: Any, n_rows: int, *inputs: Any) -> tuple[list, int, Any, bool, Any]:
@@ -223,7 +254,8 @@ def hydraulic_derivatives(params: ServoHydraulicCylinder, state: Any, u_cmd: Any
 
     Spool (second-order lag on the saturated command),
     :math:`\ddot x_v = \omega_v^2(\mathrm{clip}(U_A/U_{max}, -1, 1) - x_v)
-    - 2\zeta_v\omega_v \dot x_v`. Chambers, with :math:`Q_A, Q_B` of :func:`valve_flows`
+    - 2\zeta_v\omega_v \dot x_v`, its rate clipped to the slew limit
+    :math:`\pm s` (``valve_slew_rate``, :func:`slew_limited`). Chambers, with :math:`Q_A, Q_B` of :func:`valve_flows`
     and volumes :math:`V_A = V_{A0} + A_A(L/2 + x)`, :math:`V_B = V_{B0} + A_B(L/2 - x)`:
 
     .. math::

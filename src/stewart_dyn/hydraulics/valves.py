@@ -1,10 +1,10 @@
 r"""The two valves the "experiment" plant can be built with, as parameter presets.
 
-Both drive the same 63/36 mm cylinder from the same 21 MPa supply through the same
-critically centred 4/3 metering lands (40 L/min at 7 MPa total drop, so the same
+Both drive the same 63/36 mm cylinder from the same 21 MPa supply through 4/3 metering
+lands of the same rating (40 L/min at 7 MPa total drop at full opening, so the same
 no-load velocity, 0.45 m/s expanding at full opening); they differ in the dynamics of
-the spool, :math:`\ddot x_v = \omega_v^2 (u - x_v) - 2\zeta_v\omega_v\dot x_v`
-(:func:`stewart_dyn.hydraulics.hydraulic_derivatives`):
+the spool, :math:`\ddot x_v = \omega_v^2 (u - x_v) - 2\zeta_v\omega_v\dot x_v` with its
+slew limit, and in the lap of the lands (:func:`stewart_dyn.hydraulics.hydraulic_derivatives`):
 
 ``"proportional"`` (:func:`proportional_valve`, the default experiment rig)
     A two-stage (pilot-operated) proportional directional valve whose main spool is
@@ -36,6 +36,20 @@ the spool, :math:`\ddot x_v = \omega_v^2 (u - x_v) - 2\zeta_v\omega_v\dot x_v`
     :math:`M_{TL} \approx C_A/p_1` = 91 kg and :math:`C_{TL} \approx C_A`: the paper's
     :math:`C_{TL}/M_{TL} \approx 22` 1/s is the main stage's pole.
 
+    Lap and slew (:data:`PROPORTIONAL_OVERLAP`, :data:`PROPORTIONAL_SLEW_RATE`; stated
+    assumptions, no datasheet could be read here). Proportional directional valves are
+    offered with zero or small positive lap (about 0-3 % of the spool stroke) for
+    closed-loop use and with 10-20 % for open-loop use (where the lap keeps the load at
+    rest with the valve de-energised). The rig runs a closed position loop, and the paper
+    reports sub-millimetre tracking without any dead-band compensation, which a 10 % lap
+    does not allow (the project measured RMS errors of 1.4-1.9 mm with 10 %): its valve is
+    taken from the closed-loop class, with the class's largest lap, **3 %** (a 0.3 V dead
+    band of the 10 V command). The main stage's rate is limited by the pilot flow: **12.5
+    strokes/s** (0 to full opening in no less than 80 ms, inside the 50-150 ms that
+    catalogues give for full steps of pilot-operated valves without main-stage feedback).
+    The two-lag spool alone reaches 17.9 1/s on a full 0-100 % step, so only steps above
+    70 % of the stroke are slowed; the Fig. 6 motion's spool rates (about 1 1/s) are not.
+
 ``"servo"`` (:func:`servo_valve`, the second rig: a high-bandwidth valve)
     A two-stage flow-control servo valve with mechanical feedback: :math:`\omega_v` =
     :math:`2\pi\cdot 80` rad/s, :math:`\zeta_v` = 0.7 (the 90 deg phase point of such
@@ -43,7 +57,8 @@ the spool, :math:`\ddot x_v = \omega_v^2 (u - x_v) - 2\zeta_v\omega_v\dot x_v`
     identification band (a flow source; the hydraulic resonance, near 540 rad/s, lies
     above the 50 Hz Nyquist frequency of the 100 Hz loop): a second-order fit of it is
     not meaningful, and identification says so. It represents a modern servo-hydraulic
-    motion base, on which the controller must be designed from the valve's data.
+    motion base, on which the controller must be designed from the valve's data. Zero
+    lap (servo valves are ground critically centred) and no slew limit within its range.
 """
 
 from __future__ import annotations
@@ -61,16 +76,22 @@ ValveName = Literal["proportional", "servo"]
 #: Poles of the proportional valve's main stage and pilot stage (1/s).
 PROPORTIONAL_MAIN_POLE = 22.0
 PROPORTIONAL_PILOT_POLE = 300.0
+#: Land overlap of the proportional valve (fraction of the spool stroke; module docstring).
+PROPORTIONAL_OVERLAP = 0.03
+#: Slew limit of the proportional valve's main stage (strokes per second; module docstring).
+PROPORTIONAL_SLEW_RATE = 12.5
 
 
 def proportional_valve(**changes: Any) -> ServoHydraulicCylinder:
     r"""The pilot-operated proportional valve rig (module docstring): the default
     :class:`ServoHydraulicCylinder` with the spool of two lags, 45 ms and 3.3 ms
-    (:math:`\omega_v` = 81.2 rad/s, :math:`\zeta_v` = 1.98); ``changes`` override fields."""
+    (:math:`\omega_v` = 81.2 rad/s, :math:`\zeta_v` = 1.98), 3 % lap and a 12.5 1/s slew
+    limit; ``changes`` override fields (e.g. ``valve_overlap=0.0``)."""
     p1, p2 = PROPORTIONAL_MAIN_POLE, PROPORTIONAL_PILOT_POLE
     omega = math.sqrt(p1 * p2)
     base = replace(ServoHydraulicCylinder(), valve_natural_frequency=omega,
-                   valve_damping=(p1 + p2) / (2.0 * omega), source="proportional valve preset")
+                   valve_damping=(p1 + p2) / (2.0 * omega), valve_overlap=PROPORTIONAL_OVERLAP,
+                   valve_slew_rate=PROPORTIONAL_SLEW_RATE, source="proportional valve preset")
     return replace(base, **changes) if changes else base
 
 

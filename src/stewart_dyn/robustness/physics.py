@@ -17,7 +17,11 @@ Physics, per leg :math:`j` (the nominal model is :mod:`stewart_dyn.hydraulics.se
   bias :math:`b_j`; spool drive :math:`\ddot x_v = \omega_v^2\,\mathrm{dz}(\bar u_j - x_v,
   h_j/2) - 2\zeta_v\omega_v\dot x_v` with the dead zone
   :math:`\mathrm{dz}(e, a) = e - \mathrm{clip}(e, -a, a)`: a play (hysteresis band of full
-  width :math:`h_j`) between command and spool;
+  width :math:`h_j`) between command and spool; the spool rate within the valve's slew
+  limit (:func:`~stewart_dyn.hydraulics.servo.slew_limited`);
+* land overlap :math:`o_j = \max(o + \Delta o_j, 0)` (the valve's ``valve_overlap`` plus the
+  drawn deviation) in the metering openings
+  (:func:`~stewart_dyn.hydraulics.servo.metering_openings`);
 * orifice coefficient :math:`k_{q,j} K_v`, leakages :math:`g_j G`, :math:`c_j C_i`, friction
   levels :math:`f_{C,j} F_C, f_{C,j} F_S` and :math:`f_{v,j}\sigma`;
 * supply pressure :math:`p_s` (one per plant) and a pump flow limit :math:`Q_p`: every
@@ -50,14 +54,16 @@ import numpy as np
 
 from ..hydraulics import ServoHydraulicCylinder, end_stop_force, friction_force
 from ..hydraulics._ops import backend
-from ..hydraulics.servo import MIN_VOLUME_FRACTION, N_HYDRAULIC_STATES, _bounded_rate, open_land_shapes
+from ..hydraulics.servo import (MIN_VOLUME_FRACTION, N_HYDRAULIC_STATES, _bounded_rate, metering_openings,
+                                open_land_shapes, slew_limited)
 
 #: Per-leg parameter rows (six entries each): multipliers (-) of the nominal value,
-#: except ``null_bias`` and ``hysteresis`` (fractions of the full spool command) and
-#: ``pulse_force`` (N, the disturbance pulse's leg force).
+#: except ``null_bias`` and ``hysteresis`` (fractions of the full spool command),
+#: ``pulse_force`` (N, the disturbance pulse's leg force) and ``overlap`` (the land overlap's
+#: deviation from the valve's ``valve_overlap``, a fraction of the spool stroke).
 LEG_PARAMETERS: tuple[str, ...] = ("flow_gain", "null_bias", "hysteresis", "coulomb_friction",
                                    "viscous_friction", "valve_leakage", "internal_leakage",
-                                   "pulse_force")
+                                   "pulse_force", "overlap")
 #: Plant-wide parameters: supply pressure (Pa), pump flow limit (m^3/s), added payload mass
 #: (kg) and its position in the platform frame (m), the payload step (kg, s), the force
 #: pulse's start and width (s), and the plant clock (s, the only one with a derivative).
@@ -164,13 +170,17 @@ def spread_hydraulics(params: ServoHydraulicCylinder, state: Any, u: Any, x_rel:
     w = p.valve_natural_frequency
     target = ca.fmin(ca.fmax(u / p.command_max + _row(par, "null_bias"), -1.0), 1.0)
     err, half = target - xv, 0.5 * _row(par, "hysteresis")
-    spool_acc = w * w * (err - ca.fmin(ca.fmax(err, -half), half)) - 2.0 * p.valve_damping * w * vv
+    ops = backend(xv)
+    spool_rate, spool_acc = slew_limited(
+        ops, vv, w * w * (err - ca.fmin(ca.fmax(err, -half), half)) - 2.0 * p.valve_damping * w * vv,
+        p.valve_slew_rate)
 
     opening = ca.fmin(ca.fmax(xv, -1.0), 1.0)
-    x_pos, x_neg = ca.fmax(opening, 0.0), ca.fmax(-opening, 0.0)
+    overlap = ca.fmax(params.valve_overlap + _row(par, "overlap"), 0.0)
+    x_pos, x_neg = metering_openings(ops, xv, overlap)
 
     pt = p.tank_pressure
-    shape_a, shape_b = open_land_shapes(backend(xv), opening, p_a, p_b, ps, pt, p.laminar_pressure)
+    shape_a, shape_b = open_land_shapes(ops, opening, p_a, p_b, ps, pt, p.laminar_pressure)
 
     def land(a: Any, shape: Any, dp: Any) -> Any:
         return p.orifice_coefficient * a * shape + p.valve_leakage * dp
@@ -184,12 +194,11 @@ def spread_hydraulics(params: ServoHydraulicCylinder, state: Any, u: Any, x_rel:
     stroke_half = 0.5 * p.stroke
     vol_a = ca.fmax(p.dead_volume_a + p.piston_area * (stroke_half + x), MIN_VOLUME_FRACTION * p.dead_volume_a)
     vol_b = ca.fmax(p.dead_volume_b + p.annulus_area * (stroke_half - x), MIN_VOLUME_FRACTION * p.dead_volume_b)
-    ops = backend(vol_a)
     dp_a = _bounded_rate(p, ops, p_a, q_a - p.piston_area * vel, vol_a)
     dp_b = _bounded_rate(p, ops, p_b, q_b + p.annulus_area * vel, vol_b)
     force = (p_a * p.piston_area - p_b * p.annulus_area - friction_force(p, vel)
              - end_stop_force(params, x, vel))
-    zdot = ca.reshape(ca.vertcat(vv, spool_acc, dp_a, dp_b), n * 6, 1)
+    zdot = ca.reshape(ca.vertcat(spool_rate, spool_acc, dp_a, dp_b), n * 6, 1)
     return zdot, ca.reshape(force, 6, 1)
 
 

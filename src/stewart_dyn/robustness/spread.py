@@ -41,6 +41,7 @@ ALLOWED: dict[tuple[str, str], tuple[str, float, float]] = {
     ("leg", "viscous_friction"): ("-", 0.0, 5.0),
     ("leg", "valve_leakage"): ("-", 0.0, 10.0),
     ("leg", "internal_leakage"): ("-", 0.0, 100.0),
+    ("leg", "overlap"): ("-", -0.1, 0.1),
     ("plant", "supply_pressure"): ("-", 0.5, 1.2),
     ("plant", "pump_flow"): ("m^3/s", 1e-5, 1.0),
     ("plant", "payload_mass"): ("-", 0.0, 3.0),
@@ -204,7 +205,7 @@ class PlantSpread:
     def without_spread(self) -> "PlantSpread":
         """Every tolerance collapsed onto its nominal value (multipliers 1, offsets 0)."""
         def point(key: tuple[str, str], t: Tolerance) -> Tolerance:
-            v = 0.0 if t.unit == "m" or key[1] in ("null_bias", "hysteresis") else 1.0
+            v = 0.0 if t.unit == "m" or key[1] in ("null_bias", "hysteresis", "overlap") else 1.0
             if key == ("plant", "pump_flow"):
                 v = ALLOWED[key][2]
             return replace(t, distribution="uniform", low=v, high=v)
@@ -226,7 +227,7 @@ class PlantSpread:
                 drawn[f"{scope}.{name}"][i] = tol.sample(rng, 6 if scope != "plant" else None)
             d = {k: v[i] for k, v in drawn.items()}
             for name in ("flow_gain", "null_bias", "hysteresis", "coulomb_friction", "viscous_friction",
-                         "valve_leakage", "internal_leakage"):
+                         "valve_leakage", "internal_leakage", "overlap"):
                 rows[i, parameter_index(name)] = d[f"leg.{name}"]
             rows[i, parameter_index("supply_pressure")] = d["plant.supply_pressure"] * hydraulics.supply_pressure
             rows[i, parameter_index("pump_flow")] = d["plant.pump_flow"]
