@@ -46,7 +46,9 @@ def dominates(a: np.ndarray, b: np.ndarray) -> bool:
 def test_objectives_equal_a_direct_rollout(fitness):
     X = np.array([[20.0, 0.5], [35.0, 0.15], [9.0, 1.8]])
     F = multi_objective(fitness, X)
-    assert F.shape == (3, 2) and np.all(np.isfinite(F)) and np.all((F > 0) & (F < 1.0))
+    # RMS (m) below 1 cm; input TV (V) below 10 V (about 4.4 V: with Eq. 26's K_SV = 90.9 N/V
+    # the commands are 72 times those of the former stall-based 6546 N/V, same forces)
+    assert F.shape == (3, 2) and np.all(np.isfinite(F)) and np.all((F > 0) & (F < [0.01, 10.0]))
     motion = fitness.reference.motion
     assert 0 < motion.sum() < len(motion)                     # the hold is there, and not scored
     for x, (rms, tv) in zip(X, F):

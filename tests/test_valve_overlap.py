@@ -164,3 +164,23 @@ def test_monte_carlo_draws_the_overlap_per_leg(platform):
         leg = dataclasses.replace(valve, valve_overlap=valve.valve_overlap + drawn[0, j])
         d, _ = hydraulic_derivatives(leg, state.reshape(6, 4)[j], 0.0, 0.0, 0.0)
         np.testing.assert_allclose(zdot[j, 2:], d[2:], rtol=1e-12)
+
+
+def test_evaluation_run_compensates_the_experiment_valve(platform):
+    """Run(deadband_compensation=True): the experiment run's gains carry the valve's 0.3 V,
+    the other's none, and the compensation changes the commands (both runs finish)."""
+    from stewart_dyn.config import load_scenario
+    from stewart_dyn.evaluation import Run, evaluate_plant
+    from stewart_dyn.plant import PlantConfig
+    from stewart_dyn.split import linear_split
+    from stewart_dyn.symbolic import build_symbolic_model
+    from stewart_dyn.trajectory import paper_roll_translation
+    config = PlantConfig.for_evaluation("experiment", 1)
+    nominal = linear_split(platform, build_symbolic_model(platform), config.equivalent_cylinder).nominal
+    ref = paper_roll_translation(platform, duration=0.5, hold=0.3)
+    runs = {"plain": Run("smcspo"), "compensated": Run("smcspo", deadband_compensation=True)}
+    ev = evaluate_plant(platform, config, nominal, load_scenario().design, ref, runs=runs, progress=lambda s: None)
+    assert ev.gains["plain"].deadband_v == 0.0
+    assert ev.gains["compensated"].deadband_v == pytest.approx(0.3)
+    assert [ev.results[k].status_text()[0] for k in runs] == ["ok", "ok"]
+    assert np.abs(ev.results["compensated"].u - ev.results["plain"].u).max() > 0.1

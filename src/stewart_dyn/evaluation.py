@@ -81,6 +81,11 @@ class Run:
         true reference. Without it a loop that drives a reading :math:`d` samples old to
         the current reference leads the motion by :math:`d` samples, an error of about
         :math:`\dot l_d\, d\, T`.
+    deadband_compensation : bool
+        The controller compensates the plant valve's dead band (inverse dead band of
+        :mod:`stewart_dyn.control.deadband`, ``deadband_v`` from the valve's land overlap,
+        :meth:`~stewart_dyn.control.design.Gains.with_valve_deadband`; 0.3 V for the
+        proportional rig; none on the simulation plant).
     """
 
     controller: ControllerName
@@ -94,6 +99,7 @@ class Run:
     mode: DesignMode | None = None
     nominal: NominalModel | None = field(default=None, compare=False)
     aligned_reference: bool = False
+    deadband_compensation: bool = False
 
     def plant(self, config: PlantConfig) -> PlantConfig:
         """``config`` with this run's sensor and valve changes."""
@@ -257,6 +263,8 @@ def evaluate_plant(platform, config: PlantConfig, nominal: NominalModel, design:
     for label, run in bar:
         gains = run_gains(run, design, nominal, config.control_dt)
         plant = run.plant(config)
+        if run.deadband_compensation and plant.kind == "experiment":
+            gains = gains.with_valve_deadband(plant.hydraulics)
         loop = ClosedLoop(platform, plant, build_controller(run.controller, gains), block=1)
         seen = reference.delayed(plant.sensor.delay_samples) if run.aligned_reference else reference
         result = dataclasses.replace(loop.run(seen, q0=q0, seed=1), reference=reference)

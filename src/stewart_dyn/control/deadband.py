@@ -90,9 +90,9 @@ def inverse_dead_band(u: Any, u_db: Any, u_max: Any, delta: float = LINEAR_ZONE_
     [-2.3, -0.2, 0.0, 0.2, 2.3, 10.0]
     """
     ops = backend(u, u_db, u_max)
-    mag = ops.fabs(u)
-    shifted = ops.where_nonneg(mag - delta, mag + u_db, mag * ((delta + u_db) / delta))
-    return ops.clip(ops.where_nonneg(u, shifted, -shifted), -u_max, u_max)
+    # u + u_db clip(u / delta, -1, 1): both cases of the module docstring in one expression,
+    # whose derivative is 1 (u_db = 0) or 1 + u_db/delta inside the zone (linearisations)
+    return ops.clip(u + u_db * ops.clip(u / delta, -1.0, 1.0), -u_max, u_max)
 
 
 __all__ = ["LINEAR_ZONE_V", "dead_band", "inverse_dead_band", "valve_deadband_v"]

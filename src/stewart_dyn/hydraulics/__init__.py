@@ -1,12 +1,14 @@
 r"""Cylinder models: the nominal linear cylinder (paper Eq. 23 / 26) and a servo-hydraulic one.
 
 * :mod:`~stewart_dyn.hydraulics.linear`: :class:`NominalCylinder` and :func:`nominal_force`,
-  :math:`M_A \ddot l + C_A \dot l + U_P = K_{SV} U_A` with a direction-dependent
-  :math:`K_{SV}`; used by the "simulation" plant and by controller design.
+  :math:`M_A \ddot l + C_A \dot l + U_P = K_{SV} U_A`, Eq. 26 per leg (one :math:`K_{SV}`)
+  or its flow-switched variant (:math:`C_A` per direction); used by the "simulation" plant
+  and by controller design.
 * :mod:`~stewart_dyn.hydraulics.parameters`: :class:`ServoHydraulicCylinder`, the physical
   parameters with SI defaults and TOML input/output.
-* :mod:`~stewart_dyn.hydraulics.servo`: :func:`hydraulic_derivatives` (spool, orifices,
-  chamber pressures, friction, end stops); used by the "experiment" plant.
+* :mod:`~stewart_dyn.hydraulics.servo`: :func:`hydraulic_derivatives` (spool with slew
+  limit, lapped lands, orifices, chamber pressures, friction, end stops); used by the
+  "experiment" plant.
 * :mod:`~stewart_dyn.hydraulics.operating`: :func:`equilibrium_state`,
   :func:`steady_motion`, :func:`stiffness_hint` and :func:`rk4_max_step`.
 

@@ -59,7 +59,8 @@ def equilibrium_state(params: ServoHydraulicCylinder, load_force: float | np.nda
         p_A A_A - p_B A_B - F_{es}(x, 0) = F_L
 
     (:func:`~stewart_dyn.hydraulics.servo.valve_flows`; the friction vanishes at rest).
-    The leakages make the solution unique; a small spool offset balances them. Hold the
+    The leakages make the solution unique; a small spool offset balances them (beyond the
+    lands' overlap, inside which the pressure force does not depend on the spool). Hold the
     command at ``command_max * state[0]`` to stay there.
 
     Parameters
@@ -165,7 +166,9 @@ def steady_motion(params: ServoHydraulicCylinder, spool: float, load_force: floa
     Parameters
     ----------
     spool : float
-        Normalised opening in [-1, 1] (the steady spool for command ``spool * command_max``).
+        Normalised spool position in [-1, 1] (the steady spool for command
+        ``spool * command_max``); the lands open beyond the overlap ``valve_overlap``, full
+        opening (the rated flow) at 1.
     load_force : float
         External force the rod pushes against (N), positive compressing the cylinder.
     x_rel : float
