@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -160,9 +162,12 @@ def test_reference_delayed_shifts_every_signal(platform):
 def test_the_sample_delay_makes_the_loop_lead_by_one_sample(platform):
     """Experiment plant, one-sample delay: SMCSPO drives the 10 ms old reading to the current
     reference, so the true error is the reference rate times one period (regression
-    coefficient ~1); given the reference of the reading's instant the error shrinks by > 3x."""
+    coefficient ~1); given the reference of the reading's instant the error shrinks by > 3x.
+    The valve's lands are zero-lapped here, to isolate the delay: with the proportional rig's
+    3 % lap the dead band adds an error that is no lead (aligned 0.52 mm against 0.80 mm)."""
     from stewart_dyn.evaluation import Run
-    config = PlantConfig.for_evaluation("experiment", 1)
+    base = PlantConfig.for_evaluation("experiment", 1)
+    config = dataclasses.replace(base, hydraulics=dataclasses.replace(base.hydraulics, valve_overlap=0.0))
     nominal = linear_split(platform, build_symbolic_model(platform), config.equivalent_cylinder).nominal
     ref = paper_roll_translation(platform, duration=4.0, hold=1.5)
     runs = {"plain": Run("smcspo"), "aligned": Run("smcspo", aligned_reference=True)}
