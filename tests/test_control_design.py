@@ -149,7 +149,7 @@ def test_parameter_vector_layout(table1):
     assert p.shape == (len(PARAM_NAMES),) == (n_s + 36,)
     for name in ("k1", "k2", "alpha3", "eps_o", "K", "eps_s", "c", "beta", "u_max", "tau_v", "v_h"):
         assert p[PARAM_NAMES.index(name)] == getattr(g, name)
-    assert p[PARAM_NAMES.index("gravity_ff")] == 0.0
+    assert p[PARAM_NAMES.index("gravity_ff")] == 0.0 and p[PARAM_NAMES.index("deadband_v")] == g.deadband_v == 0.0
     assert g.with_changes(gravity_ff=True).param_vector()[PARAM_NAMES.index("gravity_ff")] == 1.0
     for j in range(6):
         for d in range(2):

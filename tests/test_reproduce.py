@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -203,10 +205,13 @@ def test_the_sample_delay_makes_the_loop_lead_by_one_sample(platform):
     reading to the current reference makes the true error the reference rate times one
     period (regression coefficient ~1); given the reference of the reading's instant the
     error shrinks by > 3x, and the loop is the one whose command acts a period late (the same
-    reading/reference pairs and plant input but for the first period)."""
+    reading/reference pairs and plant input but for the first period). The valve's lands are
+    zero-lapped here, to isolate the delay: with the proportional rig's 3 % lap the dead band
+    adds an error that is no lead."""
     from stewart_dyn.evaluation import STALE_SENSOR, Run
     from stewart_dyn.loop_delay import LoopDelay
-    config = PlantConfig.for_evaluation("experiment", STALE_SENSOR)
+    base = PlantConfig.for_evaluation("experiment", STALE_SENSOR)
+    config = dataclasses.replace(base, hydraulics=dataclasses.replace(base.hydraulics, valve_overlap=0.0))
     nominal = linear_split(platform, build_symbolic_model(platform), config.equivalent_cylinder).nominal
     ref = paper_roll_translation(platform, duration=4.0, hold=1.5)
     runs = {"plain": Run("smcspo", pair_reference=False, predict=False), "aligned": Run("smcspo", predict=False),

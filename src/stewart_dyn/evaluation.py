@@ -76,8 +76,9 @@ class Run:
     expansion_only : bool
         The controller's nominal model uses its expansion column in both directions.
     symmetric_valve : bool
-        Simulation plant: Eq. 23 with the expansion spool constant in both directions (no
-        direction switch at all; use with ``expansion_only``).
+        Simulation plant: the cylinder without a direction (Eq. 26,
+        ``retraction_velocity_ratio=1``); the default simulation cylinder already is, so
+        this matters for a flow-switched one only (use with ``expansion_only``).
     mode : str or None
         Design mode of :func:`~stewart_dyn.control.gains_from_lambda` (``"paper"``:
         Table 2); ``None``: the design's.
@@ -99,6 +100,11 @@ class Run:
         The valve command adds the reference's gravity holding force :math:`f_g/K_{SV}`
         (:attr:`~stewart_dyn.control.design.Gains.gravity_ff`); ``None``: as a practitioner
         builds the controller (:meth:`feeds_gravity_forward`).
+    deadband_compensation : bool
+        The controller compensates the plant valve's dead band (inverse dead band of
+        :mod:`stewart_dyn.control.deadband`, ``deadband_v`` from the valve's land overlap,
+        :meth:`~stewart_dyn.control.design.Gains.with_valve_deadband`; 0.3 V for the
+        proportional rig; none on the simulation plant).
     """
 
     controller: ControllerName
@@ -114,6 +120,7 @@ class Run:
     pair_reference: bool = True
     predict: bool = True
     gravity_feedforward: bool | None = None
+    deadband_compensation: bool = False
 
     def feeds_gravity_forward(self, config: PlantConfig) -> bool:
         r"""Whether the run's valve command carries the gravity feed-forward on ``config``.
@@ -139,7 +146,7 @@ class Run:
         delay = self.delay if self.delay is not None else config.delay
         cylinder = config.cylinder
         if self.symmetric_valve:
-            cylinder = dataclasses.replace(cylinder, k_sv_retraction=cylinder.k_sv_expansion)
+            cylinder = dataclasses.replace(cylinder, retraction_velocity_ratio=1.0)
         return dataclasses.replace(config, sensor=sensor, delay=delay, cylinder=cylinder)
 
     def predicts(self, config: PlantConfig) -> bool:
@@ -196,7 +203,7 @@ SERVO_RIG_RUNS: dict[str, Run] = {
     "SMCSPO": Run("smcspo"),
     "SMCSPO stale sensor": Run("smcspo", delay=STALE_SENSOR),
 }
-#: Simulation plant only: Eq. 23 without the direction switch.
+#: Simulation plant only: the cylinder without a direction switch (Eq. 26; the default).
 SYMMETRIC_RUNS: dict[str, Run] = {
     "SMCSPO symmetric valve": Run("smcspo", expansion_only=True, symmetric_valve=True),
 }
@@ -334,15 +341,20 @@ def run_gains(run: Run, design: DesignSection, nominal: NominalModel, dt: float,
     """The Eq. 18 gains of ``run`` (the design's ``lambda_d``, ``eps_o``, ``eps_s``) on the
     plant ``plant`` (its cylinders decide the default gravity feed-forward,
     :meth:`Run.feeds_gravity_forward`; ``None``: without it unless the run asks for it); a
-    design that violates the robustness condition warns (:class:`RobustnessWarning`)."""
+    design that violates the robustness condition warns (:class:`RobustnessWarning`). With
+    ``run.deadband_compensation`` on a valve-driven plant the command compensates its valve's
+    dead band (:meth:`~stewart_dyn.control.design.Gains.with_valve_deadband`)."""
     lam = design.lambda_d if run.lambda_d is None else run.lambda_d
     tau_v = smc_velocity_time_constant(lam) if run.filtered_velocity else 0.0
     nominal = run.nominal if run.nominal is not None else nominal
     nom = expansion_only(nominal) if run.expansion_only else nominal
     mode = run.mode if run.mode is not None else design.mode
     gravity_ff = run.feeds_gravity_forward(plant) if plant is not None else bool(run.gravity_feedforward)
-    return gains_from_lambda(lam, eps_o=design.eps_o, eps_s=design.eps_s, beta=run.beta, nominal=nom, dt=dt,
-                             tau_v=tau_v, mode=mode, gravity_ff=gravity_ff)
+    gains = gains_from_lambda(lam, eps_o=design.eps_o, eps_s=design.eps_s, beta=run.beta, nominal=nom, dt=dt,
+                              tau_v=tau_v, mode=mode, gravity_ff=gravity_ff)
+    if run.deadband_compensation and plant is not None and plant.cylinders.state_forces:
+        gains = gains.with_valve_deadband(run.plant(plant).hydraulics)
+    return gains
 
 
 def _seed_count(seeds: int) -> int:

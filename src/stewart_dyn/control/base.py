@@ -32,7 +32,7 @@ flattened row-major (leg ``j``, direction ``d``: index :math:`n_s + 2j + d` for
 retraction).
 
 >>> len(PARAM_SCALARS), N_PARAMS, PARAM_NAMES[len(PARAM_SCALARS)]
-(14, 50, 'm_tl[0,0]')
+(15, 51, 'm_tl[0,0]')
 
 The step functions are CasADi ``SX`` graphs built only from operations that generate C
 (``fmin``, ``fmax``, ``if_else``, arithmetic), so the same object runs from numpy, inside
@@ -72,6 +72,7 @@ PARAM_SCALARS: tuple[str, ...] = (
     "tau_v",   # SMC velocity filter time constant, s (0: raw backward difference)
     "v_h",     # direction hysteresis of the nominal column choice, m/s (Eqs. 4-5, 23)
     "gravity_ff",  # 1: the valve command adds the holding force f_g of r (Eq. 5), 0: bare, -
+    "deadband_v",  # valve dead band compensated on the command, V (control.deadband; 0: none)
 )
 #: The four 6-vectors of the reference input ``r``, in order: desired leg lengths (m),
 #: rates (m/s), accelerations (m/s^2) and the gravity holding force :math:`f_g` (N).
@@ -119,6 +120,7 @@ class ParamView:
     tau_v: ca.SX
     v_h: ca.SX
     gravity_ff: ca.SX
+    deadband_v: ca.SX
     m_tl: tuple[ca.SX, ca.SX]
     c_tl: tuple[ca.SX, ca.SX]
     k_sv: tuple[ca.SX, ca.SX]

@@ -61,6 +61,7 @@ import tomli_w
 from .. import options
 from ..options import DesignMode
 from ..exceptions import ConfigurationError
+from ..hydraulics import ServoHydraulicCylinder
 from ..hydraulics.direction import DEFAULT_HYSTERESIS
 from ..nominal import NominalModel
 from .base import PARAM_SCALARS
@@ -79,7 +80,7 @@ class RobustnessWarning(UserWarning):
 
 
 _POSITIVE = ("k1", "k2", "alpha3", "eps_o", "K", "eps_s", "c", "u_max", "dt")
-_NONNEGATIVE = ("alpha1", "alpha2", "beta", "tau_v", "v_h")
+_NONNEGATIVE = ("alpha1", "alpha2", "beta", "tau_v", "v_h", "deadband_v")
 
 
 @dataclass(frozen=True)
@@ -117,6 +118,10 @@ class Gains:
         The valve command adds the reference's gravity holding force :math:`f_g` (Eq. 5 with
         the nominal load's gravity part, :mod:`stewart_dyn.control.decoupling`); ``False``
         (default): the paper's Eqs. 5, 15 and 27 without a load term.
+    deadband_v : float
+        Valve dead band (V) that the command compensates (inverse dead band,
+        :mod:`stewart_dyn.control.deadband`); 0 (default): none. :meth:`with_valve_deadband`
+        sets it from a valve's overlap.
     dt : float
         Sample period (s).
     nominal : NominalModel
@@ -138,6 +143,7 @@ class Gains:
     tau_v: float = 0.0
     v_h: float = DEFAULT_HYSTERESIS
     gravity_ff: bool = False
+    deadband_v: float = 0.0
     dt: float = 0.01
     nominal: NominalModel = field(default_factory=lambda: NominalModel.uniform(
         100.0, 2000.0, 3000.0, 2000.0, source="Table 2 (M_eq, B_eq), K_SV 3000/2000 N/V"))
@@ -206,6 +212,13 @@ class Gains:
     def with_changes(self, **changes) -> "Gains":
         """A copy with some fields replaced (validated again)."""
         return replace(self, **changes)
+
+    def with_valve_deadband(self, valve: ServoHydraulicCylinder) -> "Gains":
+        r"""A copy that compensates the dead band of ``valve``'s land overlap,
+        ``deadband_v`` :math:`= o\,U_{max}` (:func:`~stewart_dyn.control.deadband.valve_deadband_v`;
+        0.3 V for the proportional rig's 3 %)."""
+        from .deadband import valve_deadband_v
+        return replace(self, deadband_v=valve_deadband_v(valve))
 
     # -- TOML -------------------------------------------------------------------------
     def to_dict(self) -> dict:
