@@ -51,7 +51,7 @@ def fig6_run(platform):
 
 def test_default_simulation_plant_has_no_direction():
     """Eq. 26, the paper's simulation: no latch state in the default simulation plant."""
-    config = PlantConfig.for_evaluation("simulation", 1)
+    config = PlantConfig.for_evaluation("simulation")
     assert config.n_cylinder_states == 0 and not config.cylinders.latches
 
 
@@ -106,8 +106,12 @@ def test_single_cylinder_plant_switches_with_the_motion():
 
 @pytest.fixture(scope="module")
 def experiment_loops(platform):
-    """SMC and SMCSPO on the experiment plant (20 um noise, one-sample delay, loaded start)."""
-    config = PlantConfig.experiment()
+    """SMC and SMCSPO on the experiment plant (20 um noise, one-sample delay, loaded start) with
+    a zero-lapped valve: these tests are about the controllers' direction signals, and the
+    proportional rig's 3 % lap holds a leg still through a reversal (its true direction then
+    changes late, whatever the controller sees)."""
+    base = PlantConfig.experiment()
+    config = dataclasses.replace(base, hydraulics=dataclasses.replace(base.hydraulics, valve_overlap=0.0))
     nominal = linear_split(platform, build_symbolic_model(platform), config.equivalent_cylinder).nominal
     design = DesignSection(lambda_d=20.0, eps_o=0.0135, eps_s=0.5, beta=1.0, mode="compensated")
     return {name: ClosedLoop(platform, config, build_controller(

@@ -132,7 +132,7 @@ def test_controllers_compensate_the_valve_dead_band():
     for kind in ("smc", "smcspo"):
         plain, lapped = build_controller(kind, gains), build_controller(kind, comp)
         y = np.full(6, 1.2) + np.array([1e-3, -2e-3, 5e-4, 0.0, -1e-4, 3e-3])
-        r = np.concatenate([np.full(6, 1.2), np.linspace(-0.05, 0.05, 6), np.zeros(6)])
+        r = np.concatenate([np.full(6, 1.2), np.linspace(-0.05, 0.05, 6), np.zeros(6), np.full(6, 367.0)])
         x0 = plain.initial_state(np.full(6, 1.2), r)
         xa, ua, _ = plain.simulate_step(x0, y, r)
         xb, ub, _ = lapped.simulate_step(x0, y, r)
@@ -175,7 +175,7 @@ def test_evaluation_run_compensates_the_experiment_valve(platform):
     from stewart_dyn.split import linear_split
     from stewart_dyn.symbolic import build_symbolic_model
     from stewart_dyn.trajectory import paper_roll_translation
-    config = PlantConfig.for_evaluation("experiment", 1)
+    config = PlantConfig.for_evaluation("experiment")
     nominal = linear_split(platform, build_symbolic_model(platform), config.equivalent_cylinder).nominal
     ref = paper_roll_translation(platform, duration=0.5, hold=0.3)
     runs = {"plain": Run("smcspo"), "compensated": Run("smcspo", deadband_compensation=True)}

@@ -232,7 +232,7 @@ def _positive(text: str) -> int:
 def _add_robustness(sub) -> None:
     """The arguments of ``stewart-dyn robustness`` (defaults: the scenario's [robustness])."""
     rb = sub.add_parser("robustness", formatter_class=_Formatter,
-                        help="Monte Carlo: SMC vs SMCSPO over drawn experiment plants (issue 13)",
+                        help="Monte Carlo: SMC vs SMCSPO over drawn experiment plants",
                         description="Draws experiment plants from the tolerances of data/robustness.toml (valve "
                                     "spread, null bias, hysteresis, friction, leakage, supply pressure, pump flow, "
                                     "payload) and nominal-model errors, tunes SMCSPO robustly (GA on a quantile of "

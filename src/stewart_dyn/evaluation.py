@@ -39,6 +39,7 @@ from .control import build_controller, gains_from_lambda
 from .control.controllers import PREDICTORS, smc_velocity_time_constant
 from .control.design import Gains
 from .metrics import error_split, recovery_time, summarize, transient_metrics
+from .hydraulics import NominalCylinder, ServoHydraulicCylinder
 from .hydraulics.direction import DEFAULT_HYSTERESIS, initial_direction, motion_direction
 from .loop_delay import NO_DELAY, LoopDelay
 from .nominal import NominalModel
@@ -75,10 +76,13 @@ class Run:
         Replaces the plant's loop delay (:mod:`stewart_dyn.loop_delay`); ``None``: the plant's.
     expansion_only : bool
         The controller's nominal model uses its expansion column in both directions.
-    symmetric_valve : bool
-        Simulation plant: the cylinder without a direction (Eq. 26,
-        ``retraction_velocity_ratio=1``); the default simulation cylinder already is, so
-        this matters for a flow-switched one only (use with ``expansion_only``).
+    flow_switching : bool
+        Simulation plant: the flow-switched variant of the cylinder (its velocity gain per
+        direction, the holding force continuous: :meth:`~stewart_dyn.hydraulics.NominalCylinder.from_servo`
+        with ``flow_switching=True``) instead of the default Eq. 26.
+    valve_overlap : float or None
+        Experiment plant: the valve's land overlap (fraction of the spool stroke) instead of
+        the rig's (``0.0``: a zero-lapped valve); ``None``: the rig's.
     mode : str or None
         Design mode of :func:`~stewart_dyn.control.gains_from_lambda` (``"paper"``:
         Table 2); ``None``: the design's.
@@ -114,7 +118,8 @@ class Run:
     sensor: SensorModel | None = None
     delay: LoopDelay | None = None
     expansion_only: bool = False
-    symmetric_valve: bool = False
+    flow_switching: bool = False
+    valve_overlap: float | None = None
     mode: DesignMode | None = None
     nominal: NominalModel | None = field(default=None, compare=False)
     pair_reference: bool = True
@@ -141,13 +146,16 @@ class Run:
         return self.gravity_feedforward
 
     def plant(self, config: PlantConfig) -> PlantConfig:
-        """``config`` with this run's sensor, loop delay and valve changes."""
+        """``config`` with this run's sensor, loop delay, cylinder and valve changes."""
         sensor = self.sensor if self.sensor is not None else config.sensor
         delay = self.delay if self.delay is not None else config.delay
-        cylinder = config.cylinder
-        if self.symmetric_valve:
-            cylinder = dataclasses.replace(cylinder, retraction_velocity_ratio=1.0)
-        return dataclasses.replace(config, sensor=sensor, delay=delay, cylinder=cylinder)
+        cylinder, hydraulics = config.cylinder, config.hydraulics
+        if self.flow_switching:
+            cylinder = NominalCylinder.from_servo(ServoHydraulicCylinder(), m_a=cylinder.m_a, c_a=cylinder.c_a,
+                                                  flow_switching=True)
+        if self.valve_overlap is not None:
+            hydraulics = dataclasses.replace(hydraulics, valve_overlap=self.valve_overlap)
+        return dataclasses.replace(config, sensor=sensor, delay=delay, cylinder=cylinder, hydraulics=hydraulics)
 
     def predicts(self, config: PlantConfig) -> bool:
         """Whether the run's controller predicts its stale reading on ``config`` (this run's
@@ -176,22 +184,45 @@ RUNS: dict[str, Run] = {
 #: The loop delay as a stale sensor: the plant's one period in the reading instead of the
 #: command (:class:`~stewart_dyn.loop_delay.LoopDelay`).
 STALE_SENSOR = LoopDelay("reading", 1)
-#: Runs that isolate a cause: an ideal sensor, no loop delay, no retraction column, the
-#: delay as a stale sensor (paired and predicted; SMCSPO paired only; neither, the loops
-#: that drive the stale reading to the current reference), the gravity feed-forward forced
-#: on (on a valve-driven plant, where the SMC's default leaves it off: :meth:`Run.feeds_gravity_forward`).
+#: One period and a half of the command's delay: a computation delay of half a period on
+#: top of the default (the command written when computed, half a period after the next tick).
+LATE_COMMAND = LoopDelay("command", 1, 0.5)
+#: Runs that isolate a cause, on both plants: no loop delay, a longer one, and the delay as a
+#: stale sensor (paired and predicted; SMCSPO paired only; neither: the loops that drive the
+#: stale reading to the current reference, the placement of earlier versions).
 DIAGNOSTIC_RUNS: dict[str, Run] = {
-    "SMC gravity feed-forward": Run("smc", gravity_feedforward=True),
-    "SMC ideal sensor": Run("smc", sensor=SensorModel()),
-    "SMCSPO ideal sensor": Run("smcspo", sensor=SensorModel()),
+    "SMC no delay": Run("smc", delay=NO_DELAY),
     "SMCSPO no delay": Run("smcspo", delay=NO_DELAY),
-    "SMCSPO expansion only": Run("smcspo", expansion_only=True),
+    "SMC delay 1.5 periods": Run("smc", delay=LATE_COMMAND),
+    "SMCSPO delay 1.5 periods": Run("smcspo", delay=LATE_COMMAND),
     "SMC stale sensor": Run("smc", delay=STALE_SENSOR),
     "SMCSPO stale sensor": Run("smcspo", delay=STALE_SENSOR),
     "SMCSPO stale sensor, no predictor": Run("smcspo", delay=STALE_SENSOR, predict=False),
     "SMC stale sensor, unpaired": Run("smc", delay=STALE_SENSOR, pair_reference=False),
     "SMCSPO stale sensor, unpaired": Run("smcspo", delay=STALE_SENSOR, pair_reference=False, predict=False),
 }
+#: Experiment plant only (its sensor is noisy, its valve lapped, its cylinders hold the load):
+#: an ideal sensor, the gravity feed-forward forced on (the SMC's default leaves it off there:
+#: :meth:`Run.feeds_gravity_forward`), the expansion column only, the valve's dead band
+#: compensated, and a zero-lapped valve.
+EXPERIMENT_RUNS: dict[str, Run] = {
+    "SMC ideal sensor": Run("smc", sensor=SensorModel()),
+    "SMCSPO ideal sensor": Run("smcspo", sensor=SensorModel()),
+    "SMC gravity feed-forward": Run("smc", gravity_feedforward=True),
+    "SMCSPO expansion only": Run("smcspo", expansion_only=True),
+    "SMC dead-band compensated": Run("smc", deadband_compensation=True),
+    "SMCSPO dead-band compensated": Run("smcspo", deadband_compensation=True),
+    "SMC zero-lap valve": Run("smc", valve_overlap=0.0),
+    "SMCSPO zero-lap valve": Run("smcspo", valve_overlap=0.0),
+}
+#: Simulation plant only: the flow-switched cylinder (a direction-dependent velocity gain)
+#: instead of Eq. 26, the realistic alternative of the paper's linear cylinder.
+SIMULATION_RUNS: dict[str, Run] = {
+    "SMC flow-switched valve": Run("smc", flow_switching=True),
+    "SMCSPO flow-switched valve": Run("smcspo", flow_switching=True),
+}
+#: The runs of each plant beyond :data:`RUNS` and :data:`DIAGNOSTIC_RUNS`.
+PLANT_RUNS: dict[str, dict[str, Run]] = {"simulation": SIMULATION_RUNS, "experiment": EXPERIMENT_RUNS}
 #: The label of the second experiment rig (the high-bandwidth servo valve) in tables.
 SERVO_RIG = "experiment, servo valve"
 #: The second experiment rig, the high-bandwidth servo valve (designed on the analytic split:
@@ -202,10 +233,6 @@ SERVO_RIG_RUNS: dict[str, Run] = {
     "SMC ideal sensor": Run("smc", sensor=SensorModel()),
     "SMCSPO": Run("smcspo"),
     "SMCSPO stale sensor": Run("smcspo", delay=STALE_SENSOR),
-}
-#: Simulation plant only: the cylinder without a direction switch (Eq. 26; the default).
-SYMMETRIC_RUNS: dict[str, Run] = {
-    "SMCSPO symmetric valve": Run("smcspo", expansion_only=True, symmetric_valve=True),
 }
 
 
@@ -425,6 +452,7 @@ def seed_summary(per_seed: dict[str, np.ndarray]) -> dict[str, float]:
 
 #: A start away from the reference (:func:`evaluate_offset_start`): where the saturations act.
 OFFSET_RUNS: dict[str, Run] = {
+    "SMC": Run("smc"),
     "SMC filtered": Run("smc", filtered_velocity=True),
     "SMCSPO": Run("smcspo"),
     "SMCSPO paper design": Run("smcspo", mode="paper"),
@@ -467,6 +495,6 @@ def settling_time(result: RolloutResult, tolerance: float = 1e-3) -> float:
 
 __all__ = ["Run", "RUNS", "PAPER_SMC", "OFFSET_RUNS", "EVALUATION_SEEDS", "SPREAD_METRICS", "evaluate_offset_start",
            "evaluate_run", "first_trajectory", "robustness_flag", "seed_summary", "settling_time",
-           "lead_coefficient", "saturation_fractions", "trajectory_metrics", "DIAGNOSTIC_RUNS", "STALE_SENSOR", "SYMMETRIC_RUNS",
+           "lead_coefficient", "saturation_fractions", "trajectory_metrics", "DIAGNOSTIC_RUNS", "STALE_SENSOR", "EXPERIMENT_RUNS", "SIMULATION_RUNS", "PLANT_RUNS", "LATE_COMMAND",
            "SERVO_RIG", "SERVO_RIG_RUNS", "PlantEvaluation", "evaluate_plant", "tracking_metrics",
            "true_leg_velocity", "true_direction", "actual_perturbation", "expansion_only"]

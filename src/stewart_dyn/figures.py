@@ -62,8 +62,13 @@ def fig7_simulation(ev: PlantEvaluation, out: Path, label: str = "SMCSPO") -> Pa
     _legs(axes[0, 1], t, (ld - res.reference.velocity[0])[m], 1e3, "error (mm/s)",
           "(b) velocity tracking error")
     _legs(axes[1, 0], t, res.u[0][m], 1.0, "U_A (V)", "(c) input of the system")
-    _legs(axes[1, 1], t, res.diag["psi_hat"][0][m], 1.0, "m/s^2", "(d) perturbation estimate")
-    _legs(axes[2, 0], t, actual_perturbation(res, g.alpha3)[m], 1.0, "m/s^2", "(e) actual nonlinear term")
+    actual = actual_perturbation(res, g.alpha3)[m]
+    _legs(axes[1, 1], t, res.diag["psi_hat"][0][m], 1.0, "m/s^2",
+          "(d) perturbation estimate (dashed: the actual term of (e))")
+    for j in range(6):
+        axes[1, 1].plot(t, actual[:, j], color=LEG_COLORS[j], lw=0.8, ls="--", alpha=0.6)
+    _legs(axes[2, 0], t, actual, 1.0, "m/s^2", "(e) actual nonlinear term")
+    axes[2, 0].sharey(axes[1, 1])
     _legs(axes[2, 1], t, res.diag["s_hat"][0][m], 1.0, "m/s", "(f) sliding surface (estimated)")
     axes[0, 0].legend(fontsize=7, ncol=3)
     for ax in axes[-1]:
@@ -92,12 +97,31 @@ def fig8_compensation(ev: PlantEvaluation, out: Path) -> Path:
     return save(fig, out, f"fig8_{ev.plant}_compensation")
 
 
-def fig_experiment(ev: PlantEvaluation, label: str, number: int, out: Path) -> Path:
+def common_limits(ev: PlantEvaluation, labels: list[str]) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The y ranges (error in mm, input in V) that hold the motion of every run ``labels`` of
+    ``ev``, with a 5 % margin: compared figures (Figs. 9, 10) share their axes."""
+    def span(values: list) -> tuple[float, float]:
+        lo, hi = min(float(v.min()) for v in values), max(float(v.max()) for v in values)
+        pad = 0.05 * (hi - lo or 1.0)
+        return lo - pad, hi + pad
+
+    runs = [ev.results[k] for k in labels if k in ev.results]
+    m = [r.reference.motion for r in runs]
+    return (span([1e3 * r.error[0][mm] for r, mm in zip(runs, m)]), span([r.u[0][mm] for r, mm in zip(runs, m)]))
+
+
+def fig_experiment(ev: PlantEvaluation, label: str, number: int, out: Path,
+                   limits: tuple[tuple[float, float], tuple[float, float]] | None = None) -> Path:
+    """Fig. 9 / 10: the position error and the input of run ``label``; ``limits`` (error mm,
+    input V) from :func:`common_limits` so that compared figures share their axes."""
     res = ev.results[label]
     m = res.reference.motion
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     _legs(axes[0], res.t[m], res.error[0][m], 1e3, "error (mm)", "(a) position tracking error")
     _legs(axes[1], res.t[m], res.u[0][m], 1.0, "U_A (V)", "(b) input of the system")
+    if limits is not None:
+        axes[0].set_ylim(*limits[0])
+        axes[1].set_ylim(*limits[1])
     axes[0].legend(fontsize=7, ncol=3)
     axes[1].set_xlabel("t (s)")
     fig.suptitle(f"Fig. {number}: {label} on the {ev.plant} plant{_protocol(res)}", fontsize=10)

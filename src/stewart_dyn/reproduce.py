@@ -10,13 +10,13 @@ from __future__ import annotations
 import logging
 import shutil
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from .config import load_scenario
-from .evaluation import (DIAGNOSTIC_RUNS, RUNS, SERVO_RIG, SERVO_RIG_RUNS, SYMMETRIC_RUNS, Run, evaluate_offset_start,
+from .evaluation import (DIAGNOSTIC_RUNS, PLANT_RUNS, RUNS, SERVO_RIG, SERVO_RIG_RUNS, Run, evaluate_offset_start,
                          evaluate_plant)
 from .identification import (ExperimentDesign, FitOptions, identify_platform, load_identification,
                              write_outputs)
@@ -92,7 +92,7 @@ def tune_stage(plat, nominal, scenario: Scenario, reference, out: Path, log=None
 def evaluate_stage(plat, configs: dict, nominals: dict, design: DesignSection, ref, tuned, log=None,
                    analytic: dict | None = None, servo_rig: PlantConfig | None = None) -> dict:
     """SMC vs SMCSPO (:data:`RUNS`, :data:`DIAGNOSTIC_RUNS`, SMCSPO at the GA's lambda_d,
-    on the simulation plant :data:`SYMMETRIC_RUNS`, and with ``analytic`` nominal models
+    each plant's own :data:`PLANT_RUNS`, and with ``analytic`` nominal models
     ``{kind: NominalModel}`` the SMCSPO designed on the analytic Eq. 25 split instead of
     the identified model) on both plants: ``{kind: PlantEvaluation}``; with ``servo_rig``
     also :data:`SERVO_RIG_RUNS` on that rig, under :data:`SERVO_RIG`."""
@@ -100,7 +100,7 @@ def evaluate_stage(plat, configs: dict, nominals: dict, design: DesignSection, r
     for label, result in tuned.items():
         runs[f"SMCSPO {label}"] = Run("smcspo", beta=design.beta, lambda_d=result.best["lambda_d"],
                                       mode=result.settings.design_mode)
-    extra = {"simulation": dict(SYMMETRIC_RUNS), "experiment": {}}
+    extra = {kind: dict(plant_runs) for kind, plant_runs in PLANT_RUNS.items()}
     for kind, nominal in (analytic or {}).items():
         extra[kind]["SMCSPO analytic nominal"] = Run("smcspo", beta=design.beta, nominal=nominal)
     out = {kind: evaluate_plant(plat, cfg, nominals[kind], design, ref, runs={**runs, **extra[kind]},
@@ -134,17 +134,25 @@ def _settings(scenario: Scenario, ref, kind: PlantKind, **changes):
                           computation_delay=scenario.plant.computation_delay).with_changes(**changes)
 
 
+#: Sensor noise levels (m) of the noise landscapes: a fine encoder, the rig's, a coarse one.
+NOISE_LEVELS = (5e-6, 2e-5, 5e-5)
+#: The objectives compared on the tuning plant (:mod:`stewart_dyn.tuning.objectives`).
+LANDSCAPE_OBJECTIVES = ("sliding", "tracking", "measured", "measured_effort")
+
+
 @dataclass
 class Landscapes:
     """What :func:`landscape_stage` measured (all with the paper GA's settings unless named):
     the delay landscapes of both plants, the noise-seed landscapes of the tuning plant, its
-    landscapes for both designs and objectives, scipy's optimum, the figures."""
+    landscapes for both designs and every objective, over the sensor noise for Eq. 19 and the
+    measured error with input activity, scipy's optimum, the figures."""
 
     delay: list
     seeds: list
     objectives: list
     scipy: tuple[float, float, int]
     figures: dict[str, Path]
+    noise: dict[str, list] = field(default_factory=dict)
 
     def sweep_best(self) -> float:
         """The grid's best lambda_d (rad/s) of the seed-mean fitness."""
@@ -153,11 +161,12 @@ class Landscapes:
 
 
 def landscape_stage(plat, nominals: dict, scenario: Scenario, ref, out: Path, tuned: dict, log=None) -> Landscapes:
-    """The GA fitness over a dense lambda_d grid: sample delay 0 and 1 on both plants; five
-    noise seeds, both designs and both objectives, and scipy's bounded minimizer on the
-    tuning plant."""
-    from .tuning.landscape import (delay_landscapes, fitness_landscape, plot_landscapes, plot_seed_band,
-                                   scipy_optimum, seed_landscapes)
+    """The GA fitness over a dense lambda_d grid: no delay, the command's and a stale
+    sensor's on both plants; five noise seeds, both designs and every objective of
+    :data:`LANDSCAPE_OBJECTIVES`, the noise levels :data:`NOISE_LEVELS` for Eq. 19 and the
+    measured error with input activity, and scipy's bounded minimizer on the tuning plant."""
+    from .tuning.landscape import (delay_landscapes, fitness_landscape, noise_landscapes, plot_landscapes,
+                                   plot_seed_band, scipy_optimum, seed_landscapes)
     from .tuning import PAPER_LAMBDAS
     say = messages(log, logger)
     t = scenario.tuning
@@ -176,31 +185,51 @@ def landscape_stage(plat, nominals: dict, scenario: Scenario, ref, out: Path, tu
     objectives = [told([fitness_landscape(_settings(scenario, ref, kind, design_mode=mode, objective=obj), lambdas,
                                           nominal=nominals[kind], label=f"{mode} design, {obj} objective",
                                           **common)])[0]
-                  for mode in ("paper", "compensated") for obj in ("sliding", "tracking")]
+                  for mode in ("paper", "compensated") for obj in LANDSCAPE_OBJECTIVES]
+    noise = {obj: told(noise_landscapes(_settings(scenario, ref, kind, objective=obj), lambdas, NOISE_LEVELS,
+                                        nominal=nominals[kind], **common))
+             for obj in ("sliding", "measured_effort")}
     scipy = scipy_optimum(_settings(scenario, ref, kind), (t.lambda_min, t.lambda_max),
                           nominal=nominals[kind], **common)
     marks = dict(PAPER_LAMBDAS) | {label: r.best["lambda_d"] for label, r in tuned.items()}
-    result = Landscapes(delay, seeds, objectives, scipy, {})
+    result = Landscapes(delay, seeds, objectives, scipy, {}, noise)
     band_marks = ({"GA best": tuned["paper GA"].best["lambda_d"]} if "paper GA" in tuned else {}) | {
         "sweep best (seed mean)": result.sweep_best(), "scipy bounded": scipy[0]}
+    figures = out / "figures"
     result.figures = {
-        "delay": plot_landscapes(delay, out / "figures", marks=marks),
-        "seeds": plot_seed_band(seeds, out / "figures", marks=band_marks,
+        "delay": plot_landscapes(delay, figures, marks=marks, title="Paper GA fitness over lambda_d by loop delay"),
+        "seeds": plot_seed_band(seeds, figures, marks=band_marks,
                                 title=f"Paper GA fitness over lambda_d on the {kind} plant, 5 sensor-noise seeds"),
-        "objectives": plot_landscapes(objectives, out / "figures", name="ga_landscape_objectives", marks=marks)}
+        "objectives": plot_landscapes(objectives, figures, name="ga_landscape_objectives", marks=marks,
+                                      normalize=True, title=f"Objectives over lambda_d on the {kind} plant "
+                                                            "(each normalized by its maximum)"),
+        "noise": plot_landscapes([ls for group in noise.values() for ls in group], figures,
+                                 name="ga_landscape_noise", normalize=True,
+                                 title=f"Eq. 19 and the measured error with input activity over the sensor noise "
+                                       f"({kind} plant)")}
     say(f"  seed-mean sweep best {result.sweep_best():.1f} rad/s; scipy bounded {scipy[0]:.2f} rad/s "
             f"(f = {scipy[1]:.4g}, {scipy[2]} evaluations)")
     return result
 
 
-def design_stage(nominals: dict, scenario: Scenario, out: Path, log=None) -> tuple[Path, list[dict]]:
-    """Eq. 18 designs compared: the closed-loop poles against lambda_d (experiment nominal)
-    and the region of attraction of the saturated SPO, paper vs compensated."""
+#: Loop delays (periods) of the stability-limit figure: none, a computation delay, the default
+#: one period, one and a half, two.
+DELAYS_OF_THE_LIMIT_FIGURE = (0.0, 0.5, 1.0, 1.5, 2.0)
+
+
+def design_stage(nominals: dict, scenario: Scenario, out: Path, log=None) -> tuple[list[Path], list[dict], dict]:
+    """Eq. 18 designs compared: the closed-loop poles against lambda_d (experiment nominal),
+    the stable lambda_d limit of SMC and both SMCSPO designs against the loop delay
+    (:func:`~stewart_dyn.control.stability.limit_table`) and the region of attraction of the
+    saturated SPO, paper vs compensated. Returns the figures, the regions and the limits."""
     from .control import gains_from_lambda
     from .control.analysis import PlantKind as LoopPlant, plot_pole_sweep, region_of_attraction
+    from .control.stability import limit_table, plot_limits
     from .nominal import NominalModel
     d = scenario.design
     png = plot_pole_sweep(nominals["experiment"], np.linspace(8.0, 50.0, 22), out / "figures")
+    limits = limit_table(nominals["experiment"], delays=DELAYS_OF_THE_LIMIT_FIGURE)
+    limit_png = plot_limits(limits, out / "figures")
     rows = []
     cases: dict[str, tuple[NominalModel, LoopPlant]] = {
         "inertial nominal, double integrator": (NominalModel.uniform(100.0, 1e-9, 3000.0, 3000.0), "integrator"),
@@ -214,7 +243,7 @@ def design_stage(nominals: dict, scenario: Scenario, out: Path, log=None) -> tup
     for r in rows:
         messages(log, logger)(f"  region of attraction, {r['case']}, {r['design']}: position {r['position error (x eps_o)']:.3g} "
                 f"eps_o, step {r['perturbation step (x linear limit)']:.3g} x linear limit")
-    return png, rows
+    return [png, limit_png], rows, limits
 
 
 def pareto_stage(plat, nominal, scenario: Scenario, ref, out: Path, log=None):
@@ -289,7 +318,7 @@ def run(out: str | Path = "results", config: str | Path | None = None, skip_tuni
     say("4/5 fitness landscapes over lambda_d (delay, noise seeds, objectives), a start away from home")
     lands = landscape_stage(plat, nominals, scenario, ref, out, tuned, say)
     offsets = offset_stage(plat, configs, nominals, design, say)
-    poles_png, regions = design_stage(nominals, scenario, out, say)
+    design_pngs, regions, limits = design_stage(nominals, scenario, out, say)
     pareto = pareto_stage(plat, nominals[scenario.tuning.plant], scenario, ref, out, say)
     say("robustness: SMC vs SMCSPO over drawn plants (Monte Carlo)" if scenario.robustness.enabled
         else "robustness: skipped")
@@ -298,7 +327,7 @@ def run(out: str | Path = "results", config: str | Path | None = None, skip_tuni
     results = PipelineResults(scenario=scenario, reference=ref, splits={k: sp for k, (_, sp) in identified.items()},
                               evaluations=evs,
                               tuned=tuned, landscapes=lands, offsets=offsets, nominals=nominals,
-                              extra_sections=[design_section(poles_png, regions), *pareto_section(pareto),
+                              extra_sections=[design_section(design_pngs, regions, limits), *pareto_section(pareto),
                                               *robustness_sections(robust)])
     report = write_pipeline_report(plat, results, out, seconds=time.perf_counter() - t0)
     say(f"wrote {report} in {time.perf_counter() - t0:.0f} s")

@@ -14,13 +14,15 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .options import PlantKind
+from .control.deadband import valve_deadband_v
+from .tuning.landscape import optimum_vs_noise
 from .control.design import table2_ratios
 from .control.plots import plot_fig3, plot_fig4
-from .evaluation import SERVO_RIG, PlantEvaluation, lead_coefficient
+from .evaluation import PAPER_SMC, SERVO_RIG, PlantEvaluation, lead_coefficient
 from .evaluation_notes import difference, display_rows, ga_robustness_note, robustness_note, spread_note
 from .metrics import TRANSIENT_WINDOW
 from .plant import PlantConfig
-from .figures import (fig6_reference, fig7_simulation, fig8_compensation, fig_experiment,
+from .figures import (common_limits, fig6_reference, fig7_simulation, fig8_compensation, fig_experiment,
                       metrics_table, save, write_csv)
 from .scenario import Scenario
 from .report import section, write_report
@@ -109,18 +111,57 @@ def _protocol(results: PipelineResults) -> str:
 
 
 def direction_note(ev: PlantEvaluation) -> str:
-    """What the retraction column of the nominal model does (Eq. 23's direction)."""
+    """What the direction of the cylinders does: on the simulation plant the flow-switched
+    variant against Eq. 26 (which has none), on the experiment plant the retraction column of
+    the nominal model."""
     m = ev.metrics
+    if "SMCSPO flow-switched valve" in m:
+        return (f"Eq. 26 has one spool constant, so the simulation plant has no direction switch; with the "
+                f"flow-switched variant (the velocity gain per direction, the holding force continuous) SMCSPO "
+                f"{difference(ev, 'SMCSPO flow-switched valve', 'SMCSPO', digits=3)} against Eq. 26, SMC "
+                f"{difference(ev, 'SMC flow-switched valve', 'SMC', digits=3)}.")
     text = (f"The plant retracts in {100 * m['SMCSPO']['retraction_fraction']:.0f} % of the motion's samples; "
-            f"the controller's direction estimate agrees with the plant's in "
-            f"{100 * m['SMCSPO']['direction_agreement']:.0f} %. With the retraction values the SMCSPO error "
-            f"is {m['SMCSPO']['rms_error_mm']:.2f} mm RMS; with the expansion column in both directions "
-            f"{m['SMCSPO expansion only']['rms_error_mm']:.2f} mm")
-    if "SMCSPO symmetric valve" in m:
-        text += (f"; on a plant without the switch (symmetric valve) {m['SMCSPO symmetric valve']['rms_error_mm']:.2f}"
-                 " mm: the bursts at the reversals are the Eq. 23 switch, a step of the spool constant, and with "
-                 "it of the force that holds the weight, by the area ratio")
+            f"SMCSPO's direction estimate agrees with the plant's in "
+            f"{100 * m['SMCSPO']['direction_agreement']:.0f} %")
+    if "SMCSPO expansion only" in m:
+        text += (f"; with the expansion column in both directions SMCSPO "
+                 f"{difference(ev, 'SMCSPO expansion only', 'SMCSPO', digits=3)} against the identified columns")
     return text + "."
+
+
+def gravity_note(ev: PlantEvaluation) -> str:
+    """The practitioner's SMC (gravity feed-forward where the cylinders are force sources)
+    against the paper's bare Eq. 27: offset and dynamic error apart."""
+    m = ev.metrics
+    if PAPER_SMC not in m:
+        return ""
+
+    def split(label: str) -> str:
+        return f"{m[label]['offset_mean_mm']:.3f} / {m[label]['dynamic_rms_mm']:.3f} mm"
+
+    ff = ev.gains["SMC"].gravity_ff
+    text = (f"{ev.plant} plant, offset (legs' mean |mean error|) / dynamic RMS: SMC as built here "
+            f"({'with' if ff else 'without'} the model's gravity feed-forward) {split('SMC')}, the paper's bare "
+            f"Eq. 27 {split(PAPER_SMC)}, SMCSPO {split('SMCSPO')}")
+    if "SMC gravity feed-forward" in m:
+        text += (f"; the feed-forward forced on {split('SMC gravity feed-forward')}: a valve-driven cylinder holds "
+                 "the weight with its chamber pressures at a centred spool, so f_g/K_SV drives the legs")
+    return text + "."
+
+
+def lap_note(ev: PlantEvaluation, lap: float, dead_band: float) -> str:
+    """The valve's land overlap: the rig's against a zero-lapped valve and the inverse dead band."""
+    m = ev.metrics
+    if "SMCSPO zero-lap valve" not in m:
+        return ""
+    return (f"Valve lap {100 * lap:.0f} % of the spool stroke (a dead band of {dead_band:.2f} V): SMC "
+            f"{m['SMC']['rms_error_mm']:.3f} mm, SMCSPO {m['SMCSPO']['rms_error_mm']:.3f} mm RMS; with a zero-lapped "
+            f"valve SMC {difference(ev, 'SMC zero-lap valve', 'SMC', digits=3)}, SMCSPO "
+            f"{difference(ev, 'SMCSPO zero-lap valve', 'SMCSPO', digits=3)}; with the dead band compensated "
+            f"(inverse dead band, control.deadband) SMC {difference(ev, 'SMC dead-band compensated', 'SMC', digits=3)}, "
+            f"SMCSPO {difference(ev, 'SMCSPO dead-band compensated', 'SMCSPO', digits=3)} (input TV "
+            f"{m['SMC dead-band compensated']['input_total_variation_V']:.0f} / "
+            f"{m['SMCSPO dead-band compensated']['input_total_variation_V']:.0f} V).")
 
 
 def chattering_note(ev: PlantEvaluation) -> str:
@@ -166,11 +207,15 @@ def delay_note(evs: dict[str, PlantEvaluation], delay: int, dt: float) -> str:
                      f"{rms('SMCSPO no delay')} mm without; as a stale sensor {rms('SMCSPO stale sensor')} mm "
                      f"(reference paired, one-step predictor), {rms('SMCSPO stale sensor, no predictor')} mm "
                      f"paired only, {rms('SMCSPO stale sensor, unpaired')} mm unpaired (lead coefficient "
-                     f"{lead_coefficient(unpaired, delay, dt):.2f}); SMC {rms('SMC')} mm, stale sensor "
+                     f"{lead_coefficient(unpaired, delay, dt):.2f}); with a half-period computation delay on top "
+                     f"{rms('SMCSPO delay 1.5 periods')} mm; SMC {rms('SMC')} mm, {rms('SMC no delay')} mm without "
+                     f"the delay, {rms('SMC delay 1.5 periods')} mm with 1.5 periods, stale sensor "
                      f"{rms('SMC stale sensor')} mm paired, {rms('SMC stale sensor, unpaired')} mm unpaired")
-    return ("The loop delay: a loop that drives a reading one period old to the current reference leads the "
-            "motion by one period, an error e = c ldot_d T with c = 1 if that is all of it (the lead "
-            "coefficient, least squares over the motion). " + "; ".join(parts) + ".")
+    return ("The loop delay (docs/design.md, 'The loop delay'): by default the command computed from the reading "
+            "at a tick acts one period later; a stale sensor instead delivers the previous sample. A loop that "
+            "drives a reading one period old to the current reference (unpaired) leads the motion by one period, "
+            "an error e = c ldot_d T with c = 1 if that is all of it (the lead coefficient, least squares over "
+            "the motion). " + "; ".join(parts) + ".")
 
 
 def design_note(evs: dict[str, PlantEvaluation]) -> str:
@@ -200,20 +245,43 @@ def landscape_note(lands, tuned: dict) -> str:
     parts = [f"{ls.label}: best {ls.best_lambda:.1f} rad/s (f = {ls.evaluation.fitness.max():.4g})"
              for ls in lands.delay + lands.objectives]
     ga = "".join(f"{label} {r.best['lambda_d']:.2f} rad/s, " for label, r in tuned.items())
+    noise = []
+    for objective, group in lands.noise.items():
+        trend = optimum_vs_noise(group)
+        levels = ", ".join(f"{1e6 * sd:g} um: {lam:.1f}" for sd, lam in zip(trend["noise_std"], trend["best_lambda"]))
+        noise.append(f"{objective} objective, best lambda_d by sensor noise {levels} rad/s "
+                     f"(lambda* ~ sigma^-{trend['exponent']:.2f})")
     return (f"Optima: {ga}seed-mean sweep {lands.sweep_best():.1f} rad/s, scipy bounded {lands.scipy[0]:.2f} rad/s "
-            f"(f = {lands.scipy[1]:.4g}, {lands.scipy[2]} evaluations). " + "; ".join(parts) + ".")
+            f"(f = {lands.scipy[1]:.4g}, {lands.scipy[2]} evaluations). " + "; ".join(parts) + ". "
+            + "; ".join(noise) + ".")
 
 
-def design_section(poles_png: Path, regions: list[dict]) -> str:
-    """The Eq. 18 designs: closed-loop poles against lambda_d and the regions of attraction."""
-    return section("Eq. 18 designs: closed-loop poles and the region of attraction", None, [poles_png],
-                   tables=[regions],
-                   notes="Top: the slowest pole of the sampled SMCSPO loop (nominal leg with d = C_TL/M_TL) against "
-                         "lambda_d. The paper's design leaves the damping coupling of the decoupling out of Eq. 18: "
-                         "its slowest pole is near -3.5 rad/s at lambda_d = 20; the compensated design moves it to "
-                         "about -9 rad/s (five poles placed at one point spread when sampled at 100 Hz). Table: the "
-                         "largest initial position error (in eps_o) and perturbation step (in the step that keeps the "
-                         "linear observer in its layer) from which the saturated SPO converges within 10 s "
+def limit_rows(limits: dict) -> list[dict]:
+    """The stable lambda_d limits of :func:`~stewart_dyn.control.stability.limit_table` as rows."""
+    return [{"loop delay (periods)": float(d), **{label: round(float(v[i]), 1) for label, v in limits.items()
+                                                  if label != "delay"}}
+            for i, d in enumerate(limits["delay"])]
+
+
+def design_section(figures: list[Path], regions: list[dict], limits: dict) -> str:
+    """The Eq. 18 designs: closed-loop poles against lambda_d, the stable lambda_d limit against
+    the loop delay and the regions of attraction."""
+    at_one = {label: float(v[list(limits["delay"]).index(1.0)]) for label, v in limits.items()
+              if label != "delay" and 1.0 in list(limits["delay"])}
+    one = "; ".join(f"{label} {value:.1f} rad/s" for label, value in at_one.items())
+    return section("Eq. 18 designs: closed-loop poles, the stable range with the delay, the region of attraction",
+                   None, figures, tables=[limit_rows(limits), regions],
+                   notes="First figure: the slowest pole of the sampled SMCSPO loop (nominal leg with d = C_TL/M_TL) "
+                         "against lambda_d. The paper's design leaves the damping coupling of the decoupling out of "
+                         "Eq. 18: its slowest pole is near -3.5 rad/s at lambda_d = 20; the compensated design moves it "
+                         "to about -9 rad/s (five poles placed at one point spread when sampled at 100 Hz). Second "
+                         "figure and first table: the largest lambda_d at which the sampled nominal loop (identified "
+                         "experiment model, leg 1) is stable, spectral radius < 1, against the loop delay (for a linear "
+                         "loop the limit does not depend on whether the delay sits on the command or the reading; "
+                         f"control.stability). At the default one period: {one}; the GA searches up to 0.75 of its "
+                         "design's limit (tuning.runner.within_stable_range). Second table: the largest initial "
+                         "position error (in eps_o) and perturbation step (in the step that keeps the linear observer "
+                         "in its layer) from which the saturated SPO converges within 10 s "
                          "(control.analysis.region_of_attraction; 1e4 = the search limit).")
 
 
@@ -265,11 +333,12 @@ def compensation_note(ev: PlantEvaluation) -> str:
 def _figures(results: PipelineResults, figs: Path) -> dict[str, Path]:
     lam = results.scenario.design.lambda_d
     sim, exp = results.evaluations["simulation"], results.evaluations["experiment"]
+    shared = common_limits(exp, ["SMC", "SMC filtered", "SMCSPO"])
     out = {"f3": save(plot_fig3(lam), figs, "fig3_spo_vs_so"), "f4": save(plot_fig4(lam), figs, "fig4_smc_vs_smcspo"),
            "f6": fig6_reference(results.reference, figs), "f7": fig7_simulation(sim, figs),
-           "f8": fig8_compensation(sim, figs), "f9": fig_experiment(exp, "SMC", 9, figs),
-           "f9f": fig_experiment(exp, "SMC filtered", 9, figs), "f10": fig_experiment(exp, "SMCSPO", 10, figs),
-           "f7e": fig7_simulation(exp, figs)}
+           "f8": fig8_compensation(sim, figs), "f9": fig_experiment(exp, "SMC", 9, figs, shared),
+           "f9f": fig_experiment(exp, "SMC filtered", 9, figs, shared),
+           "f10": fig_experiment(exp, "SMCSPO", 10, figs, shared), "f7e": fig7_simulation(exp, figs)}
     servo = results.evaluations.get(SERVO_RIG)
     if servo is not None:
         out["f9s"] = fig_experiment(servo, "SMC", 9, figs)
@@ -293,7 +362,8 @@ def write_pipeline_report(plat, results: PipelineResults, out: Path, seconds: fl
     off = offset_rows(results.offsets)
     write_csv(off, out / "tables" / "offset_start.csv")
     protocol = _protocol(results)
-    exp_dt = PlantConfig.for_evaluation("experiment").control_dt
+    exp_config = PlantConfig.for_evaluation("experiment", valve=results.scenario.plant.valve)
+    exp_dt, hyd = exp_config.control_dt, exp_config.hydraulics
     plants = {"simulation": sim, "experiment": exp}
     freq = frequency_note(results.scenario.design.lambda_d)
     sections = [
@@ -314,15 +384,16 @@ def write_pipeline_report(plat, results: PipelineResults, out: Path, seconds: fl
                       f"rates up to {1e3 * abs(results.reference.velocity[0]).max():.0f} mm/s.",
                 captions=["Fig. 6 (ours): leg-length and leg-rate references of the six cylinders"]),
         section("Fig. 7: simulation, SMCSPO", "fig7", [f["f7"]], [display_rows(rows, "simulation")],
-                notes=protocol + " " + spread_note(plants) + " " + direction_note(sim) + " " + design_note(plants)
-                + " " + robustness_note(plants),
+                notes=protocol + " " + spread_note(plants) + " " + gravity_note(sim) + " " + direction_note(sim)
+                + " " + design_note(plants) + " " + robustness_note(plants),
                 captions=["Fig. 7 (ours): SMCSPO on the simulation plant: errors, input, Psi^ against the "
                           "actual Psi, s^ (table: every run on this plant)"]),
         section("Fig. 8: perturbation compensation", "fig8", [f["f8"]], notes=compensation_note(sim),
                 captions=["Fig. 8 (ours): leg 1 error and input with beta = 1 and beta = 0"]),
         section("Fig. 9: 'experiment', SMC", "fig9", [f["f9"], f["f9f"], *([f["f9s"]] if "f9s" in f else [])],
                 [display_rows(rows, "experiment"), *([display_rows(servo_rows, SERVO_RIG)] if servo_rows else [])],
-                notes=protocol + " " + chattering_note(exp) + (" " + servo_note(servo) if servo else ""),
+                notes=protocol + " " + chattering_note(exp) + " " + gravity_note(exp) + " " + direction_note(exp)
+                + " " + lap_note(exp, hyd.valve_overlap, valve_deadband_v(hyd)) + (" " + servo_note(servo) if servo else ""),
                 captions=["Fig. 9 (ours): SMC with the raw backward-difference velocity (proportional-valve rig)",
                           "Fig. 9 (ours, practitioner's baseline): SMC with the filtered velocity",
                           "Fig. 9 (ours, second rig): SMC with the raw difference and an 80 Hz servo valve: "
@@ -331,8 +402,8 @@ def write_pipeline_report(plat, results: PipelineResults, out: Path, seconds: fl
                 notes=delay_note(plants, results.scenario.plant.delay_samples, exp_dt),
                 captions=["Fig. 10 (ours): SMCSPO on the experiment plant",
                           "Fig. 7's panels for the experiment plant's SMCSPO run"]),
-        section("GA fitness over lambda_d: noise seeds, sample delay, objective", None,
-                [lands.figures["seeds"], lands.figures["delay"], lands.figures["objectives"]],
+        section("GA fitness over lambda_d: noise seeds, loop delay, objective, sensor noise", None,
+                [lands.figures["seeds"], lands.figures["delay"], lands.figures["objectives"], lands.figures["noise"]],
                 notes=landscape_note(lands, tuned)),
         section("A start 40 mm below home: where the sliding-mode terms act", None, tables=[off],
                 notes="Both plants released 40 mm low in heave and held at home; medians over the noise seeds. "
@@ -355,7 +426,7 @@ def write_pipeline_report(plat, results: PipelineResults, out: Path, seconds: fl
                   + ga_robustness_note(evs.get(st.plant), f"SMCSPO {label}")))
     anim = _animation(plat, exp, out)
     preamble = (f"stewart-dyn reproduce, {time.strftime('%Y-%m-%d %H:%M')}, {seconds:.0f} s. "
-                "Simulation plant: multibody (Pinocchio-checked CasADi model) + Eq. 23 cylinders; "
+                "Simulation plant: multibody (Pinocchio-checked CasADi model) + the paper's linear Eq. 26 cylinders; "
                 f"'experiment' plant: the same multibody + valve-driven cylinders ({results.scenario.plant.valve} "
                 "valve: spool, orifices, chamber pressures, friction, end stops), 20 um sensor noise, "
                 "1 um resolution. Both plants' nominal models come from their identification. " + protocol)

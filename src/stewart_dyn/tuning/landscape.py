@@ -79,13 +79,21 @@ def scipy_optimum(settings: TuningSettings, bounds: tuple[float, float], *, plat
     return float(res.x), float(-res.fun), int(res.nfev)
 
 
+#: The loop delays :func:`delay_landscapes` compares: (placement, samples, label).
+DELAY_CASES: tuple[tuple[str, int, str], ...] = (
+    ("none", 0, "no delay"), ("command", 1, "command one period late"),
+    ("reading", 1, "stale sensor, unpaired"))
+
+
 def delay_landscapes(settings: TuningSettings, lambdas: np.ndarray, *, platform, nominal,
                      reference) -> list[Landscape]:
-    """:func:`fitness_landscape` with the plant's sample delay 0 and 1."""
-    return [fitness_landscape(settings.with_changes(delay_samples=d), lambdas, platform=platform,
-                              nominal=nominal, reference=reference,
-                              label=f"{settings.plant} plant, delay {d} sample{'s' * (d != 1)}")
-            for d in (0, 1)]
+    """:func:`fitness_landscape` with the plant's loop delay of each :data:`DELAY_CASES`: none,
+    one period on the command (the default) and one period on the reading (a stale sensor,
+    the GA's loop driving it to the current reference)."""
+    return [fitness_landscape(settings.with_changes(delay_placement=placement, delay_samples=samples),
+                              lambdas, platform=platform, nominal=nominal, reference=reference,
+                              label=f"{settings.plant} plant, {label}")
+            for placement, samples, label in DELAY_CASES]
 
 
 def noise_landscapes(settings: TuningSettings, lambdas: np.ndarray, noise_levels, *, platform, nominal,
@@ -136,21 +144,25 @@ def _save(fig: plt.Figure, out: Path, name: str) -> Path:
 
 
 def plot_landscapes(landscapes: list[Landscape], out: Path, name: str = "ga_landscape",
-                    marks: dict[str, float] | None = None) -> Path:
-    """:math:`f(\\lambda_d)` of each landscape (and its best point), vertical lines at
-    ``marks`` (label -> rad/s); PNG and SVG under ``out``; returns the PNG path."""
-    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+                    marks: dict[str, float] | None = None, normalize: bool = False,
+                    title: str = "GA fitness over lambda_d (stars: best grid point)") -> Path:
+    """:math:`f(\lambda_d)` of each landscape (and its best point; with ``normalize``
+    :math:`f/\max f`, to compare where objectives of different scales peak), vertical lines
+    at ``marks`` (label -> rad/s, named in the legend); PNG and SVG under ``out``; returns
+    the PNG path."""
+    fig, ax = plt.subplots(figsize=(8.5, 4.6))
     for ls in landscapes:
-        line, = ax.plot(ls.lambdas, ls.evaluation.fitness, "o-", ms=3, label=ls.label)
-        ax.plot(ls.best_lambda, ls.evaluation.fitness.max(), "*", ms=12, color=line.get_color())
-    for text, lam in (marks or {}).items():
-        ax.axvline(lam, color="0.4", ls=":", lw=1)
-        ax.text(lam, ax.get_ylim()[1], f" {text}", rotation=90, va="top", fontsize=8)
+        f = ls.evaluation.fitness
+        f = f / f.max() if normalize and f.max() > 0 else f
+        line, = ax.plot(ls.lambdas, f, "o-", ms=3, label=ls.label)
+        ax.plot(ls.best_lambda, f.max(), "*", ms=12, color=line.get_color())
+    for k, (text, lam) in enumerate((marks or {}).items()):
+        ax.axvline(lam, color="0.35", ls=(0, (1, 1 + k)), lw=1, label=f"{text}: {lam:.1f} rad/s")
     ax.set_xlabel("lambda_d (rad/s)")
-    ax.set_ylabel("f = W / (1 + S_e)  (Eqs. 19-20)")
+    ax.set_ylabel("f / max f" if normalize else "f = W / (1 + S_e)  (Eqs. 19-20)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title("GA fitness over lambda_d (stars: best grid point)", fontsize=10)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    ax.set_title(title, fontsize=10)
     return _save(fig, out, name)
 
 
@@ -173,5 +185,5 @@ def plot_seed_band(landscapes: list[Landscape], out: Path, name: str = "ga_lands
     return _save(fig, out, name)
 
 
-__all__ = ["Landscape", "fitness_landscape", "seed_landscapes", "scipy_optimum", "delay_landscapes",
+__all__ = ["Landscape", "fitness_landscape", "seed_landscapes", "scipy_optimum", "delay_landscapes", "DELAY_CASES",
            "noise_landscapes", "optimum_vs_noise", "plot_landscapes", "plot_seed_band"]

@@ -36,6 +36,7 @@ import tomli_w
 from pymoo.algorithms.soo.nonconvex.ga import GA
 from pymoo.core.problem import Problem
 
+from ..control.stability import BOUND_FRACTION, lambda_upper_bound
 from ..scenario import Scenario
 from ..exceptions import ConfigurationError
 from ..progress import messages
@@ -43,7 +44,7 @@ from ..progress import progress as progress_bar
 from .checkpoint import read_checkpoint, write_checkpoint
 from .fitness import (STATUS, DaskFitness, Evaluation, RolloutFitness, fitness_values,
                              sliding_error, split_population)
-from .settings import VARIABLES, TuningSettings
+from .settings import VARIABLES, TuningSettings, plant_config
 
 logger = logging.getLogger(__name__)
 
@@ -332,6 +333,28 @@ def settings_from_scenario(scenario: Scenario, **changes: Any) -> TuningSettings
     return TuningSettings(**(values | changes))
 
 
+def within_stable_range(settings: TuningSettings, nominal: Any, log: Callable[[str], None] | None = None
+                        ) -> TuningSettings:
+    r"""``settings`` with the upper bound of :math:`\lambda_d` lowered to the stable range of
+    the design being tuned on ``nominal`` with the plant's loop delay
+    (:func:`~stewart_dyn.control.stability.lambda_upper_bound`: :data:`BOUND_FRACTION` of the
+    spectral-radius limit of the sampled nominal loop), where it lies below the given bound;
+    the bounds used are logged. Fixed :math:`\lambda_d` and ``nominal=None`` pass unchanged."""
+    if nominal is None or not isinstance(settings.lambda_d, tuple):
+        return settings
+    delay = settings.delay
+    lo, hi = settings.lambda_d
+    bound = lambda_upper_bound(settings.design_mode, nominal, plant_config(settings.plant).control_dt,
+                               delay.loop_samples + delay.computation)
+    upper = min(hi, bound)
+    messages(log, logger)(f"  lambda_d bounds [{lo:g}, {upper:.1f}] rad/s: the {settings.design_mode} design's "
+                          f"stable limit with the loop delay x {BOUND_FRACTION:g} = {bound:.1f} rad/s "
+                          f"(scenario bound {hi:g})")
+    if upper >= hi or upper <= lo:
+        return settings
+    return settings.with_changes(lambda_d=(lo, upper))
+
+
 def reproduce_stage(platform: Any, nominal: Any, scenario: Scenario, reference: Any, out: str | Path,
                     log: Callable[[str], None] | None = None, *, design_mode: str | None = None,
                     objective: str | None = None) -> TuningResult:
@@ -344,6 +367,7 @@ def reproduce_stage(platform: Any, nominal: Any, scenario: Scenario, reference: 
                                       hold=reference.hold_duration,
                                       design_mode=design_mode or t.design_mode,
                                       objective=objective or t.objective)
+    settings = within_stable_range(settings, nominal, log)
     fitness = RolloutFitness(settings, platform=platform, nominal=nominal, reference=reference)
     ckpt = Path(out) / CHECKPOINT_NAME
     conflict = (resume_conflict(load_checkpoint(ckpt), settings, fitness.fingerprint)
