@@ -495,6 +495,7 @@ def settling_time(result: RolloutResult, tolerance: float = 1e-3) -> float:
 
 __all__ = ["Run", "RUNS", "PAPER_SMC", "OFFSET_RUNS", "EVALUATION_SEEDS", "SPREAD_METRICS", "evaluate_offset_start",
            "evaluate_run", "first_trajectory", "robustness_flag", "seed_summary", "settling_time",
-           "lead_coefficient", "saturation_fractions", "trajectory_metrics", "DIAGNOSTIC_RUNS", "STALE_SENSOR", "EXPERIMENT_RUNS", "SIMULATION_RUNS", "PLANT_RUNS", "LATE_COMMAND",
+           "lead_coefficient", "saturation_fractions", "trajectory_metrics", "DIAGNOSTIC_RUNS", "STALE_SENSOR",
+           "EXPERIMENT_RUNS", "SIMULATION_RUNS", "PLANT_RUNS", "LATE_COMMAND",
            "SERVO_RIG", "SERVO_RIG_RUNS", "PlantEvaluation", "evaluate_plant", "tracking_metrics",
            "true_leg_velocity", "true_direction", "actual_perturbation", "expansion_only"]

@@ -146,7 +146,7 @@ def _save(fig: plt.Figure, out: Path, name: str) -> Path:
 def plot_landscapes(landscapes: list[Landscape], out: Path, name: str = "ga_landscape",
                     marks: dict[str, float] | None = None, normalize: bool = False,
                     title: str = "GA fitness over lambda_d (stars: best grid point)") -> Path:
-    """:math:`f(\lambda_d)` of each landscape (and its best point; with ``normalize``
+    r""":math:`f(\lambda_d)` of each landscape (and its best point; with ``normalize``
     :math:`f/\max f`, to compare where objectives of different scales peak), vertical lines
     at ``marks`` (label -> rad/s, named in the legend); PNG and SVG under ``out``; returns
     the PNG path."""
