@@ -13,6 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numpy as np
+
 from .options import PlantKind
 from .control.deadband import valve_deadband_v
 from .tuning.landscape import optimum_vs_noise
@@ -248,7 +250,8 @@ def landscape_note(lands, tuned: dict) -> str:
     noise = []
     for objective, group in lands.noise.items():
         trend = optimum_vs_noise(group)
-        levels = ", ".join(f"{1e6 * sd:g} um: {lam:.1f}" for sd, lam in zip(trend["noise_std"], trend["best_lambda"]))
+        sigmas, bests = np.asarray(trend["noise_std"]), np.asarray(trend["best_lambda"])
+        levels = ", ".join(f"{1e6 * sd:g} um: {lam:.1f}" for sd, lam in zip(sigmas, bests))
         noise.append(f"{objective} objective, best lambda_d by sensor noise {levels} rad/s "
                      f"(lambda* ~ sigma^-{trend['exponent']:.2f})")
     return (f"Optima: {ga}seed-mean sweep {lands.sweep_best():.1f} rad/s, scipy bounded {lands.scipy[0]:.2f} rad/s "
