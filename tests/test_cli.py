@@ -20,7 +20,9 @@ import stewart_dyn.tuning.runner as tuning
 from stewart_dyn import progress as prog
 from stewart_dyn.cli import main
 from stewart_dyn.config import load_scenario
+from stewart_dyn.control.stability import lambda_upper_bound
 from stewart_dyn.tuning import TuningSettings, settings_from_scenario
+from stewart_dyn.tuning.fitness import problem_inputs
 
 #: 2 s of the Fig. 6 reference, no hold (as test_tuning.FAST): a real GA in about a second.
 FAST = TuningSettings(duration=2.0, hold=0.0, population=4, generations=1, seed=3, design_mode="paper")
@@ -89,9 +91,12 @@ def test_tune_defaults_are_the_ga_of_reproduce(captured_tuning, monkeypatch, tmp
         tuning.reproduce_stage(platform, None, scenario, reference, tmp_path / "r", log=None)
     assert tune_settings == seen["settings"]
     t = scenario.tuning
+    # the GA's upper bound: 0.75 of the paper design's stable limit with the loop delay on the
+    # Eq. 25 nominal model (tuning.runner.within_stable_range)
+    bound = lambda_upper_bound(t.design_mode, problem_inputs(tune_settings, platform)[0], 0.01, 1.0)
     assert (tune_settings.plant, tune_settings.lambda_d, tune_settings.population,
             tune_settings.generations, tune_settings.seed, tune_settings.design_mode,
-            tune_settings.objective) == (t.plant, (t.lambda_min, t.lambda_max), t.population,
+            tune_settings.objective) == (t.plant, (t.lambda_min, min(t.lambda_max, bound)), t.population,
                                          t.generations, t.seed, t.design_mode, t.objective)
     assert (tune_settings.eps_s, tune_settings.delay_samples, tune_settings.hold) == (
         scenario.design.eps_s, scenario.plant.delay_samples, scenario.reference.hold)
@@ -100,7 +105,7 @@ def test_tune_defaults_are_the_ga_of_reproduce(captured_tuning, monkeypatch, tmp
 def test_settings_from_scenario_applies_changes_and_validates():
     scenario = load_scenario()
     s = settings_from_scenario(scenario, seed=9, plant="simulation")
-    assert s.seed == 9 and s.plant == "simulation" and s.lambda_d == (8.0, 42.3)
+    assert s.seed == 9 and s.plant == "simulation" and s.lambda_d == (8.0, 50.0)
     with pytest.raises(tuning.ConfigurationError, match="population"):
         settings_from_scenario(scenario, population=1)
 
@@ -122,15 +127,16 @@ def test_tune_help_shows_every_default(capsys):
 
 def test_tune_seed_and_config_files(captured_tuning, tmp_path):
     assert main(["tune", "--seed", "7", "--out", str(tmp_path)]) == 2
-    assert captured_tuning["settings"] == tune_command.default_settings().with_changes(seed=7)
+    stable = tuning.within_stable_range(tune_command.default_settings().with_changes(seed=7), None)
+    assert captured_tuning["settings"] == stable and stable.lambda_d[1] < 50.0
     cfg = tmp_path / "cfg.toml"                           # a [tuning] settings file: as before
     FAST.to_toml(cfg)
     assert main(["tune", "--config", str(cfg), "--seed", "5", "--out", str(tmp_path)]) == 2
-    assert captured_tuning["settings"] == FAST.with_changes(seed=5)
+    assert captured_tuning["settings"] == tuning.within_stable_range(FAST.with_changes(seed=5), None)
     scenario = tmp_path / "scenario.toml"                 # a reproduce scenario: read as reproduce does
     scenario.write_text("[tuning]\nplant = \"simulation\"\nlambda_max = 40.0\n[design]\neps_s = 0.5\n")
     assert main(["tune", "--config", str(scenario), "--out", str(tmp_path)]) == 2
-    assert captured_tuning["settings"] == settings_from_scenario(load_scenario(scenario))
+    assert captured_tuning["settings"] == tuning.within_stable_range(settings_from_scenario(load_scenario(scenario)), None)
     assert captured_tuning["settings"].lambda_d == (8.0, 40.0)
 
 
@@ -163,8 +169,9 @@ def test_tune_bad_scheduler_and_bad_values_are_one_line_errors(tmp_path, capsys)
 def test_tune_identification_reaches_the_settings(captured_tuning, tmp_path):
     """--identification: the GA designs with that file's nominal model (reproduce's GA uses the
     identified experiment plant)."""
-    assert main(["tune", "--identification", "results/identification_experiment.toml", "--out", str(tmp_path)]) == 2
-    assert captured_tuning["settings"].identification == "results/identification_experiment.toml"
+    path = str(Path(__file__).parents[1] / "identification/results/experiment/identification.toml")
+    assert main(["tune", "--identification", path, "--out", str(tmp_path)]) == 2
+    assert captured_tuning["settings"].identification == path
 
 
 # -- reproduce: --seed, --quiet, --skip-tuning, errors ----------------------------------
@@ -219,7 +226,7 @@ def test_skip_tuning_announces_the_stage_as_skipped(monkeypatch, tmp_path):
     monkeypatch.setattr(reproduce, "build_symbolic_model", lambda plat: None)
     for name in ("evaluate_stage", "landscape_stage", "offset_stage", "pareto_stage", "robustness_stage_of"):
         monkeypatch.setattr(reproduce, name, lambda *a, **k: None)
-    monkeypatch.setattr(reproduce, "design_stage", lambda *a, **k: (None, []))
+    monkeypatch.setattr(reproduce, "design_stage", lambda *a, **k: (None, [], {}))
     monkeypatch.setattr(reproduce, "design_section", lambda *a, **k: None)
     monkeypatch.setattr(reproduce, "pareto_section", lambda *a, **k: [])
     monkeypatch.setattr(reproduce, "write_pipeline_report", lambda *a, **k: tmp_path / "report.html")

@@ -106,14 +106,19 @@ def test_fractional_delay_lies_between_its_neighbours_for_smc():
 
 
 def test_ga_bound_of_the_packaged_scenario_is_inside_the_stable_range():
-    """[tuning] lambda_max of paper.toml: within BOUND_FRACTION of the stable limit of the
-    design it tunes, with the experiment plant's one-sample delay, and the sampling rule."""
+    """The GA of the packaged scenario searches [lambda_min, lambda_max] lowered to
+    BOUND_FRACTION of the stable limit of the design it tunes, with the experiment plant's
+    one-sample delay (tuning.runner.within_stable_range); lambda_max itself is the sampling rule."""
+    from stewart_dyn.config import load_scenario
+    from stewart_dyn.tuning.runner import settings_from_scenario, within_stable_range
     text = resources.files("stewart_dyn").joinpath("data/paper.toml").read_text()
     tuning = tomllib.loads(text)["tuning"]
     bound = lambda_upper_bound(tuning["design_mode"], EXPERIMENT, DT, 1.0)
     expected = min(BOUND_FRACTION * _limit("smcspo", tuning["design_mode"], 1.0), MAX_LAMBDA_DT / DT)
     assert bound == pytest.approx(expected, rel=3e-3)
-    assert tuning["lambda_max"] == pytest.approx(bound, rel=3e-3)
+    assert tuning["lambda_max"] == pytest.approx(MAX_LAMBDA_DT / DT)
+    settings = within_stable_range(settings_from_scenario(load_scenario()), EXPERIMENT)
+    assert settings.lambda_d == (tuning["lambda_min"], pytest.approx(bound)) and bound < tuning["lambda_max"]
 
 
 def test_default_ga_bounds_are_the_stable_bound_of_the_default_design():

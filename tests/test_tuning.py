@@ -316,13 +316,18 @@ def test_sigkill_and_resume_from_the_command_line(straight, tmp_path):
 
 def test_reproduce_stage_resumes_compatible_checkpoints_only(rollout, tmp_path):
     from stewart_dyn.config import load_scenario
+    from stewart_dyn.control.stability import lambda_upper_bound
     from stewart_dyn.tuning import reproduce_stage
     scenario = load_scenario().with_changes("tuning", generations=1, population=8)
     lines = []
     short = paper_roll_translation(rollout.platform, duration=1.0)
     args = (rollout.platform, rollout.nominal, scenario, short, tmp_path)
     first = reproduce_stage(*args, log=lines.append)
-    assert first.settings.lambda_d == (scenario.tuning.lambda_min, scenario.tuning.lambda_max)
+    # the upper bound: the scenario's, lowered to 0.75 of the tuned design's stable limit with
+    # the loop delay (within_stable_range)
+    bound = lambda_upper_bound(first.settings.design_mode, rollout.nominal, 0.01, 1.0)
+    assert first.settings.lambda_d == (scenario.tuning.lambda_min, min(scenario.tuning.lambda_max, bound))
+    assert bound < scenario.tuning.lambda_max and any("stable limit" in x for x in lines)
     assert first.settings.eps_o == scenario.design.eps_o and (tmp_path / "tuning.toml").exists()
     scenario = scenario.with_changes("tuning", generations=2)
     args = (rollout.platform, rollout.nominal, scenario, short, tmp_path)
@@ -331,7 +336,7 @@ def test_reproduce_stage_resumes_compatible_checkpoints_only(rollout, tmp_path):
     scenario = scenario.with_changes("tuning", lambda_max=30.0)
     args = (rollout.platform, rollout.nominal, scenario, short, tmp_path)
     third = reproduce_stage(*args, log=lines.append)
-    assert "starting afresh" in lines[-3] and third.best["lambda_d"] <= 30.0
+    assert any("starting afresh" in x for x in lines[-4:]) and third.best["lambda_d"] <= 30.0
 
 
 def test_true_error_objective_and_scipy_optimum(platform):

@@ -167,8 +167,9 @@ def test_monte_carlo_draws_the_overlap_per_leg(platform):
 
 
 def test_evaluation_run_compensates_the_experiment_valve(platform):
-    """Run(deadband_compensation=True): the experiment run's gains carry the valve's 0.3 V,
-    the other's none, and the compensation changes the commands (both runs finish)."""
+    """The evaluation compensates the experiment valve's dead band by default: the run's gains
+    carry the valve's 0.3 V, those of Run(deadband_compensation=False) none, and the
+    compensation changes the commands (both runs finish); the simulation plant has none."""
     from stewart_dyn.config import load_scenario
     from stewart_dyn.evaluation import Run, evaluate_plant
     from stewart_dyn.plant import PlantConfig
@@ -178,9 +179,10 @@ def test_evaluation_run_compensates_the_experiment_valve(platform):
     config = PlantConfig.for_evaluation("experiment")
     nominal = linear_split(platform, build_symbolic_model(platform), config.equivalent_cylinder).nominal
     ref = paper_roll_translation(platform, duration=0.5, hold=0.3)
-    runs = {"plain": Run("smcspo"), "compensated": Run("smcspo", deadband_compensation=True)}
+    runs = {"plain": Run("smcspo", deadband_compensation=False), "compensated": Run("smcspo")}
     ev = evaluate_plant(platform, config, nominal, load_scenario().design, ref, runs=runs, progress=lambda s: None)
     assert ev.gains["plain"].deadband_v == 0.0
     assert ev.gains["compensated"].deadband_v == pytest.approx(0.3)
     assert [ev.results[k].status_text()[0] for k in runs] == ["ok", "ok"]
     assert np.abs(ev.results["compensated"].u - ev.results["plain"].u).max() > 0.1
+    assert PlantConfig.for_evaluation("simulation").command_dead_band == 0.0

@@ -104,11 +104,12 @@ class Run:
         The valve command adds the reference's gravity holding force :math:`f_g/K_{SV}`
         (:attr:`~stewart_dyn.control.design.Gains.gravity_ff`); ``None``: as a practitioner
         builds the controller (:meth:`feeds_gravity_forward`).
-    deadband_compensation : bool
+    deadband_compensation : bool or None
         The controller compensates the plant valve's dead band (inverse dead band of
-        :mod:`stewart_dyn.control.deadband`, ``deadband_v`` from the valve's land overlap,
-        :meth:`~stewart_dyn.control.design.Gains.with_valve_deadband`; 0.3 V for the
-        proportional rig; none on the simulation plant).
+        :mod:`stewart_dyn.control.deadband`, ``deadband_v`` the plant's
+        :attr:`~stewart_dyn.plant.PlantConfig.command_dead_band`: 0.3 V for the proportional
+        rig's 3 % lap, 0 on the simulation plant); ``None`` (default): as a practitioner
+        builds the controller for a lapped valve, compensated; ``False``: not.
     """
 
     controller: ControllerName
@@ -125,7 +126,7 @@ class Run:
     pair_reference: bool = True
     predict: bool = True
     gravity_feedforward: bool | None = None
-    deadband_compensation: bool = False
+    deadband_compensation: bool | None = None
 
     def feeds_gravity_forward(self, config: PlantConfig) -> bool:
         r"""Whether the run's valve command carries the gravity feed-forward on ``config``.
@@ -203,15 +204,15 @@ DIAGNOSTIC_RUNS: dict[str, Run] = {
 }
 #: Experiment plant only (its sensor is noisy, its valve lapped, its cylinders hold the load):
 #: an ideal sensor, the gravity feed-forward forced on (the SMC's default leaves it off there:
-#: :meth:`Run.feeds_gravity_forward`), the expansion column only, the valve's dead band
-#: compensated, and a zero-lapped valve.
+#: :meth:`Run.feeds_gravity_forward`), the expansion column only, the valve's dead band left
+#: uncompensated (every other run compensates it, as a practitioner does), and a zero-lapped valve.
 EXPERIMENT_RUNS: dict[str, Run] = {
     "SMC ideal sensor": Run("smc", sensor=SensorModel()),
     "SMCSPO ideal sensor": Run("smcspo", sensor=SensorModel()),
     "SMC gravity feed-forward": Run("smc", gravity_feedforward=True),
     "SMCSPO expansion only": Run("smcspo", expansion_only=True),
-    "SMC dead-band compensated": Run("smc", deadband_compensation=True),
-    "SMCSPO dead-band compensated": Run("smcspo", deadband_compensation=True),
+    "SMC without dead-band compensation": Run("smc", deadband_compensation=False),
+    "SMCSPO without dead-band compensation": Run("smcspo", deadband_compensation=False),
     "SMC zero-lap valve": Run("smc", valve_overlap=0.0),
     "SMCSPO zero-lap valve": Run("smcspo", valve_overlap=0.0),
 }
@@ -369,8 +370,9 @@ def run_gains(run: Run, design: DesignSection, nominal: NominalModel, dt: float,
     plant ``plant`` (its cylinders decide the default gravity feed-forward,
     :meth:`Run.feeds_gravity_forward`; ``None``: without it unless the run asks for it); a
     design that violates the robustness condition warns (:class:`RobustnessWarning`). With
-    ``run.deadband_compensation`` on a valve-driven plant the command compensates its valve's
-    dead band (:meth:`~stewart_dyn.control.design.Gains.with_valve_deadband`)."""
+    ``plant`` the command compensates its valves' dead band
+    (:attr:`~stewart_dyn.plant.PlantConfig.command_dead_band`, 0 V without a lap) unless
+    ``run.deadband_compensation`` is ``False``."""
     lam = design.lambda_d if run.lambda_d is None else run.lambda_d
     tau_v = smc_velocity_time_constant(lam) if run.filtered_velocity else 0.0
     nominal = run.nominal if run.nominal is not None else nominal
@@ -379,9 +381,8 @@ def run_gains(run: Run, design: DesignSection, nominal: NominalModel, dt: float,
     gravity_ff = run.feeds_gravity_forward(plant) if plant is not None else bool(run.gravity_feedforward)
     gains = gains_from_lambda(lam, eps_o=design.eps_o, eps_s=design.eps_s, beta=run.beta, nominal=nom, dt=dt,
                               tau_v=tau_v, mode=mode, gravity_ff=gravity_ff)
-    if run.deadband_compensation and plant is not None and plant.cylinders.state_forces:
-        gains = gains.with_valve_deadband(run.plant(plant).hydraulics)
-    return gains
+    compensate = run.deadband_compensation is not False
+    return gains.with_changes(deadband_v=run.plant(plant).command_dead_band) if compensate and plant else gains
 
 
 def _seed_count(seeds: int) -> int:

@@ -219,6 +219,12 @@ class PlantConfig:
         return ValveCylinders(self.hydraulics)
 
     @property
+    def command_dead_band(self) -> float:
+        """The command dead band (V) of the plant's valves: their land overlap times the command
+        range on the valve-driven cylinders (0.3 V on the proportional rig), 0 on Eq. 26's."""
+        return self.hydraulics.command_dead_band if self.cylinders.state_forces else 0.0
+
+    @property
     def equivalent_cylinder(self) -> NominalCylinder:
         r"""The Eq. 23 cylinder that stands for this plant's actuators (N/V, N s/m, kg):
         ``cylinder`` itself on the simulation plant; on the experiment plant the flow-switched

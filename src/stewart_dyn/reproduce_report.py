@@ -152,18 +152,18 @@ def gravity_note(ev: PlantEvaluation) -> str:
 
 
 def lap_note(ev: PlantEvaluation, lap: float, dead_band: float) -> str:
-    """The valve's land overlap: the rig's against a zero-lapped valve and the inverse dead band."""
+    """The valve's land overlap: the rig's, compensated (the default) and not, and a
+    zero-lapped valve."""
     m = ev.metrics
     if "SMCSPO zero-lap valve" not in m:
         return ""
-    return (f"Valve lap {100 * lap:.0f} % of the spool stroke (a dead band of {dead_band:.2f} V): SMC "
-            f"{m['SMC']['rms_error_mm']:.3f} mm, SMCSPO {m['SMCSPO']['rms_error_mm']:.3f} mm RMS; with a zero-lapped "
+    return (f"Valve lap {100 * lap:.0f} % of the spool stroke, a dead band of {dead_band:.2f} V that every "
+            f"controller compensates by default (inverse dead band, control.deadband): SMC "
+            f"{m['SMC']['rms_error_mm']:.3f} mm, SMCSPO {m['SMCSPO']['rms_error_mm']:.3f} mm RMS. Without the "
+            f"compensation SMC {difference(ev, 'SMC without dead-band compensation', 'SMC', digits=3)}, SMCSPO "
+            f"{difference(ev, 'SMCSPO without dead-band compensation', 'SMCSPO', digits=3)}; with a zero-lapped "
             f"valve SMC {difference(ev, 'SMC zero-lap valve', 'SMC', digits=3)}, SMCSPO "
-            f"{difference(ev, 'SMCSPO zero-lap valve', 'SMCSPO', digits=3)}; with the dead band compensated "
-            f"(inverse dead band, control.deadband) SMC {difference(ev, 'SMC dead-band compensated', 'SMC', digits=3)}, "
-            f"SMCSPO {difference(ev, 'SMCSPO dead-band compensated', 'SMCSPO', digits=3)} (input TV "
-            f"{m['SMC dead-band compensated']['input_total_variation_V']:.0f} / "
-            f"{m['SMCSPO dead-band compensated']['input_total_variation_V']:.0f} V).")
+            f"{difference(ev, 'SMCSPO zero-lap valve', 'SMCSPO', digits=3)}.")
 
 
 def chattering_note(ev: PlantEvaluation) -> str:

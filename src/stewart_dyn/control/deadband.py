@@ -55,7 +55,7 @@ def valve_deadband_v(valve: ServoHydraulicCylinder) -> float:
     >>> round(valve_deadband_v(proportional_valve()), 6)
     0.3
     """
-    return valve.valve_overlap * valve.command_max
+    return valve.command_dead_band
 
 
 def dead_band(u: Any, u_db: Any) -> Any:

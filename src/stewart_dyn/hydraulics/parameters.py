@@ -169,6 +169,12 @@ class ServoHydraulicCylinder:
 
     # ----------------------------------------------------------------- derived values
     @property
+    def command_dead_band(self) -> float:
+        r""":math:`u_{db} = o\,U_{max}` (V): the command dead band of the land overlap
+        :math:`o` (``valve_overlap``)."""
+        return self.valve_overlap * self.command_max
+
+    @property
     def piston_area(self) -> float:
         r""":math:`A_A = \pi D^2 / 4` (m²)."""
         return math.pi * self.bore_diameter**2 / 4.0

@@ -15,8 +15,7 @@ from pathlib import Path
 
 from ..exceptions import ConfigurationError, StewartDynError
 from . import runner
-from ..platform import Platform
-from .fitness import DaskFitness, problem_inputs
+from .fitness import DaskFitness
 from .settings import TuningSettings
 
 #: Tables and ``[tuning]`` fields that mark a scenario file (``reproduce --config``)
@@ -125,9 +124,7 @@ def _tune(args: argparse.Namespace) -> int:
         changes |= {k: getattr(args, k) for k in ("generations", "population", "seed", "scheduler", "identification")
                     if getattr(args, k) is not None}
         settings = settings.with_changes(**changes)
-        if isinstance(settings.lambda_d, tuple):
-            nominal = problem_inputs(settings, Platform.from_urdf())[0]
-            settings = runner.within_stable_range(settings, nominal, print)
+        settings = runner.within_stable_range(settings, None)
         fitness = _dask_fitness(settings, settings.scheduler) if settings.scheduler else None
         result = runner.run_tuning(settings, out_dir=args.out, resume=args.resume, fitness=fitness)
         paths = runner.write_outputs(result, args.out)

@@ -184,10 +184,12 @@ class RolloutFitness:
         self.fingerprint = fingerprint(settings, self.nominal, self.reference)
 
     def gains(self, values: dict[str, float]) -> Gains:
-        """Eq. 18 gains of one individual (``values``: lambda_d, beta, eps_o, eps_s)."""
+        """Eq. 18 gains of one individual (``values``: lambda_d, beta, eps_o, eps_s), the
+        command compensating the plant valve's dead band (:attr:`PlantConfig.command_dead_band`)."""
         return gains_from_lambda(values["lambda_d"], eps_o=values["eps_o"], eps_s=values["eps_s"],
                                  beta=values["beta"], nominal=self.nominal, dt=self.config.control_dt,
-                                 mode=self.settings.design_mode)
+                                 mode=self.settings.design_mode).with_changes(
+                                     deadband_v=self.config.command_dead_band)
 
     def population_gains(self, X: np.ndarray) -> tuple[list[Gains], list[int]]:
         """Gains of the valid individuals of ``X`` and their indices; the robustness

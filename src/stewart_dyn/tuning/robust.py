@@ -98,7 +98,8 @@ class RobustFitness(RolloutFitness):
         if a design is invalid for one of them)."""
         return [gains_from_lambda(values["lambda_d"], eps_o=values["eps_o"], eps_s=values["eps_s"],
                                   beta=values["beta"], nominal=self.plants.nominal(self.nominal, k),
-                                  dt=self.config.control_dt, mode=self.settings.design_mode)
+                                  dt=self.config.control_dt, mode=self.settings.design_mode).with_changes(
+                                      deadband_v=self.config.command_dead_band)
                 for k in range(self.plants.n)]
 
     def sliding_errors(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

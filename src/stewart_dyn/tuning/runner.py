@@ -42,7 +42,8 @@ from ..exceptions import ConfigurationError
 from ..progress import messages
 from ..progress import progress as progress_bar
 from .checkpoint import read_checkpoint, write_checkpoint
-from .fitness import (STATUS, DaskFitness, Evaluation, RolloutFitness, fitness_values,
+from ..platform import Platform
+from .fitness import (problem_inputs, STATUS, DaskFitness, Evaluation, RolloutFitness, fitness_values,
                              sliding_error, split_population)
 from .settings import VARIABLES, TuningSettings, plant_config
 
@@ -340,8 +341,10 @@ def within_stable_range(settings: TuningSettings, nominal: Any, log: Callable[[s
     (:func:`~stewart_dyn.control.stability.lambda_upper_bound`: :data:`BOUND_FRACTION` of the
     spectral-radius limit of the sampled nominal loop), where it lies below the given bound;
     the bounds used are logged. Fixed :math:`\lambda_d` and ``nominal=None`` pass unchanged."""
-    if nominal is None or not isinstance(settings.lambda_d, tuple):
+    if not isinstance(settings.lambda_d, tuple):
         return settings
+    if nominal is None:
+        nominal = problem_inputs(settings, Platform.from_urdf())[0]
     delay = settings.delay
     lo, hi = settings.lambda_d
     bound = lambda_upper_bound(settings.design_mode, nominal, plant_config(settings.plant).control_dt,
