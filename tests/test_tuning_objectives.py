@@ -90,6 +90,6 @@ def test_noise_landscapes_return_one_landscape_per_level():
     lands = noise_landscapes(settings, np.array([15.0, 40.0]), (5e-6, 5e-5), platform=None, nominal=None,
                              reference=None)
     assert [ls.noise_std for ls in lands] == [5e-6, 5e-5]
-    assert [ls.label for ls in lands] == ["experiment plant, noise 5 um", "experiment plant, noise 50 um"]
+    assert [ls.label for ls in lands] == ["sliding objective, noise 5 um", "sliding objective, noise 50 um"]
     assert all(np.all(ls.evaluation.status == 0) for ls in lands)
     assert lands[1].evaluation.sliding_error[1] > lands[0].evaluation.sliding_error[1]

@@ -104,7 +104,7 @@ def noise_landscapes(settings: TuningSettings, lambdas: np.ndarray, noise_levels
     for sigma in noise_levels:
         s = settings.with_changes(noise_std=float(sigma))
         ls = fitness_landscape(s, lambdas, platform=platform, nominal=nominal, reference=reference,
-                               label=f"{settings.plant} plant, noise {1e6 * float(sigma):g} um")
+                               label=f"{settings.objective} objective, noise {1e6 * float(sigma):g} um")
         out.append(Landscape(ls.label, ls.lambdas, ls.evaluation, float(sigma)))
     return out
 
