@@ -163,3 +163,28 @@ def test_evaluate_plant_spreads_over_distinct_noise_seeds(platform):
         {"experiment": paper})
     with pytest.raises(InputError, match=r"seeds .* integer >= 1, got 0"):
         evaluate_plant(platform, config, nominal, design, ref, runs=runs, progress=None, seeds=0)
+
+
+def test_verdict_picks_the_best_rows_and_ranks_the_modelling_choices():
+    """The verdict of a synthetic tracking table: the best rows on error and activity, SMCSPO
+    against the best SMC baseline with the paired spread, and the diagnostic rows ranked by
+    how far they move SMCSPO's RMS error (hand-computed)."""
+    from stewart_dyn.evaluation import PAPER_SMC, PlantEvaluation
+    from stewart_dyn.evaluation_notes import verdict_note, verdict_row
+    rms = {"SMC": 0.30, "SMC filtered": 0.25, PAPER_SMC: 9.0, "SMCSPO": 0.20, "SMCSPO paper design": 0.40,
+           "SMCSPO paper GA": 0.10, "SMCSPO zero-lap valve": 0.15, "SMCSPO without dead-band compensation": 0.70,
+           "SMCSPO no delay": 0.19}
+    tv = {"SMC": 100.0, "SMC filtered": 50.0, PAPER_SMC: 90.0, "SMCSPO": 30.0, "SMCSPO paper design": 35.0,
+          "SMCSPO paper GA": 200.0}
+    seeds = np.array([-1e-3, 0.0, 1e-3])
+    ev = PlantEvaluation(plant="p", metrics={k: {"rms_error_mm": v, "input_total_variation_V": tv.get(k, 40.0)}
+                                             for k, v in rms.items()},
+                         per_seed={k: {"rms_error_mm": v + seeds} for k, v in rms.items()})
+    row = verdict_row(ev)
+    assert row["best on RMS error"] == "SMCSPO paper GA (0.100 mm)"
+    assert row["best on input activity"] == "SMCSPO (30 V)"
+    assert row["best SMC"] == "SMC filtered: 0.250 mm, 50 V"
+    assert row["SMCSPO - best SMC (RMS)"] == "-0.050 mm [-0.050, -0.050], beyond the noise spread"
+    assert row["largest effects on SMCSPO (RMS change)"] == ("without dead-band compensation +0.500 mm; "
+                                                             "zero-lap valve -0.050 mm; no delay -0.010 mm")
+    assert verdict_note([row]).count("SMCSPO tracks better") == 1

@@ -8,8 +8,9 @@ robustness condition :math:`K \\ge k_1^2/\\varepsilon_o` named.
 
 from __future__ import annotations
 
-from .evaluation import PlantEvaluation
-from .metrics import compared
+
+from .evaluation import PAPER_SMC, PlantEvaluation
+from .metrics import compared, paired_difference
 
 
 def difference(ev: PlantEvaluation, a: str, b: str, metric: str = "rms_error_mm", unit: str = "mm",
@@ -73,4 +74,57 @@ def ga_robustness_note(ev: PlantEvaluation | None, run: str) -> str:
             f"(K eps_o/k1^2 = {m['robustness_ratio']:.2g}).")
 
 
-__all__ = ["difference", "display_rows", "ga_robustness_note", "robustness_note", "spread_note"]
+#: The rows a verdict compares: the practitioner's SMC baselines and the Eq. 18 SMCSPO designs.
+SMC_ROWS = ("SMC", "SMC filtered", PAPER_SMC)
+SMCSPO_ROWS = ("SMCSPO", "SMCSPO paper design")
+#: Diagnostic rows whose effect on SMCSPO's RMS error the verdict ranks (the modelling
+#: choices the result rests on).
+CHOICE_ROWS = ("SMCSPO no delay", "SMCSPO delay 1.5 periods", "SMCSPO stale sensor",
+               "SMCSPO stale sensor, unpaired", "SMCSPO without dead-band compensation", "SMCSPO zero-lap valve",
+               "SMCSPO ideal sensor", "SMCSPO flow-switched valve", "SMCSPO analytic nominal", "SMCSPO beta=0")
+
+
+def _best(ev: PlantEvaluation, labels, metric: str) -> str:
+    present = [k for k in labels if k in ev.metrics]
+    return min(present, key=lambda k: ev.metrics[k][metric])
+
+
+def verdict_row(ev: PlantEvaluation) -> dict:
+    """One plant's verdict from its tracking table: the best controller on RMS error and on
+    input activity (total variation per leg), SMCSPO against the best SMC baseline (medians
+    over the noise seeds, the paired difference's 90 % interval), and the modelling choices
+    that move SMCSPO's error most (the diagnostic rows of :data:`CHOICE_ROWS`)."""
+    m = ev.metrics
+    ga = tuple(k for k in m if k.startswith("SMCSPO") and k.endswith("GA"))
+    candidates = SMC_ROWS + SMCSPO_ROWS + ga
+    smc = _best(ev, SMC_ROWS, "rms_error_mm")
+    mid, lo, hi = paired_difference(ev.per_seed["SMCSPO"]["rms_error_mm"], ev.per_seed[smc]["rms_error_mm"])
+    beyond = lo > 0.0 or hi < 0.0
+    effects = sorted(((k, m[k]["rms_error_mm"] - m["SMCSPO"]["rms_error_mm"]) for k in CHOICE_ROWS if k in m),
+                     key=lambda kv: -abs(kv[1]))[:3]
+    best_err, best_tv = _best(ev, candidates, "rms_error_mm"), _best(ev, candidates, "input_total_variation_V")
+    return {"plant": ev.plant,
+            "best on RMS error": f"{best_err} ({m[best_err]['rms_error_mm']:.3f} mm)",
+            "best on input activity": f"{best_tv} ({m[best_tv]['input_total_variation_V']:.0f} V)",
+            "SMCSPO (lambda_d design)": f"{m['SMCSPO']['rms_error_mm']:.3f} mm, {m['SMCSPO']['input_total_variation_V']:.0f} V",
+            "best SMC": f"{smc}: {m[smc]['rms_error_mm']:.3f} mm, {m[smc]['input_total_variation_V']:.0f} V",
+            "SMCSPO - best SMC (RMS)": (f"{mid:+.3f} mm [{lo:+.3f}, {hi:+.3f}], "
+                                        f"{'beyond' if beyond else 'within'} the noise spread"),
+            "largest effects on SMCSPO (RMS change)": "; ".join(f"{k.removeprefix('SMCSPO ')} {d:+.3f} mm"
+                                                                for k, d in effects)}
+
+
+def verdict_note(rows: list[dict]) -> str:
+    """One sentence per plant from :func:`verdict_row`."""
+    parts = []
+    for r in rows:
+        better = "SMCSPO" if r["SMCSPO - best SMC (RMS)"].startswith("-") else "the best SMC"
+        parts.append(f"{r['plant']}: {better} tracks better (SMCSPO - best SMC {r['SMCSPO - best SMC (RMS)']}); "
+                     f"best on error {r['best on RMS error']}, on input activity {r['best on input activity']}; "
+                     f"what moves SMCSPO most: {r['largest effects on SMCSPO (RMS change)']}")
+    return ("Which controller is better, by how much, and on what it rests (generated from the tracking table; "
+            "medians over the noise seeds, every controller designed on its plant's identified model at the "
+            "scenario's lambda_d unless the label names a GA): " + ". ".join(parts) + ".")
+
+
+__all__ = ["verdict_row", "verdict_note", "difference", "display_rows", "ga_robustness_note", "robustness_note", "spread_note"]

@@ -21,7 +21,8 @@ from .tuning.landscape import optimum_vs_noise
 from .control.design import table2_ratios
 from .control.plots import plot_fig3, plot_fig4
 from .evaluation import PAPER_SMC, SERVO_RIG, PlantEvaluation, lead_coefficient
-from .evaluation_notes import difference, display_rows, ga_robustness_note, robustness_note, spread_note
+from .evaluation_notes import (difference, display_rows, ga_robustness_note, robustness_note, spread_note,
+                               verdict_note, verdict_row)
 from .metrics import TRANSIENT_WINDOW
 from .plant import PlantConfig
 from .figures import (common_limits, fig6_reference, fig7_simulation, fig8_compensation, fig_experiment,
@@ -369,7 +370,10 @@ def write_pipeline_report(plat, results: PipelineResults, out: Path, seconds: fl
     exp_dt, hyd = exp_config.control_dt, exp_config.hydraulics
     plants = {"simulation": sim, "experiment": exp}
     freq = frequency_note(results.scenario.design.lambda_d)
+    verdict = [verdict_row(ev) for ev in evs.values()]
+    write_csv(verdict, out / "tables" / "verdict.csv")
     sections = [
+        section("Verdict: SMC vs SMCSPO on each plant", None, tables=[verdict], notes=verdict_note(verdict)),
         table1_section(results, out),
         section("Table 2: parameters (Eq. 18)", "table2", tables=[t2],
                 notes="k1/eps_o and k2/k1 are the linear gains L1 = k1/eps_o + alpha1 and L2/L1; the compensated "
@@ -420,7 +424,7 @@ def write_pipeline_report(plat, results: PipelineResults, out: Path, seconds: fl
     for k, (label, result) in enumerate(tuned.items()):
         st = result.settings
         png = out / ("tuning_convergence.png" if label == "paper GA" else "tuning_project/tuning_convergence.png")
-        sections.insert(2 + k, section(
+        sections.insert(3 + k, section(
             f"{label}: tuning of lambda_d (Fig. 5, Eqs. 19-20)", "fig5", [png],
             notes=f"{st.generations} generations of {st.population} on the {st.plant} plant over "
                   f"[{st.lambda_d[0]:g}, {st.lambda_d[1]:g}] rad/s, {st.design_mode} design, {st.objective} "
