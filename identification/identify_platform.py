@@ -32,6 +32,7 @@ from stewart_dyn.identification import (ExperimentDesign, FitOptions, RespondFac
                                         run_platform_identification)
 from stewart_dyn.identification.testsystems import (TABLE1, TABLE1_K_SV, TABLE1_KP,
                                                     table1_factory, table1_parameters)
+from stewart_dyn.config import load_scenario
 from stewart_dyn.nominal import DIRECTIONS, N_LEGS
 
 HERE = Path(__file__).resolve().parent
@@ -97,31 +98,30 @@ def plant_system(args: argparse.Namespace) -> SystemSetup:
     from stewart_dyn import Platform
     from stewart_dyn.identification.on_plant import plant_respond_factory
     from stewart_dyn.plant import PlantConfig
-    from stewart_dyn.split import EXPERIMENT_GAIN, IDENTIFICATION_GAIN, linear_split
+    from stewart_dyn.split import linear_split
     from stewart_dyn.symbolic import build_symbolic_model
 
     plat = Platform.from_urdf()
-    if args.system == "simulation":
-        config = PlantConfig.simulation()
-        kp = IDENTIFICATION_GAIN if args.kp is None else args.kp
-        hold = 60.0 if args.hold_gain is None else args.hold_gain
-        cylinder = config.cylinder
-    else:
-        config = PlantConfig.experiment(valve=args.valve)
-        kp = EXPERIMENT_GAIN if args.kp is None else args.kp
-        hold = kp if args.hold_gain is None else args.hold_gain
-        # valve-driven: the loop gain in N/m with the Eq. 23 cylinder whose no-load velocity
-        # is the valve's (PlantConfig.equivalent_cylinder)
-        cylinder = config.equivalent_cylinder
+    scenario = load_scenario()
+    idn = scenario.identification
+    kind = "simulation" if args.system == "simulation" else "experiment"
+    kp0, hold0, delay = idn.loop(kind)
+    kp = kp0 if args.kp is None else args.kp
+    hold = hold0 if args.hold_gain is None else args.hold_gain
+    damping = idn.loop_damping(kind) if args.hold_damping is None else args.hold_damping
+    # the plant as stewart-dyn reproduce identifies it; valve-driven: the loop gain in N/m with
+    # the Eq. 23 cylinder whose no-load velocity is the valve's (PlantConfig.equivalent_cylinder)
+    config = PlantConfig.for_evaluation(kind, scenario.plant.identification_delay(delay), valve=args.valve)
+    cylinder = config.equivalent_cylinder
     factory = plant_respond_factory(plat, config, kp, ramp_speed=1e-3 * args.ramp_mm_s,
-                                    hold_gain=hold, hold_damping=args.hold_damping, seed=args.seed,
+                                    hold_gain=hold, hold_damping=damping, seed=args.seed,
                                     start_offset=0.5e-3 * args.ramp_mm_s * _design(args).duration_s)
     k_sv = np.tile([cylinder.k_sv_expansion, cylinder.k_sv_retraction], (N_LEGS, 1))
     split = linear_split(plat, build_symbolic_model(plat), cylinder)
     reference = split.reference(kp)
     rig = f" ({args.valve} valve)" if args.system == "experiment" else ""
     notes = (f"{args.system} plant{rig}; digital P loop {kp:g} V/m on the leg under test, "
-             f"{hold:g} V/m + {args.hold_damping:g} V s/m on the holding legs; reference: the "
+             f"{hold:g} V/m + {damping:g} V s/m on the holding legs; reference: the "
              "analytic Eq. 25 split at home")
     return SystemSetup(factory, kp, k_sv, reference, "sampled", config.delay.loop_samples, notes)
 
@@ -160,13 +160,16 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--method", choices=("frequency", "impulse"), default="frequency")
     parser.add_argument("--valve", choices=("proportional", "servo"), default="proportional",
                         help="experiment: the rig's valve (proportional: the default rig)")
+    loops = load_scenario().identification
     parser.add_argument("--kp", type=float, default=None,
-                        help="plants: P gain of the leg under test (V/m); default 3.55 "
-                             "(simulation) or 300 (experiment)")
+                        help=f"plants: P gain of the leg under test (V/m); default the packaged scenario's "
+                             f"[identification]: {loops.kp:g} (simulation) or {loops.experiment_kp:g} (experiment)")
     parser.add_argument("--hold-gain", type=float, default=None,
-                        help="plants: P gain of the holding legs (V/m); default 60 / kp")
-    parser.add_argument("--hold-damping", type=float, default=0.6,
-                        help="plants: D gain of the holding legs (V s/m)")
+                        help=f"plants: P gain of the holding legs (V/m); default {loops.hold_gain:g} (simulation) "
+                             f"or {loops.experiment_hold_gain:g} (experiment)")
+    parser.add_argument("--hold-damping", type=float, default=None,
+                        help=f"plants: D gain of the holding legs (V s/m); default {loops.hold_damping:g} "
+                             f"(simulation) or {loops.experiment_hold_damping:g} (experiment)")
     parser.add_argument("--no-plots", action="store_true")
     return parser.parse_args(argv)
 

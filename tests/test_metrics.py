@@ -173,7 +173,7 @@ def test_verdict_picks_the_best_rows_and_ranks_the_modelling_choices():
     from stewart_dyn.evaluation_notes import verdict_note, verdict_row
     rms = {"SMC": 0.30, "SMC filtered": 0.25, PAPER_SMC: 9.0, "SMCSPO": 0.20, "SMCSPO paper design": 0.40,
            "SMCSPO paper GA": 0.10, "SMCSPO zero-lap valve": 0.15, "SMCSPO without dead-band compensation": 0.70,
-           "SMCSPO no delay": 0.19}
+           "SMCSPO no delay": 0.19, "SMC filtered zero-lap valve": 0.35}
     tv = {"SMC": 100.0, "SMC filtered": 50.0, PAPER_SMC: 90.0, "SMCSPO": 30.0, "SMCSPO paper design": 35.0,
           "SMCSPO paper GA": 200.0}
     seeds = np.array([-1e-3, 0.0, 1e-3])
@@ -187,4 +187,5 @@ def test_verdict_picks_the_best_rows_and_ranks_the_modelling_choices():
     assert row["SMCSPO - best SMC (RMS)"] == "-0.050 mm [-0.050, -0.050], beyond the noise spread"
     assert row["largest effects on SMCSPO (RMS change)"] == ("without dead-band compensation +0.500 mm; "
                                                              "zero-lap valve -0.050 mm; no delay -0.010 mm")
+    assert row["SMCSPO - SMC filtered under alternatives (RMS)"] == "zero-lap valve: -0.200 mm"
     assert verdict_note([row]).count("SMCSPO tracks better") == 1

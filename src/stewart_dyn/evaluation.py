@@ -194,7 +194,9 @@ LATE_COMMAND = LoopDelay("command", 1, 0.5)
 DIAGNOSTIC_RUNS: dict[str, Run] = {
     "SMC no delay": Run("smc", delay=NO_DELAY),
     "SMCSPO no delay": Run("smcspo", delay=NO_DELAY),
+    "SMC filtered no delay": Run("smc", filtered_velocity=True, delay=NO_DELAY),
     "SMC delay 1.5 periods": Run("smc", delay=LATE_COMMAND),
+    "SMC filtered delay 1.5 periods": Run("smc", filtered_velocity=True, delay=LATE_COMMAND),
     "SMCSPO delay 1.5 periods": Run("smcspo", delay=LATE_COMMAND),
     "SMC stale sensor": Run("smc", delay=STALE_SENSOR),
     "SMCSPO stale sensor": Run("smcspo", delay=STALE_SENSOR),
@@ -213,14 +215,17 @@ EXPERIMENT_RUNS: dict[str, Run] = {
     "SMCSPO expansion only": Run("smcspo", expansion_only=True),
     "SMC without dead-band compensation": Run("smc", deadband_compensation=False),
     "SMCSPO without dead-band compensation": Run("smcspo", deadband_compensation=False),
+    "SMC filtered without dead-band compensation": Run("smc", filtered_velocity=True, deadband_compensation=False),
     "SMC zero-lap valve": Run("smc", valve_overlap=0.0),
     "SMCSPO zero-lap valve": Run("smcspo", valve_overlap=0.0),
+    "SMC filtered zero-lap valve": Run("smc", filtered_velocity=True, valve_overlap=0.0),
 }
 #: Simulation plant only: the flow-switched cylinder (a direction-dependent velocity gain)
 #: instead of Eq. 26, the realistic alternative of the paper's linear cylinder.
 SIMULATION_RUNS: dict[str, Run] = {
     "SMC flow-switched valve": Run("smc", flow_switching=True),
     "SMCSPO flow-switched valve": Run("smcspo", flow_switching=True),
+    "SMC filtered flow-switched valve": Run("smc", filtered_velocity=True, flow_switching=True),
 }
 #: The runs of each plant beyond :data:`RUNS` and :data:`DIAGNOSTIC_RUNS`.
 PLANT_RUNS: dict[str, dict[str, Run]] = {"simulation": SIMULATION_RUNS, "experiment": EXPERIMENT_RUNS}

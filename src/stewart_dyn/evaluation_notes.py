@@ -84,6 +84,12 @@ CHOICE_ROWS = ("SMCSPO no delay", "SMCSPO delay 1.5 periods", "SMCSPO stale sens
                "SMCSPO ideal sensor", "SMCSPO flow-switched valve", "SMCSPO analytic nominal", "SMCSPO beta=0")
 
 
+#: The modelling alternatives under which SMCSPO is compared with the filtered SMC (rows
+#: ``"SMCSPO <choice>"`` and ``"SMC filtered <choice>"``).
+ALTERNATIVES = ("no delay", "delay 1.5 periods", "without dead-band compensation", "zero-lap valve",
+                "flow-switched valve")
+
+
 def _best(ev: PlantEvaluation, labels, metric: str) -> str:
     present = [k for k in labels if k in ev.metrics]
     return min(present, key=lambda k: ev.metrics[k][metric])
@@ -111,7 +117,10 @@ def verdict_row(ev: PlantEvaluation) -> dict:
             "SMCSPO - best SMC (RMS)": (f"{mid:+.3f} mm [{lo:+.3f}, {hi:+.3f}], "
                                         f"{'beyond' if beyond else 'within'} the noise spread"),
             "largest effects on SMCSPO (RMS change)": "; ".join(f"{k.removeprefix('SMCSPO ')} {d:+.3f} mm"
-                                                                for k, d in effects)}
+                                                                for k, d in effects),
+            "SMCSPO - SMC filtered under alternatives (RMS)": "; ".join(
+                f"{c}: {m[f'SMCSPO {c}']['rms_error_mm'] - m[f'SMC filtered {c}']['rms_error_mm']:+.3f} mm"
+                for c in ALTERNATIVES if f"SMCSPO {c}" in m and f"SMC filtered {c}" in m)}
 
 
 def verdict_note(rows: list[dict]) -> str:
@@ -121,7 +130,10 @@ def verdict_note(rows: list[dict]) -> str:
         better = "SMCSPO" if r["SMCSPO - best SMC (RMS)"].startswith("-") else "the best SMC"
         parts.append(f"{r['plant']}: {better} tracks better (SMCSPO - best SMC {r['SMCSPO - best SMC (RMS)']}); "
                      f"best on error {r['best on RMS error']}, on input activity {r['best on input activity']}; "
-                     f"what moves SMCSPO most: {r['largest effects on SMCSPO (RMS change)']}")
+                     f"what moves SMCSPO most: {r['largest effects on SMCSPO (RMS change)']}"
+                     + (f"; SMCSPO - SMC filtered under the alternatives: "
+                        f"{r['SMCSPO - SMC filtered under alternatives (RMS)']}"
+                        if r["SMCSPO - SMC filtered under alternatives (RMS)"] else ""))
     return ("Which controller is better, by how much, and on what it rests (generated from the tracking table; "
             "medians over the noise seeds, every controller designed on its plant's identified model at the "
             "scenario's lambda_d unless the label names a GA): " + ". ".join(parts) + ".")
