@@ -226,8 +226,11 @@ def closed_loop_reference(plat, n: int, seconds: float):
 
 def closed_loop(plat, config: PlantConfig, threads: int, lanes: int) -> ClosedLoop:
     """The plant ``config`` with a leg PD controller holding the static load, compiled."""
-    hold = plat.leg_space_dynamics(plat.home_pose, np.zeros(6))[2] / 6546.0
-    kp, kd = (20.0, 0.5) if config.kind == "simulation" else (20.0, 0.0)
+    # the same loop stiffness (131 kN/m) and damping on the Eq. 26 cylinders as with the former
+    # 6546 N/V spool constant: gains scaled by 6546 / K_SV; the experiment plant's as before
+    scale = 6546.0 / config.cylinder.k_sv if config.kind == "simulation" else 1.0
+    hold = scale * plat.leg_space_dynamics(plat.home_pose, np.zeros(6))[2] / 6546.0
+    kp, kd = (20.0 * scale, 0.5 * scale) if config.kind == "simulation" else (20.0, 0.0)
     loop = ClosedLoop(plat, config, leg_pd_controller(kp, kd, feedforward=hold), threads=threads,
                       lanes=lanes)
     loop.compiled  # noqa: B018  (compile or load before timing)

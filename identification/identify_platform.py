@@ -96,7 +96,7 @@ def plant_system(args: argparse.Namespace) -> SystemSetup:
     or ``experiment`` (valve-driven hydraulics, 20 um noise, 1 um resolution, one-sample
     delay; ``--valve`` proportional, the default rig, or servo)."""
     from stewart_dyn import Platform
-    from stewart_dyn.identification.on_plant import plant_respond_factory
+    from stewart_dyn.identification.on_plant import plant_respond_factory, spool_constants
     from stewart_dyn.plant import PlantConfig
     from stewart_dyn.split import linear_split
     from stewart_dyn.symbolic import build_symbolic_model
@@ -116,7 +116,7 @@ def plant_system(args: argparse.Namespace) -> SystemSetup:
     factory = plant_respond_factory(plat, config, kp, ramp_speed=1e-3 * args.ramp_mm_s,
                                     hold_gain=hold, hold_damping=damping, seed=args.seed,
                                     start_offset=0.5e-3 * args.ramp_mm_s * _design(args).duration_s)
-    k_sv = np.tile([cylinder.k_sv_expansion, cylinder.k_sv_retraction], (N_LEGS, 1))
+    k_sv = spool_constants(config)          # Table 1's convention, as stewart-dyn reproduce uses
     split = linear_split(plat, build_symbolic_model(plat), cylinder)
     reference = split.reference(kp)
     rig = f" ({args.valve} valve)" if args.system == "experiment" else ""
