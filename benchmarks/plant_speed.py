@@ -340,7 +340,7 @@ def main() -> None:
     for name, r in mj_runs.items():
         print(f"  {name}: {describe_mujoco(r.model)}; mean solver iterations/step "
               f"{r.mean_solver_iterations(mj_ctrl[name]):.2f}")
-    print(f"ours: simulation plant = Eq. 23 cylinders + multibody, "
+    print(f"ours: simulation plant = Eq. 26 cylinders + multibody, "
           f"{opens[(sim.plant_dt, 1)].dynamics.n_instructions()} CasADi instructions per evaluation, "
           f"{PLANT_METHOD['simulation']} at {sim.plant_dt * 1e3:g} ms (PlantConfig.simulation(); also one "
           f"step per {sim.control_dt * 1e3:g} ms period, below); experiment "
