@@ -427,7 +427,7 @@ def write_pipeline_report(plat, results: PipelineResults, out: Path, seconds: fl
         sections.insert(3 + k, section(
             f"{label}: tuning of lambda_d (Fig. 5, Eqs. 19-20)", "fig5", [png],
             notes=f"{st.generations} generations of {st.population} on the {st.plant} plant over "
-                  f"[{st.lambda_d[0]:g}, {st.lambda_d[1]:g}] rad/s, {st.design_mode} design, {st.objective} "
+                  f"[{st.lambda_d[0]:g}, {st.lambda_d[1]:.1f}] rad/s, {st.design_mode} design, {st.objective} "
                   f"objective: best lambda_d = {result.best['lambda_d']:.2f} rad/s, f = {result.best_fitness:.4g} "
                   "(paper: 500 generations, 21.43); S_e covers the motion only. "
                   + ga_robustness_note(evs.get(st.plant), f"SMCSPO {label}")))
