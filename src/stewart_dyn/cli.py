@@ -234,7 +234,7 @@ def _add_robustness(sub) -> None:
     rb = sub.add_parser("robustness", formatter_class=_Formatter,
                         help="Monte Carlo: SMC vs SMCSPO over drawn experiment plants",
                         description="Draws experiment plants from the tolerances of data/robustness.toml (valve "
-                                    "spread, null bias, hysteresis, friction, leakage, supply pressure, pump flow, "
+                                    "spread, valve lap, null bias, hysteresis, friction, leakage, supply pressure, pump flow, "
                                     "payload) and nominal-model errors, tunes SMCSPO robustly (GA on a quantile of "
                                     "S_e over plants) and runs SMC / SMCSPO on every plant, on the Fig. 6 motion and "
                                     "with a payload step and leg-force pulse. Writes DIR/figures, DIR/tables, "

@@ -194,7 +194,7 @@ def study_section(result: StudyResult, paths: dict[str, Path]) -> str:
     verdict = "; ".join(f"{SCENARIO_TITLES[s]}: lowest 90 % RMS quantile {r['controller']} "
                         f"({r['rms_mm_q90']:.3f} mm)" for s, r in best.items())
     notes = (f"{result.plants.n} experiment plants drawn from the tolerances of data/robustness.toml (per-leg "
-             "flow gain, null bias, hysteresis, friction and leakage; supply pressure, pump flow limit, payload "
+             "flow gain, valve lap, null bias, hysteresis, friction and leakage; supply pressure, pump flow limit, payload "
              "mass and position) and the controller's nominal-model error (M_TL, C_TL per leg +-20 %). Evaluation "
              "protocol as in the tracking table (3 s hold, metrics over the motion); the disturbance scenario adds "
              "the payload step and the leg-force pulse of [disturbance], unknown to the controllers. Failure: status "
