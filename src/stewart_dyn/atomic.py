@@ -19,7 +19,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any, Iterator
 
-__all__ = ["atomic_open", "atomic_savefig", "atomic_write_bytes", "atomic_write_text"]
+__all__ = ["atomic_open", "atomic_savefig", "atomic_write_bytes", "atomic_write_text", "save_png_svg"]
 
 
 def _read_umask() -> int:
@@ -94,3 +94,15 @@ def atomic_savefig(fig: Any, path: str | Path, **kwargs: Any) -> Path:
     with atomic_open(path) as fh:
         fig.savefig(fh, **kwargs)
     return path
+
+
+def save_png_svg(fig: Any, out_dir: str | Path, name: str, dpi: int = 110) -> Path:
+    """Lay out ``fig`` and write ``out_dir/name.png`` and ``.svg`` atomically (the folder made
+    if needed); returns the PNG path. The caller closes the figure."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    png = atomic_savefig(fig, out_dir / f"{name}.png", dpi=dpi)
+    atomic_savefig(fig, out_dir / f"{name}.svg", dpi=dpi)
+    return png
+

@@ -43,7 +43,7 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import expm
 
-from ..atomic import atomic_savefig
+from ..atomic import save_png_svg
 from ..exceptions import ConfigurationError
 from ..nominal import NominalModel
 from ..options import DesignMode, LoopName
@@ -238,9 +238,7 @@ def plot_pole_sweep(nominal: NominalModel, lambdas: Sequence[float] | np.ndarray
         for ax in (ax_s, ax_r):
             ax.grid(True, alpha=0.3)
             ax.legend(fontsize=8)
-        fig.tight_layout()
-        png = atomic_savefig(fig, out_dir / f"{name}.png", dpi=110)
-        atomic_savefig(fig, out_dir / f"{name}.svg", dpi=110)
+        png = save_png_svg(fig, out_dir, name)
     finally:
         plt.close(fig)
     return png

@@ -54,7 +54,7 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import expm
 
-from ..atomic import atomic_savefig
+from ..atomic import save_png_svg
 from ..exceptions import ConfigurationError
 from ..nominal import NominalModel
 from ..options import ControllerName, DesignMode
@@ -261,9 +261,7 @@ def plot_limits(table: dict[str, np.ndarray], out_dir: Path, dt: float = 0.01,
         ax.set_title("Nominal sampled loop, spectral radius = 1")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
-        fig.tight_layout()
-        png = atomic_savefig(fig, out_dir / f"{name}.png", dpi=110)
-        atomic_savefig(fig, out_dir / f"{name}.svg", dpi=110)
+        png = save_png_svg(fig, out_dir, name)
     finally:
         plt.close(fig)
     return png
