@@ -1,4 +1,6 @@
-"""Report text of the evaluation's spread, offsets and robustness condition.
+"""Report text of the evaluation: the verdict, the spread, offsets and robustness
+condition, and the notes on each modelling choice (delay, gravity feed-forward, valve lap,
+direction, chattering, design, compensation).
 
 Every sentence is built from a :class:`~stewart_dyn.evaluation.PlantEvaluation`: medians
 over the noise seeds, differences stated against the paired per-seed spread
@@ -8,8 +10,7 @@ robustness condition :math:`K \\ge k_1^2/\\varepsilon_o` named.
 
 from __future__ import annotations
 
-
-from .evaluation import PAPER_SMC, PlantEvaluation
+from .evaluation import PAPER_SMC, PlantEvaluation, lead_coefficient
 from .metrics import compared, paired_difference
 
 
@@ -139,4 +140,129 @@ def verdict_note(rows: list[dict]) -> str:
             "scenario's lambda_d unless the label names a GA): " + ". ".join(parts) + ".")
 
 
-__all__ = ["verdict_row", "verdict_note", "difference", "display_rows", "ga_robustness_note", "robustness_note", "spread_note"]
+def direction_note(ev: PlantEvaluation) -> str:
+    """What the direction of the cylinders does: on the simulation plant the flow-switched
+    variant against Eq. 26 (which has none), on the experiment plant the retraction column of
+    the nominal model."""
+    m = ev.metrics
+    if "SMCSPO flow-switched valve" in m:
+        return (f"Eq. 26 has one spool constant, so the simulation plant has no direction switch; with the "
+                f"flow-switched variant (the velocity gain per direction, the holding force continuous) SMCSPO "
+                f"{difference(ev, 'SMCSPO flow-switched valve', 'SMCSPO', digits=3)} against Eq. 26, SMC "
+                f"{difference(ev, 'SMC flow-switched valve', 'SMC', digits=3)}.")
+    text = (f"The plant retracts in {100 * m['SMCSPO']['retraction_fraction']:.0f} % of the motion's samples; "
+            f"SMCSPO's direction estimate agrees with the plant's in "
+            f"{100 * m['SMCSPO']['direction_agreement']:.0f} %")
+    if "SMCSPO expansion only" in m:
+        text += (f"; with the expansion column in both directions SMCSPO "
+                 f"{difference(ev, 'SMCSPO expansion only', 'SMCSPO', digits=3)} against the identified columns")
+    return text + "."
+
+
+def gravity_note(ev: PlantEvaluation) -> str:
+    """The practitioner's SMC (gravity feed-forward where the cylinders are force sources)
+    against the paper's bare Eq. 27: offset and dynamic error apart."""
+    m = ev.metrics
+    if PAPER_SMC not in m:
+        return ""
+
+    def split(label: str) -> str:
+        return f"{m[label]['offset_mean_mm']:.3f} / {m[label]['dynamic_rms_mm']:.3f} mm"
+
+    ff = ev.gains["SMC"].gravity_ff
+    text = (f"{ev.plant} plant, offset (legs' mean |mean error|) / dynamic RMS: SMC as built here "
+            f"({'with' if ff else 'without'} the model's gravity feed-forward) {split('SMC')}, the paper's bare "
+            f"Eq. 27 {split(PAPER_SMC)}, SMCSPO {split('SMCSPO')}")
+    if "SMC gravity feed-forward" in m:
+        text += (f"; the feed-forward forced on {split('SMC gravity feed-forward')}: a valve-driven cylinder holds "
+                 "the weight with its chamber pressures at a centred spool, so f_g/K_SV drives the legs")
+    return text + "."
+
+
+def lap_note(ev: PlantEvaluation, lap: float, dead_band: float) -> str:
+    """The valve's land overlap: the rig's, compensated (the default) and not, and a
+    zero-lapped valve."""
+    m = ev.metrics
+    if "SMCSPO zero-lap valve" not in m:
+        return ""
+    return (f"Valve lap {100 * lap:.0f} % of the spool stroke, a dead band of {dead_band:.2f} V that every "
+            f"controller compensates by default (inverse dead band, control.deadband): SMC "
+            f"{m['SMC']['rms_error_mm']:.3f} mm, SMCSPO {m['SMCSPO']['rms_error_mm']:.3f} mm RMS. Without the "
+            f"compensation SMC {difference(ev, 'SMC without dead-band compensation', 'SMC', digits=3)}, SMCSPO "
+            f"{difference(ev, 'SMCSPO without dead-band compensation', 'SMCSPO', digits=3)}; with a zero-lapped "
+            f"valve SMC {difference(ev, 'SMC zero-lap valve', 'SMC', digits=3)}, SMCSPO "
+            f"{difference(ev, 'SMCSPO zero-lap valve', 'SMCSPO', digits=3)}.")
+
+
+def chattering_note(ev: PlantEvaluation) -> str:
+    """The SMC's input activity, attributed by the ideal-sensor and filtered-velocity runs."""
+    m = ev.metrics
+    tv = {k: m[k]["input_total_variation_V"] for k in ("SMC", "SMC ideal sensor", "SMC filtered", "SMCSPO")}
+    text = (f"Input total variation per leg: SMC (raw backward difference) {tv['SMC']:.0f} V; the same with "
+            f"an ideal sensor (no noise or quantization) {tv['SMC ideal sensor']:.0f} V; with the filtered "
+            f"velocity estimate {tv['SMC filtered']:.0f} V (RMS error filtered vs raw "
+            f"{difference(ev, 'SMC filtered', 'SMC', digits=3)}); SMCSPO {tv['SMCSPO']:.0f} V, "
+            f"{m['SMCSPO']['rms_error_mm']:.2f} mm. ")
+    if tv["SMC ideal sensor"] < 0.5 * tv["SMC"]:
+        return text + ("The ideal sensor removes most of the SMC's extra input activity: it is the sensor noise "
+                       "amplified by the raw difference (1/T = 100 1/s), not a limit cycle; the valve's slow "
+                       "main stage filters it, so there is no chattering of the rod.")
+    return text + ("The ideal sensor does not remove it, so it is not caused by sensor noise: the raw "
+                   "difference's gain at high frequency acting on the valve dynamics makes a limit cycle.")
+
+
+def servo_note(ev: PlantEvaluation) -> str:
+    """The second rig: the same SMC with a high-bandwidth servo valve (second table)."""
+    m = ev.metrics
+    return (f"Second table, the {ev.plant} rig (a 80 Hz servo valve, nominal from the analytic split): SMC "
+            f"{m['SMC']['rms_error_mm']:.2f} mm RMS with input total variation {m['SMC']['input_total_variation_V']:.0f} V "
+            f"({m['SMC ideal sensor']['input_total_variation_V']:.0f} V with an ideal sensor), filtered "
+            f"{m['SMC filtered']['rms_error_mm']:.2f} mm / {m['SMC filtered']['input_total_variation_V']:.0f} V, SMCSPO "
+            f"{m['SMCSPO']['rms_error_mm']:.2f} mm / {m['SMCSPO']['input_total_variation_V']:.0f} V: "
+            + ("the raw-difference SMC chatters with the fast valve (the paper's Fig. 9 picture), not with the "
+               "slow one." if m["SMC ideal sensor"]["input_total_variation_V"] > 5 * m["SMCSPO"]["input_total_variation_V"]
+               else "no chattering on this rig either."))
+
+
+def delay_note(evs: dict[str, PlantEvaluation], delay: int, dt: float) -> str:
+    """The effect of the loop delay and its placement on tracking: the lead an unpaired stale
+    reading causes, both plants."""
+    parts = []
+    for kind, ev in evs.items():
+        def rms(label: str, m: dict = ev.metrics) -> str:
+            return f"{m[label]['rms_error_mm']:.2f}"
+
+        unpaired = ev.results["SMCSPO stale sensor, unpaired"]
+        parts.append(f"{kind} plant SMCSPO {rms('SMCSPO')} mm RMS with the plant's delay, "
+                     f"{rms('SMCSPO no delay')} mm without; as a stale sensor {rms('SMCSPO stale sensor')} mm "
+                     f"(reference paired, one-step predictor), {rms('SMCSPO stale sensor, no predictor')} mm "
+                     f"paired only, {rms('SMCSPO stale sensor, unpaired')} mm unpaired (lead coefficient "
+                     f"{lead_coefficient(unpaired, delay, dt):.2f}); with a half-period computation delay on top "
+                     f"{rms('SMCSPO delay 1.5 periods')} mm; SMC {rms('SMC')} mm, {rms('SMC no delay')} mm without "
+                     f"the delay, {rms('SMC delay 1.5 periods')} mm with 1.5 periods, stale sensor "
+                     f"{rms('SMC stale sensor')} mm paired, {rms('SMC stale sensor, unpaired')} mm unpaired")
+    return ("The loop delay (docs/design.md, 'The loop delay'): by default the command computed from the reading "
+            "at a tick acts one period later; a stale sensor instead delivers the previous sample. A loop that "
+            "drives a reading one period old to the current reference (unpaired) leads the motion by one period, "
+            "an error e = c ldot_d T with c = 1 if that is all of it (the lead coefficient, least squares over "
+            "the motion). " + "; ".join(parts) + ".")
+
+
+def design_note(evs: dict[str, PlantEvaluation]) -> str:
+    """The compensated design against the paper's (Table 2) on both plants."""
+    return "Design, SMCSPO RMS error with the compensated design vs the paper's: " + "; ".join(
+        f"{kind} plant {difference(ev, 'SMCSPO', 'SMCSPO paper design', digits=3)}"
+        for kind, ev in evs.items()) + "."
+
+
+def compensation_note(ev: PlantEvaluation) -> str:
+    """Fig. 8 measured: beta = 1 against beta = 0."""
+    m = ev.metrics
+    return (f"{ev.plant} plant, beta = 1 vs beta = 0: RMS {difference(ev, 'SMCSPO', 'SMCSPO beta=0', digits=3)}; "
+            f"offset (leg mean of |mean error|) {m['SMCSPO']['offset_mean_mm']:.3f} vs "
+            f"{m['SMCSPO beta=0']['offset_mean_mm']:.3f} mm, dynamic RMS {m['SMCSPO']['dynamic_rms_mm']:.3f} vs "
+            f"{m['SMCSPO beta=0']['dynamic_rms_mm']:.3f} mm.")
+
+__all__ = ["chattering_note", "compensation_note", "delay_note", "design_note", "difference", "direction_note",
+           "display_rows", "ga_robustness_note", "gravity_note", "lap_note", "robustness_note", "servo_note",
+           "spread_note", "verdict_note", "verdict_row"]
