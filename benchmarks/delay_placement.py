@@ -3,7 +3,7 @@
     python benchmarks/delay_placement.py [--plant experiment] [--lambda-d 20]
                                          [--identification PATH] [--duration 10]
 
-The evaluation protocol's runs (:func:`stewart_dyn.evaluation.evaluate_plant`: the scenario's
+The evaluation protocol's runs (:func:`stewart_dyn.studies.evaluation.evaluate_plant`: the scenario's
 design, 3 s hold, noise seed 1) of the SMC (raw velocity) and SMCSPO with the
 plant's one-period delay as ``none``, ``command`` (the default) and ``reading`` (a stale
 sensor: the reference paired with the reading and SMCSPO's one-step predictor; also paired
@@ -45,15 +45,15 @@ import warnings
 from pathlib import Path
 
 from stewart_dyn import Platform
-from stewart_dyn.config import load_scenario
+from stewart_dyn.scenario.loader import load_scenario
 from stewart_dyn.control import RobustnessWarning
-from stewart_dyn.evaluation import STALE_SENSOR, Run, evaluate_plant, lead_coefficient
+from stewart_dyn.studies.evaluation import STALE_SENSOR, Run, evaluate_plant, lead_coefficient
 from stewart_dyn.identification import load_identification
-from stewart_dyn.loop_delay import NO_DELAY, LoopDelay
-from stewart_dyn.plant import PlantConfig
-from stewart_dyn.split import linear_split
-from stewart_dyn.symbolic import build_symbolic_model
-from stewart_dyn.trajectory import paper_roll_translation
+from stewart_dyn.sim.loop_delay import NO_DELAY, LoopDelay
+from stewart_dyn.sim.plant import PlantConfig
+from stewart_dyn.model.split import linear_split
+from stewart_dyn.model.symbolic import build_symbolic_model
+from stewart_dyn.model.trajectory import paper_roll_translation
 
 COMMAND = LoopDelay("command", 1)
 

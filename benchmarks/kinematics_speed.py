@@ -4,7 +4,7 @@
 
 The previous solver (kept below as :func:`fk_svd_every_iterate`) ran an SVD
 (``np.linalg.cond``) and a batched Jacobian at every Newton iterate. The current one
-(:func:`stewart_dyn.kinematics.forward_kinematics`) applies the same cond > 1e6 rule
+(:func:`stewart_dyn.model.kinematics.forward_kinematics`) applies the same cond > 1e6 rule
 through Weyl bounds (SVD only where they do not certify), builds the leg geometry with
 one BLAS product and takes the first step from the common start with one Jacobian.
 Prints microseconds per pose for both (min and median of interleaved repeats), their
@@ -25,9 +25,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from conftest import random_poses  # noqa: E402
 
 from stewart_dyn import Platform  # noqa: E402
-from stewart_dyn import kinematics as kin  # noqa: E402
-from stewart_dyn.compiled import cpu_model  # noqa: E402
-from stewart_dyn.exceptions import SingularityError  # noqa: E402
+from stewart_dyn.model import kinematics as kin  # noqa: E402
+from stewart_dyn.sim.compiled import cpu_model  # noqa: E402
+from stewart_dyn.core.exceptions import SingularityError  # noqa: E402
 
 
 def fk_svd_every_iterate(plat, l: np.ndarray) -> np.ndarray:

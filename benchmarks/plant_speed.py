@@ -7,7 +7,7 @@ What runs (all rows timed in one process, interleaved, ``--repeats`` times; the 
 is microseconds of wall time per simulated millisecond per trajectory):
 
 * MuJoCo (``mujoco.rollout``, ``--threads`` threads) of the exported MJCF
-  (:func:`stewart_dyn.mjcf.mjcf_string`), with MuJoCo's **default** options (Euler,
+  (:func:`stewart_dyn.model.mjcf.mjcf_string`), with MuJoCo's **default** options (Euler,
   Newton, tolerance 1e-8, 100 iterations, ...) copied from an empty model, at 1 ms (the
   baseline of the ratios) and at 2 ms (MuJoCo's default timestep); beside them the
   exported MJCF's own RK4 / tolerance 1e-12. The slide joints get the nominal cylinders'
@@ -15,13 +15,13 @@ is microseconds of wall time per simulated millisecond per trajectory):
   :math:`K_{SV,e} U_A`, so that the model is the simulation plant's Eq. 23 mechanism.
 * stewart-dyn's simulation plant, open loop on the same forces (same batch and horizon):
   the compiled Eq. 23 dynamics (``continuous_dynamics``), integrated as the plant does
-  (:data:`stewart_dyn.integrators.PLANT_METHOD`: 6th-order Runge-Kutta at the default
+  (:data:`stewart_dyn.sim.integrators.PLANT_METHOD`: 6th-order Runge-Kutta at the default
   5 ms, and one step per 10 ms controller period beside it), SIMD across trajectories
-  (:mod:`stewart_dyn.simd`) and scalar; and, as the GA runs them,
+  (:mod:`stewart_dyn.sim.simd`) and scalar; and, as the GA runs them,
   the simulation and experiment plants in closed loop with a 100 Hz leg PD controller
   (``ClosedLoop.run``, 10 s references, loaded start: the time includes everything a run
   does, initial equilibria, noise, records), SIMD and scalar; the experiment plant at its
-  default multirate step (:mod:`stewart_dyn.multirate`) and single rate.
+  default multirate step (:mod:`stewart_dyn.sim.multirate`) and single rate.
 
 Open-loop input: the leg forces that hold the platform at home plus per-leg sinusoids
 (20-60 N, 0.2-1 Hz, random phase), held over 10 ms (what a 100 Hz controller does).
@@ -59,15 +59,15 @@ import numpy as np
 from mujoco import rollout
 
 from stewart_dyn import Platform
-from stewart_dyn.batch import run_batch
-from stewart_dyn.compiled import compile_native, cpu_model
+from stewart_dyn.sim.batch import run_batch
+from stewart_dyn.sim.compiled import compile_native, cpu_model
 from stewart_dyn.control.leg_pd import leg_pd_controller
-from stewart_dyn.integrators import PLANT_METHOD, rk_step
-from stewart_dyn.mjcf import mjcf_string
-from stewart_dyn.plant import PlantConfig, continuous_dynamics
-from stewart_dyn.simulate import ClosedLoop
-from stewart_dyn.symbolic import build_symbolic_model
-from stewart_dyn.trajectory import pose_sine
+from stewart_dyn.sim.integrators import PLANT_METHOD, rk_step
+from stewart_dyn.model.mjcf import mjcf_string
+from stewart_dyn.sim.plant import PlantConfig, continuous_dynamics
+from stewart_dyn.sim.simulate import ClosedLoop
+from stewart_dyn.model.symbolic import build_symbolic_model
+from stewart_dyn.model.trajectory import pose_sine
 
 #: Sample period (s) of the open-loop forces (zero-order hold), the controller's period:
 #: a multiple of every step.
@@ -167,7 +167,7 @@ class MujocoRollout:
 class OpenLoopPlant:
     """The simulation plant's compiled dynamics, its Runge-Kutta method at ``dt`` on forces
     held over FORCE_DT,
-    run as ``ClosedLoop.run`` runs its rollouts (:func:`stewart_dyn.batch.run_batch`).
+    run as ``ClosedLoop.run`` runs its rollouts (:func:`stewart_dyn.sim.batch.run_batch`).
 
     The directions of Eq. 23 stay at expansion (``K_SV,e``), as MuJoCo's motor gain.
     """
@@ -345,7 +345,7 @@ def main() -> None:
           f"{PLANT_METHOD['simulation']} at {sim.plant_dt * 1e3:g} ms (PlantConfig.simulation(); also one "
           f"step per {sim.control_dt * 1e3:g} ms period, below); experiment "
           f"plant (servo-hydraulics, {exp.n_cylinder_states} cylinder states): multibody terms held over "
-          f"{exp.multibody_dt * 1e3:g} ms (stewart_dyn.multirate), {PLANT_METHOD['experiment']} at "
+          f"{exp.multibody_dt * 1e3:g} ms (stewart_dyn.sim.multirate), {PLANT_METHOD['experiment']} at "
           f"{exp.plant_dt * 1e3:g} ms, and single rate beside it; compile/load "
           f"{sum(o.compile_seconds for o in opens.values()):.1f} s "
           f"(open loop), {sum(lp.compile_seconds for lp in loops.values()):.1f} s (closed loop)")

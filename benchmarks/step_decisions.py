@@ -7,7 +7,7 @@ A GA population of random designs (SMCSPO, uniform over the GA's bounds of
 ``TuningSettings(plant="simulation")``, the GA's reference: 3 s hold + 10 s Fig. 6
 motion, its sensor-noise stream) runs at each plant step (ms) and at a fine reference step,
 with the Runge-Kutta method ``--method`` (default: the plant's,
-:data:`stewart_dyn.integrators.PLANT_METHOD`); for each step it prints, over the designs that run to the end:
+:data:`stewart_dyn.sim.integrators.PLANT_METHOD`); for each step it prints, over the designs that run to the end:
 
 * how many designs take a direction decision of Eq. 23 (:math:`|\\dot l| > v_h` at a
   controller instant, :mod:`stewart_dyn.hydraulics.direction`) at another instant than
@@ -45,7 +45,7 @@ import numpy as np
 from stewart_dyn import Platform, integrators
 from stewart_dyn.control import RobustnessWarning
 from stewart_dyn.hydraulics import NominalCylinder, ServoHydraulicCylinder
-from stewart_dyn.simulate import ClosedLoop
+from stewart_dyn.sim.simulate import ClosedLoop
 from stewart_dyn.tuning.fitness import RolloutFitness
 from stewart_dyn.tuning.settings import TuningSettings
 

@@ -32,8 +32,8 @@ from stewart_dyn.identification import (ExperimentDesign, FitOptions, RespondFac
                                         run_platform_identification)
 from stewart_dyn.identification.testsystems import (TABLE1, TABLE1_K_SV, TABLE1_KP,
                                                     table1_factory, table1_parameters)
-from stewart_dyn.config import load_scenario
-from stewart_dyn.nominal import DIRECTIONS, N_LEGS
+from stewart_dyn.scenario.loader import load_scenario
+from stewart_dyn.model.nominal import DIRECTIONS, N_LEGS
 
 HERE = Path(__file__).resolve().parent
 
@@ -97,9 +97,9 @@ def plant_system(args: argparse.Namespace) -> SystemSetup:
     delay; ``--valve`` proportional, the default rig, or servo)."""
     from stewart_dyn import Platform
     from stewart_dyn.identification.on_plant import plant_respond_factory, spool_constants
-    from stewart_dyn.plant import PlantConfig
-    from stewart_dyn.split import linear_split
-    from stewart_dyn.symbolic import build_symbolic_model
+    from stewart_dyn.sim.plant import PlantConfig
+    from stewart_dyn.model.split import linear_split
+    from stewart_dyn.model.symbolic import build_symbolic_model
 
     plat = Platform.from_urdf()
     scenario = load_scenario()

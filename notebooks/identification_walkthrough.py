@@ -32,16 +32,16 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from stewart_dyn import Platform
-from stewart_dyn.config import load_scenario
+from stewart_dyn.scenario.loader import load_scenario
 from stewart_dyn.identification import (ExperimentDesign, FitOptions, identify, identify_recorded,
                                         read_recorded_csv)
 from stewart_dyn.identification.on_plant import plant_respond_factory, spool_constants
 from stewart_dyn.identification.plots import result_figure, test_signal_figure
 from stewart_dyn.identification.testsystems import TABLE1
-from stewart_dyn.nominal import DIRECTIONS
-from stewart_dyn.plant import PlantConfig
-from stewart_dyn.split import linear_split
-from stewart_dyn.symbolic import build_symbolic_model
+from stewart_dyn.model.nominal import DIRECTIONS
+from stewart_dyn.sim.plant import PlantConfig
+from stewart_dyn.model.split import linear_split
+from stewart_dyn.model.symbolic import build_symbolic_model
 
 LEG = 1  # 1..6, as in Table 1
 scenario = load_scenario()  # the settings `stewart-dyn reproduce` uses

@@ -26,11 +26,11 @@ import numpy as np
 from stewart_dyn import Platform
 from stewart_dyn.control import build_controller, gains_from_lambda
 from stewart_dyn.hydraulics import NominalCylinder
-from stewart_dyn.plant import PlantConfig
-from stewart_dyn.simulate import ClosedLoop
-from stewart_dyn.split import format_table, linear_split
-from stewart_dyn.symbolic import build_symbolic_model
-from stewart_dyn.trajectory import paper_roll_translation
+from stewart_dyn.sim.plant import PlantConfig
+from stewart_dyn.sim.simulate import ClosedLoop
+from stewart_dyn.model.split import format_table, linear_split
+from stewart_dyn.model.symbolic import build_symbolic_model
+from stewart_dyn.model.trajectory import paper_roll_translation
 
 plat = Platform.from_urdf()
 Mt, Ct, Gt = plat.leg_space_dynamics(plat.home_pose, np.zeros(6))
@@ -60,7 +60,7 @@ print(format_table(split.table()))
 # Neither controller adds a gravity feed-forward here (`gravity_ff=False`): the valve-driven
 # cylinders hold the weight with their chamber pressures at a centred spool, and the
 # valve-cylinder integrates any steady command away (the evaluation's rule,
-# `stewart_dyn.evaluation.Run.feeds_gravity_forward`).
+# `stewart_dyn.studies.evaluation.Run.feeds_gravity_forward`).
 
 # %%
 config = PlantConfig.for_evaluation("experiment")  # the command one period late (LoopDelay())

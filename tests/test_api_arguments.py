@@ -12,9 +12,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from stewart_dyn import dynamics as dyn
-from stewart_dyn import kinematics as kin
-from stewart_dyn.exceptions import (InputError, KinematicsError, SingularityError, StewartDynError,
+from stewart_dyn.model import dynamics as dyn
+from stewart_dyn.model import kinematics as kin
+from stewart_dyn.core.exceptions import (InputError, KinematicsError, SingularityError, StewartDynError,
                                     WorkspaceError)
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -183,7 +183,7 @@ def test_a_batch_check_names_the_leg_of_the_first_bad_pose(platform):
 @pytest.fixture(scope="module")
 def loop_parts(platform):
     from stewart_dyn.control.leg_pd import leg_pd_controller
-    from stewart_dyn.plant import PlantConfig
+    from stewart_dyn.sim.plant import PlantConfig
     return platform, PlantConfig.simulation(), leg_pd_controller()
 
 
@@ -193,20 +193,20 @@ def loop_parts(platform):
                                       ({"chunk": -1}, "chunk"), ({"chunk": 1e9 + 0.5}, "chunk"),
                                       ({"chunk": None}, "chunk")])
 def test_closed_loop_block_and_chunk_name_the_range(loop_parts, kw, name):
-    from stewart_dyn.simulate import ClosedLoop
+    from stewart_dyn.sim.simulate import ClosedLoop
     with pytest.raises(InputError, match=rf"ClosedLoop: {name} \(.*\) must be an integer >= 1, got"):
         ClosedLoop(*loop_parts, **kw)
 
 
 @pytest.fixture(scope="module")
 def small_loop(loop_parts):
-    from stewart_dyn.simulate import ClosedLoop
+    from stewart_dyn.sim.simulate import ClosedLoop
     return ClosedLoop(*loop_parts, chunk=10, block=1)
 
 
 @pytest.mark.parametrize("seed", [-1, -(2**40), 1.5, "0", None, True])
 def test_closed_loop_run_seed_must_be_a_non_negative_integer(small_loop, platform, seed):
-    from stewart_dyn.trajectory import hold
+    from stewart_dyn.model.trajectory import hold
     ref = hold(platform, np.arange(5) * small_loop.config.control_dt)
     with pytest.raises(InputError, match=r"seed must be an integer >= 0 .*got"):
         small_loop.run(ref, seed=seed)
@@ -298,7 +298,7 @@ def test_compare_swept_sine_zero_runs_is_a_usage_error():
 
 def test_script_cli_wrappers_turn_library_errors_into_exit_2(monkeypatch, capsys):
     import importlib.util
-    from stewart_dyn.exceptions import ConfigurationError
+    from stewart_dyn.core.exceptions import ConfigurationError
     for name in ("identify_platform", "identify_csv", "make_example_csv", "compare_swept_sine"):
         spec = importlib.util.spec_from_file_location(f"_script_{name}", ROOT / "identification" / f"{name}.py")
         mod = importlib.util.module_from_spec(spec)
@@ -327,7 +327,7 @@ def _fake_identification():
 def _writers(tmp_path):
     from stewart_dyn.control.design import gains_from_lambda
     from stewart_dyn.identification.store import write_identification_toml, write_tables
-    from stewart_dyn.nominal import NominalModel
+    from stewart_dyn.model.nominal import NominalModel
     from stewart_dyn.tuning import GenerationRecord, TuningResult, TuningSettings
     gains = gains_from_lambda(20.0, eps_o=0.01, eps_s=2.0, beta=1.0,
                               nominal=NominalModel.uniform(100, 2000, 3000, 2000))
@@ -349,10 +349,10 @@ def _writers(tmp_path):
 @pytest.mark.parametrize("writer", ["Gains.save", "TuningSettings.to_toml", "TuningResult.to_toml",
                                     "write_identification_toml", "write_tables", "export_mjcf"])
 def test_text_outputs_are_atomic(tmp_path, platform, monkeypatch, writer):
-    import stewart_dyn.atomic as atomic
+    import stewart_dyn.core.atomic as atomic
     fn, names = _writers(tmp_path)[writer]
     if fn is None:
-        from stewart_dyn.mjcf import export_mjcf
+        from stewart_dyn.model.mjcf import export_mjcf
         fn = lambda: export_mjcf(platform, tmp_path / "model.xml")   # noqa: E731
     fn()                                                              # a complete first write
     first = {n: (tmp_path / n).read_bytes() for n in names}

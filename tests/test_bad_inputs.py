@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stewart_dyn.exceptions import StewartDynError
+from stewart_dyn.core.exceptions import StewartDynError
 
 ROOT = Path(__file__).resolve().parents[1]
 URDF = (ROOT / "urdf" / "stewart_platform.urdf").read_text()
@@ -61,7 +61,7 @@ SCENARIOS = [
 
 @pytest.mark.parametrize("body, pattern", SCENARIOS)
 def test_bad_scenario_files(tmp_path, body, pattern):
-    from stewart_dyn.config import load_scenario
+    from stewart_dyn.scenario.loader import load_scenario
     path = tmp_path / "bad.toml"
     path.write_text(body + "\n")
     with pytest.raises(StewartDynError, match=pattern) as info:
@@ -170,10 +170,10 @@ def test_cli_user_errors_exit_2_with_one_line(argv, fragment, tmp_path):
 
 def test_rollout_arguments(platform):
     from stewart_dyn.control.leg_pd import leg_pd_controller
-    from stewart_dyn.loop_delay import LoopDelay
-    from stewart_dyn.plant import PlantConfig, SensorModel
-    from stewart_dyn.simulate import ClosedLoop
-    from stewart_dyn.trajectory import LegReference
+    from stewart_dyn.sim.loop_delay import LoopDelay
+    from stewart_dyn.sim.plant import PlantConfig, SensorModel
+    from stewart_dyn.sim.simulate import ClosedLoop
+    from stewart_dyn.model.trajectory import LegReference
     with pytest.raises(StewartDynError, match="control_dt"):
         ClosedLoop(platform, PlantConfig.simulation(control_dt=0.02), leg_pd_controller())
     with pytest.raises(StewartDynError, match="plant_dt"):

@@ -17,9 +17,9 @@ import pytest
 
 import stewart_dyn.tuning.command as tune_command
 import stewart_dyn.tuning.runner as tuning
-from stewart_dyn import progress as prog
+from stewart_dyn.core import progress as prog
 from stewart_dyn.cli import main
-from stewart_dyn.config import load_scenario
+from stewart_dyn.scenario.loader import load_scenario
 from stewart_dyn.control.stability import lambda_upper_bound
 from stewart_dyn.tuning import TuningSettings, settings_from_scenario
 from stewart_dyn.tuning.fitness import problem_inputs
@@ -77,7 +77,7 @@ def test_tune_defaults_are_the_ga_of_reproduce(captured_tuning, monkeypatch, tmp
     assert main(["tune", "--out", str(tmp_path)]) == 2           # stopped before the GA
     tune_settings = captured_tuning["settings"]
     # what reproduce's tuning stage builds from the packaged scenario and its reference
-    from stewart_dyn.trajectory import paper_roll_translation
+    from stewart_dyn.model.trajectory import paper_roll_translation
     scenario = load_scenario()
     reference = paper_roll_translation(platform, **scenario.reference.as_kwargs())
     seen = {}
@@ -176,11 +176,11 @@ def test_tune_identification_reaches_the_settings(captured_tuning, tmp_path):
 
 # -- reproduce: --seed, --quiet, --skip-tuning, errors ----------------------------------
 def test_reproduce_seed_overrides_the_scenario_and_quiet_silences(monkeypatch, tmp_path, capsys):
-    import stewart_dyn.reproduce as reproduce
+    import stewart_dyn.studies.reproduce as reproduce
     seen = {}
 
     def fake_run(out, config=None, skip_tuning=False, log=None):
-        logger = logging.getLogger("stewart_dyn.reproduce")
+        logger = logging.getLogger("stewart_dyn.studies.reproduce")
         seen.update(out=out, scenario=load_scenario(config), skip=skip_tuning, log=log,
                     bars=prog.enabled(), info=logger.isEnabledFor(logging.INFO))
         logger.info("a progress line")
@@ -218,7 +218,7 @@ def test_reproduce_bad_config_is_a_one_line_error(tmp_path, capsys):
 def test_skip_tuning_announces_the_stage_as_skipped(monkeypatch, tmp_path):
     """The pipeline's stage lines with --skip-tuning (the stages are stand-ins, the GA stage
     is the real one, which must not run)."""
-    import stewart_dyn.reproduce as reproduce
+    import stewart_dyn.studies.reproduce as reproduce
 
     class Table:
         nominal = None
@@ -239,7 +239,7 @@ def test_skip_tuning_announces_the_stage_as_skipped(monkeypatch, tmp_path):
 
 # -- info and split: --format ------------------------------------------------------------
 def test_info_formats(platform, capsys):
-    from stewart_dyn.info import model_summary
+    from stewart_dyn.model.info import model_summary
     assert main(["info"]) == 0
     assert capsys.readouterr().out.strip() == model_summary(platform).strip()      # text unchanged
     assert main(["info", "--format", "json"]) == 0

@@ -14,8 +14,8 @@ from stewart_dyn.control.analysis import (closed_loop_poles, linear_perturbation
                                           observer_run, plot_pole_sweep, pole_sweep,
                                           region_of_attraction)
 from stewart_dyn.control.design import min_observer_layer, nominal_damping
-from stewart_dyn.exceptions import ConfigurationError
-from stewart_dyn.nominal import NominalModel
+from stewart_dyn.core.exceptions import ConfigurationError
+from stewart_dyn.model.nominal import NominalModel
 
 LAM, EPS_O = 20.0, 0.0135
 #: eps_s = 3 m/s meets K >= k1^2/eps_o for every design below (the SPO does not use it).

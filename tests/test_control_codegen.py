@@ -9,7 +9,7 @@ import pytest
 from stewart_dyn.control import N_REFERENCE, build_controller, gains_from_lambda
 from stewart_dyn.control.codegen import CompiledController, find_compiler, generate_c
 from stewart_dyn.control.single_cylinder import CylinderPlant, SineReference, simulate
-from stewart_dyn.nominal import NominalModel
+from stewart_dyn.model.nominal import NominalModel
 
 pytestmark = pytest.mark.skipif(find_compiler() is None, reason="no C compiler (gcc) installed")
 

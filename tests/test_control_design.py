@@ -11,8 +11,8 @@ import pytest
 from stewart_dyn.control import (MAX_LAMBDA_DT, PARAM_NAMES, PARAM_SCALARS, Gains, RobustnessWarning,
                                  gains_from_lambda, table2_ratios)
 from stewart_dyn.control.design import min_observer_layer, nominal_damping, observer_ratios
-from stewart_dyn.exceptions import ConfigurationError
-from stewart_dyn.nominal import NominalModel
+from stewart_dyn.core.exceptions import ConfigurationError
+from stewart_dyn.model.nominal import NominalModel
 
 #: Table 1 of the paper (M_TL kg, C_TL N s/m per leg, [expansion, retraction]).
 TABLE1_M = [[90.8, 91.7], [103.3, 91.7], [103.3, 79.1], [103.3, 73.7], [96.8, 85.0], [103.3, 91.7]]
@@ -167,7 +167,7 @@ def test_min_observer_layer_formula():
 def test_boundary_layer_rule_gives_the_packaged_scenario():
     """eps_o keeps a 20 m/s^2 perturbation step linear; eps_s is the thinnest layer meeting
     K >= k1^2/eps_o; the packaged scenario holds these values (for both plants' nominals)."""
-    from stewart_dyn.config import load_scenario
+    from stewart_dyn.scenario.loader import load_scenario
     from stewart_dyn.control.design import boundary_layers, robust_sliding_layer
     design = load_scenario().design
     experiment = NominalModel.uniform(89.5, 2000.0, 90.9, 73.8)      # velocity-matched split

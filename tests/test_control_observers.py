@@ -12,8 +12,8 @@ from stewart_dyn.control import (CONTROLLERS, N_PARAMS, N_REFERENCE, build_contr
 from stewart_dyn.control.controllers import sliding_mode_controller
 from stewart_dyn.control.design import min_observer_layer
 from stewart_dyn.control.single_cylinder import CylinderPlant, SineReference, simulate
-from stewart_dyn.exceptions import ConfigurationError
-from stewart_dyn.nominal import NominalModel
+from stewart_dyn.core.exceptions import ConfigurationError
+from stewart_dyn.model.nominal import NominalModel
 
 LAM, PSI = 20.0, 6.0   # rad/s, m/s^2 (constant perturbation)
 

@@ -11,7 +11,7 @@ from stewart_dyn.control import gains_from_lambda
 from stewart_dyn.control.design import observer_ratios
 from stewart_dyn.control.frequency import frequency_responses
 from stewart_dyn.control.sampled_response import sampled_response, spectral_radius
-from stewart_dyn.nominal import NominalModel
+from stewart_dyn.model.nominal import NominalModel
 
 LAM = 20.0
 

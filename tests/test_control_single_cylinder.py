@@ -11,7 +11,7 @@ from stewart_dyn.control.plots import plot_runs
 from stewart_dyn.control.single_cylinder import (CylinderPlant, SineReference,
                                                  compare_controllers, metrics, simulate)
 from stewart_dyn.control.controllers import smcspo
-from stewart_dyn.exceptions import SimulationError
+from stewart_dyn.core.exceptions import SimulationError
 
 
 def _runs(noise: float):

@@ -17,8 +17,8 @@ from stewart_dyn.control.sampled_response import loop_matrix
 from stewart_dyn.control.stability import (BOUND_FRACTION, delayed_loop_matrix, design_gains,
                                            lambda_upper_bound, loop_radius, plot_limits,
                                            stable_lambda_limit)
-from stewart_dyn.exceptions import ConfigurationError
-from stewart_dyn.nominal import NominalModel
+from stewart_dyn.core.exceptions import ConfigurationError
+from stewart_dyn.model.nominal import NominalModel
 
 #: The experiment plant's velocity-matched nominal model (d = 22.3 1/s).
 EXPERIMENT = NominalModel.uniform(89.5, 2000, 90.9, 73.8)
@@ -109,7 +109,7 @@ def test_ga_bound_of_the_packaged_scenario_is_inside_the_stable_range():
     """The GA of the packaged scenario searches [lambda_min, lambda_max] lowered to
     BOUND_FRACTION of the stable limit of the design it tunes, with the experiment plant's
     one-sample delay (tuning.runner.within_stable_range); lambda_max itself is the sampling rule."""
-    from stewart_dyn.config import load_scenario
+    from stewart_dyn.scenario.loader import load_scenario
     from stewart_dyn.tuning.runner import settings_from_scenario, within_stable_range
     text = resources.files("stewart_dyn").joinpath("data/paper.toml").read_text()
     tuning = tomllib.loads(text)["tuning"]

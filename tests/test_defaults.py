@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from conftest import random_poses
-from stewart_dyn import defaults as dflt
-from stewart_dyn import kinematics as kin
-from stewart_dyn.exceptions import ConfigurationError, ForwardKinematicsError, SingularityError
+from stewart_dyn.core import defaults as dflt
+from stewart_dyn.model import kinematics as kin
+from stewart_dyn.core.exceptions import ConfigurationError, ForwardKinematicsError, SingularityError
 
 KEYS = {"kinematics.fk_tolerance", "kinematics.fk_max_iterations", "kinematics.singular_condition",
         "plant.divergence_bound", "simulate.block"}
@@ -141,8 +141,8 @@ def test_a_failed_set_changes_nothing():
 
 def test_closed_loop_block_default_is_read_from_the_defaults(platform):
     from stewart_dyn.control.leg_pd import leg_pd_controller
-    from stewart_dyn.plant import PlantConfig
-    from stewart_dyn.simulate import ClosedLoop
+    from stewart_dyn.sim.plant import PlantConfig
+    from stewart_dyn.sim.simulate import ClosedLoop
     parts = (platform, PlantConfig.simulation(), leg_pd_controller())
     assert ClosedLoop(*parts, chunk=10).block == 8
     with dflt.override("simulate", block=3):

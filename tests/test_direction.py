@@ -12,16 +12,16 @@ import pytest
 
 from stewart_dyn.scenario import DesignSection
 from stewart_dyn.control import build_controller, gains_from_lambda
-from stewart_dyn.evaluation import RUNS, run_gains, tracking_metrics, true_direction, true_leg_velocity
+from stewart_dyn.studies.evaluation import RUNS, run_gains, tracking_metrics, true_direction, true_leg_velocity
 from stewart_dyn.hydraulics import NominalCylinder, ServoHydraulicCylinder
 from stewart_dyn.hydraulics.direction import (DEFAULT_HYSTERESIS, EXPANSION, RETRACTION,
                                               initial_direction, motion_direction)
 from stewart_dyn.identification.experiment import direction_fraction
-from stewart_dyn.plant import PlantConfig
-from stewart_dyn.simulate import ClosedLoop
-from stewart_dyn.split import linear_split
-from stewart_dyn.symbolic import build_symbolic_model
-from stewart_dyn.trajectory import hold, paper_roll_translation
+from stewart_dyn.sim.plant import PlantConfig
+from stewart_dyn.sim.simulate import ClosedLoop
+from stewart_dyn.model.split import linear_split
+from stewart_dyn.model.symbolic import build_symbolic_model
+from stewart_dyn.model.trajectory import hold, paper_roll_translation
 
 
 def test_motion_direction_hysteresis_numpy_and_casadi_agree():
@@ -91,7 +91,7 @@ def test_identification_checks_direction_by_the_same_criterion():
 
 def test_single_cylinder_plant_switches_with_the_motion():
     from stewart_dyn.control.single_cylinder import CylinderPlant, SineReference, simulate
-    from stewart_dyn.nominal import NominalModel
+    from stewart_dyn.model.nominal import NominalModel
     plant = CylinderPlant(gravity_force=0.0, coulomb_force=0.0, disturbance_amplitude=0.0)
     nominal = NominalModel.uniform(100.0, 2000.0, 3000.0, 2000.0)
     gains = gains_from_lambda(20.0, eps_o=0.01, eps_s=0.5, beta=1.0, nominal=nominal)

@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 from conftest import random_states
-from stewart_dyn import dynamics as dyn
+from stewart_dyn.model import dynamics as dyn
 
 
 def constrained_tree_acceleration(plat, q, qd, leg_forces):

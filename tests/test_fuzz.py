@@ -1,6 +1,6 @@
 """Property-based fuzzing (hypothesis, issue 11): every public kinematics and dynamics
 function and every loader (identification CSV, URDF, pose files) returns a finite result
-or raises a :class:`~stewart_dyn.exceptions.StewartDynError`, never another exception.
+or raises a :class:`~stewart_dyn.core.exceptions.StewartDynError`, never another exception.
 """
 
 from __future__ import annotations
@@ -16,10 +16,10 @@ from hypothesis import HealthCheck, example, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 from hypothesis.extra import numpy as hnp  # noqa: E402
 
-from stewart_dyn import dynamics as dyn  # noqa: E402
-from stewart_dyn import kinematics as kin  # noqa: E402
-from stewart_dyn.exceptions import StewartDynError  # noqa: E402
-from stewart_dyn.platform import Platform, check_urdf  # noqa: E402
+from stewart_dyn.model import dynamics as dyn  # noqa: E402
+from stewart_dyn.model import kinematics as kin  # noqa: E402
+from stewart_dyn.core.exceptions import StewartDynError  # noqa: E402
+from stewart_dyn.model.platform import Platform, check_urdf  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 URDF = ROOT / "urdf" / "stewart_platform.urdf"

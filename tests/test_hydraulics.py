@@ -15,7 +15,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from stewart_dyn.exceptions import ConfigurationError
+from stewart_dyn.core.exceptions import ConfigurationError
 from stewart_dyn.hydraulics import (NominalCylinder, ServoHydraulicCylinder, equilibrium_state,
                                     friction_force, hydraulic_derivatives,
                                     mass_load_derivatives, next_direction, nominal_force, rk4_max_step,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stewart_dyn.exceptions import ConfigurationError, StewartDynError
+from stewart_dyn.core.exceptions import ConfigurationError, StewartDynError
 from stewart_dyn.identification import (ExperimentDesign, FitOptions, analyze, compress,
                                         frequency_response, identify, impulse_response,
                                         physical_parameters, time_stretched_pulse,

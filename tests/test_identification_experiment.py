@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from stewart_dyn.exceptions import ConfigurationError
+from stewart_dyn.core.exceptions import ConfigurationError
 from stewart_dyn.hydraulics.valves import (PROPORTIONAL_MAIN_POLE, PROPORTIONAL_PILOT_POLE,
                                            proportional_valve)
 from stewart_dyn.identification import (ExperimentDesign, FitOptions, identify_platform,
@@ -18,9 +18,9 @@ from stewart_dyn.identification.linearized import linearized_loop_prediction
 from stewart_dyn.identification.on_plant import (coupled_loop_prediction, plant_respond_factory,
                                                  spool_constants)
 from stewart_dyn.identification.testsystems import TABLE1
-from stewart_dyn.loop_delay import NO_DELAY
-from stewart_dyn.plant import PlantConfig
-from stewart_dyn.split import EXPERIMENT_GAIN, IDENTIFICATION_GAIN
+from stewart_dyn.sim.loop_delay import NO_DELAY
+from stewart_dyn.sim.plant import PlantConfig
+from stewart_dyn.model.split import EXPERIMENT_GAIN, IDENTIFICATION_GAIN
 
 RAMP, HOLD_DAMPING = 0.015, 0.6
 

@@ -11,14 +11,14 @@ import numpy as np
 import pytest
 import tomli_w
 
-from stewart_dyn.exceptions import ConfigurationError
+from stewart_dyn.core.exceptions import ConfigurationError
 from stewart_dyn.identification import (ExperimentDesign, identify_platform, identify_recorded,
                                         load_identification, read_recorded_csv,
                                         write_outputs, write_recorded_csv)
 from stewart_dyn.identification.testsystems import (K_TABLE1, TABLE1_K_SV, TABLE1_KP,
                                                     CylinderLoop, table1_factory,
                                                     table1_parameters)
-from stewart_dyn.nominal import DIRECTIONS, NominalModel
+from stewart_dyn.model.nominal import DIRECTIONS, NominalModel
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE_CSV = ROOT / "identification" / "data" / "example_leg1_expansion.csv"

@@ -9,9 +9,9 @@ from stewart_dyn.hydraulics import NominalCylinder
 from stewart_dyn.identification import ExperimentDesign, FitOptions, identify_platform
 from stewart_dyn.identification.on_plant import (coupled_loop_prediction, gravity_stiffness,
                                                  plant_respond_factory, spool_constants)
-from stewart_dyn.plant import PlantConfig
-from stewart_dyn.split import IDENTIFICATION_GAIN, linear_split
-from stewart_dyn.symbolic import build_symbolic_model
+from stewart_dyn.sim.plant import PlantConfig
+from stewart_dyn.model.split import IDENTIFICATION_GAIN, linear_split
+from stewart_dyn.model.symbolic import build_symbolic_model
 
 HOLD_GAIN, HOLD_DAMPING, RAMP = 4320.0, 43.2, 0.015   # data/paper.toml [identification]
 

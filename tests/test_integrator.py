@@ -1,4 +1,4 @@
-"""The plant integrators (stewart_dyn.integrators, stewart_dyn.plant.rk4_step) against
+"""The plant integrators (stewart_dyn.sim.integrators, stewart_dyn.sim.plant.rk4_step) against
 closed-form solutions: the order of each method, the force of the first stage, unrolled
 steps."""
 
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from stewart_dyn.integrators import ORDER, rk_step
-from stewart_dyn.plant import rk4_step
+from stewart_dyn.sim.integrators import ORDER, rk_step
+from stewart_dyn.sim.plant import rk4_step
 
 #: A damped oscillator and a decaying mode, xdot = A x + B u; "U_P" = C x + u.
 A = np.array([[0.0, 1.0, 0.0], [-400.0, -4.0, 0.0], [0.0, 0.0, -30.0]])

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from conftest import random_poses, random_states
-from stewart_dyn import kinematics as kin
-from stewart_dyn.defaults import defaults
-from stewart_dyn.exceptions import (ForwardKinematicsError, InputError, SingularityError,
+from stewart_dyn.model import kinematics as kin
+from stewart_dyn.core.defaults import defaults
+from stewart_dyn.core.exceptions import (ForwardKinematicsError, InputError, SingularityError,
                                     WorkspaceError)
 
 
@@ -28,7 +28,7 @@ def test_anchors_match_design_radii(platform):
 def test_ik_matches_pinocchio_frames(platform):
     """IK agrees with the URDF tree: the leg top sits on the platform anchor at theta = phi(q)."""
     import pinocchio as pin
-    from stewart_dyn.dynamics import tree_configuration
+    from stewart_dyn.model.dynamics import tree_configuration
     data = platform.create_data()
     for q in random_poses(platform, 20, seed=3):
         pin.framesForwardKinematics(platform.model, data, tree_configuration(platform, q))

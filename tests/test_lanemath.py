@@ -1,4 +1,4 @@
-"""The generated code's exp, expm1, tanh, fmin and fmax (stewart_dyn.lanemath) against
+"""The generated code's exp, expm1, tanh, fmin and fmax (stewart_dyn.sim.lanemath) against
 numpy's (glibc's) functions, through a compiled CasADi function: scalar library within a
 few ulp, the SIMD library equal to it bit for bit, C99's NaN rule, overflow and underflow."""
 
@@ -8,9 +8,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from stewart_dyn.compiled import compile_native
-from stewart_dyn.lanemath import SCALAR_MATH, scalar_source
-from stewart_dyn.simd import native_lanes
+from stewart_dyn.sim.compiled import compile_native
+from stewart_dyn.sim.lanemath import SCALAR_MATH, scalar_source
+from stewart_dyn.sim.simd import native_lanes
 
 #: Measured maximum error (ulp of glibc's value) of each function.
 ULP = {"exp": 1.0, "expm1": 2.0, "tanh": 3.0}

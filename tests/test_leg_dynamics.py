@@ -1,4 +1,4 @@
-"""The closed-form mechanism (stewart_dyn.leg_dynamics) against the chain formulation and
+"""The closed-form mechanism (stewart_dyn.model.leg_dynamics) against the chain formulation and
 Pinocchio, its conservation laws, its assumption checks, and the unrolled SPD solver."""
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ import pinocchio as pin
 import pytest
 
 from conftest import random_states
-from stewart_dyn import dynamics as dyn
-from stewart_dyn.exceptions import ConfigurationError
-from stewart_dyn.leg_dynamics import closed_form_parameters, closed_form_terms
-from stewart_dyn.symbolic import build_symbolic_model, spd_solve
+from stewart_dyn.model import dynamics as dyn
+from stewart_dyn.core.exceptions import ConfigurationError
+from stewart_dyn.model.leg_dynamics import closed_form_parameters, closed_form_terms
+from stewart_dyn.model.symbolic import build_symbolic_model, spd_solve
 
 N_STATES = 300
 TERMS = ("mass_matrix", "bias", "gravity", "jacobian", "jdot_qd", "ik")
@@ -151,7 +151,7 @@ def test_assumptions_checked(platform, caplog, part, change, message):
         closed_form_parameters(plat)
     with pytest.raises(ConfigurationError, match=message):
         build_symbolic_model(plat, formulation="closed_form")
-    with caplog.at_level(logging.INFO, logger="stewart_dyn.symbolic"):
+    with caplog.at_level(logging.INFO, logger="stewart_dyn.model.symbolic"):
         sym = build_symbolic_model(plat)                     # "auto": the chain, with the reason logged
     assert sym.formulation == "chain"
     assert "using the chain formulation" in caplog.text

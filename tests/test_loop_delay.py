@@ -1,4 +1,4 @@
-"""The loop delay as a plant property (stewart_dyn.loop_delay): where it sits in the rollout,
+"""The loop delay as a plant property (stewart_dyn.sim.loop_delay): where it sits in the rollout,
 the computation delay's two segments, the stale reading's reference pairing, and the SPO's
 one-step predictor against the no-delay observer."""
 
@@ -13,12 +13,12 @@ from stewart_dyn.control.base import N_REFERENCE, DiscreteController
 from stewart_dyn.control.controllers import build_controller
 from stewart_dyn.control.observers import sliding_perturbation_observer
 from stewart_dyn.control.single_cylinder import CylinderPlant, SineReference, metrics, simulate
-from stewart_dyn.exceptions import ConfigurationError
-from stewart_dyn.integrators import PLANT_METHOD, rk_step
-from stewart_dyn.loop_delay import NO_DELAY, LoopDelay
-from stewart_dyn.plant import PlantConfig
-from stewart_dyn.simulate import ClosedLoop
-from stewart_dyn.trajectory import LegReference
+from stewart_dyn.core.exceptions import ConfigurationError
+from stewart_dyn.sim.integrators import PLANT_METHOD, rk_step
+from stewart_dyn.sim.loop_delay import NO_DELAY, LoopDelay
+from stewart_dyn.sim.plant import PlantConfig
+from stewart_dyn.sim.simulate import ClosedLoop
+from stewart_dyn.model.trajectory import LegReference
 
 DT = 0.01
 N = 30
@@ -186,7 +186,7 @@ def test_the_predicted_stale_loop_lies_between_no_delay_and_unpredicted():
 def test_evaluation_runs_pair_and_predict_under_a_stale_sensor(platform):
     """evaluation.Run under a stale sensor: SMC gets the reference of its reading's instant,
     SMCSPO predicts and keeps the current one; neither with the command placement."""
-    from stewart_dyn.evaluation import STALE_SENSOR, Run
+    from stewart_dyn.studies.evaluation import STALE_SENSOR, Run
     gains = linear_gains()
     for delay, run, predicts, lag in ((STALE_SENSOR, Run("smcspo"), 1, 0), (STALE_SENSOR, Run("smc"), 0, 1),
                                       (STALE_SENSOR, Run("smcspo", predict=False), 0, 1),

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stewart_dyn.exceptions import InputError
-from stewart_dyn.metrics import (compared, differs, error_split, first_crossing, paired_difference, recovery_time,
+from stewart_dyn.core.exceptions import InputError
+from stewart_dyn.sim.metrics import (compared, differs, error_split, first_crossing, paired_difference, recovery_time,
                                  spread, summarize, transient_metrics, window_metrics)
 
 
@@ -125,15 +125,15 @@ def test_evaluate_plant_spreads_over_distinct_noise_seeds(platform):
     """Ten seeds in one batch on the noisy (experiment) plant: every trajectory its own noise
     stream (distinct metrics), the table's median inside the 90 % interval, the first seed
     the single-seed run; on the noise-free simulation plant one deterministic trajectory."""
-    from stewart_dyn.config import load_scenario
+    from stewart_dyn.scenario.loader import load_scenario
     from stewart_dyn.control import RobustnessWarning
-    from stewart_dyn.evaluation import Run, evaluate_plant
-    from stewart_dyn.evaluation_notes import robustness_note
+    from stewart_dyn.studies.evaluation import Run, evaluate_plant
+    from stewart_dyn.studies.evaluation_notes import robustness_note
     from stewart_dyn.hydraulics import NominalCylinder
-    from stewart_dyn.plant import PlantConfig
-    from stewart_dyn.split import linear_split
-    from stewart_dyn.symbolic import build_symbolic_model
-    from stewart_dyn.trajectory import paper_roll_translation
+    from stewart_dyn.sim.plant import PlantConfig
+    from stewart_dyn.model.split import linear_split
+    from stewart_dyn.model.symbolic import build_symbolic_model
+    from stewart_dyn.model.trajectory import paper_roll_translation
     nominal = linear_split(platform, build_symbolic_model(platform), NominalCylinder()).nominal
     ref = paper_roll_translation(platform, duration=1.0, hold=0.5)
     config, design = PlantConfig.for_evaluation("experiment"), load_scenario().design
@@ -169,8 +169,8 @@ def test_verdict_picks_the_best_rows_and_ranks_the_modelling_choices():
     """The verdict of a synthetic tracking table: the best rows on error and activity, SMCSPO
     against the best SMC baseline with the paired spread, and the diagnostic rows ranked by
     how far they move SMCSPO's RMS error (hand-computed)."""
-    from stewart_dyn.evaluation import PAPER_SMC, PlantEvaluation
-    from stewart_dyn.evaluation_notes import verdict_note, verdict_row
+    from stewart_dyn.studies.evaluation import PAPER_SMC, PlantEvaluation
+    from stewart_dyn.studies.evaluation_notes import verdict_note, verdict_row
     rms = {"SMC": 0.30, "SMC filtered": 0.25, PAPER_SMC: 9.0, "SMCSPO": 0.20, "SMCSPO paper design": 0.40,
            "SMCSPO paper GA": 0.10, "SMCSPO zero-lap valve": 0.15, "SMCSPO without dead-band compensation": 0.70,
            "SMCSPO no delay": 0.19, "SMC filtered zero-lap valve": 0.35}

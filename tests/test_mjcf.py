@@ -7,7 +7,7 @@ import pytest
 
 from conftest import random_states
 from stewart_dyn.cli import main
-from stewart_dyn.mjcf import mjcf_string, mujoco_state, pose_acceleration_from_mujoco
+from stewart_dyn.model.mjcf import mjcf_string, mujoco_state, pose_acceleration_from_mujoco
 
 mujoco = pytest.importorskip("mujoco")
 

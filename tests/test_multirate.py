@@ -1,4 +1,4 @@
-"""The experiment plant's multirate step (stewart_dyn.multirate) against the single-rate
+"""The experiment plant's multirate step (stewart_dyn.sim.multirate) against the single-rate
 plant: the held model is the model at the hold point, the step converges with the second
 order of the multibody step, a closed-loop run stays within 10 um of the single-rate
 plant at a quarter of its step, and the configuration is validated."""
@@ -10,12 +10,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from stewart_dyn.exceptions import ConfigurationError
-from stewart_dyn.multirate import held_dynamics, held_multibody_terms
-from stewart_dyn.plant import MULTIBODY_DT, PlantConfig, continuous_dynamics, plant_step
-from stewart_dyn.robustness import PlantSpread, payload_reference
-from stewart_dyn.robustness.physics import nominal_parameters, parameter_index
-from stewart_dyn.symbolic import build_symbolic_model
+from stewart_dyn.core.exceptions import ConfigurationError
+from stewart_dyn.sim.multirate import held_dynamics, held_multibody_terms
+from stewart_dyn.sim.plant import MULTIBODY_DT, PlantConfig, continuous_dynamics, plant_step
+from stewart_dyn.studies.robustness import PlantSpread, payload_reference
+from stewart_dyn.sim.drawn_parameters import nominal_parameters, parameter_index
+from stewart_dyn.model.symbolic import build_symbolic_model
 
 
 @pytest.fixture(scope="module")

@@ -6,14 +6,14 @@ import numpy as np
 import pytest
 
 from stewart_dyn.control.leg_pd import leg_pd_controller
-from stewart_dyn.dynamics import _task_space_bias
-from stewart_dyn.exceptions import InputError
-from stewart_dyn.integrators import PLANT_METHOD, TABLEAUX
-from stewart_dyn.loop_delay import LoopDelay
+from stewart_dyn.model.dynamics import _task_space_bias
+from stewart_dyn.core.exceptions import InputError
+from stewart_dyn.sim.integrators import PLANT_METHOD, TABLEAUX
+from stewart_dyn.sim.loop_delay import LoopDelay
 from stewart_dyn.hydraulics import NominalCylinder, ServoHydraulicCylinder
-from stewart_dyn.plant import PlantConfig, SensorModel
-from stewart_dyn.simulate import ClosedLoop
-from stewart_dyn.trajectory import LegReference, hold, pose_sine
+from stewart_dyn.sim.plant import PlantConfig, SensorModel
+from stewart_dyn.sim.simulate import ClosedLoop
+from stewart_dyn.model.trajectory import LegReference, hold, pose_sine
 
 
 #: Eq. 26's spool constant (N/V) of the default simulation plant (90.9).
@@ -44,7 +44,7 @@ def sine_reference(platform, seconds=1.0, n=1):
 def numpy_closed_loop(platform, controller, ref, n_samples, config):
     """Reference implementation: Pinocchio dynamics + Eq. 26 cylinders, Runge-Kutta in numpy at
     the plant's step (``config.plant_dt``, ``config.substeps`` per controller sample) and
-    Runge-Kutta tableau (:data:`stewart_dyn.integrators.PLANT_METHOD`)."""
+    Runge-Kutta tableau (:data:`stewart_dyn.sim.integrators.PLANT_METHOD`)."""
     h = config.plant_dt
     A, b = TABLEAUX[PLANT_METHOD[config.kind]]
     cyl = NominalCylinder()
@@ -228,7 +228,7 @@ def test_a_rollout_that_cannot_fit_is_refused_up_front(platform, sim_loop, monke
     t = np.arange(0.0, 10.0, 0.01)
     ref = LegReference(t, np.zeros((1, len(t), 6)) + platform.mid_stroke_lengths, np.zeros((1, len(t), 6)),
                        np.zeros((1, len(t), 6)))
-    from stewart_dyn import simulate
+    from stewart_dyn.sim import simulate
     monkeypatch.setattr(simulate, "available_memory", lambda: 1000)      # a machine with 1 kB free
     with pytest.raises(InputError, match=r"needs .* GiB of memory, .* GiB are available"):
         sim_loop.run(ref)

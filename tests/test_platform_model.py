@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stewart_dyn.exceptions import ModelError
-from stewart_dyn.platform import Platform, default_urdf_path
+from stewart_dyn.core.exceptions import ModelError
+from stewart_dyn.model.platform import Platform, default_urdf_path
 
 
 def test_packaged_urdf_is_the_repository_file():

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from stewart_dyn.report import section, write_report
+from stewart_dyn.studies.report import section, write_report
 
 
 @pytest.fixture()

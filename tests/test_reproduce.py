@@ -7,16 +7,16 @@ import dataclasses
 import numpy as np
 import pytest
 
-from stewart_dyn.config import load_scenario
-from stewart_dyn.evaluation import PAPER_SMC, actual_perturbation, evaluate_plant
-from stewart_dyn.exceptions import ConfigurationError
-from stewart_dyn.figures import fig7_simulation, metrics_table
+from stewart_dyn.scenario.loader import load_scenario
+from stewart_dyn.studies.evaluation import PAPER_SMC, actual_perturbation, evaluate_plant
+from stewart_dyn.core.exceptions import ConfigurationError
+from stewart_dyn.studies.figures import fig7_simulation, metrics_table
 from stewart_dyn.hydraulics import NominalCylinder
-from stewart_dyn.plant import PlantConfig
-from stewart_dyn.simulate import ClosedLoop
-from stewart_dyn.split import linear_split
-from stewart_dyn.symbolic import build_symbolic_model
-from stewart_dyn.trajectory import paper_roll_translation
+from stewart_dyn.sim.plant import PlantConfig
+from stewart_dyn.sim.simulate import ClosedLoop
+from stewart_dyn.model.split import linear_split
+from stewart_dyn.model.symbolic import build_symbolic_model
+from stewart_dyn.model.trajectory import paper_roll_translation
 
 
 def test_default_scenario_is_the_paper():
@@ -119,14 +119,14 @@ def test_figures_and_table(evaluation, tmp_path):
 def test_report_notes_state_differences_against_the_seed_spread(evaluation):
     """The notes compare runs by their paired per-seed differences and name the designs that
     violate the robustness condition (the paper design, K eps_o/k1^2 < 1)."""
-    from stewart_dyn.reproduce_report import compensation_note, design_note
-    from stewart_dyn.evaluation_notes import robustness_note, spread_note
+    from stewart_dyn.studies.reproduce_report import compensation_note, design_note
+    from stewart_dyn.studies.evaluation_notes import robustness_note, spread_note
     assert "noise spread" in compensation_note(evaluation) and "offset" in compensation_note(evaluation)
     assert "noise spread" in design_note({"simulation": evaluation})
     assert "SMCSPO paper design" in robustness_note({"simulation": evaluation})
     assert evaluation.metrics["SMCSPO paper design"]["robust_condition"] == 0.0
-    from stewart_dyn.evaluation import EVALUATION_SEEDS
-    from stewart_dyn.evaluation_notes import display_rows
+    from stewart_dyn.studies.evaluation import EVALUATION_SEEDS
+    from stewart_dyn.studies.evaluation_notes import display_rows
     shown = display_rows(metrics_table([evaluation]), "simulation")
     m = evaluation.metrics["SMCSPO"]
     row = next(r for r in shown if r["controller"] == "SMCSPO")
@@ -140,8 +140,8 @@ def test_both_plants_start_alike(platform):
     """Protocol configs: unloaded start on both plants (the servo chambers balanced at zero
     rod force), the command one period late on both (the scenario's loop delay)."""
     from stewart_dyn.control.leg_pd import leg_pd_controller
-    from stewart_dyn.loop_delay import NO_DELAY, LoopDelay
-    from stewart_dyn.trajectory import hold
+    from stewart_dyn.sim.loop_delay import NO_DELAY, LoopDelay
+    from stewart_dyn.model.trajectory import hold
     for kind in ("simulation", "experiment"):
         cfg = PlantConfig.for_evaluation(kind)
         assert cfg.delay == LoopDelay("command", 1) == load_scenario().plant.delay and not cfg.loaded_start
@@ -156,7 +156,7 @@ def test_both_plants_start_alike(platform):
 
 @pytest.mark.slow
 def test_reproduce_writes_everything(tmp_path):
-    from stewart_dyn.reproduce import run
+    from stewart_dyn.studies.reproduce import run
     report = run(tmp_path, skip_tuning=True, log=None)
     text = report.read_text()
     for name in ("Table 1", "Table 2", "Fig. 3", "Fig. 4", "Fig. 6", "Fig. 7", "Fig. 8", "Fig. 9", "Fig. 10"):
@@ -168,7 +168,7 @@ def test_reproduce_writes_everything(tmp_path):
 def test_a_start_away_from_home_exercises_the_sliding_terms(platform):
     """Released 40 mm low, the controllers' saturations act (|s^| >= eps_s) while the
     observer, which starts on the measurement, stays in its layer; every run settles."""
-    from stewart_dyn.evaluation import evaluate_offset_start, settling_time
+    from stewart_dyn.studies.evaluation import evaluate_offset_start, settling_time
     sym = build_symbolic_model(platform)
     config = PlantConfig.for_evaluation("simulation")
     nominal = linear_split(platform, sym, config.cylinder).nominal
@@ -183,7 +183,7 @@ def test_a_start_away_from_home_exercises_the_sliding_terms(platform):
         assert settling_time(ev.results[label]) < 1.5
         assert m["settling_s"] == pytest.approx(settling_time(ev.results[label]), abs=0.02)  # seed median vs seed 0
     assert np.isnan(ev.metrics["SMC filtered"]["observer_saturated"])
-    from stewart_dyn.reproduce_report import offset_rows
+    from stewart_dyn.studies.reproduce_report import offset_rows
     rows = offset_rows({"simulation": ev})
     assert {r["controller"] for r in rows} == set(ev.metrics) and "overshoot_mm" in rows[0]
 
@@ -208,8 +208,8 @@ def test_the_sample_delay_makes_the_loop_lead_by_one_sample(platform):
     reading/reference pairs and plant input but for the first period). The valve's lands are
     zero-lapped here, to isolate the delay: with the proportional rig's 3 % lap the dead band
     adds an error that is no lead."""
-    from stewart_dyn.evaluation import STALE_SENSOR, Run
-    from stewart_dyn.loop_delay import LoopDelay
+    from stewart_dyn.studies.evaluation import STALE_SENSOR, Run
+    from stewart_dyn.sim.loop_delay import LoopDelay
     base = PlantConfig.for_evaluation("experiment", STALE_SENSOR)
     config = dataclasses.replace(base, hydraulics=dataclasses.replace(base.hydraulics, valve_overlap=0.0))
     nominal = linear_split(platform, build_symbolic_model(platform), config.equivalent_cylinder).nominal
@@ -232,7 +232,7 @@ def test_smc_feeds_gravity_forward_where_the_cylinders_are_force_sources():
     """Default: the SMC carries the holding force on the Eq. 23 plant (force algebraic in the
     command), not on the valve-driven one (the chamber pressures hold the load at a centred
     spool); SMCSPO keeps the paper's law; an explicit choice wins on both."""
-    from stewart_dyn.evaluation import RUNS, Run
+    from stewart_dyn.studies.evaluation import RUNS, Run
     sim, exp = PlantConfig.for_evaluation("simulation"), PlantConfig.for_evaluation("experiment")
     assert RUNS["SMC"].feeds_gravity_forward(sim) and not RUNS["SMC"].feeds_gravity_forward(exp)
     assert not any(RUNS[k].feeds_gravity_forward(c) for k in (PAPER_SMC, "SMCSPO") for c in (sim, exp))

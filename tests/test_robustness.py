@@ -14,20 +14,20 @@ import numpy as np
 import pytest
 
 from stewart_dyn import Platform
-from stewart_dyn.config import load_scenario
+from stewart_dyn.scenario.loader import load_scenario
 from stewart_dyn.control import build_controller
-from stewart_dyn.evaluation import RUNS, run_gains
-from stewart_dyn.exceptions import ConfigurationError
+from stewart_dyn.studies.evaluation import RUNS, run_gains
+from stewart_dyn.core.exceptions import ConfigurationError
 from stewart_dyn.hydraulics import NominalCylinder, equilibrium_state, steady_motion
-from stewart_dyn.plant import PlantConfig, continuous_dynamics, rk4_step
-from stewart_dyn.robustness import PlantSpread, payload_reference
-from stewart_dyn.robustness.physics import N_PARAMETER_STATES, nominal_parameters, parameter_index, payload_function
-from stewart_dyn.robustness.spread import default_spread_path
-from stewart_dyn.robustness.study import StudyInputs, _write_checkpoint, read_checkpoint, run_study
-from stewart_dyn.simulate import ClosedLoop
-from stewart_dyn.split import linear_split
-from stewart_dyn.symbolic import build_symbolic_model
-from stewart_dyn.trajectory import LegReference, paper_roll_translation
+from stewart_dyn.sim.plant import PlantConfig, continuous_dynamics, rk4_step
+from stewart_dyn.studies.robustness import PlantSpread, payload_reference
+from stewart_dyn.sim.drawn_parameters import N_PARAMETER_STATES, nominal_parameters, parameter_index, payload_function
+from stewart_dyn.studies.robustness.spread import default_spread_path
+from stewart_dyn.studies.robustness.study import StudyInputs, _write_checkpoint, read_checkpoint, run_study
+from stewart_dyn.sim.simulate import ClosedLoop
+from stewart_dyn.model.split import linear_split
+from stewart_dyn.model.symbolic import build_symbolic_model
+from stewart_dyn.model.trajectory import LegReference, paper_roll_translation
 from stewart_dyn.tuning import TuningSettings
 from stewart_dyn.tuning.robust import RobustFitness, plant_quantile
 
@@ -147,7 +147,7 @@ def test_payload_against_pinocchio_with_the_added_body(setup, tmp_path):
 def test_disturbance_profile(setup):
     """The pulse acts on its leg inside its window only; the step adds its mass."""
     plat, sym, config, spread, _, _ = setup
-    from stewart_dyn.robustness.physics import disturbance
+    from stewart_dyn.sim.drawn_parameters import disturbance
     par = spread.with_disturbance(nominal_parameters(config.hydraulics, payload_reference(plat)[1]))
     p = ca.SX.sym("p", N_PARAMETER_STATES)
     fn = ca.Function("d", [p], list(disturbance(p)))
@@ -262,7 +262,7 @@ def test_study_resume_gives_the_same_result(setup, tmp_path, monkeypatch):
     assert first.startswith("SMCSPO|disturbance|0-2")
     twin = first.replace("|disturbance|", "|fig6|")
     _write_checkpoint(ckpt, inputs.fingerprint(), {k: done[k] for k in (first, twin)})  # killed after one unit
-    import stewart_dyn.robustness.study as study
+    import stewart_dyn.studies.robustness.study as study
     calls = []
     real = study.run_unit
     monkeypatch.setattr(study, "run_unit", lambda *a, **k: calls.append(a[0].unit_key(a[1])) or real(*a, **k))
@@ -317,13 +317,13 @@ def test_dask_workers_give_the_local_result(setup):
 
 def test_outputs_and_report_section(setup, tmp_path):
     """Figures (PNG + SVG), tables and the HTML section from a study's metrics."""
-    from stewart_dyn.robustness.plots import study_section, write_outputs
-    from stewart_dyn.robustness.study import StudyResult
+    from stewart_dyn.studies.robustness.plots import study_section, write_outputs
+    from stewart_dyn.studies.robustness.study import StudyResult
     plat, _, config, spread, _, _ = setup
     plants = spread.draw(12, 1, hydraulics=config.hydraulics, platform=plat)
     rng = np.random.default_rng(0)
     runs = ["SMC", "SMCSPO"]
-    from stewart_dyn.robustness.disturbance import DISTURBANCE_METRICS
+    from stewart_dyn.studies.robustness.disturbance import DISTURBANCE_METRICS
     metrics = {(r, s): {"rms_mm": rng.lognormal(0, 0.3, 12), "peak_mm": rng.lognormal(1.2, 0.3, 12),
                         "tv_V": rng.lognormal(3, 0.2, 12), "status": np.r_[np.zeros(11), 2.0],
                         "robust_condition": np.full(12, np.nan) if r == "SMC" else np.r_[np.zeros(3), np.ones(9)]}
@@ -338,7 +338,7 @@ def test_outputs_and_report_section(setup, tmp_path):
     assert rows[0]["not_ok"] == 1 and rows[0]["failure_rate"] >= 1 / 12
     assert rows[1]["robust_condition_violated"] == pytest.approx(0.25) and np.isnan(rows[0]["robust_condition_violated"])
     assert np.isnan(rows[0]["pulse_peak_mm_median"]) and rows[2]["step_recovery_s_q90"] == np.inf
-    from stewart_dyn.robustness.plots import disturbance_rows
+    from stewart_dyn.studies.robustness.plots import disturbance_rows
     table = disturbance_rows(result)
     assert [(r["controller"], r["event"]) for r in table] == [("SMC", "step"), ("SMC", "pulse"), ("SMCSPO", "step"),
                                                               ("SMCSPO", "pulse")]
@@ -356,7 +356,7 @@ def test_outputs_and_report_section(setup, tmp_path):
 def test_flow_cap_and_hysteresis_band(setup):
     """Pump limit: every supply-land flow scaled by Q_p / demand (the orifice law by hand);
     play: inside the band the spool gets no drive, outside it the drive is the excess."""
-    from stewart_dyn.robustness.physics import spread_hydraulics
+    from stewart_dyn.sim.drawn_parameters import spread_hydraulics
     plat, _, config, _, _, _ = setup
     h = config.hydraulics
     par = nominal_parameters(h, payload_reference(plat)[1])
@@ -402,7 +402,7 @@ def test_disturbance_windows_and_metrics_by_hand():
     of the deviation from the undisturbed twin, the saturations of the disturbed half."""
     from types import SimpleNamespace
 
-    from stewart_dyn.robustness.disturbance import disturbance_metrics, disturbance_windows
+    from stewart_dyn.studies.robustness.disturbance import disturbance_metrics, disturbance_windows
     d = {"step_time": 2.0, "pulse_time": 6.0}
     w = disturbance_windows(d, 10.0)
     assert w["step"] == (2.0, 6.0) and w["pulse"][0] == 6.0 and w["pulse"][1] == pytest.approx(10.0)

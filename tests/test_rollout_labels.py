@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from stewart_dyn.control.leg_pd import leg_pd_controller
-from stewart_dyn.exceptions import InputError
-from stewart_dyn.plant import INPUT_WIDTH, PlantConfig, StateLayout, plant_state_labels
-from stewart_dyn.simulate import ClosedLoop
-from stewart_dyn.status import Status
-from stewart_dyn.trajectory import hold
+from stewart_dyn.core.exceptions import InputError
+from stewart_dyn.sim.plant import INPUT_WIDTH, PlantConfig, StateLayout, plant_state_labels
+from stewart_dyn.sim.simulate import ClosedLoop
+from stewart_dyn.core.status import Status
+from stewart_dyn.model.trajectory import hold
 
 
 def test_state_labels_name_every_state_entry():

@@ -13,8 +13,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 
-from stewart_dyn import atomic  # noqa: E402
-from stewart_dyn.atomic import atomic_savefig, atomic_write_bytes, atomic_write_text  # noqa: E402
+from stewart_dyn.core import atomic  # noqa: E402
+from stewart_dyn.core.atomic import atomic_savefig, atomic_write_bytes, atomic_write_text  # noqa: E402
 
 
 class Killed(BaseException):
@@ -91,7 +91,7 @@ def test_a_kill_while_plotting_leaves_no_partial_png(tmp_path, failing_png):
 
 def test_paper_figures_control_and_identification_plots_write_atomically(tmp_path, failing_png):
     from stewart_dyn.control.plots import plot_fig3
-    from stewart_dyn.figures import save
+    from stewart_dyn.studies.figures import save
     from stewart_dyn.identification.plots import plot_test_signal
     from stewart_dyn.identification.signal import ExperimentDesign
 

@@ -17,9 +17,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from stewart_dyn import compiled
-from stewart_dyn.compiled import compile_function, file_sha256, hash_path, library_stem
-from stewart_dyn.exceptions import CacheWarning, ConfigurationError
+from stewart_dyn.sim import compiled
+from stewart_dyn.sim.compiled import compile_function, file_sha256, hash_path, library_stem
+from stewart_dyn.core.exceptions import CacheWarning, ConfigurationError
 
 pytestmark = pytest.mark.skipif(shutil.which(os.environ.get("CC", "gcc")) is None
                                 and shutil.which("cc") is None, reason="no C compiler")
@@ -171,7 +171,7 @@ WORKER = textwrap.dedent("""
     import sys, time
     from pathlib import Path
     import casadi as ca
-    from stewart_dyn.compiled import compile_function
+    from stewart_dyn.sim.compiled import compile_function
     Path(sys.argv[1]).touch()                     # ready
     while not Path(sys.argv[2]).exists():         # go
         time.sleep(0.005)

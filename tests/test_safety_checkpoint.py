@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from pymoo.algorithms.soo.nonconvex.ga import GA
 
-from stewart_dyn.exceptions import ConfigurationError
+from stewart_dyn.core.exceptions import ConfigurationError
 from stewart_dyn.tuning import (CHECKPOINT_FORMAT, CHECKPOINT_NAME, GenerationRecord, TuningSettings,
                                 load_checkpoint, run_tuning, save_checkpoint)
 from stewart_dyn.tuning.runner import _Problem

@@ -1,4 +1,4 @@
-"""SIMD across trajectories (stewart_dyn.simd, stewart_dyn.batch): each lane of the SIMD
+"""SIMD across trajectories (stewart_dyn.sim.simd, stewart_dyn.sim.batch): each lane of the SIMD
 library computes what the scalar library (and CasADi's own evaluation) computes."""
 
 from __future__ import annotations
@@ -7,13 +7,13 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from stewart_dyn.batch import lane_groups
-from stewart_dyn.compiled import compile_native
+from stewart_dyn.sim.batch import lane_groups
+from stewart_dyn.sim.compiled import compile_native
 from stewart_dyn.control.leg_pd import leg_pd_controller
-from stewart_dyn.plant import PlantConfig
-from stewart_dyn.simd import MATH_1, MATH_2, rewrite_ternaries
-from stewart_dyn.simulate import ClosedLoop
-from stewart_dyn.trajectory import pose_sine
+from stewart_dyn.sim.plant import PlantConfig
+from stewart_dyn.sim.simd import MATH_1, MATH_2, rewrite_ternaries
+from stewart_dyn.sim.simulate import ClosedLoop
+from stewart_dyn.model.trajectory import pose_sine
 
 LANES = 4
 
@@ -102,8 +102,8 @@ def test_simd_rollout_equals_scalar_rollout_bitwise(platform, kind):
 
 
 def test_code_outside_the_simd_subset_falls_back_to_scalar_with_a_warning(platform, monkeypatch):
-    from stewart_dyn import compiled
-    from stewart_dyn.exceptions import StewartDynWarning
+    from stewart_dyn.sim import compiled
+    from stewart_dyn.core.exceptions import StewartDynWarning
     monkeypatch.setattr(compiled, "lane_source", lambda code, lanes: "#error not vectorisable\n" + code)
     hold = platform.leg_space_dynamics(platform.home_pose, np.zeros(6))[2] / 6546.0
     ref = pose_sine(platform, np.arange(0.0, 0.2, 0.01), np.full((4, 6), 0.01), np.full((4, 6), 0.5))

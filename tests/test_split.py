@@ -9,9 +9,9 @@ import pinocchio as pin
 import pytest
 
 from stewart_dyn.hydraulics import NominalCylinder, ServoHydraulicCylinder
-from stewart_dyn.plant import PlantConfig, continuous_dynamics
-from stewart_dyn.split import format_table, linear_split
-from stewart_dyn.symbolic import build_symbolic_model
+from stewart_dyn.sim.plant import PlantConfig, continuous_dynamics
+from stewart_dyn.model.split import format_table, linear_split
+from stewart_dyn.model.symbolic import build_symbolic_model
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,7 @@ period (stewart_dyn.hydraulics.direction).
   probability that grows with the error, and a moved decision moves the legs by mm. One
   RK4 step per 10 ms period passes the Fig. 6 test (1.3 um) but moved the decisions of 12
   of 35 GA designs (benchmarks/step_decisions.py);
-* experiment plant: default step (multirate, stewart_dyn.multirate) vs the single-rate
+* experiment plant: default step (multirate, stewart_dyn.sim.multirate) vs the single-rate
   plant at 1/4 of it (the sensor's 1 um quantization makes the
   closed loop's difference floor near 1 um: a leg length that crosses a quantization
   level one step earlier changes one command).
@@ -27,15 +27,15 @@ import warnings
 import numpy as np
 import pytest
 
-from stewart_dyn.config import load_scenario
+from stewart_dyn.scenario.loader import load_scenario
 from stewart_dyn.control import RobustnessWarning, build_controller
-from stewart_dyn.evaluation import RUNS, run_gains, tracking_metrics
+from stewart_dyn.studies.evaluation import RUNS, run_gains, tracking_metrics
 from stewart_dyn.hydraulics import NominalCylinder, ServoHydraulicCylinder
-from stewart_dyn.plant import PlantConfig
-from stewart_dyn.simulate import ClosedLoop
-from stewart_dyn.split import linear_split
-from stewart_dyn.symbolic import build_symbolic_model
-from stewart_dyn.trajectory import paper_roll_translation
+from stewart_dyn.sim.plant import PlantConfig
+from stewart_dyn.sim.simulate import ClosedLoop
+from stewart_dyn.model.split import linear_split
+from stewart_dyn.model.symbolic import build_symbolic_model
+from stewart_dyn.model.trajectory import paper_roll_translation
 from stewart_dyn.tuning.fitness import RolloutFitness
 from stewart_dyn.tuning.settings import TuningSettings
 

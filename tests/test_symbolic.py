@@ -6,15 +6,15 @@ import numpy as np
 import pytest
 
 from conftest import random_states
-from stewart_dyn import dynamics as dyn
-from stewart_dyn.symbolic import build_symbolic_model
+from stewart_dyn.model import dynamics as dyn
+from stewart_dyn.model.symbolic import build_symbolic_model
 
 N_STATES = 1000
 
 
 @pytest.fixture(scope="module", params=["closed_form", "chain"])
 def sym(platform, request):
-    """Both formulations of the mechanism (:mod:`stewart_dyn.leg_dynamics`, the chain)."""
+    """Both formulations of the mechanism (:mod:`stewart_dyn.model.leg_dynamics`, the chain)."""
     model = build_symbolic_model(platform, formulation=request.param)
     assert model.formulation == request.param
     return model

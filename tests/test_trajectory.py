@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stewart_dyn.exceptions import InputError
-from stewart_dyn.trajectory import LegReference, hold, paper_roll_translation, pose_sine, smooth_start
+from stewart_dyn.core.exceptions import InputError
+from stewart_dyn.model.trajectory import LegReference, hold, paper_roll_translation, pose_sine, smooth_start
 
 
 def test_paper_reference_is_consistent_and_inside_the_stroke(platform):

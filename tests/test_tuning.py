@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from stewart_dyn.exceptions import ConfigurationError
-from stewart_dyn.loop_delay import LoopDelay
-from stewart_dyn.trajectory import paper_roll_translation
+from stewart_dyn.core.exceptions import ConfigurationError
+from stewart_dyn.sim.loop_delay import LoopDelay
+from stewart_dyn.model.trajectory import paper_roll_translation
 from stewart_dyn.tuning import (CHECKPOINT_NAME, STATUS, DaskFitness, GenerationRecord, RolloutFitness,
                                 TuningResult, TuningSettings, fitness_values, load_checkpoint, main,
                                 run_tuning, sliding_error, split_population, write_outputs)
@@ -315,7 +315,7 @@ def test_sigkill_and_resume_from_the_command_line(straight, tmp_path):
 
 
 def test_reproduce_stage_resumes_compatible_checkpoints_only(rollout, tmp_path):
-    from stewart_dyn.config import load_scenario
+    from stewart_dyn.scenario.loader import load_scenario
     from stewart_dyn.control.stability import lambda_upper_bound
     from stewart_dyn.tuning import reproduce_stage
     scenario = load_scenario().with_changes("tuning", generations=1, population=8)
@@ -342,7 +342,7 @@ def test_reproduce_stage_resumes_compatible_checkpoints_only(rollout, tmp_path):
 def test_true_error_objective_and_scipy_optimum(platform):
     """The 'tracking' objective sums |e' + 20 e| of the true leg error over the motion; scipy's
     bounded minimizer on the same fitness lands inside the bounds."""
-    from stewart_dyn.evaluation import true_leg_velocity
+    from stewart_dyn.studies.evaluation import true_leg_velocity
     from stewart_dyn.tuning.landscape import scipy_optimum
     settings = TuningSettings(duration=1.0, hold=0.5, objective="tracking", lambda_d=(10.0, 30.0))
     fitness = RolloutFitness(settings, platform=platform)
@@ -383,8 +383,8 @@ def test_scheduler_address_is_checked_before_connecting(address, pattern):
 
 
 def test_a_population_that_cannot_fit_is_refused_before_the_ga(platform, monkeypatch):
-    from stewart_dyn import simulate
-    from stewart_dyn.exceptions import InputError
+    from stewart_dyn.sim import simulate
+    from stewart_dyn.core.exceptions import InputError
     monkeypatch.setattr(simulate, "available_memory", lambda: 10**6)     # 1 MB free
     with pytest.raises(InputError, match=r"a GA population of 200000 .* needs .* GiB"):
         RolloutFitness(FAST.with_changes(population=200000), platform=platform)

@@ -8,7 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from stewart_dyn.exceptions import ConfigurationError
+from stewart_dyn.core.exceptions import ConfigurationError
 from stewart_dyn.tuning import RolloutFitness, TuningSettings
 from stewart_dyn.tuning.fitness import Evaluation
 from stewart_dyn.tuning.landscape import Landscape, noise_landscapes, optimum_vs_noise

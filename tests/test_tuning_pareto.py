@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from stewart_dyn.control import RobustnessWarning
-from stewart_dyn.exceptions import ConfigurationError
+from stewart_dyn.core.exceptions import ConfigurationError
 from stewart_dyn.tuning.fitness import RolloutFitness
 from stewart_dyn.tuning.pareto import (PENALTY, ParetoResult, evaluate_design, multi_objective,
                                        non_dominated, objectives_from_rollout, pareto_front,

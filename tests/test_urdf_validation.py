@@ -11,8 +11,8 @@ from pathlib import Path
 import pinocchio as pin
 import pytest
 
-from stewart_dyn.exceptions import ModelError
-from stewart_dyn.platform import Platform, default_urdf_path
+from stewart_dyn.core.exceptions import ModelError
+from stewart_dyn.model.platform import Platform, default_urdf_path
 
 REPO_URDF = Path(__file__).resolve().parents[1] / "urdf" / "stewart_platform.urdf"
 SOURCE = (REPO_URDF if REPO_URDF.is_file() else default_urdf_path()).read_text()

@@ -16,9 +16,9 @@ from stewart_dyn.control.deadband import LINEAR_ZONE_V, dead_band, inverse_dead_
 from stewart_dyn.hydraulics import (ServoHydraulicCylinder, equilibrium_state, hydraulic_derivatives,
                                     steady_motion, valve_flows)
 from stewart_dyn.hydraulics.valves import proportional_valve, servo_valve
-from stewart_dyn.nominal import NominalModel
-from stewart_dyn.robustness.physics import nominal_parameters, parameter_index, spread_hydraulics
-from stewart_dyn.robustness.spread import PlantSpread
+from stewart_dyn.model.nominal import NominalModel
+from stewart_dyn.sim.drawn_parameters import nominal_parameters, parameter_index, spread_hydraulics
+from stewart_dyn.studies.robustness.spread import PlantSpread
 
 #: An orifice-only valve (no leakage) with 5 % lap: inside the lap no flow at all.
 LAPPED = ServoHydraulicCylinder(valve_overlap=0.05, valve_leakage=0.0, internal_leakage=0.0)
@@ -170,12 +170,12 @@ def test_evaluation_run_compensates_the_experiment_valve(platform):
     """The evaluation compensates the experiment valve's dead band by default: the run's gains
     carry the valve's 0.3 V, those of Run(deadband_compensation=False) none, and the
     compensation changes the commands (both runs finish); the simulation plant has none."""
-    from stewart_dyn.config import load_scenario
-    from stewart_dyn.evaluation import Run, evaluate_plant
-    from stewart_dyn.plant import PlantConfig
-    from stewart_dyn.split import linear_split
-    from stewart_dyn.symbolic import build_symbolic_model
-    from stewart_dyn.trajectory import paper_roll_translation
+    from stewart_dyn.scenario.loader import load_scenario
+    from stewart_dyn.studies.evaluation import Run, evaluate_plant
+    from stewart_dyn.sim.plant import PlantConfig
+    from stewart_dyn.model.split import linear_split
+    from stewart_dyn.model.symbolic import build_symbolic_model
+    from stewart_dyn.model.trajectory import paper_roll_translation
     config = PlantConfig.for_evaluation("experiment")
     nominal = linear_split(platform, build_symbolic_model(platform), config.equivalent_cylinder).nominal
     ref = paper_roll_translation(platform, duration=0.5, hold=0.3)

@@ -11,7 +11,7 @@ import psutil
 import pytest
 
 from stewart_dyn.cli import main as cli_main
-from stewart_dyn.exceptions import ConfigurationError
+from stewart_dyn.core.exceptions import ConfigurationError
 from stewart_dyn.viz import stop_server, view
 from stewart_dyn.viz.server import is_loopback, start_server, stop
 

@@ -14,9 +14,9 @@ import pytest
 import umsgpack
 from conftest import random_poses
 
-from stewart_dyn.dynamics import tree_configuration
-from stewart_dyn.exceptions import InputError, ModelError
-from stewart_dyn.platform import Platform
+from stewart_dyn.model.dynamics import tree_configuration
+from stewart_dyn.core.exceptions import InputError, ModelError
+from stewart_dyn.model.platform import Platform
 from stewart_dyn.viz import (OfflineWindow, PlatformScene, load_poses, main_animate, record_animation, resample,
                              rollout_poses, set_camera, stop_server, view, write_results_animation)
 from stewart_dyn.viz.scene import CYLINDER_TO_Z

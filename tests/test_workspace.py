@@ -12,7 +12,7 @@ import pinocchio as pin
 import pytest
 
 from conftest import random_states
-from stewart_dyn import dynamics as dyn
+from stewart_dyn.model import dynamics as dyn
 
 ITERATIONS = 60
 

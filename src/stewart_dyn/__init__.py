@@ -6,11 +6,11 @@
 [1.2003, 1.2003, 1.2003, 1.2003, 1.2003, 1.2003]
 """
 
-from .exceptions import (ConfigurationError, ForwardKinematicsError, IdentificationError, InputError, ModelError,
+from .core.exceptions import (ConfigurationError, ForwardKinematicsError, IdentificationError, InputError, ModelError,
                          SimulationError, SingularityError, StewartDynError, WorkspaceError)
-from .loop_delay import LoopDelay
-from .nominal import NominalModel
-from .platform import Platform
+from .sim.loop_delay import LoopDelay
+from .model.nominal import NominalModel
+from .model.platform import Platform
 
 __all__ = [
     "Platform", "NominalModel", "LoopDelay", "StewartDynError", "ModelError", "ConfigurationError",

@@ -11,11 +11,30 @@ from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
 import zipfile
+from dataclasses import replace
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Callable
 
-from .exceptions import InputError, StewartDynError
+import tomli_w
+
+from .core.exceptions import InputError, StewartDynError
+from .core.progress import log_to_stdout
+from .hydraulics import NominalCylinder
+from .identification import load_identification
+from .model.info import format_summary
+from .model.mjcf import export_mjcf
+from .model.platform import Platform
+from .model.split import IDENTIFICATION_GAIN, format_csv, format_json, format_table, linear_split
+from .model.symbolic import build_symbolic_model
+from .scenario.loader import load_scenario
+from .sim.plant import PlantConfig
+from .studies.report import write_report
+from .studies.reproduce import run
+from .studies.robustness.stage import report_section, robustness_stage
+from .tuning import main as tune_main
 
 FORMATS = ("text", "csv", "json")
 #: Where ``stewart-dyn export-mjcf`` writes without an explicit path (beside the other outputs).
@@ -24,7 +43,6 @@ DEFAULT_MJCF = Path("results") / "stewart_platform.xml"
 
 def package_version() -> str:
     """The installed version of the ``stewart-dyn`` distribution."""
-    from importlib.metadata import PackageNotFoundError, version
     try:
         return version("stewart-dyn")
     except PackageNotFoundError:  # running from a source tree that is not installed
@@ -47,15 +65,11 @@ def _seed(text: str) -> int:
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
-    from .info import format_summary
-    from .platform import Platform
     print(format_summary(Platform.from_urdf(args.urdf), args.format))
     return 0
 
 
 def _cmd_export_mjcf(args: argparse.Namespace) -> int:
-    from .mjcf import export_mjcf
-    from .platform import Platform
     path = export_mjcf(Platform.from_urdf(args.urdf), args.output, timestep=args.timestep)
     print(f"wrote {path} (MuJoCo MJCF: free platform, 6 U-P legs with the stroke as joint limits, "
           "6 connect constraints, motors = leg forces in N)")
@@ -63,10 +77,6 @@ def _cmd_export_mjcf(args: argparse.Namespace) -> int:
 
 
 def _cmd_split(args: argparse.Namespace) -> int:
-    from .hydraulics import NominalCylinder
-    from .platform import Platform
-    from .split import IDENTIFICATION_GAIN, format_csv, format_json, format_table, linear_split
-    from .symbolic import build_symbolic_model
     plat = Platform.from_urdf(args.urdf)
     split = linear_split(plat, build_symbolic_model(plat), NominalCylinder())
     gain = IDENTIFICATION_GAIN if args.gain is None else args.gain
@@ -83,9 +93,6 @@ def _cmd_split(args: argparse.Namespace) -> int:
 
 def _scenario_with_seed(config: str | None, seed: int, folder: Path) -> Path:
     """A scenario file: ``config`` (or the packaged one) with ``[tuning] seed = seed``."""
-    import tomli_w
-
-    from .config import load_scenario
     scenario = load_scenario(config)             # validates ``config`` before anything runs
     path = folder / "scenario.toml"
     path.write_text(tomli_w.dumps(scenario.with_changes("tuning", seed=seed).to_tables()), encoding="utf-8")
@@ -93,10 +100,6 @@ def _scenario_with_seed(config: str | None, seed: int, folder: Path) -> Path:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    import tempfile
-
-    from .progress import log_to_stdout
-    from .reproduce import run
     with tempfile.TemporaryDirectory(prefix="stewart-dyn-") as tmp, log_to_stdout(args.quiet):
         config = args.config if args.seed is None else _scenario_with_seed(args.config, args.seed,
                                                                             Path(tmp))
@@ -107,16 +110,6 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_robustness(args: argparse.Namespace) -> int:
-    from dataclasses import replace
-
-    from .config import load_scenario
-    from .plant import PlantConfig
-    from .platform import Platform
-    from .progress import log_to_stdout
-    from .report import write_report
-    from .robustness.stage import report_section, robustness_stage
-    from .split import linear_split
-    from .symbolic import build_symbolic_model
     scenario = load_scenario(args.config)
     changes = {k: v for k, v in (("plants", args.plants), ("seed", args.seed), ("spread", args.spread),
                                  ("failure_rms_mm", args.failure_rms), ("failure_peak_mm", args.failure_peak))
@@ -128,7 +121,6 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
         raise InputError(f"--plants must be >= 1, got {settings.plants}")
     plat = Platform.from_urdf()
     if args.identification:
-        from .identification import load_identification
         nominal = load_identification(args.identification, allow_flagged=True).nominal
     else:
         config = PlantConfig.for_evaluation("experiment", scenario.plant.delay,
@@ -149,7 +141,7 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
 
 def _cmd_view(args: argparse.Namespace) -> int:
     try:
-        from .viz.viewer import load_poses, run_view
+        from .viz.viewer import load_poses, run_view  # optional: the viewer needs meshcat ([viz])
     except ImportError as exc:
         print(f"stewart-dyn view needs meshcat: pip install 'stewart-dyn[viz]' ({exc})", file=sys.stderr)
         return 2
@@ -198,7 +190,7 @@ def build_parser() -> argparse.ArgumentParser:
     vw = sub.add_parser("view", help="live meshcat viewer of the platform (optionally a motion); "
                         "serves on 127.0.0.1 unless --host is given")
     try:
-        from .viz.viewer import add_view_arguments
+        from .viz.viewer import add_view_arguments  # optional: the viewer needs meshcat ([viz])
         add_view_arguments(vw)
     except ImportError:  # meshcat not installed: the command explains itself when run
         pass
@@ -281,8 +273,7 @@ def run_script(main_fn: Callable[[list[str] | None], int | None], prog: str,
                argv: list[str] | None = None) -> int:
     """``main_fn(argv)`` for a command-line script: a library error (or a file that cannot
     be read or written) is one line ``prog: error: ...`` on stderr and exit code 2; the
-    package's progress messages go to stdout (:func:`~stewart_dyn.progress.log_to_stdout`)."""
-    from .progress import log_to_stdout
+    package's progress messages go to stdout (:func:`~stewart_dyn.core.progress.log_to_stdout`)."""
     try:
         with log_to_stdout():
             code = main_fn(argv)
@@ -296,7 +287,6 @@ def main(argv: list[str] | None = None) -> int:
     import matplotlib; matplotlib.use("Agg")  # noqa: E702  (an entry point: files only, no display)
     argv = sys.argv[1:] if argv is None else argv
     if argv[:1] == ["tune"]:           # the tuning module owns its arguments
-        from .tuning import main as tune_main
         return tune_main(argv[1:])
     args = build_parser().parse_args(argv)
     try:

@@ -2,6 +2,8 @@
 
 Every observer/controller is a :class:`DiscreteController` (CasADi step functions, see
 :mod:`stewart_dyn.control.base`); gains come from :func:`gains_from_lambda` (Eq. 18).
+
+May import: core, hydraulics, model, sim (the loop delay of a sampled cylinder loop).
 """
 
 from .base import (N_PARAMS, N_REFERENCE, PARAM_NAMES, PARAM_SCALARS, REFERENCE_SIGNALS, DiscreteController,

@@ -43,10 +43,10 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import expm
 
-from ..atomic import save_png_svg
-from ..exceptions import ConfigurationError
-from ..nominal import NominalModel
-from ..options import DesignMode, LoopName
+from ..core.atomic import save_png_svg
+from ..core.exceptions import ConfigurationError
+from ..model.nominal import NominalModel
+from ..core.options import DesignMode, LoopName
 from .base import N_DIRECTION_STATES, N_LEGS, N_REFERENCE
 from .controllers import build_controller
 from .design import Gains, gains_from_lambda, min_observer_layer, robust_sliding_layer
@@ -215,7 +215,7 @@ def plot_pole_sweep(nominal: NominalModel, lambdas: Sequence[float] | np.ndarray
     :math:`\lambda_d` for the ``"paper"`` and ``"compensated"`` designs, with the line
     :math:`-\mathrm{Re}\,s = \lambda_d`, and the spectral radius below; writes
     ``out_dir/name.png`` and ``.svg`` and returns the PNG path."""
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # matplotlib on first plot: the numerical layers import without it
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -17,7 +17,7 @@ name      size   meaning
 ``r``     24     reference :math:`[l_d\,(m),\ \dot l_d\,(m/s),\ \ddot l_d\,(m/s^2),\ f_g\,(N)]`,
                  6 each (:data:`REFERENCE_SIGNALS`); :math:`f_g` the rod forces that hold
                  the platform's weight at the reference pose
-                 (:attr:`~stewart_dyn.trajectory.LegReference.holding_force`)
+                 (:attr:`~stewart_dyn.model.trajectory.LegReference.holding_force`)
 ``p``     50     parameter vector, layout :data:`PARAM_NAMES` (built by
                  :meth:`stewart_dyn.control.design.Gains.param_vector`)
 ``u``     6      valve command :math:`U_A` (V), saturated to :math:`\pm u_{max}`
@@ -46,7 +46,7 @@ from dataclasses import dataclass, field, replace
 import casadi as ca
 import numpy as np
 
-from ..exceptions import ConfigurationError
+from ..core.exceptions import ConfigurationError
 
 N_LEGS = 6
 #: Every observer/controller state ends with the direction estimate :math:`\hat\sigma` of
@@ -177,7 +177,7 @@ class DiscreteController:
         Periods by which the controller predicts a stale reading forward itself (the SPO's
         one-step predictor, :func:`~stewart_dyn.control.observers.observer_controller`);
         0: it takes its reading as the present. A loop that pairs the reference with the
-        reading (:class:`~stewart_dyn.simulate.ClosedLoop` ``pair_reference``) delays the
+        reading (:class:`~stewart_dyn.sim.simulate.ClosedLoop` ``pair_reference``) delays the
         reference by the reading's age less this.
     """
 

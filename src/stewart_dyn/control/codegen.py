@@ -24,7 +24,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from ..exceptions import SimulationError
+from ..core.exceptions import SimulationError
 from .base import DiscreteController
 
 _REAL = ctypes.c_double

@@ -20,7 +20,7 @@ so that :math:`\dot s = -K\,\mathrm{sat}(s/\varepsilon_s) + \Psi`
 :math:`e = \varepsilon_s\Psi_0/(cK) = \Psi_0/\lambda_d^2` (Eq. 18 gains): measured -9.4 to
 -9.6 mm per leg on the simulation plant at :math:`\lambda_d` = 20 rad/s. The practitioner's
 SMC (``gravity_ff = 1``, the evaluation's default for SMC on force-source cylinders, see
-:meth:`stewart_dyn.evaluation.Run.feeds_gravity_forward`) therefore adds the model's
+:meth:`stewart_dyn.studies.evaluation.Run.feeds_gravity_forward`) therefore adds the model's
 gravity holding force to Eq. 5, :math:`U_A = (M_{TL}\alpha_3\bar u + C_{TL}v + f_g)/K_{SV}`;
 ``gravity_ff = 0`` is the bare Eq. 27 of the paper.
 
@@ -63,8 +63,8 @@ from typing import Callable
 
 import casadi as ca
 
-from ..options import LoopName
-from ..exceptions import ConfigurationError
+from ..core.options import LoopName
+from ..core.exceptions import ConfigurationError
 from .base import N_LEGS, REFERENCE_SIGNALS, DiscreteController, make_controller, sat, split
 from .decoupling import estimated_direction, reference_direction, valve_command
 from .design import Gains

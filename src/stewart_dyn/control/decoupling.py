@@ -27,7 +27,7 @@ the weight at a centred spool and the valve-cylinder integrates a steady command
 :math:`f_g/K_{SV}` drives the legs until the feedback cancels it, the mirror offset
 :math:`+F/(M_{TL}\lambda_d^2)` (measured +9.6 to +9.9 mm); the evaluation feeds gravity
 forward only where the cylinders are force sources
-(:meth:`stewart_dyn.evaluation.Run.feeds_gravity_forward`).
+(:meth:`stewart_dyn.studies.evaluation.Run.feeds_gravity_forward`).
 
 Direction choice. The column ``d`` of the nominal tables (expansion or retraction, Table 1)
 is the cylinder's direction by the one criterion of the project,

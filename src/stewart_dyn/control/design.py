@@ -58,13 +58,15 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
-from .. import options
-from ..options import DesignMode
-from ..exceptions import ConfigurationError
+from ..core import options
+from ..core.atomic import atomic_write_text
+from ..core.exceptions import ConfigurationError
+from ..core.options import DesignMode
 from ..hydraulics import ServoHydraulicCylinder
 from ..hydraulics.direction import DEFAULT_HYSTERESIS
-from ..nominal import NominalModel
+from ..model.nominal import NominalModel
 from .base import PARAM_SCALARS
+from .deadband import valve_deadband_v
 
 #: Largest admissible :math:`\lambda_d \Delta t` (see the module docstring).
 MAX_LAMBDA_DT = 0.5
@@ -217,7 +219,6 @@ class Gains:
         r"""A copy that compensates the dead band of ``valve``'s land overlap,
         ``deadband_v`` :math:`= o\,U_{max}` (:func:`~stewart_dyn.control.deadband.valve_deadband_v`;
         0.3 V for the proportional rig's 3 %)."""
-        from .deadband import valve_deadband_v
         return replace(self, deadband_v=valve_deadband_v(valve))
 
     # -- TOML -------------------------------------------------------------------------
@@ -246,7 +247,6 @@ class Gains:
 
     def save(self, path: str | Path) -> Path:
         """Write the gains as TOML; returns the path."""
-        from ..atomic import atomic_write_text
         return atomic_write_text(Path(path), tomli_w.dumps(self.to_dict()))
 
     @classmethod

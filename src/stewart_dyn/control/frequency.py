@@ -30,7 +30,7 @@ import control
 import numpy as np
 from scipy.optimize import brentq
 
-from ..exceptions import ConfigurationError
+from ..core.exceptions import ConfigurationError
 from .design import observer_ratios
 
 

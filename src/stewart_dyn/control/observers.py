@@ -127,7 +127,7 @@ def observer_controller(name: str, gains: Gains, with_perturbation: bool, law: O
     force (Eq. 5) and :math:`\hat\Psi` estimates the rest of the perturbation.
 
     ``predict``: the one-step predictor for a stale sensor (the loop delay's ``"reading"``
-    placement, :mod:`stewart_dyn.loop_delay`): the reading :math:`y_{k-1}` arriving at
+    placement, :mod:`stewart_dyn.sim.loop_delay`): the reading :math:`y_{k-1}` arriving at
     instant :math:`k` belongs to :math:`k-1`; the state holds the estimate of instant
     :math:`k-1` and the decoupled input :math:`\bar u_{k-1}` applied over :math:`[k-1, k)`
     (``[..., ubar_held(6), sigma_hat(6)]``, :math:`\bar u` initially 0), and at :math:`k`

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Mapping, Sequence
 import matplotlib.pyplot as plt
 import numpy as np
 
-from ..atomic import atomic_savefig
+from ..core.atomic import atomic_savefig
 from .frequency import crossover_frequencies, frequency_responses
 
 if TYPE_CHECKING:

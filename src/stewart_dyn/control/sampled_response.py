@@ -20,9 +20,9 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import expm
 
-from ..exceptions import ConfigurationError
-from ..nominal import NominalModel
-from ..options import LoopName
+from ..core.exceptions import ConfigurationError
+from ..model.nominal import NominalModel
+from ..core.options import LoopName
 from .base import N_REFERENCE
 from .controllers import build_controller
 from .design import Gains

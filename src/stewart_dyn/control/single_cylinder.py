@@ -28,10 +28,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..exceptions import ConfigurationError, SimulationError
+from ..core.exceptions import ConfigurationError, SimulationError
 from ..hydraulics.direction import DEFAULT_HYSTERESIS, initial_direction, motion_direction
-from ..loop_delay import NO_DELAY, LoopDelay
-from ..nominal import NominalModel
+from ..sim.loop_delay import NO_DELAY, LoopDelay
+from ..model.nominal import NominalModel
 from .base import N_LEGS, N_REFERENCE, PARAM_SCALARS, DiscreteController
 from .controllers import sliding_mode_controller, smcspo
 from .design import Gains
@@ -173,12 +173,12 @@ def simulate(controller: DiscreteController, plant: CylinderPlant, reference,
     xc0 : ndarray, optional
         Initial controller state (default: ``controller.init`` at the first sample).
     delay : LoopDelay
-        The loop delay in whole samples (:mod:`stewart_dyn.loop_delay`; as the platform's
+        The loop delay in whole samples (:mod:`stewart_dyn.sim.loop_delay`; as the platform's
         rollout: a stale reading queue, commands in flight 0 V at the start; no computation
         delay). ``u`` records the command computed at each sample.
     pair_reference : bool
         With a stale reading, the controller gets the reference of its reading's instant
-        less what it predicts itself (:class:`~stewart_dyn.simulate.ClosedLoop`).
+        less what it predicts itself (:class:`~stewart_dyn.sim.simulate.ClosedLoop`).
     """
     if delay.computation:
         raise ConfigurationError(f"single-cylinder simulate: LoopDelay.computation must be 0 (whole "

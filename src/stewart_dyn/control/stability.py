@@ -54,13 +54,13 @@ import casadi as ca
 import numpy as np
 from scipy.linalg import expm
 
-from ..atomic import save_png_svg
-from ..exceptions import ConfigurationError
-from ..nominal import NominalModel
-from ..options import ControllerName, DesignMode
+from ..core.atomic import save_png_svg
+from ..core.exceptions import ConfigurationError
+from ..core.options import ControllerName, DesignMode
+from ..model.nominal import NominalModel
 from .base import N_LEGS, N_REFERENCE
 from .controllers import build_controller
-from .design import Gains, gains_from_lambda, robust_sliding_layer
+from .design import MAX_LAMBDA_DT, Gains, gains_from_lambda, robust_sliding_layer
 
 #: Share of the stability limit used as the GA's upper bound of :math:`\lambda_d` (module
 #: docstring: the experiment plant's loop breaks into chatter at about 0.8 of the limit).
@@ -217,7 +217,6 @@ def lambda_upper_bound(mode: DesignMode, nominal: NominalModel, dt: float = 0.01
     limits are 56.4 (paper) and 62.5 rad/s (compensated), bounds 42.3 and 46.9 rad/s.
     The SMC's own limit is lower (44.6 rad/s at :math:`D = 1`): a comparison that runs SMC
     at the GA's :math:`\lambda_d` must stay below it."""
-    from .design import MAX_LAMBDA_DT
     return min(BOUND_FRACTION * stable_lambda_limit(name, mode, nominal, dt, delay), MAX_LAMBDA_DT / dt)
 
 
@@ -242,9 +241,7 @@ def plot_limits(table: dict[str, np.ndarray], out_dir: Path, dt: float = 0.01,
     r"""Figure of :func:`limit_table`: the stable :math:`\lambda_d` limit against the loop
     delay, with :data:`~.design.MAX_LAMBDA_DT` (the no-delay rule) dashed; writes
     ``out_dir/name.png`` and ``.svg`` and returns the PNG path."""
-    import matplotlib.pyplot as plt
-
-    from .design import MAX_LAMBDA_DT
+    import matplotlib.pyplot as plt  # matplotlib on first plot: the numerical layers import without it
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

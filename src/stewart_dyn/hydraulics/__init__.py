@@ -13,6 +13,8 @@ r"""Cylinder models: the nominal linear cylinder (paper Eq. 23 / 26) and a servo
   :func:`steady_motion`, :func:`stiffness_hint` and :func:`rk4_max_step`.
 
 Every model function accepts numpy values or CasADi ``SX``/``MX``/``DM`` expressions.
+
+May import: :mod:`stewart_dyn.core` only (the model and the plants build on it).
 """
 
 from .linear import NominalCylinder, next_direction, nominal_force

@@ -38,7 +38,7 @@ Two refinements make the rule well posed.
 Who calls :func:`motion_direction`:
 
 * the simulation plant's flow-switched cylinder (:mod:`stewart_dyn.hydraulics.linear`;
-  the default Eq. 26 has no direction), at :func:`stewart_dyn.plant.control_period`,
+  the default Eq. 26 has no direction), at :func:`stewart_dyn.sim.plant.control_period`,
   with the true leg rate :math:`\dot l(t_k)`;
 * the controllers (:mod:`stewart_dyn.control.decoupling`), to choose the nominal column of
   Eqs. 4-5, with a rate signal whose noise is well below :math:`v_h`. The rule, with the

@@ -43,7 +43,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from ..exceptions import ConfigurationError
+from ..core.exceptions import ConfigurationError
 from ._ops import backend
 from .direction import DEFAULT_HYSTERESIS, motion_direction
 from .operating import steady_motion

@@ -21,7 +21,7 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import brentq, root
 
-from ..exceptions import ConfigurationError
+from ..core.exceptions import ConfigurationError
 from .parameters import ServoHydraulicCylinder
 from .servo import end_stop_force, friction_force, mass_load_derivatives, valve_flows
 

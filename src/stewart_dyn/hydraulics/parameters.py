@@ -2,7 +2,7 @@ r"""Parameters of the servo-hydraulic cylinder, with SI defaults and TOML input/
 
 Every field carries its unit, an allowed range and the source of its default in the
 dataclass field metadata; :class:`ServoHydraulicCylinder` validates all of them on
-construction, so a bad TOML file fails with a :class:`~stewart_dyn.exceptions.ConfigurationError`
+construction, so a bad TOML file fails with a :class:`~stewart_dyn.core.exceptions.ConfigurationError`
 that names the file, the field, the value and the allowed range.
 
 Defaults describe one leg of a mid-size motion platform: a 63 mm bore / 36 mm rod
@@ -22,7 +22,7 @@ from typing import Any
 
 import tomli_w
 
-from ..exceptions import ConfigurationError
+from ..core.exceptions import ConfigurationError
 
 #: TOML table that holds the cylinder parameters unless the caller names another one.
 DEFAULT_TABLE = "hydraulics"

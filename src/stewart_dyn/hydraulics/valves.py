@@ -67,7 +67,7 @@ import math
 from dataclasses import replace
 from typing import Any, Callable, Literal
 
-from ..exceptions import ConfigurationError
+from ..core.exceptions import ConfigurationError
 from .parameters import ServoHydraulicCylinder
 
 #: Name of a valve preset.

@@ -20,6 +20,8 @@ Entry points
 
 Test systems with Table 1's values live in :mod:`.testsystems`; the swept-sine
 alternative used for comparison in :mod:`.swept_sine`.
+
+May import: core, hydraulics, model, sim, viz, control (the P loop of the experiment).
 """
 
 from .campaign import (PlatformIdentification, RespondFactory, identify_platform,

@@ -21,14 +21,16 @@ from typing import Callable
 
 import numpy as np
 
-from ..exceptions import ConfigurationError
-from ..nominal import DIRECTIONS, N_LEGS, NominalModel
-from ..options import Direction
-from ..progress import messages
-from ..progress import progress as progress_bar
+from ..core.exceptions import ConfigurationError
+from ..core.options import Direction
+from ..core.progress import messages
+from ..core.progress import progress as progress_bar
+from ..model.nominal import DIRECTIONS, N_LEGS, NominalModel
 from .experiment import IdentificationResult, Respond, identify
 from .fit import FitOptions
+from .plots import plot_result, plot_test_signal
 from .signal import ExperimentDesign
+from .store import write_identification_toml, write_tables
 
 __all__ = ["RespondFactory", "PlatformIdentification", "identify_platform", "write_outputs",
            "run_platform_identification"]
@@ -36,7 +38,7 @@ __all__ = ["RespondFactory", "PlatformIdentification", "identify_platform", "wri
 logger = logging.getLogger(__name__)
 
 #: ``factory(j, direction) -> respond``: ``j`` the 0-based leg index, ``direction`` in
-#: :data:`~stewart_dyn.nominal.DIRECTIONS`; ``respond(u) -> y`` runs one experiment on leg j.
+#: :data:`~stewart_dyn.model.nominal.DIRECTIONS`; ``respond(u) -> y`` runs one experiment on leg j.
 RespondFactory = Callable[[int, Direction], Respond]
 
 
@@ -88,7 +90,7 @@ class PlatformIdentification:
         return out
 
     def nominal_model(self) -> NominalModel:
-        """The identified :class:`~stewart_dyn.nominal.NominalModel` (all 12 entries needed)."""
+        """The identified :class:`~stewart_dyn.model.nominal.NominalModel` (all 12 entries needed)."""
         missing = [f"leg{j + 1}.{d}" for j in range(N_LEGS) for d in DIRECTIONS
                    if (j, d) not in self.results]
         if missing:
@@ -150,7 +152,7 @@ def identify_platform(factory: RespondFactory, kp: float, k_sv: np.ndarray, *,
     progress : callable or None
         Receives one line per experiment (default: the module's logger at INFO). With a
         callable, a bar over the experiments (with ETA) is also drawn on stderr when it is
-        a terminal (:mod:`stewart_dyn.progress`; never with ``--quiet``).
+        a terminal (:mod:`stewart_dyn.core.progress`; never with ``--quiet``).
 
     Returns
     -------
@@ -205,8 +207,6 @@ def write_outputs(pid: PlatformIdentification, out_dir: str | Path, *,
     dict of Path
         The files written, by role.
     """
-    from .plots import plot_result, plot_test_signal
-    from .store import write_identification_toml, write_tables
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

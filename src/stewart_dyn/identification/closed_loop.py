@@ -40,7 +40,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..exceptions import ConfigurationError
+from ..core.exceptions import ConfigurationError
 from .compression import CompressedResponse
 from .fit import FitOptions, SecondOrderFit, fit_second_order
 from .model import _zoh_state_space

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..exceptions import ConfigurationError, IdentificationError
+from ..core.exceptions import ConfigurationError, IdentificationError
 
 __all__ = ["CompressedResponse", "compress", "data_error", "detrend_periodic"]
 

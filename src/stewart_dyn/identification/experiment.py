@@ -17,10 +17,10 @@ from typing import Callable
 
 import numpy as np
 
-from ..options import Direction
-from ..exceptions import ConfigurationError
+from ..core.options import Direction
+from ..core.exceptions import ConfigurationError
 from ..hydraulics.direction import DEFAULT_HYSTERESIS, EXPANSION, RETRACTION, motion_direction
-from ..nominal import DIRECTIONS
+from ..model.nominal import DIRECTIONS
 from .closed_loop import ClosedLoopModel, paper_definition
 from .compression import CompressedResponse, compress, data_error
 from .fit import FitOptions, SecondOrderFit, fit_second_order

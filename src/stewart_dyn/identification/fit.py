@@ -40,8 +40,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..exceptions import ConfigurationError
-from ..options import LoopStructure
+from ..core.exceptions import ConfigurationError
+from ..core.options import LoopStructure
 from .compression import CompressedResponse
 from .model import LOOPS, frequency_response, impulse_response
 from .verdict import UNSUPPORTED_FLAGS, unsupported_reason

@@ -1,7 +1,7 @@
 r"""What identification should find: the sampled P loops of the linearized plant.
 
 For either plant, the compiled model's own dynamics :math:`\dot x = f(x, u)`
-(:func:`stewart_dyn.plant.continuous_dynamics`) is linearized at the operating point of
+(:func:`stewart_dyn.sim.plant.continuous_dynamics`) is linearized at the operating point of
 the experiment (home, every leg moving at the ramp speed, the cylinders in steady motion),
 discretized with a zero-order hold over the controller period :math:`T`,
 
@@ -13,7 +13,7 @@ discretized with a zero-order hold over the controller period :math:`T`,
 and closed by the identification's digital P(-D) loops on every leg
 (:func:`~stewart_dyn.identification.on_plant.plant_respond_factory`): the controller reads
 :math:`z^{-d} l` (a stale sensor, :math:`d` the loop delay's samples,
-:attr:`~stewart_dyn.loop_delay.LoopDelay.loop_samples`) and commands
+:attr:`~stewart_dyn.sim.loop_delay.LoopDelay.loop_samples`) and commands
 :math:`u = K_p (r - z^{-d} l) - K_d \frac{1 - z^{-1}}{T} z^{-d} l`, so that
 
 .. math::
@@ -47,11 +47,11 @@ import numpy as np
 from scipy.linalg import expm
 from scipy.optimize import brentq, least_squares
 
-from ..options import Direction
+from ..core.options import Direction
 from ..hydraulics import steady_motion
-from ..nominal import DIRECTIONS
-from ..plant import PlantConfig, continuous_dynamics
-from ..symbolic import build_symbolic_model
+from ..model.nominal import DIRECTIONS
+from ..sim.plant import PlantConfig, continuous_dynamics
+from ..model.symbolic import build_symbolic_model
 from .model import frequency_response
 
 __all__ = ["operating_point", "sampled_loop_response", "linearized_loop_prediction"]

@@ -32,9 +32,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from .. import options
-from ..options import LoopStructure
-from ..exceptions import ConfigurationError
+from ..core import options
+from ..core.options import LoopStructure
+from ..core.exceptions import ConfigurationError
 
 __all__ = ["LOOPS", "frequency_response", "impulse_response", "PhysicalParameters",
            "physical_parameters"]

@@ -19,14 +19,15 @@ damping.
 from __future__ import annotations
 
 import numpy as np
+from scipy.optimize import least_squares
 
-from ..options import Direction
 from ..control.leg_pd import leg_pd_controller, pd_params
-from ..exceptions import SimulationError
-from ..nominal import DIRECTIONS
-from ..plant import PlantConfig
-from ..simulate import ClosedLoop
-from ..trajectory import LegReference
+from ..core.exceptions import SimulationError
+from ..core.options import Direction
+from ..model.nominal import DIRECTIONS
+from ..model.trajectory import LegReference
+from ..sim.plant import PlantConfig
+from ..sim.simulate import ClosedLoop
 from .campaign import RespondFactory
 
 
@@ -40,7 +41,7 @@ def hold_command(platform, config: PlantConfig, lengths: np.ndarray) -> np.ndarr
 def spool_constants(config: PlantConfig) -> np.ndarray:
     r"""``(6, 2)`` :math:`K_{SV}` (N/V) used to turn the loop gain into N/m, in Table 1's
     convention (one :math:`C_A`, the direction in :math:`K_{SV}`): the plant's Eq. 23
-    cylinder (:attr:`~stewart_dyn.plant.PlantConfig.equivalent_cylinder`) gives
+    cylinder (:attr:`~stewart_dyn.sim.plant.PlantConfig.equivalent_cylinder`) gives
     :math:`K_{SV}` expanding and :math:`r K_{SV}` retracting, :math:`r` its velocity-gain
     ratio (1 for Eq. 26; 0.81 for the valve: 90.9 and 73.8 N/V). Dividing the retraction
     row :math:`rM\ddot l + C\dot l = rK_{SV}U` by :math:`r` gives the flow-switched
@@ -136,7 +137,6 @@ def coupled_loop_prediction(platform, config: PlantConfig, kp: float, leg: int, 
     ``band_hz``. With locked holding legs and no gravity this is :math:`M_{TL}, C_{TL}` of
     Eq. 25 exactly; the holding legs' compliance and the gravity stiffness shift it.
     """
-    from scipy.optimize import least_squares
 
     cyl = config.cylinder
     expanding = direction == DIRECTIONS[0]

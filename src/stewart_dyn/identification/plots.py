@@ -11,7 +11,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from ..atomic import atomic_savefig
+from ..core.atomic import atomic_savefig
 from .experiment import IdentificationResult
 from .model import impulse_response
 from .signal import ExperimentDesign, tsp_spectrum

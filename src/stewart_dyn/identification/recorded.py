@@ -34,8 +34,8 @@ from typing import cast
 
 import numpy as np
 
-from ..exceptions import ConfigurationError
-from ..options import Direction
+from ..core.exceptions import ConfigurationError
+from ..core.options import Direction
 from .experiment import IdentificationResult, analyze
 from .fit import FitOptions
 

@@ -38,9 +38,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..exceptions import ConfigurationError
-from ..nominal import DIRECTIONS
-from ..options import Direction
+from ..core.exceptions import ConfigurationError
+from ..model.nominal import DIRECTIONS
+from ..core.options import Direction
 
 __all__ = ["tsp_spectrum", "time_stretched_pulse", "ExperimentDesign"]
 

@@ -1,7 +1,7 @@
 r"""``identification.toml``: the identified nominal model, its writer and validating loader.
 
 Layout (SI units; every entry also loads with
-:meth:`stewart_dyn.nominal.NominalModel.from_dict`)::
+:meth:`stewart_dyn.model.nominal.NominalModel.from_dict`)::
 
     format = "stewart-dyn identification 1"
     source = "identification (table1)"
@@ -40,12 +40,13 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
-from ..atomic import atomic_write_text
-from ..exceptions import ConfigurationError
-from ..nominal import DIRECTIONS, N_LEGS, NominalModel
+from ..core.atomic import atomic_write_text
+from ..core.exceptions import ConfigurationError
+from ..model.nominal import DIRECTIONS, N_LEGS, NominalModel
 from .experiment import PAPER_FIELDS
 from .fit import FitOptions
 from .signal import ExperimentDesign
+from .testsystems import TABLE1
 
 __all__ = ["FORMAT", "IdentificationTable", "load_identification",
            "write_identification_toml", "write_tables"]
@@ -249,7 +250,6 @@ def _cells(row: dict, keys: tuple[str, ...], formats: tuple[str, ...]) -> str:
 
 def _printed(row: dict) -> str:
     """The paper's Table 1 entry of the row's cylinder (its definition: closed loop)."""
-    from .testsystems import TABLE1
     w, z, m, c = TABLE1[(row["leg"], row["direction"])]
     return f"{w:.2f}, {z:.3f}; {m:.1f}, {c:.1f}"
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal as sps
 
-from ..exceptions import ConfigurationError
+from ..core.exceptions import ConfigurationError
 from .compression import data_error
 from .experiment import Respond
 from .fit import FitOptions, SecondOrderFit, fit_frequency_response

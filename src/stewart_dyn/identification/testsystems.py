@@ -31,9 +31,9 @@ from typing import Callable
 import numpy as np
 from scipy.linalg import expm
 
-from ..exceptions import ConfigurationError
+from ..core.exceptions import ConfigurationError
 from ..hydraulics.direction import EXPANSION, motion_direction
-from ..nominal import DIRECTIONS, N_LEGS
+from ..model.nominal import DIRECTIONS, N_LEGS
 
 __all__ = ["K_TABLE1", "TABLE1", "LoopParameters", "CylinderLoop", "table1_parameters",
            "table1_factory", "TABLE1_KP", "TABLE1_K_SV"]

@@ -8,6 +8,8 @@ r"""GA tuning of the SMCSPO design (Sec. 3.2, Fig. 5, Eqs. 18-20), one package:
 * :mod:`.checkpoint`: data-only checkpoints (JSON + npz);
 * :mod:`.landscape`: the fitness over a dense :math:`\lambda_d` grid, scipy's optimum;
 * :mod:`.pareto`: NSGA-II over the design variables, two objectives.
+
+May import: core, hydraulics, model, sim, viz, control, identification, scenario.
 """
 
 from .fitness import STATUS, DaskFitness, Evaluation, RolloutFitness, fitness_values, sliding_error, split_population

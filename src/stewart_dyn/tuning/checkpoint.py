@@ -34,8 +34,8 @@ from pymoo.algorithms.soo.nonconvex.ga import GA
 from pymoo.core.duplicate import DefaultDuplicateElimination
 from pymoo.core.problem import Problem
 
-from ..atomic import atomic_open
-from ..exceptions import ConfigurationError
+from ..core.atomic import atomic_open
+from ..core.exceptions import ConfigurationError
 
 #: The ``schema`` entry that marks a stewart-dyn tuning checkpoint (layout version 2;
 #: version 1 was a pickle).

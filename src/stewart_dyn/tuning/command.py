@@ -13,7 +13,9 @@ import sys
 import tomllib
 from pathlib import Path
 
-from ..exceptions import ConfigurationError, StewartDynError
+from ..core.exceptions import ConfigurationError, StewartDynError
+from ..core.progress import log_to_stdout
+from ..scenario.loader import load_scenario
 from . import runner
 from .fitness import DaskFitness
 from .settings import TuningSettings
@@ -27,7 +29,6 @@ _SCENARIO_FIELDS = {"lambda_min", "lambda_max", "enabled", "project_ga"}
 def default_settings() -> TuningSettings:
     """``stewart-dyn tune`` without ``--config``: the GA of ``stewart-dyn reproduce``, from
     the packaged scenario ``data/paper.toml`` (:func:`settings_from_scenario`)."""
-    from ..config import load_scenario
     return runner.settings_from_scenario(load_scenario())
 
 
@@ -42,7 +43,6 @@ def settings_from_file(path: str | Path) -> TuningSettings:
         return TuningSettings.from_toml(path)          # raises its ConfigurationError
     table = data.get("tuning")
     if set(data) & _SCENARIO_TABLES or (isinstance(table, dict) and set(table) & _SCENARIO_FIELDS):
-        from ..config import load_scenario
         return runner.settings_from_scenario(load_scenario(path))
     return TuningSettings.from_toml(path)
 
@@ -109,7 +109,6 @@ def _dask_fitness(settings: TuningSettings, scheduler: str) -> DaskFitness:
 
 def main(argv: list[str] | None = None) -> int:
     """``stewart-dyn tune``: run the GA, write ``tuning.toml`` and the convergence plot."""
-    from ..progress import log_to_stdout
     args = build_parser().parse_args(argv)
     with log_to_stdout(args.quiet):
         return _tune(args)

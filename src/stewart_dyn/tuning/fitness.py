@@ -17,7 +17,7 @@ non-finite :math:`S_e`, or whose gains are rejected by Eq. 18's design checks ge
 would flatter it).
 
 :class:`RolloutFitness` evaluates every individual in one batched
-:class:`~stewart_dyn.simulate.ClosedLoop` call; :class:`DaskFitness` splits the population
+:class:`~stewart_dyn.sim.simulate.ClosedLoop` call; :class:`DaskFitness` splits the population
 into chunks evaluated by the workers of a dask cluster (each worker builds and keeps its own
 ``ClosedLoop``; the compiled library comes from the on-disk cache).
 """
@@ -29,25 +29,28 @@ import math
 import warnings
 from dataclasses import dataclass, replace
 from typing import Any
+from urllib.parse import urlsplit
 
 import numpy as np
 
 from ..control import RobustnessWarning, build_controller, gains_from_lambda
 from ..control.design import Gains
-from ..exceptions import ConfigurationError
-from ..nominal import NominalModel
-from ..options import PlantKind
-from ..plant import PlantConfig
-from ..platform import Platform
-from ..simulate import ClosedLoop, check_memory
-from ..split import linear_split
-from ..status import status_texts
-from ..symbolic import build_symbolic_model
-from ..trajectory import LegReference, paper_roll_translation
+from ..core.exceptions import ConfigurationError
+from ..core.options import PlantKind
+from ..core.status import status_texts
+from ..identification import load_identification
+from ..model.nominal import NominalModel
+from ..model.platform import Platform
+from ..model.split import linear_split
+from ..model.symbolic import build_symbolic_model
+from ..model.trajectory import LegReference, paper_roll_translation
+from ..sim.plant import PlantConfig
+from ..sim.metrics import true_leg_velocity
+from ..sim.simulate import ClosedLoop, check_memory
 from .objectives import TRACKING_SLOPE, measured_score, sliding_error
 from .settings import TuningSettings, plant_config
 
-#: Status codes of an evaluation: the plant's (:data:`stewart_dyn.plant.STATUS`) and ours.
+#: Status codes of an evaluation: the plant's (:data:`stewart_dyn.sim.plant.STATUS`) and ours.
 STATUS = status_texts()
 NON_FINITE, INVALID_GAINS = 3, 4
 #: Trajectories per compiled call of the rollout (chunks sent to dask are multiples of it).
@@ -115,7 +118,6 @@ def problem_inputs(settings: TuningSettings, platform: Platform, nominal: Nomina
     the Fig. 6 motion of ``settings.duration`` s at the controller rate.
     """
     if nominal is None and settings.identification is not None:
-        from ..identification import load_identification
         nominal = load_identification(settings.identification, allow_flagged=True).nominal
     if nominal is None:
         nominal = default_nominal(platform, sym if sym is not None else build_symbolic_model(platform),
@@ -247,7 +249,6 @@ class RolloutFitness:
         if objective == "sliding":
             return sliding_error(res.diag["s_hat"][:, motion])
         if objective == "tracking":
-            from ..evaluation import true_leg_velocity
             s = true_leg_velocity(res) - res.reference.velocity + TRACKING_SLOPE * res.error
             return sliding_error(s[:, motion])
         u = res.u if objective == "measured_effort" else None
@@ -291,7 +292,6 @@ def scheduler_address(address: str) -> str:
         Not a string of that form, an unknown scheme (allowed: :data:`DASK_SCHEMES`), or a
         port outside 1..65535.
     """
-    from urllib.parse import urlsplit
     example = "e.g. tcp://127.0.0.1:8786"
     if not isinstance(address, str) or "://" not in address:
         raise ConfigurationError(f"scheduler address {address!r} must be scheme://host:port ({example})")
@@ -344,7 +344,7 @@ class DaskFitness:
                  timeout: float = 20.0, security: Any = None) -> None:
         address = scheduler_address(address)
         try:
-            from distributed import Client
+            from distributed import Client  # optional: dask.distributed ([distributed] extra)
         except ImportError:
             raise ConfigurationError(f"scheduler = {address!r} needs dask.distributed: "
                                      "pip install 'stewart-dyn[distributed]'") from None

@@ -15,9 +15,10 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
+from scipy.optimize import minimize_scalar
 
-from ..atomic import atomic_savefig
-from ..exceptions import ConfigurationError
+from ..core.atomic import atomic_savefig
+from ..core.exceptions import ConfigurationError
 from .fitness import Evaluation, RolloutFitness
 from .settings import TuningSettings
 
@@ -25,7 +26,6 @@ from .settings import TuningSettings
 @dataclass(frozen=True)
 class Landscape:
     """Fitness over ``lambdas`` (rad/s) for one setting; ``label`` names the setting."""
-
     label: str
     lambdas: np.ndarray
     evaluation: Evaluation
@@ -71,7 +71,6 @@ def scipy_optimum(settings: TuningSettings, bounds: tuple[float, float], *, plat
                   reference, xatol: float = 0.05) -> tuple[float, float, int]:
     """The same fitness maximized over ``bounds`` (rad/s) by scipy's bounded scalar
     minimizer (Brent): ``(lambda_d, f, evaluations)``."""
-    from scipy.optimize import minimize_scalar
     fitness = _fitness(settings, np.asarray(bounds), platform=platform, nominal=nominal,
                        reference=reference)
     res = minimize_scalar(lambda lam: -float(fitness.evaluate(np.array([[lam]])).fitness[0]),

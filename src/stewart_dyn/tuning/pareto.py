@@ -29,12 +29,12 @@ from matplotlib.ticker import MaxNLocator
 from pymoo.algorithms.moo.nsga2 import NSGA2
 from pymoo.core.problem import Problem
 
-from ..progress import messages
-from ..atomic import atomic_savefig
-from ..exceptions import ConfigurationError
-from ..nominal import NominalModel
-from ..platform import Platform
-from ..trajectory import LegReference
+from ..core.progress import messages
+from ..core.atomic import atomic_savefig
+from ..core.exceptions import ConfigurationError
+from ..model.nominal import NominalModel
+from ..model.platform import Platform
+from ..model.trajectory import LegReference
 from .fitness import RolloutFitness
 from .settings import VARIABLES, TuningSettings
 

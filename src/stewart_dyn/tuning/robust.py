@@ -1,7 +1,7 @@
 r"""Robust GA tuning: the fitness of Eq. 20 on a quantile of :math:`S_e` over drawn plants.
 
 For an individual (a design) and a set of :math:`K` drawn experiment plants
-(:class:`~stewart_dyn.robustness.PlantSet`, each with its controller nominal-model error),
+(:class:`~stewart_dyn.studies.robustness.PlantSet`, each with its controller nominal-model error),
 
 .. math::
 
@@ -28,12 +28,15 @@ from typing import Any, cast
 
 import numpy as np
 
-from ..control import RobustnessWarning, gains_from_lambda
-from ..exceptions import ConfigurationError
-from ..nominal import NominalModel
-from ..simulate import ClosedLoop
-from ..trajectory import LegReference
+from ..control import RobustnessWarning, build_controller, gains_from_lambda
+from ..core.exceptions import ConfigurationError
+from ..model.nominal import NominalModel
+from ..model.platform import Platform
+from ..model.symbolic import build_symbolic_model
+from ..model.trajectory import LegReference
+from ..sim.simulate import ClosedLoop
 from .fitness import BLOCK, INVALID_GAINS, NON_FINITE, Evaluation, RolloutFitness, with_noise
+from .runner import run_tuning
 from .settings import TuningSettings, plant_config
 
 #: Trajectories per rollout call of the robust fitness (bounds the record memory).
@@ -58,7 +61,7 @@ class RobustFitness(RolloutFitness):
     settings : TuningSettings
         As for :class:`~stewart_dyn.tuning.fitness.RolloutFitness` (experiment plant).
     plants : PlantSet
-        The drawn plants (:meth:`~stewart_dyn.robustness.PlantSpread.draw`).
+        The drawn plants (:meth:`~stewart_dyn.studies.robustness.PlantSpread.draw`).
     spread : PlantSpread
         Their spread (the parameter-state layout of the plant).
     quantile : float
@@ -74,8 +77,6 @@ class RobustFitness(RolloutFitness):
             raise ConfigurationError(f"robust tuning runs on the experiment plant, settings.plant = {settings.plant!r}")
         plant_quantile(np.zeros(1), quantile)
         if loop is None:
-            from ..control import build_controller
-            from ..platform import Platform
             platform = platform or Platform.from_urdf()
             probe = RolloutFitness(settings, platform=platform, nominal=nominal, reference=reference,
                                    loop=cast(ClosedLoop, _Stub(platform)))    # duck-typed stand-in
@@ -159,7 +160,6 @@ class _Stub:
     reference with ``RolloutFitness``' rules (no rollout is built or run)."""
 
     def __init__(self, platform: Any) -> None:
-        from ..symbolic import build_symbolic_model
         self.platform, self.sym = platform, build_symbolic_model(platform)
 
     def rollout_bytes(self, n: int, T: int) -> int:
@@ -172,7 +172,6 @@ def robust_tuning(settings: TuningSettings, plants: Any, spread: Any, *, quantil
                   progress: Any = None) -> Any:
     """The GA of :func:`~stewart_dyn.tuning.runner.run_tuning` on :class:`RobustFitness`
     (checkpoint ``tuning_checkpoint.npz`` in ``out_dir``); returns its ``TuningResult``."""
-    from .runner import run_tuning
     fitness = RobustFitness(settings, plants, spread, quantile=quantile, platform=platform, nominal=nominal,
                             reference=reference)
     return run_tuning(settings, out_dir=out_dir, resume=resume, fitness=fitness, progress=progress)

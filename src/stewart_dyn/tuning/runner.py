@@ -9,7 +9,7 @@ selection, SBX crossover, polynomial mutation, duplicate elimination, elitist su
 finite for the failed runs (:math:`f = 0`), which rank last.
 
 Every generation's population is evaluated as one batch (one
-:meth:`~stewart_dyn.simulate.ClosedLoop.run`, or chunks on dask workers), then the whole GA
+:meth:`~stewart_dyn.sim.simulate.ClosedLoop.run`, or chunks on dask workers), then the whole GA
 state (pymoo set-up, counters, population and the state of its seeded
 ``numpy.random.Generator``, and the history) is written to a data-only checkpoint (JSON and
 float arrays in an ``.npz``, never a pickle) by an atomic write (temporary file +
@@ -37,14 +37,23 @@ from pymoo.algorithms.soo.nonconvex.ga import GA
 from pymoo.core.problem import Problem
 
 from ..control.stability import BOUND_FRACTION, lambda_upper_bound
-from ..scenario import Scenario
-from ..exceptions import ConfigurationError
-from ..progress import messages
-from ..progress import progress as progress_bar
+from ..core.atomic import atomic_write_text, save_png_svg
+from ..core.exceptions import ConfigurationError
+from ..core.progress import messages
+from ..core.progress import progress as progress_bar
+from ..model.platform import Platform
+from ..scenario.sections import Scenario
 from .checkpoint import read_checkpoint, write_checkpoint
-from ..platform import Platform
-from .fitness import (problem_inputs, STATUS, DaskFitness, Evaluation, RolloutFitness, fitness_values,
-                             sliding_error, split_population)
+from .fitness import (
+    STATUS,
+    DaskFitness,
+    Evaluation,
+    RolloutFitness,
+    fitness_values,
+    problem_inputs,
+    sliding_error,
+    split_population,
+)
 from .settings import VARIABLES, TuningSettings, plant_config
 
 logger = logging.getLogger(__name__)
@@ -67,7 +76,6 @@ Fitness = Callable[[np.ndarray], np.ndarray]
 
 class _Problem(Problem):
     """The vectorized pymoo problem: ``F = -f`` of the whole population in one call."""
-
     def __init__(self, settings: TuningSettings, fitness: Fitness | None) -> None:
         lo, hi = settings.bounds
         super().__init__(n_var=len(lo), n_obj=1, xl=np.array(lo), xu=np.array(hi))
@@ -101,7 +109,6 @@ class GenerationRecord:
 @dataclass(frozen=True)
 class TuningResult:
     """Best design, its fitness (Eq. 20) and the per-generation history of a GA run."""
-
     settings: TuningSettings
     best: dict[str, float]
     best_fitness: float
@@ -117,7 +124,6 @@ class TuningResult:
         data = {"best": {**self.best, "fitness": self.best_fitness,
                          "sliding_error": self.best_sliding_error},
                 "tuning": self.settings.to_dict(), "history": [asdict(r) for r in self.history]}
-        from ..atomic import atomic_write_text
         return atomic_write_text(Path(path), tomli_w.dumps(data))
 
     @classmethod
@@ -200,9 +206,9 @@ def run_tuning(settings: TuningSettings, *, out_dir: str | Path | None = None, r
         :class:`RolloutFitness` (or :class:`DaskFitness` with ``settings.scheduler``).
     progress : callable, optional
         Receives one line per generation (generation, best design, fitness, time); default
-        the module's logger at INFO (:func:`~stewart_dyn.progress.messages`). A bar over the
+        the module's logger at INFO (:func:`~stewart_dyn.core.progress.messages`). A bar over the
         generations (with ETA) is drawn where the application enables bars
-        (:mod:`stewart_dyn.progress`; the command line on a terminal, never with ``--quiet``).
+        (:mod:`stewart_dyn.core.progress`; the command line on a terminal, never with ``--quiet``).
     """
     ckpt = Path(settings.checkpoint) if settings.checkpoint else (
         Path(out_dir) / CHECKPOINT_NAME if out_dir is not None else None)
@@ -265,10 +271,8 @@ def _run(settings: TuningSettings, fitness: Fitness, ckpt: Path | None, resume: 
 def plot_convergence(result: TuningResult, out_dir: str | Path, name: str = "tuning_convergence") -> Path:
     """Best and mean fitness and best :math:`\\lambda_d` per generation, and every evaluated
     individual's fitness against :math:`\\lambda_d`; PNG and SVG, returns the PNG path."""
-    import matplotlib.pyplot as plt
-    from matplotlib.ticker import MaxNLocator
-
-    from ..figures import save
+    import matplotlib.pyplot as plt  # matplotlib on first plot: the numerical layers import without it
+    from matplotlib.ticker import MaxNLocator  # matplotlib on first plot: the numerical layers import without it
 
     hist = result.history
     gen = [r.generation for r in hist]
@@ -303,7 +307,9 @@ def plot_convergence(result: TuningResult, out_dir: str | Path, name: str = "tun
     ax_l.legend(fontsize=8, loc="best")
     ax_l.set_title(f"evaluated individuals ({result.settings.plant} plant, "
                    f"{result.settings.duration:g} s reference)", fontsize=10)
-    return save(fig, Path(out_dir), name)
+    png = save_png_svg(fig, out_dir, name)
+    plt.close(fig)
+    return png
 
 
 def write_outputs(result: TuningResult, out_dir: str | Path) -> dict[str, Path]:
@@ -315,7 +321,7 @@ def write_outputs(result: TuningResult, out_dir: str | Path) -> dict[str, Path]:
 
 
 def settings_from_scenario(scenario: Scenario, **changes: Any) -> TuningSettings:
-    """The GA settings of a scenario (:func:`stewart_dyn.config.load_scenario`): ``[tuning]``
+    """The GA settings of a scenario (:func:`stewart_dyn.scenario.loader.load_scenario`): ``[tuning]``
     (plant, ``lambda_min``/``lambda_max`` bounds, population, generations, seed,
     design_mode, objective), ``[design]`` (fixed beta, eps_o, eps_s), ``[reference]``
     (duration, hold) and ``[plant]`` (the loop delay); ``changes`` replace fields (validated).

@@ -15,7 +15,7 @@ A settings file has one table ``[tuning]``; every field is optional::
     duration = 10.0            # s of the Fig. 6 reference per evaluation
     hold = 3.0                 # s at home before the motion (not in S_e)
     delay_samples = 1          # loop delay of the plant in periods (0-4); default 1
-    delay_placement = "command"   # or "reading" (a stale sensor) or "none" (stewart_dyn.loop_delay)
+    delay_placement = "command"   # or "reading" (a stale sensor) or "none" (stewart_dyn.sim.loop_delay)
     computation_delay = 0.0    # fraction of the period before the command acts
     identification = "identification.toml"   # nominal model; default: the Eq. 25 split
     design_mode = "compensated"   # or "paper" (Table 2): gains_from_lambda's mode
@@ -27,7 +27,7 @@ A settings file has one table ``[tuning]``; every field is optional::
     scheduler = "tcp://host:8786"            # dask scheduler; default: evaluate locally
 
 Relative paths are taken relative to the settings file. Every bad field raises
-:class:`~stewart_dyn.exceptions.ConfigurationError` naming the file, the field, the value
+:class:`~stewart_dyn.core.exceptions.ConfigurationError` naming the file, the field, the value
 and the allowed range.
 """
 
@@ -41,12 +41,13 @@ from typing import Any
 
 import tomli_w
 
-from .. import options
-from ..options import PLANT_KINDS, DesignMode, Objective, PlantKind
 from ..control.design import DESIGN_MODES, MAX_LAMBDA_DT
-from ..exceptions import ConfigurationError
-from ..loop_delay import MAX_DELAY_SAMPLES, DelayPlacement, LoopDelay
-from ..plant import PlantConfig
+from ..core import options
+from ..core.atomic import atomic_write_text
+from ..core.exceptions import ConfigurationError
+from ..core.options import PLANT_KINDS, DesignMode, Objective, PlantKind
+from ..sim.loop_delay import MAX_DELAY_SAMPLES, DelayPlacement, LoopDelay
+from ..sim.plant import PlantConfig
 
 #: Searchable design variables: (unit, smallest allowed value, whether it may equal it).
 VARIABLES: dict[str, tuple[str, float, bool]] = {
@@ -69,7 +70,7 @@ Spec = float | tuple[float, float]
 
 def plant_config(kind: PlantKind, delay: LoopDelay | None = None) -> PlantConfig:
     """The plant of ``kind`` ("simulation" or "experiment") as the evaluation protocol runs
-    it with the loop ``delay`` (:meth:`~stewart_dyn.plant.PlantConfig.for_evaluation`)."""
+    it with the loop ``delay`` (:meth:`~stewart_dyn.sim.plant.PlantConfig.for_evaluation`)."""
     return PlantConfig.for_evaluation(kind, delay)
 
 
@@ -124,7 +125,7 @@ class TuningSettings:
     weight : float
         :math:`W` of Eq. 20 (> 0).
     plant : str
-        "simulation" or "experiment" (:class:`~stewart_dyn.plant.PlantConfig`).
+        "simulation" or "experiment" (:class:`~stewart_dyn.sim.plant.PlantConfig`).
     duration : float
         Length (s) of the Fig. 6 motion each individual tracks.
     hold : float
@@ -229,7 +230,7 @@ class TuningSettings:
 
     @property
     def delay(self) -> LoopDelay:
-        """The plant's loop delay (:class:`~stewart_dyn.loop_delay.LoopDelay`)."""
+        """The plant's loop delay (:class:`~stewart_dyn.sim.loop_delay.LoopDelay`)."""
         samples = 1 if self.delay_samples is None else self.delay_samples
         return LoopDelay(self.delay_placement, samples, self.computation_delay)
 
@@ -301,5 +302,4 @@ class TuningSettings:
 
     def to_toml(self, path: str | Path) -> Path:
         """Write ``[tuning]`` to ``path``; returns the path."""
-        from ..atomic import atomic_write_text
         return atomic_write_text(Path(path), tomli_w.dumps({"tuning": self.to_dict()}))

@@ -4,6 +4,8 @@
 >>> from stewart_dyn.viz import PlatformScene
 >>> sorted({s.link for s in PlatformScene(Platform.from_urdf()).shapes})[:3]
 ['base_link', 'cockpit', 'leg1_cross']
+
+May import: core, hydraulics, model, sim (meshcat is optional and imported where used).
 """
 
 from .recording import DEFAULT_FPS, OfflineWindow, record_animation

@@ -20,8 +20,8 @@ import umsgpack
 from meshcat.servers.tree import SceneTree, find_node, walk
 from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
 
-from ..atomic import atomic_write_text
-from ..platform import Platform
+from ..core.atomic import atomic_write_text
+from ..model.platform import Platform
 from .scene import PlatformScene, as_pose_trajectory, set_camera
 
 #: Default animation frame rate (1/s).

@@ -4,7 +4,7 @@ The shapes and colours come from the URDF's ``<visual>`` elements, read by Pinoc
 ``buildGeomFromUrdf(model, path, GeometryType.VISUAL)``: boxes, cylinders, spheres and
 STL/OBJ/DAE meshes. Their placements for a pose :math:`q` come from forward kinematics
 on the closed-loop tree configuration :math:`\theta = [q; \phi(q)]` of
-:func:`stewart_dyn.dynamics.tree_configuration`.
+:func:`stewart_dyn.model.dynamics.tree_configuration`.
 
 Scene layout (below the visualizer's root ``/meshcat``)::
 
@@ -28,9 +28,9 @@ import pinocchio as pin
 from meshcat.animation import Animation, AnimationClip, AnimationTrack
 from meshcat.path import Path as MeshcatPath
 
-from ..dynamics import tree_configuration
-from ..exceptions import InputError, ModelError
-from ..platform import Platform
+from ..model.dynamics import tree_configuration
+from ..core.exceptions import InputError, ModelError
+from ..model.platform import Platform
 
 #: Scene node that holds the platform's shapes.
 ROOT = "stewart_platform"

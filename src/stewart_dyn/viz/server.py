@@ -26,7 +26,7 @@ from typing import IO
 
 from meshcat.servers.zmqserver import ZMQWebSocketBridge
 
-from ..exceptions import ConfigurationError
+from ..core.exceptions import ConfigurationError
 
 #: Host of the viewer's web server unless the user asks for another.
 DEFAULT_HOST = "127.0.0.1"

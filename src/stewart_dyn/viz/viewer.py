@@ -9,7 +9,7 @@ Pose files
 ----------
 * ``.npz``: array ``t`` (T,) in s, and the poses as ``q`` or ``poses`` (T, 6), or as a
   plant state ``x`` of shape (T, nx) or (N, T, nx) whose first 6 columns are the pose
-  (trajectory 0 is shown), as in :class:`stewart_dyn.simulate.RolloutResult`.
+  (trajectory 0 is shown), as in :class:`stewart_dyn.sim.simulate.RolloutResult`.
 * ``.csv``: a header line ``t,x,y,z,alpha,beta,gamma`` and one sample per line.
 """
 
@@ -27,11 +27,12 @@ from pathlib import Path
 import meshcat
 import numpy as np
 
-from ..exceptions import InputError, StewartDynError
-from ..platform import Platform
+from ..core.exceptions import InputError, StewartDynError
+from ..model.platform import Platform
+from ..model.trajectory import paper_roll_translation
 from .recording import DEFAULT_FPS, record_animation
-from .server import DEFAULT_HOST, is_loopback, start_server, stop
 from .scene import PlatformScene, as_pose_trajectory, set_camera
+from .server import DEFAULT_HOST, is_loopback, start_server, stop
 
 #: Column names of a pose CSV file.
 CSV_COLUMNS = ("t", "x", "y", "z", "alpha", "beta", "gamma")
@@ -42,10 +43,9 @@ DEFAULT_DT = 0.01
 def demo_poses(platform: Platform) -> tuple[np.ndarray, np.ndarray]:
     """Times (s) and poses (T, 6) of the paper's Fig. 6 reference (roll + surge + heave).
 
-    The reference leg lengths of :func:`stewart_dyn.trajectory.paper_roll_translation`
+    The reference leg lengths of :func:`stewart_dyn.model.trajectory.paper_roll_translation`
     mapped through the forward kinematics.
     """
-    from ..trajectory import paper_roll_translation
     ref = paper_roll_translation(platform)
     return ref.t, platform.forward_kinematics(ref.position[0])
 

@@ -1,0 +1,16 @@
+"""TOML scenarios: the sections of a run (:mod:`~stewart_dyn.scenario.sections`), their schema
+and ranges (:mod:`~stewart_dyn.scenario.schema`) and the loader of the packaged default and of
+user files (:mod:`~stewart_dyn.scenario.loader`).
+
+A scenario configures a whole run (plant, loop delay, controller design, identification,
+tuning, robustness), so it sits above the layers it configures and below the ones that run it.
+
+May import: core, hydraulics, model, sim, viz, control, identification.
+"""
+
+from .loader import default_scenario_path, load_scenario
+from .sections import (DesignSection, IdentificationSection, ParetoSection, PlantSection, ReferenceSection,
+                       RobustnessSection, Scenario, TuningSection)
+
+__all__ = ["DesignSection", "IdentificationSection", "ParetoSection", "PlantSection", "ReferenceSection",
+           "RobustnessSection", "Scenario", "TuningSection", "default_scenario_path", "load_scenario"]

@@ -1,0 +1,117 @@
+r"""Running a compiled rollout chunk function over a batch: lanes, threads, chunks.
+
+:meth:`stewart_dyn.sim.simulate.ClosedLoop.run` prepares, per trajectory ``k``, the rollout
+state ``s[k]`` and the per-sample inputs ``rw[k]`` (reference and noise), and
+:func:`run_batch` fills ``records[k]``. The compiled function advances one trajectory
+(scalar library) or ``lanes`` trajectories at once (SIMD library, :mod:`stewart_dyn.sim.simd`)
+by ``chunk`` controller samples per call; the calls take numpy buffers without conversion
+and release the GIL (:class:`~stewart_dyn.sim.compiled.NativeFunction`), so a pool of
+``threads`` threads runs the tasks (lane groups first, then single trajectories), each
+thread taking the next task when it finishes one. Trajectories never interact: a
+trajectory's records do not depend on the task, lane or thread that ran it (up to the
+last bits of fused multiply-adds between the scalar and the SIMD library).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
+from functools import partial
+from typing import Any, Protocol
+
+import numpy as np
+
+from .compiled import NativeFunction
+
+
+class LaneFunction(Protocol):
+    """What a lanes-wide chunk function offers (:class:`NativeFunction` or a scalar stand-in)."""
+
+    def workspace(self) -> Any: ...
+
+    def __call__(self, arrays: list[np.ndarray], workspace: Any) -> None: ...
+
+
+def lane_groups(n: int, lanes: int) -> tuple[list[np.ndarray], list[int]]:
+    """Trajectory indices of the SIMD groups and of the single (scalar) runs.
+
+    Full groups of ``lanes``; a remainder of more than half a group is padded (its
+    trajectories' indices repeated, the padded lanes discarded): one SIMD call costs about
+    what ``lanes / 2`` scalar ones do. A smaller remainder runs scalar.
+    """
+    if lanes <= 1:
+        return [], list(range(n))
+    full = n - n % lanes
+    groups = [np.arange(k, k + lanes) for k in range(0, full, lanes)]
+    rest = list(range(full, n))
+    if 2 * len(rest) > lanes:
+        groups.append(np.array(rest + [rest[-1]] * (lanes - len(rest))))
+        rest = []
+    return groups, rest
+
+
+def run_batch(scalar: Callable[[], NativeFunction], vector: Callable[[], LaneFunction] | None,
+              lanes: int, threads: int, s: np.ndarray, rw: np.ndarray, records: np.ndarray,
+              chunk: int, progress: bool = False) -> None:
+    """Advance every trajectory over the horizon, writing ``records`` in place.
+
+    Parameters
+    ----------
+    scalar, vector : callables returning NativeFunction
+        The compiled chunk function, one trajectory per call, and its ``lanes``-wide SIMD
+        build (``None``: none); called only if needed (compiling on first use).
+    s : ndarray (N, size)
+        Initial rollout states.
+    rw : ndarray (N, T, 24), C-contiguous
+        Inputs per sample; ``T`` a multiple of ``chunk``.
+    records : ndarray (N, T, n_record), C-contiguous
+        Output, the records of every sample.
+    """
+    n, T = rw.shape[:2]
+    groups, singles = lane_groups(n, lanes if vector is not None else 1)
+    lane_fn = vector() if groups and vector is not None else None
+    one_fn = scalar() if singles else None
+    done, lock = [0], threading.Lock()
+
+    def one(k: int) -> int:
+        fn = one_fn
+        assert fn is not None                    # singles exist, so the scalar build was made
+        work, state, nxt = fn.workspace(), np.ascontiguousarray(s[k]), np.empty(s.shape[1])
+        for c in range(0, T, chunk):
+            fn([state, rw[k, c:c + chunk], nxt, records[k, c:c + chunk]], work)
+            state, nxt = nxt, state
+        return 1
+
+    def group(idx: np.ndarray) -> int:
+        fn, w = lane_fn, len(idx)
+        assert fn is not None                    # groups exist, so the SIMD build was made
+        work = fn.workspace()
+        state, nxt = np.ascontiguousarray(s[idx].T), np.empty((s.shape[1], w))
+        rw_lanes = np.ascontiguousarray(rw[idx].transpose(1, 2, 0))        # (T, 24, lanes)
+        out = np.empty((chunk, records.shape[2], w))
+        real = np.unique(idx, return_index=True)[1]                          # drop padding
+        for c in range(0, T, chunk):
+            fn([state, rw_lanes[c:c + chunk], nxt, out], work)
+            records[idx[real], c:c + chunk] = out[..., real].transpose(2, 0, 1)
+            state, nxt = nxt, state
+        return len(real)
+
+    tasks: list[Callable[[], int]] = [partial(group, g) for g in groups]
+    tasks += [partial(one, k) for k in singles]
+
+    def task(run: Callable[[], int]) -> None:
+        finished = run()
+        with lock:
+            done[0] += finished
+            if progress:
+                print(f"\r  trajectories: {done[0]} of {n} done", end="", flush=True)
+
+    if threads == 1 or len(tasks) == 1:
+        for item in tasks:
+            task(item)
+    else:
+        with ThreadPoolExecutor(max_workers=min(threads, len(tasks))) as pool:
+            list(pool.map(task, tasks))
+    if progress:
+        print()

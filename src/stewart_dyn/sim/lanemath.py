@@ -1,0 +1,133 @@
+r"""Exponential, tanh, expm1, fmin and fmax for the generated C, the same in every lane.
+
+The valve-driven plant's seal friction (:func:`stewart_dyn.hydraulics.friction_force`)
+calls ``tanh`` and ``exp`` on every leg at every Runge-Kutta stage. libm computes them one
+value at a time, so in the SIMD library (:mod:`stewart_dyn.sim.simd`) they stay scalar calls
+per lane, and in the scalar library ``fmin``/``fmax`` are calls through the PLT. This
+module's C replaces them, in the scalar library (:func:`scalar_source`) and in the SIMD
+library (:data:`VECTOR_MATH`), by the same sequence of IEEE operations (no fused
+multiply-adds, :data:`stewart_dyn.sim.compiled.CFLAGS`): the lanes of a SIMD call and the
+scalar library still agree bit for bit, and the arithmetic vectorizes.
+
+``exp``: Cody-Waite reduction :math:`x = n\ln 2 + r`, :math:`|r| \le \ln 2/2`
+(:math:`\ln 2` split in a high part with 21 trailing zero bits and a low part), the Taylor
+polynomial of :math:`e^r` to :math:`r^{13}` (truncation below 4e-18 relative), then
+:math:`2^n` as two exponent-field scalings (so that subnormal results round once);
+arguments are clamped to [-746, 710] (0 and inf beyond), NaN propagates.
+``expm1``: the Taylor polynomial to :math:`y^{20}` for :math:`|y| < 0.7`, else
+:math:`e^y - 1`. ``tanh``: :math:`\mathrm{sign}(x)\,(-m)/(2 + m)` with
+:math:`m = \mathrm{expm1}(-2|x|)`. Measured against glibc over 2e6 arguments
+(``tests/test_lanemath.py``): within 1 ulp (exp), 2 ulp (expm1) and 3 ulp (tanh).
+``fmin``/``fmax``: C99's NaN rule (a NaN argument loses), the SIMD library's rule.
+"""
+
+from __future__ import annotations
+
+#: Taylor coefficients 1/k!, k = 0..20.
+_INV_FACTORIAL = [1.0]
+for _k in range(1, 21):
+    _INV_FACTORIAL.append(_INV_FACTORIAL[-1] / _k)
+
+
+def _horner(var: str, coefficients: list[float]) -> str:
+    """``c0 + var*(c1 + var*(c2 + ...))`` as C text (``%.17g``, exact doubles)."""
+    text = f"{coefficients[-1]:.17g}"
+    for c in reversed(coefficients[:-1]):
+        text = f"({c:.17g} + {var} * {text})"
+    return text
+
+
+#: e^r for |r| <= ln2/2 (to r^13), and (e^y - 1)/y for |y| < 0.7 (to y^19).
+_EXP_POLY = _horner("r", _INV_FACTORIAL[:14])
+_EXPM1_POLY = _horner("y", _INV_FACTORIAL[1:21])
+
+#: The algorithm once, over a value type ``T`` and its bit-pattern helpers, C macros:
+#: ``SD_BITS(x)`` (the IEEE pattern as a signed 64-bit integer value or vector),
+#: ``SD_REAL(b)`` (the inverse), ``SD_SEL(c, a, b)`` (select on a comparison).
+_BODY = r"""
+static inline T sd_fmax(T a, T b) { return SD_SEL((a > b) | (b != b), a, b); }
+static inline T sd_fmin(T a, T b) { return SD_SEL((a < b) | (b != b), a, b); }
+static inline T sd_exp(T x) {
+  const double magic = 6755399441055744.0;                 /* 1.5 * 2^52 */
+  T xc = sd_fmin(sd_fmax(x, T0(-746.0)), T0(710.0));
+  T n = (xc * 1.4426950408889634 + magic) - magic;         /* round(x / ln 2) */
+  T r = (xc - n * 6.93147180369123816490e-01) - n * 1.90821492927058770002e-10;
+  T p = EXP_POLY;
+  SD_INT k = SD_BITS(n + magic) - SD_BITS(T0(magic));      /* n as an integer */
+  SD_INT k1 = k >> 1, k2 = k - k1;
+  T y = p * SD_REAL((k1 + 1023) << 52) * SD_REAL((k2 + 1023) << 52);
+  return SD_SEL(x != x, x, y);
+}
+static inline T sd_expm1(T y) {
+  T small = y * EXPM1_POLY;
+  T large = sd_exp(y) - 1.0;
+  T ay = SD_SEL(y < 0.0, -y, y);
+  return SD_SEL(ay < 0.7, small, large);
+}
+static inline T sd_tanh(T x) {
+  T ax = SD_SEL(x < 0.0, -x, x);
+  T m = sd_expm1(ax * -2.0);
+  T t = -m / (m + 2.0);
+  return SD_SEL(x < 0.0, -t, t);
+}
+"""
+
+
+def _body() -> str:
+    return _BODY.replace("EXP_POLY", _EXP_POLY).replace("EXPM1_POLY", _EXPM1_POLY)
+
+
+_UNDEF = "\n".join(f"#undef {m}" for m in ("T", "T0", "SD_INT", "SD_BITS", "SD_REAL", "SD_SEL"))
+
+
+#: Scalar C (after ``<math.h>``): the functions over ``double``, and the generated code's
+#: calls redirected to them.
+SCALAR_MATH = r"""
+#include <stdint.h>
+#include <string.h>
+static inline int64_t sd_bits(double x) { int64_t b; memcpy(&b, &x, 8); return b; }
+static inline double sd_real(int64_t b) { double x; memcpy(&x, &b, 8); return x; }
+#define T double
+#define T0(v) ((double)(v))
+#define SD_INT int64_t
+#define SD_BITS(x) sd_bits(x)
+#define SD_REAL(b) sd_real(b)
+#define SD_SEL(c, a, b) ((c) ? (a) : (b))
+""" + _body() + _UNDEF + r"""
+#define fmax sd_fmax
+#define fmin sd_fmin
+#define exp sd_exp
+#define expm1 sd_expm1
+#define tanh sd_tanh
+"""
+
+#: C++ for :mod:`stewart_dyn.sim.simd`'s prelude (after ``V`` is defined): the same functions
+#: over the vector type, as ``V`` overloads of ``fmax, fmin, exp, expm1, tanh``.
+VECTOR_MATH = r"""
+#define T casadi_vec
+#define T0(v) (casadi_vec{} + (double)(v))
+#define SD_INT casadi_mask
+#define SD_BITS(x) ((casadi_mask)(x))
+#define SD_REAL(b) ((casadi_vec)(b))
+#define SD_SEL(c, a, b) ((c) ? (a) : (b))
+""" + _body() + _UNDEF + r"""
+static inline V fmax(V a, V b) { return mk(sd_fmax(a.v, b.v)); }
+static inline V fmin(V a, V b) { return mk(sd_fmin(a.v, b.v)); }
+static inline V exp(V a) { return mk(sd_exp(a.v)); }
+static inline V expm1(V a) { return mk(sd_expm1(a.v)); }
+static inline V tanh(V a) { return mk(sd_tanh(a.v)); }
+"""
+
+#: Functions this module provides (the SIMD prelude does not define them lane by lane).
+FUNCTIONS = ("fmax", "fmin", "exp", "expm1", "tanh")
+
+
+def scalar_source(code: str) -> str:
+    """The generated C ``code`` with :data:`SCALAR_MATH` after its ``#include <math.h>``."""
+    marker = "#include <math.h>\n"
+    if marker not in code:
+        raise ValueError("generated C without '#include <math.h>': cannot place the lane math")
+    return code.replace(marker, marker + SCALAR_MATH, 1)
+
+
+__all__ = ["SCALAR_MATH", "VECTOR_MATH", "FUNCTIONS", "scalar_source"]

@@ -1,0 +1,163 @@
+r"""SIMD across trajectories: CasADi's generated C, recompiled with W trajectories per scalar.
+
+CasADi generates scalar C in which every value is a ``casadi_real`` (``#define``-able,
+``double`` by default). :func:`lane_source` compiles the same text as C++ with
+``casadi_real`` defined as :class:`V` below, a vector of ``W`` doubles (GCC vector
+extension: AVX2 for W = 4, AVX-512 for W = 8) with the arithmetic, comparison and logical
+operators and the math functions applied lane by lane. Every instruction of the generated
+code then computes W independent trajectories at once; nothing in the generated code is
+special-cased, so any function CasADi generates works, as long as it
+
+* uses ``casadi_real`` values only arithmetically (never as a branch condition or an
+  index): CasADi's element-wise code does; the conditionals ``(c?a:b)`` that it prints
+  for ``if_else`` are rewritten to a lane-wise select, :func:`rewrite_ternaries`;
+* calls only the math functions of :data:`PRELUDE`.
+
+Anything else does not compile, and the caller falls back to scalar code
+(:func:`stewart_dyn.sim.compiled.compile_native`). Memory layout: an entry of an input,
+output or work vector is W consecutive doubles (entry-major, lane-minor), i.e. the
+numpy array of shape ``(..., entries, W)``. Each lane computes exactly the scalar
+operations of the scalar code (IEEE double, the same order; ``fmin``, ``fmax``, ``exp``,
+``expm1`` and ``tanh`` the whole-vector code of :mod:`stewart_dyn.sim.lanemath`, which the scalar
+library uses too, the other functions lane by lane from the same libm), and both libraries are
+built without fused multiply-adds (:data:`stewart_dyn.sim.compiled.CFLAGS`), so a lane
+reproduces the scalar library's result bit for bit (``tests/test_simd.py``).
+
+Measured (``benchmarks/plant_speed.py``, AVX2, W = 4, 2 threads): 1.6-1.8x faster per
+trajectory than the scalar library on the simulation plant, 1.7-1.9x on the experiment
+plant (tanh, exp and the trigonometry of the kinematics stay scalar calls per lane).
+"""
+
+from __future__ import annotations
+
+import re
+
+from . import lanemath
+
+#: Version of the transformation (part of the compile-cache key with the prelude's text).
+VERSION = 3
+#: Lanes per vector by instruction set (doubles per register).
+LANES = {"avx512f": 8, "avx2": 4}
+
+#: Math functions of C's <math.h> that the prelude provides lane by lane.
+MATH_1 = ("sqrt", "sin", "cos", "tan", "asin", "acos", "atan", "exp", "log", "tanh", "sinh",
+          "cosh", "floor", "ceil", "erf", "log1p", "expm1", "cbrt", "round", "trunc")
+MATH_2 = ("pow", "atan2", "fmod", "copysign", "hypot")
+
+PRELUDE = r"""
+#include <math.h>
+typedef double casadi_vec __attribute__((vector_size(8 * LANES), aligned(8)));
+typedef long long casadi_mask __attribute__((vector_size(8 * LANES), aligned(8)));
+struct V {
+  casadi_vec v;
+  V() = default;
+  V(double x) { v = casadi_vec{} + x; }
+};
+static inline V mk(casadi_vec x) { V r; r.v = x; return r; }
+static inline V msk(casadi_mask m) { return mk(m ? casadi_vec{} + 1.0 : casadi_vec{}); }
+static inline V operator+(V a, V b) { return mk(a.v + b.v); }
+static inline V operator-(V a, V b) { return mk(a.v - b.v); }
+static inline V operator*(V a, V b) { return mk(a.v * b.v); }
+static inline V operator/(V a, V b) { return mk(a.v / b.v); }
+static inline V operator-(V a) { return mk(-a.v); }
+static inline V operator+(V a) { return a; }
+static inline V& operator+=(V& a, V b) { a.v += b.v; return a; }
+static inline V& operator-=(V& a, V b) { a.v -= b.v; return a; }
+static inline V& operator*=(V& a, V b) { a.v *= b.v; return a; }
+static inline V& operator/=(V& a, V b) { a.v /= b.v; return a; }
+static inline V operator<(V a, V b) { return msk(a.v < b.v); }
+static inline V operator<=(V a, V b) { return msk(a.v <= b.v); }
+static inline V operator>(V a, V b) { return msk(a.v > b.v); }
+static inline V operator>=(V a, V b) { return msk(a.v >= b.v); }
+static inline V operator==(V a, V b) { return msk(a.v == b.v); }
+static inline V operator!=(V a, V b) { return msk(a.v != b.v); }
+static inline V operator!(V a) { return msk(a.v == 0.0); }
+static inline V operator&&(V a, V b) { return msk((a.v != 0.0) & (b.v != 0.0)); }
+static inline V operator||(V a, V b) { return msk((a.v != 0.0) | (b.v != 0.0)); }
+/* (c ? a : b) of the generated code: lane-wise for a V condition, plain C otherwise */
+static inline V casadi_sel(V c, V a, V b) { return mk(c.v != 0.0 ? a.v : b.v); }
+template <class C, class A, class B>
+static inline auto casadi_sel(const C& c, const A& a, const B& b) -> decltype(c ? a : b) {
+  return c ? a : b;
+}
+/* fabs: a whole-vector operation (fmax, fmin, exp, expm1, tanh: stewart_dyn.sim.lanemath) */
+static inline V fabs(V a) { return mk((casadi_vec)((casadi_mask)a.v & (casadi_mask{} + 0x7fffffffffffffffLL))); }
+#define LANEWISE1(f) static inline V f(V a) { V r; \
+  for (int l = 0; l < LANES; ++l) r.v[l] = ::f(a.v[l]); return r; }
+#define LANEWISE2(f) static inline V f(V a, V b) { V r; \
+  for (int l = 0; l < LANES; ++l) r.v[l] = ::f(a.v[l], b.v[l]); return r; }
+"""
+
+_TERNARY_FREE = re.compile(r"#if __STDC_VERSION__ < 199901L")
+
+
+def _enclosing_ternary(line: str, q: int) -> tuple[int, int, int] | None:
+    """(open paren, ':' , close paren) positions of the parenthesised ternary whose '?'
+    is at ``q``, or None if it is not directly enclosed in parentheses."""
+    depth, start = 0, None
+    for i in range(q - 1, -1, -1):
+        ch = line[i]
+        if ch == ")":
+            depth += 1
+        elif ch == "(":
+            if depth == 0:
+                start = i
+                break
+            depth -= 1
+        elif ch in ";,=" and depth == 0:
+            return None
+    if start is None:
+        return None
+    depth, colon = 0, None
+    for i in range(q + 1, len(line)):
+        ch = line[i]
+        if ch in "([":
+            depth += 1
+        elif ch in ")]":
+            if depth == 0:
+                return (start, colon, i) if colon is not None else None
+            depth -= 1
+        elif ch in "?,;" and depth == 0:
+            return None                        # nested, or one argument of a call
+        elif ch == ":" and depth == 0:
+            colon = i
+    return None
+
+
+def rewrite_ternaries(code: str) -> str:
+    """Every ``(c?a:b)`` that fills a pair of parentheses becomes ``(casadi_sel(c,a,b))``;
+    other conditionals (``p ? a : b`` on pointers, a call's argument) are left alone."""
+    out = []
+    for line in code.splitlines():
+        while True:
+            found = [_enclosing_ternary(line, q) for q, ch in enumerate(line) if ch == "?"]
+            spans = [s for s in found if s is not None]
+            if not spans:
+                break
+            a, c, b = spans[0]
+            q = line.index("?", a)
+            line = (f"{line[:a + 1]}casadi_sel({line[a + 1:q]},{line[q + 1:c]},{line[c + 1:b]})"
+                    f"{line[b:]}")
+        out.append(line)
+    return "\n".join(out) + "\n"
+
+
+def lane_source(code: str, lanes: int) -> str:
+    """The C++ text computing ``lanes`` trajectories per scalar of the generated ``code``."""
+    if lanes not in LANES.values():
+        raise ValueError(f"lanes must be one of {sorted(LANES.values())}, got {lanes}")
+    maths = "\n".join([f"LANEWISE1({f})" for f in MATH_1 if f not in lanemath.FUNCTIONS]
+                      + [f"LANEWISE2({f})" for f in MATH_2] + [lanemath.VECTOR_MATH])
+    # C99's fmin/fmax/fabs paths of CasADi's helpers (C++ leaves __STDC_VERSION__ undefined)
+    body = rewrite_ternaries(_TERNARY_FREE.sub("#if 0", code))
+    return (f"#define LANES {lanes}\n{PRELUDE}\n{maths}\n#define casadi_real V\n{body}")
+
+
+def native_lanes() -> int:
+    """Doubles per vector register of this CPU (from /proc/cpuinfo flags), 1 if unknown."""
+    try:
+        with open("/proc/cpuinfo", encoding="ascii", errors="replace") as fh:
+            flags = next((line.split(":", 1)[1].split() for line in fh if line.startswith("flags")), [])
+    except OSError:
+        return 1
+    return next((n for flag, n in LANES.items() if flag in flags), 1)
