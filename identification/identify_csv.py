@@ -8,7 +8,9 @@ The CSV format (columns ``time_s, command, position_m, ...`` and ``# key = value
 metadata) is documented in :mod:`stewart_dyn.identification.recorded`; options given here
 override the metadata. Prints the identified parameters and writes ``<stem>.toml`` (one
 direction entry with its fit quality and the test conditions) and ``<stem>.png`` to
-``--out`` (default ``identification/results/csv/``). Exit status 1 if the fit is flagged.
+``--out`` (default ``identification/results/csv/``), each file atomically, the folder locked
+for the run (a second run into it is refused, naming the first). Exit status 1 if the fit is
+flagged; 130 after Ctrl-C.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from pathlib import Path
 
 import matplotlib
 
+from stewart_dyn.core.outlock import output_lock
 from stewart_dyn.identification import FitOptions, identify_recorded, read_recorded_csv
 from stewart_dyn.identification.plots import plot_result
 from stewart_dyn.identification.store import write_identification_toml
@@ -39,7 +42,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--delay", type=int, default=0, help="sensor delay (samples)")
     parser.add_argument("--out", type=Path, default=HERE / "results" / "csv")
     args = parser.parse_args(argv)
+    with output_lock(args.out, "identify_csv.py"):   # one run per --out folder
+        return _identify(args)
 
+
+def _identify(args: argparse.Namespace) -> int:
+    """:func:`main` after parsing, ``--out`` locked: read, identify, write the TOML and PNG."""
     print(f"reading {args.csv}")
     rec = read_recorded_csv(args.csv)
     print(f"  {rec.time_s.size} samples at {rec.fs:g} Hz, metadata: "
@@ -49,7 +57,6 @@ def main(argv: list[str] | None = None) -> int:
                                options=FitOptions(method=args.method, loop=args.loop,
                                                   delay=args.delay))
     print(f"  {result.summary()}")
-    args.out.mkdir(parents=True, exist_ok=True)
     content = {"source": str(args.csv), "conditions": {"n_period": result.n_period,
                                                        "n_settle": result.n_settle,
                                                        "fs_hz": result.fs,

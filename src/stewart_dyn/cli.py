@@ -13,6 +13,7 @@ import argparse
 import sys
 import tempfile
 import zipfile
+from contextlib import nullcontext
 from dataclasses import replace
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
@@ -20,7 +21,9 @@ from typing import Callable
 
 import tomli_w
 
-from .core.exceptions import InputError, StewartDynError
+from .core.exceptions import InputError, StewartDynError, error_text
+from .core.interrupts import exit_status, signal_name, terminate_as_interrupt
+from .core.outlock import output_lock
 from .core.progress import log_to_stdout
 from .hydraulics import NominalCylinder
 from .identification import load_identification
@@ -263,22 +266,34 @@ def _add_robustness(sub) -> None:
     rb.set_defaults(func=_cmd_robustness)
 
 
-def _error_text(exc: Exception) -> str:
-    if isinstance(exc, OSError) and exc.strerror and exc.filename:
-        return f"{exc.strerror}: {exc.filename}"
-    return str(exc)
+#: The commands that write an output folder (``--out``, locked for their run:
+#: :mod:`stewart_dyn.core.outlock`) and how to continue one that was interrupted.
+CONTINUE = {"reproduce": "run it again (the GA resumes from its checkpoint)",
+            "tune": "run it again with --resume", "robustness": "run it again with --resume"}
+
+
+def interrupted(prog: str, exc: KeyboardInterrupt, how: str = "run it again") -> int:
+    """Report a command ended by ``SIGINT``/``SIGTERM`` (:mod:`stewart_dyn.core.interrupts`) on
+    stderr, saying how to continue; returns the exit status, 128 + the signal number."""
+    print(f"{prog}: interrupted by {signal_name(exc)}; every file it wrote is complete (written "
+          f"atomically), none half-written; {how} to continue", file=sys.stderr)
+    return exit_status(exc)
 
 
 def run_script(main_fn: Callable[[list[str] | None], int | None], prog: str,
                argv: list[str] | None = None) -> int:
     """``main_fn(argv)`` for a command-line script: a library error (or a file that cannot
-    be read or written) is one line ``prog: error: ...`` on stderr and exit code 2; the
-    package's progress messages go to stdout (:func:`~stewart_dyn.core.progress.log_to_stdout`)."""
+    be read or written) is one line ``prog: error: ...`` on stderr and exit code 2; an
+    interruption (``SIGINT``, ``SIGTERM``) one line and 128 + the signal number
+    (:func:`interrupted`); the package's progress messages go to stdout
+    (:func:`~stewart_dyn.core.progress.log_to_stdout`)."""
     try:
-        with log_to_stdout():
+        with terminate_as_interrupt(), log_to_stdout():
             code = main_fn(argv)
+    except KeyboardInterrupt as exc:
+        return interrupted(prog, exc)
     except (StewartDynError, OSError) as exc:
-        print(f"{prog}: error: {_error_text(exc)}", file=sys.stderr)
+        print(f"{prog}: error: {error_text(exc)}", file=sys.stderr)
         return 2
     return code if isinstance(code, int) else 0
 
@@ -286,13 +301,24 @@ def run_script(main_fn: Callable[[list[str] | None], int | None], prog: str,
 def main(argv: list[str] | None = None) -> int:
     import matplotlib; matplotlib.use("Agg")  # noqa: E702  (an entry point: files only, no display)
     argv = sys.argv[1:] if argv is None else argv
-    if argv[:1] == ["tune"]:           # the tuning module owns its arguments
+    command = argv[0] if argv else ""
+    try:
+        with terminate_as_interrupt():
+            return _dispatch(argv)
+    except KeyboardInterrupt as exc:
+        return interrupted(f"stewart-dyn {command}", exc, CONTINUE.get(command, "run it again"))
+
+
+def _dispatch(argv: list[str]) -> int:
+    """Parse ``argv`` and run its command, the output folder locked (:data:`CONTINUE`)."""
+    if argv[:1] == ["tune"]:           # the tuning module owns its arguments (and locks its --out)
         return tune_main(argv[1:])
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
+        with output_lock(args.out, f"stewart-dyn {args.command}") if args.command in CONTINUE else nullcontext():
+            return args.func(args)
     except (StewartDynError, OSError) as exc:     # user errors: bad input, unwritable output
-        print(f"stewart-dyn {args.command}: error: {_error_text(exc)}", file=sys.stderr)
+        print(f"stewart-dyn {args.command}: error: {error_text(exc)}", file=sys.stderr)
         return 2
 
 

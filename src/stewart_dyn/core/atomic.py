@@ -3,7 +3,8 @@
 A process killed while writing leaves the previous file (or none), never a partial one:
 the data go to a hidden temporary file beside the target, are flushed to disk, and
 :func:`os.replace` (atomic on POSIX within one file system) puts them in place. On any
-error the temporary file is removed and the target is left untouched.
+error the temporary file is removed and the target is left untouched; an :class:`OSError`
+(e.g. ``ENOSPC``, a full disk) is raised naming the target file.
 
 >>> from pathlib import Path; import tempfile
 >>> p = atomic_write_text(Path(tempfile.mkdtemp()) / "a.txt", "hello")
@@ -14,12 +15,18 @@ error the temporary file is removed and the target is left untouched.
 from __future__ import annotations
 
 import os
+import re
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any, Iterator
 
-__all__ = ["atomic_open", "atomic_savefig", "atomic_write_bytes", "atomic_write_text", "save_png_svg"]
+__all__ = ["atomic_open", "atomic_savefig", "atomic_write_bytes", "atomic_write_text", "save_png_svg",
+           "sweep_temporaries"]
+
+#: The names of :func:`atomic_open`'s temporary files: ``.<target>.<8 random characters>.tmp``
+#: (the alphabet of :func:`tempfile.mkstemp`).
+TEMPORARY = re.compile(r"^\..+\.[a-z0-9_]{8}\.tmp$")
 
 
 def _read_umask() -> int:
@@ -49,18 +56,54 @@ def atomic_open(path: str | Path, mode: int = 0o644) -> Iterator[IO[bytes]]:
         Open for binary writing on a temporary file in the folder of ``path``.
     """
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    with _naming(path):
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        with os.fdopen(fd, "wb") as fh:
+        with _naming(path), os.fdopen(fd, "wb") as fh:
             yield fh
             fh.flush()
             os.fsync(fh.fileno())
-        os.chmod(tmp, mode & ~_UMASK)
-        os.replace(tmp, path)
+        with _naming(path):
+            os.chmod(tmp, mode & ~_UMASK)
+            os.replace(tmp, path)
     except BaseException:
         with _ignored_missing():
             os.unlink(tmp)
         raise
+
+
+@contextmanager
+def _naming(path: Path) -> Iterator[None]:
+    """Re-raise an :class:`OSError` (a full disk: ``ENOSPC``, a quota, a read-only folder)
+    with the target ``path`` as its file name, so that the message names the output file
+    rather than the temporary one or none (a failed ``write`` carries no file name)."""
+    try:
+        yield
+    except OSError as exc:
+        if exc.filename == str(path) or exc.errno is None:
+            raise
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
+
+
+def sweep_temporaries(folder: str | Path, skip: str | None = None) -> list[Path]:
+    """Remove the temporary files a killed writer (``SIGKILL``, power loss) left in ``folder``
+    and its sub-folders, except in sub-folders holding a file named ``skip`` (other output
+    folders, each swept by its own run); returns the removed paths.
+
+    Only for a folder no other process writes to (its lock is held,
+    :mod:`stewart_dyn.core.outlock`): a live writer's temporary file would be removed too.
+    """
+    removed = []
+    for root, dirs, files in os.walk(folder):
+        if skip is not None and root != str(folder) and skip in files:
+            dirs.clear()
+            continue
+        for name in files:
+            if TEMPORARY.match(name):
+                with _ignored_missing():
+                    os.unlink(os.path.join(root, name))
+                    removed.append(Path(root, name))
+    return removed
 
 
 @contextmanager

@@ -45,6 +45,18 @@ class IdentificationError(StewartDynError, ValueError):
     """Identification data are unusable: wrong length, non-finite samples, no excitation."""
 
 
+class OutputInUseError(StewartDynError, RuntimeError):
+    """An output folder is held by another running process (:mod:`stewart_dyn.core.outlock`)."""
+
+
+def error_text(exc: Exception) -> str:
+    """The one-line message of a user error: an :class:`OSError` as ``reason: file`` (e.g.
+    ``No space left on device: results/tuning.toml``), anything else as ``str(exc)``."""
+    if isinstance(exc, OSError) and exc.strerror and exc.filename:
+        return f"{exc.strerror}: {exc.filename}"
+    return str(exc)
+
+
 class StewartDynWarning(UserWarning):
     """Base class of every warning issued by stewart-dyn."""
 

@@ -22,6 +22,7 @@ from typing import Any
 
 import tomli_w
 
+from ..core.atomic import atomic_write_text
 from ..core.exceptions import ConfigurationError
 
 #: TOML table that holds the cylinder parameters unless the caller names another one.
@@ -257,7 +258,7 @@ class ServoHydraulicCylinder:
         data: dict[str, Any] = self.to_dict()
         for key in reversed(table.split(".") if table else []):
             data = {key: data}
-        Path(path).write_text(tomli_w.dumps(data))
+        atomic_write_text(Path(path), tomli_w.dumps(data))
 
 
 def _numeric_fields() -> list:

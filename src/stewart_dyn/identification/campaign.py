@@ -23,6 +23,7 @@ import numpy as np
 
 from ..core.exceptions import ConfigurationError
 from ..core.options import Direction
+from ..core.outlock import output_lock
 from ..core.progress import messages
 from ..core.progress import progress as progress_bar
 from ..model.nominal import DIRECTIONS, N_LEGS, NominalModel
@@ -206,10 +207,19 @@ def write_outputs(pid: PlatformIdentification, out_dir: str | Path, *,
     -------
     dict of Path
         The files written, by role.
-    """
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    Raises
+    ------
+    OutputInUseError
+        Another process holds ``out_dir`` (:func:`~stewart_dyn.core.outlock.output_lock`).
+    """
+    with output_lock(out_dir, "the identification outputs (write_outputs)"):
+        return _write_outputs(pid, Path(out_dir), reference, plots, progress)
+
+
+def _write_outputs(pid: PlatformIdentification, out: Path, reference: dict | None, plots: bool,
+                   progress: Callable[[str], None] | None) -> dict[str, Path]:
+    """:func:`write_outputs` with ``out`` locked."""
     files = {"toml": write_identification_toml(pid.to_toml_dict(), out / "identification.toml")}
     files.update(write_tables(pid, out, reference))
     if plots:
@@ -236,7 +246,10 @@ def run_platform_identification(factory: RespondFactory, kp: float, k_sv: np.nda
 
     ``kwargs`` go to :func:`identify_platform` (design, ramp_speed, options, legs,
     directions, system, notes); ``reference`` and ``plots`` to :func:`write_outputs`.
+    ``out_dir`` is locked for the whole run (:func:`~stewart_dyn.core.outlock.output_lock`),
+    so a second run into it is refused before its experiments start.
     """
-    pid = identify_platform(factory, kp, k_sv, progress=progress, **kwargs)
-    write_outputs(pid, out_dir, reference=reference, plots=plots, progress=progress)
+    with output_lock(out_dir, "the identification campaign (run_platform_identification)"):
+        pid = identify_platform(factory, kp, k_sv, progress=progress, **kwargs)
+        write_outputs(pid, out_dir, reference=reference, plots=plots, progress=progress)
     return pid

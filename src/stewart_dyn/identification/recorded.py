@@ -34,6 +34,7 @@ from typing import cast
 
 import numpy as np
 
+from ..core.atomic import atomic_write_text
 from ..core.exceptions import ConfigurationError
 from ..core.options import Direction
 from .experiment import IdentificationResult, analyze
@@ -198,8 +199,7 @@ def write_recorded_csv(path: str | Path, time_s: np.ndarray, command: np.ndarray
     lines += [f"# {k} = {v}" for k, v in (metadata or {}).items()]
     lines.append(",".join(columns))
     lines += [",".join(f"{v:.9g}" for v in row) for row in table]
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return path
+    return atomic_write_text(path, "\n".join(lines) + "\n")
 
 
 def identify_recorded(rec: RecordedExperiment, *, n_period: int | None = None,

@@ -7,11 +7,12 @@ evaluation protocol, :mod:`stewart_dyn.studies.evaluation`) is named in each tit
 from __future__ import annotations
 
 import csv
+import io
 from pathlib import Path
 
 import matplotlib.pyplot as plt
 
-from ..core.atomic import save_png_svg
+from ..core.atomic import atomic_write_text, save_png_svg
 from ..model.trajectory import LegReference
 from .evaluation import PlantEvaluation, actual_perturbation, true_leg_velocity
 
@@ -134,10 +135,11 @@ def metrics_table(evaluations: list[PlantEvaluation]) -> list[dict]:
 
 
 def write_csv(rows: list[dict], path: Path) -> Path:
+    """Write ``rows`` as a CSV table with a header to ``path`` atomically (folders made)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    return path
+    buf = io.StringIO(newline="")
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]))
+    w.writeheader()
+    w.writerows(rows)
+    return atomic_write_text(path, buf.getvalue())
 

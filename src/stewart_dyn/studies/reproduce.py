@@ -8,7 +8,6 @@ Writes under ``out`` (default ``results/``): ``identification.toml`` and the Tab
 from __future__ import annotations
 
 import logging
-import shutil
 import time
 from pathlib import Path
 
@@ -19,7 +18,9 @@ from ..control import gains_from_lambda
 from ..control.analysis import PlantKind as LoopPlant
 from ..control.analysis import plot_pole_sweep, region_of_attraction
 from ..control.stability import limit_table, plot_limits
+from ..core.atomic import atomic_write_bytes
 from ..core.options import PLANT_KINDS, PlantKind
+from ..core.outlock import output_lock
 from ..core.progress import messages
 from ..identification import ExperimentDesign, FitOptions, identify_platform, load_identification, write_outputs
 from ..identification.on_plant import plant_respond_factory, spool_constants
@@ -83,7 +84,7 @@ def identify_stage(plat, sym, scenario: Scenario, kind: PlantKind, out: Path, lo
                             notes="stewart-dyn reproduce", progress=log)
     files = write_outputs(pid, out / "identification" / kind, reference=split.reference(kp), plots=True,
                           progress=log)
-    shutil.copy(files["toml"], out / IDENTIFICATION_FILES[kind])
+    atomic_write_bytes(out / IDENTIFICATION_FILES[kind], Path(files["toml"]).read_bytes())
     return load_identification(out / IDENTIFICATION_FILES[kind], allow_flagged=True), split
 
 
@@ -275,13 +276,20 @@ def offset_stage(plat, configs: dict, nominals: dict, design: DesignSection, log
 
 def run(out: str | Path = "results", config: str | Path | None = None, skip_tuning: bool = False,
         log=None) -> Path:
-    """The whole pipeline; returns the path of ``report.html``."""
-    t0 = time.perf_counter()
-    say = messages(log, logger)
-    out = Path(out)
+    """The whole pipeline; returns the path of ``report.html``. ``out`` is locked for the run
+    (:func:`~stewart_dyn.core.outlock.output_lock`; held by another process:
+    :class:`~stewart_dyn.core.exceptions.OutputInUseError`); a re-run after an interruption
+    resumes the GA from its checkpoint and rewrites every other file (each atomically)."""
     scenario = load_scenario(config)
     if skip_tuning:
         scenario = scenario.with_changes("tuning", enabled=False)
+    with output_lock(out, "stewart-dyn reproduce (studies.reproduce.run)"):
+        return _pipeline(Path(out), scenario, messages(log, logger))
+
+
+def _pipeline(out: Path, scenario: Scenario, say) -> Path:
+    """:func:`run` with ``out`` locked."""
+    t0 = time.perf_counter()
     plat = Platform.from_urdf()
     sym = build_symbolic_model(plat)
     ref = paper_roll_translation(plat, **scenario.reference.as_kwargs())

@@ -13,7 +13,8 @@ import sys
 import tomllib
 from pathlib import Path
 
-from ..core.exceptions import ConfigurationError, StewartDynError
+from ..core.exceptions import ConfigurationError, StewartDynError, error_text
+from ..core.outlock import output_lock
 from ..core.progress import log_to_stdout
 from ..scenario.loader import load_scenario
 from . import runner
@@ -115,7 +116,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _tune(args: argparse.Namespace) -> int:
-    """:func:`main` after parsing, inside its reporting context."""
+    """:func:`main` after parsing, inside its reporting context, ``--out`` locked for the run
+    (:mod:`stewart_dyn.core.outlock`: a second run into the folder is refused, naming the first)."""
     fitness = None
     try:
         settings = settings_from_file(args.config) if args.config else default_settings()
@@ -123,12 +125,13 @@ def _tune(args: argparse.Namespace) -> int:
         changes |= {k: getattr(args, k) for k in ("generations", "population", "seed", "scheduler", "identification")
                     if getattr(args, k) is not None}
         settings = settings.with_changes(**changes)
-        settings = runner.within_stable_range(settings, None)
-        fitness = _dask_fitness(settings, settings.scheduler) if settings.scheduler else None
-        result = runner.run_tuning(settings, out_dir=args.out, resume=args.resume, fitness=fitness)
-        paths = runner.write_outputs(result, args.out)
-    except StewartDynError as exc:
-        print(f"stewart-dyn tune: error: {exc}", file=sys.stderr)
+        with output_lock(args.out, "stewart-dyn tune"):   # one run per --out folder, the GA and its outputs
+            settings = runner.within_stable_range(settings, None)
+            fitness = _dask_fitness(settings, settings.scheduler) if settings.scheduler else None
+            result = runner.run_tuning(settings, out_dir=args.out, resume=args.resume, fitness=fitness)
+            paths = runner.write_outputs(result, args.out)
+    except (StewartDynError, OSError) as exc:      # user errors: bad input, an unwritable or full --out
+        print(f"stewart-dyn tune: error: {error_text(exc)}", file=sys.stderr)
         return 2
     finally:
         if isinstance(fitness, DaskFitness):

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import logging
 import time
+from contextlib import nullcontext
 import tomllib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -39,6 +40,7 @@ from pymoo.core.problem import Problem
 from ..control.stability import BOUND_FRACTION, lambda_upper_bound
 from ..core.atomic import atomic_write_text, save_png_svg
 from ..core.exceptions import ConfigurationError
+from ..core.outlock import output_lock
 from ..core.progress import messages
 from ..core.progress import progress as progress_bar
 from ..model.platform import Platform
@@ -209,6 +211,12 @@ def run_tuning(settings: TuningSettings, *, out_dir: str | Path | None = None, r
         the module's logger at INFO (:func:`~stewart_dyn.core.progress.messages`). A bar over the
         generations (with ETA) is drawn where the application enables bars
         (:mod:`stewart_dyn.core.progress`; the command line on a terminal, never with ``--quiet``).
+
+    Raises
+    ------
+    OutputInUseError
+        Another process holds the checkpoint's folder (:func:`~stewart_dyn.core.outlock.output_lock`,
+        held for the run).
     """
     ckpt = Path(settings.checkpoint) if settings.checkpoint else (
         Path(out_dir) / CHECKPOINT_NAME if out_dir is not None else None)
@@ -219,7 +227,8 @@ def run_tuning(settings: TuningSettings, *, out_dir: str | Path | None = None, r
         fitness = (DaskFitness(settings, settings.scheduler) if settings.scheduler
                    else RolloutFitness(settings))
     try:
-        return _run(settings, fitness, ckpt, resume, messages(progress, logger), bar=True)
+        with output_lock(ckpt.parent, "the GA (stewart_dyn.tuning.run_tuning)") if ckpt else nullcontext():
+            return _run(settings, fitness, ckpt, resume, messages(progress, logger), bar=True)
     finally:
         if owned and isinstance(fitness, DaskFitness):
             fitness.close()

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from ...core.options import DesignMode
+from ...core.outlock import output_lock
 from ...core.progress import messages
 from ...model.nominal import NominalModel
 from ...model.trajectory import paper_roll_translation
@@ -89,10 +90,17 @@ def robustness_stage(plat: Any, nominal: NominalModel, scenario: Scenario, out: 
     """The whole robustness study into ``out`` (figures/, tables/, robust_tuning/, the
     checkpoint); ``nominal`` is the controllers' nominal model of the experiment plant,
     ``lambda_ga`` (rad/s) and ``ga_mode`` the nominal-plant GA's result (default:
-    :func:`default_ga`)."""
-    out = Path(out)
-    settings = settings or scenario.robustness
-    say = messages(log, logger)
+    :func:`default_ga`). ``out`` is locked for the run (:func:`~stewart_dyn.core.outlock.output_lock`;
+    another process holding it: :class:`~stewart_dyn.core.exceptions.OutputInUseError`)."""
+    with output_lock(out, "the robustness stage (robustness_stage)"):
+        return _stage(plat, nominal, scenario, Path(out), messages(log, logger), settings or scenario.robustness,
+                      lambda_ga, ga_mode, resume, scheduler)
+
+
+def _stage(plat: Any, nominal: NominalModel, scenario: Scenario, out: Path, say: Callable[[str], None],
+           settings: RobustnessSettings, lambda_ga: float | None, ga_mode: DesignMode | None, resume: bool,
+           scheduler: str | None) -> RobustnessResult:
+    """:func:`robustness_stage` with ``out`` locked."""
     spread = PlantSpread.from_toml(settings.spread or None)
     config = replace(PlantConfig.for_evaluation("experiment", scenario.plant.delay,
                                                 valve=scenario.plant.valve), spread=spread)
@@ -107,7 +115,7 @@ def robustness_stage(plat: Any, nominal: NominalModel, scenario: Scenario, out: 
         say(f"robust GA: {settings.quantile:g} quantile of S_e over {settings.tuning_plants} plants "
             f"(seed {settings.tuning_seed}), {settings.tuning_generations} generations of {settings.tuning_population}; "
             "then the same GA on the nominal plant")
-        robust, nominal_ga = _ga_pair(plat, nominal, scenario, spread, settings, reference, out, resume, log)
+        robust, nominal_ga = _ga_pair(plat, nominal, scenario, spread, settings, reference, out, resume, say)
         for name, res in (("robust GA", robust), ("nominal GA", nominal_ga)):
             runs[f"SMCSPO {name} {res.best['lambda_d']:.1f}"] = Run(
                 "smcspo", beta=scenario.design.beta, lambda_d=res.best["lambda_d"], mode=res.settings.design_mode)
@@ -116,7 +124,7 @@ def robustness_stage(plat: Any, nominal: NominalModel, scenario: Scenario, out: 
                          seed=int(scenario.tuning.seed))
     study = run_study(inputs, scenarios=SCENARIOS, batch=settings.batch, failure_rms_mm=settings.failure_rms_mm,
                       failure_peak_mm=settings.failure_peak_mm,
-                      out=out, resume=resume, scheduler=scheduler, platform=plat, log=log)
+                      out=out, resume=resume, scheduler=scheduler, platform=plat, log=say)
     if robust is not None and nominal_ga is not None:      # the GA pair, run together
         study.extra["robust"] = robust_note(study, nominal_ga.best["lambda_d"], robust.best["lambda_d"],
                                             settings)

@@ -36,6 +36,7 @@ import json
 import logging
 import time
 import warnings
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -46,6 +47,7 @@ from ...control import RobustnessWarning, build_controller
 from ...core.atomic import atomic_open
 from ...core.exceptions import ConfigurationError
 from ...core.options import ControllerName, DesignMode
+from ...core.outlock import output_lock
 from ...core.progress import messages
 from ...core.progress import progress as progress_bar
 from ...model.nominal import NominalModel
@@ -289,11 +291,26 @@ def run_study(inputs: StudyInputs, *, scenarios: tuple[str, ...] = SCENARIOS, ba
         Skip the units of an existing checkpoint (it must match ``inputs``).
     scheduler : str, optional
         Address of a dask scheduler (``tcp://host:8786``); ``None``: run locally.
+    log : callable, optional
+        Receives one line per unit as it finishes (default: the module's logger at INFO).
+
+    Raises
+    ------
+    OutputInUseError
+        Another process holds ``out`` (:func:`~stewart_dyn.core.outlock.output_lock`, held for the run).
     """
     for s in scenarios:
         if s not in SCENARIOS:
             raise ConfigurationError(f"scenario {s!r}; allowed: {list(SCENARIOS)}")
-    say = messages(log, logger)
+    with output_lock(out, "the robustness study (run_study)") if out is not None else nullcontext():
+        return _run_study(inputs, scenarios, batch, failure_rms_mm, failure_peak_mm, out, resume, scheduler,
+                          platform, messages(log, logger))
+
+
+def _run_study(inputs: StudyInputs, scenarios: tuple[str, ...], batch: int, failure_rms_mm: float,
+               failure_peak_mm: float, out: str | Path | None, resume: bool, scheduler: str | None,
+               platform: Any, say: Callable[[str], None]) -> StudyResult:
+    """:func:`run_study` with its output folder locked."""
     key = inputs.fingerprint()
     ckpt = Path(out) / CHECKPOINT_NAME if out is not None else None
     done = read_checkpoint(ckpt, key) if resume and ckpt is not None and ckpt.exists() else {}
