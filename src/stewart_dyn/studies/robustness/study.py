@@ -336,7 +336,7 @@ def _run_study(inputs: StudyInputs, scenarios: tuple[str, ...], batch: int, fail
             bar.update(1)
     if n_warn:
         warnings.warn(f"{n_warn} Eq. 18 designs of the study's nominal models violate K >= k1^2/eps_o "
-                      "(Section 3.1); they are evaluated as designed", RobustnessWarning, stacklevel=2)
+                      "(Section 3.1); they are evaluated as designed", RobustnessWarning, stacklevel=3)
     metrics = {}
     for run in inputs.runs:
         for s in scenarios:
