@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import stewart_dyn
 from stewart_dyn.core.atomic import TEMPORARY
 
 pytestmark = pytest.mark.slow
@@ -62,6 +63,9 @@ COMMANDS = {
                  r"^reading ", 1),
 }
 RESUME = {"tune": ["--resume"], "robustness": ["--resume"], "identify": []}
+#: The children import the package under test, whatever their working folder.
+ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(stewart_dyn.__file__).parents[1]),
+                                                     os.environ.get("PYTHONPATH", "")])}
 
 
 def argv(command: str, out: Path, config: Path) -> list[str]:
@@ -71,7 +75,7 @@ def argv(command: str, out: Path, config: Path) -> list[str]:
 
 def run(command: str, out: Path, config: Path, *extra: str) -> subprocess.CompletedProcess:
     return subprocess.run([*argv(command, out, config), *extra], capture_output=True, text=True,
-                          cwd=out.parent, timeout=1800)
+                          cwd=out.parent, env=ENV, timeout=1800)
 
 
 @pytest.fixture(scope="module")
@@ -122,7 +126,8 @@ def _content(path: Path):
     if path.suffix == ".svg":
         text = data.decode()
         assert text.rstrip().endswith("</svg>"), f"partial {path}"
-        return re.sub(r"<dc:date>[^<]*</dc:date>", "", text)
+        text = re.sub(r"<dc:date>[^<]*</dc:date>", "", text)
+        return re.sub(r'(id="|#)([A-Za-z]+|C\d+_\d+_)[0-9a-f]{10}(?=[")])', r"\1\2ID", text)  # salted ids
     if path.suffix == ".csv":
         rows = list(csv.reader(data.decode().splitlines()))
         assert rows and len({len(r) for r in rows}) == 1, f"partial {path}"
@@ -167,7 +172,7 @@ class Lines(threading.Thread):
 
 def start(command: str, out: Path, config: Path) -> tuple[subprocess.Popen, Lines]:
     proc = subprocess.Popen(argv(command, out, config), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, cwd=out.parent)
+                            text=True, cwd=out.parent, env=ENV)
     return proc, Lines(proc, COMMANDS[command][1])
 
 
@@ -213,7 +218,7 @@ def test_killed_or_interrupted_then_rerun_gives_the_uninterrupted_files(tmp_path
 def test_two_runs_into_one_folder_the_second_is_refused_naming_the_first(tmp_path, config):
     out = tmp_path / "out"
     proc = subprocess.Popen([*argv("tune", out, config), "--generations", "400"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=out.parent)       # outlasts the second
+                            stderr=subprocess.PIPE, text=True, cwd=out.parent, env=ENV)   # outlasts the 2nd
     lines = Lines(proc, COMMANDS["tune"][1])
     try:
         assert lines.wait_for(1), proc.stderr.read() if proc.stderr else ""

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import stewart_dyn
 from stewart_dyn import cli
 from stewart_dyn.core import atomic, interrupts
 from stewart_dyn.core.exceptions import InputError, OutputInUseError
@@ -32,13 +33,16 @@ HOLD = textwrap.dedent("""
         print("held", flush=True)
         time.sleep(float(sys.argv[2]))
 """)
+#: The children import the package under test, whatever their working folder.
+ENV = {**os.environ, "PYTHONPATH": os.pathsep.join([str(Path(stewart_dyn.__file__).parents[1]),
+                                                     os.environ.get("PYTHONPATH", "")])}
 
 
 @pytest.fixture
 def held(tmp_path):
     """A folder whose lock another process holds (for 60 s, or until killed): (folder, process)."""
     folder = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-c", HOLD, str(folder), "60"], stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, "-c", HOLD, str(folder), "60"], stdout=subprocess.PIPE, text=True, env=ENV)
     assert proc.stdout is not None and proc.stdout.readline().strip() == "held"
     yield folder, proc
     proc.kill()
@@ -68,7 +72,7 @@ def test_the_kernel_releases_the_lock_of_a_killed_holder(held):
 
 def test_waiting_takes_the_folder_when_the_holder_ends(tmp_path):
     folder = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-c", HOLD, str(folder), "1.0"], stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen([sys.executable, "-c", HOLD, str(folder), "1.0"], stdout=subprocess.PIPE, text=True, env=ENV)
     assert proc.stdout is not None and proc.stdout.readline().strip() == "held"
     t0 = time.monotonic()
     with output_lock(folder, "waiter", wait=60.0) as key:
@@ -81,9 +85,9 @@ def test_the_lock_is_reentrant_in_one_process_and_released_after(tmp_path):
     with output_lock(tmp_path / "a", "outer") as key:
         with output_lock(tmp_path / "a", "inner"):
             assert holder(key).startswith(f"pid {os.getpid()}: outer")
-        probe = subprocess.run([sys.executable, "-c", HOLD, str(key), "0"], capture_output=True, text=True)
+        probe = subprocess.run([sys.executable, "-c", HOLD, str(key), "0"], capture_output=True, text=True, env=ENV)
         assert probe.returncode != 0 and "OutputInUseError" in probe.stderr   # still held after the inner exit
-    probe = subprocess.run([sys.executable, "-c", HOLD, str(key), "0"], capture_output=True, text=True)
+    probe = subprocess.run([sys.executable, "-c", HOLD, str(key), "0"], capture_output=True, text=True, env=ENV)
     assert probe.returncode == 0, probe.stderr
     with pytest.raises(InputError, match="wait = -1"):
         with output_lock(tmp_path / "a", "x", wait=-1):
