@@ -31,6 +31,7 @@ import pytest
 
 import stewart_dyn
 from stewart_dyn.core.atomic import TEMPORARY
+from stewart_dyn.core.outlock import holder
 
 pytestmark = pytest.mark.slow
 
@@ -56,7 +57,7 @@ EXAMPLE_CSV = ROOT / "identification" / "data" / "example_leg1_expansion.csv"
 #: after a random number of them.
 COMMANDS = {
     "tune": (["-m", "stewart_dyn.cli", "tune", "--config", "{config}", "--out", "{out}"],
-             r"^generation \d+/4:", 4),
+             r"^generation \d+/\d+:", 4),
     "robustness": (["-m", "stewart_dyn.cli", "robustness", "--config", "{config}", "--out", "{out}"],
                    r"^\s+(fig6|disturbance) ", 4),
     "identify": ([str(ROOT / "identification" / "identify_csv.py"), str(EXAMPLE_CSV), "--out", "{out}"],
@@ -119,7 +120,7 @@ def _content(path: Path):
         with np.load(path, allow_pickle=False) as files:
             arrays = {k: files[k] for k in files.files}
         meta = json.loads(arrays.pop("meta").tobytes())
-        return _strip_times(meta), {k: v.tolist() for k, v in arrays.items()}
+        return _strip_times(meta), {k: (v.dtype.str, v.shape, v.tobytes()) for k, v in arrays.items()}  # nan == nan
     if path.suffix == ".png":
         assert data.startswith(b"\x89PNG") and data.endswith(b"IEND\xaeB`\x82"), f"partial {path}"
         return data
@@ -180,6 +181,8 @@ def hit_at_random(command: str, out: Path, config: Path, sig: int, rng: random.R
     """Start ``command``, send ``sig`` after a random number of its progress lines plus a
     random fraction of a second; returns (exit status, stderr, where it was hit)."""
     proc, lines = start(command, out, config)
+    while not holder(out).startswith(f"pid {proc.pid}:") and proc.poll() is None:
+        time.sleep(0.02)                   # running: the handlers are set and the folder is locked
     n, delay = rng.randint(0, COMMANDS[command][2]), rng.uniform(0.0, 1.0)
     alive = lines.wait_for(n)
     time.sleep(delay)
