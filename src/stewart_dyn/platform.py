@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
+from . import fk_native
 from .exceptions import ModelError
 from .urdf_check import TRIANGLE_RTOL, URDF_NUMBERS, check_urdf, load_model  # noqa: F401 (re-exported)
 
@@ -229,10 +230,14 @@ class Platform:
     def forward_kinematics(self, l: np.ndarray, *, q0: np.ndarray | None = None,
                            tol: float | None = None, max_iterations: int | None = None,
                            singular_condition: float | None = None) -> np.ndarray:
-        """Pose(s) (m, rad) with leg lengths ``l`` (m); see :func:`kinematics.forward_kinematics`."""
-        from .kinematics import forward_kinematics
-        return forward_kinematics(self, l, q0=q0, tol=tol, max_iterations=max_iterations,
-                                  singular_condition=singular_condition)
+        """Pose(s) (m, rad) with leg lengths ``l`` (m); see :func:`kinematics.forward_kinematics`.
+
+        One pose (``l`` and ``q0`` of shape (6,)) runs the compiled C solver
+        (:mod:`stewart_dyn.fk_native`, about 10 us a call), a batch the numpy solver; the
+        results and exceptions are those of :func:`kinematics.forward_kinematics`.
+        """
+        return fk_native.forward_kinematics(self, l, q0=q0, tol=tol, max_iterations=max_iterations,
+                                            singular_condition=singular_condition)
 
     def forward_kinematics_report(self, l: np.ndarray, *, q0: np.ndarray | None = None,
                                   tol: float | None = None, max_iterations: int | None = None,
