@@ -51,10 +51,10 @@ def test_compiled_fk_agrees_with_pinocchio_newton(platform):
         q = platform.forward_kinematics(l)
         np.testing.assert_allclose(q, pinocchio_fk(platform, l), rtol=0, atol=1e-10)
         np.testing.assert_allclose(q, q_true, rtol=0, atol=1e-10)
-        status, _, info = fk_native.solve_status(platform, l)
-        assert status == fk_native.STATUS["OK"]            # the C path ran, no fallback
-        report = kin.forward_kinematics_report(platform, l)
-        assert info[0] == report.iterations and info[1] < defaults["kinematics.fk_tolerance"]
+        assert fk_native.solve_status(platform, l)[0] == fk_native.STATUS["OK"]   # no fallback
+        compiled, reference = platform.forward_kinematics_report(l), kin.forward_kinematics_report(platform, l)
+        assert compiled.iterations == reference.iterations
+        assert compiled.residual < defaults["kinematics.fk_tolerance"]
 
 
 def test_one_pose_and_batch_paths_agree(platform):

@@ -11,8 +11,9 @@ The leg lengths and their Jacobian are CasADi expressions generated as C,
 (``data/fk_newton.c``) runs the Newton iteration
 :math:`q \leftarrow q - J(q)^{-1}(l(q) - l^*)` with the rules of
 :func:`stewart_dyn.kinematics.forward_kinematics`: the stroke check, the singularity test
-:math:`\mathrm{cond}_2 J > ` ``singular_condition`` at every iterate (one-sided Jacobi
-SVD), the leg-length tolerance and the iteration cap. The geometry is an input
+:math:`\mathrm{cond}_2 J > ` ``singular_condition`` at every iterate (a one-sided Jacobi
+SVD at the start and where the Weyl bounds carried from it do not certify the iterate),
+the leg-length tolerance and the iteration cap. The geometry is an input
 (:func:`geometry_vector`: anchors and stroke), so one library serves every platform; it
 is compiled once per machine into the compile cache (:mod:`stewart_dyn.compile_cache`,
 ``~/.cache/stewart-dyn``) and called through :mod:`ctypes` (the GIL released, reentrant).
@@ -20,7 +21,8 @@ is compiled once per machine into the compile cache (:mod:`stewart_dyn.compile_c
 :func:`forward_kinematics` is what :meth:`Platform.forward_kinematics` runs: one pose by
 the compiled solver, a batch by the vectorized numpy solver. When the compiled solver
 reports a failure, the numpy solver runs the same pose and raises its exception (same
-class, same message), so both paths fail alike. :func:`write_c` writes the C source and
+class, same message), so both paths fail alike; without a C compiler every pose runs
+the numpy solver. :func:`write_c` writes the C source and
 header for one platform (its geometry and home pose as constants, ``stewart_fk(l, q)``)
 for a standalone program such as the exported controller.
 """
@@ -34,7 +36,7 @@ import threading
 import weakref
 from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import casadi as ca
 import numpy as np
@@ -244,23 +246,17 @@ def solve_status(plat: Platform, l: np.ndarray, q0: np.ndarray | None = None, *,
     return fk.solve(fk.geometry(plat)[1], *buf.addresses), buf.q, buf.info
 
 
-def solve_one(plat: Platform, l: np.ndarray, q0: np.ndarray | None = None, *,
-              tol: float | None = None, max_iterations: int | None = None,
-              singular_condition: float | None = None) -> tuple[np.ndarray, int, float]:
-    """One pose (6,) (m, rad) by the compiled solver, its iterations and residual (m).
-
-    Same parameters, results and exceptions as
-    :func:`stewart_dyn.kinematics.forward_kinematics_report` for one pose: where the C
-    solver fails (a status other than OK) or cannot run (:func:`solve_status`), the numpy
-    solver reruns the pose and raises its exception (WorkspaceError, SingularityError,
-    ForwardKinematicsError, InputError), with its message.
-    """
-    limits = dict(tol=tol, max_iterations=max_iterations, singular_condition=singular_condition)
+def forward_kinematics_report(plat: Platform, l: np.ndarray, *, q0: np.ndarray | None = None,
+                              tol: float | None = None, max_iterations: int | None = None,
+                              singular_condition: float | None = None) -> kinematics.FKReport:
+    """:func:`stewart_dyn.kinematics.forward_kinematics_report`, one pose by the compiled
+    solver (its iterations and residual (m) from C), otherwise as :func:`forward_kinematics`."""
+    limits: dict[str, Any] = dict(tol=tol, max_iterations=max_iterations,
+                                  singular_condition=singular_condition)
     out = solve_status(plat, l, q0, **limits)
     if out is not None and out[0] == STATUS["OK"]:
-        return out[1].copy(), int(out[2][0]), float(out[2][1])
-    report = kinematics.forward_kinematics_report(plat, l, q0=q0, **limits)
-    return report.pose, int(report.iterations), float(report.residual)
+        return kinematics.FKReport(out[1].copy(), int(out[2][0]), float(out[2][1]))
+    return kinematics.forward_kinematics_report(plat, l, q0=q0, **limits)
 
 
 def forward_kinematics(plat: Platform, l: np.ndarray, *, q0: np.ndarray | None = None,
@@ -268,7 +264,9 @@ def forward_kinematics(plat: Platform, l: np.ndarray, *, q0: np.ndarray | None =
                        singular_condition: float | None = None) -> np.ndarray:
     """:func:`stewart_dyn.kinematics.forward_kinematics`, one pose (``l`` and ``q0`` of
     shape (6,)) by the compiled solver: the numpy solver runs batches, and any pose the C
-    solver fails on (to raise its exception), as in :func:`solve_one`."""
+    solver fails on: it raises its exception (WorkspaceError, SingularityError,
+    ForwardKinematicsError, InputError) with its message, or, should rounding decide a
+    threshold otherwise, returns its pose."""
     out = solve_status(plat, l, q0, tol=tol, max_iterations=max_iterations,
                        singular_condition=singular_condition)
     if out is not None and out[0] == STATUS["OK"]:

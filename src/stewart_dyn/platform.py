@@ -242,10 +242,10 @@ class Platform:
     def forward_kinematics_report(self, l: np.ndarray, *, q0: np.ndarray | None = None,
                                   tol: float | None = None, max_iterations: int | None = None,
                                   singular_condition: float | None = None) -> FKReport:
-        """Pose(s), iterations and residuals (m); see :func:`kinematics.forward_kinematics_report`."""
-        from .kinematics import forward_kinematics_report
-        return forward_kinematics_report(self, l, q0=q0, tol=tol, max_iterations=max_iterations,
-                                         singular_condition=singular_condition)
+        """Pose(s), iterations and residuals (m); see :func:`kinematics.forward_kinematics_report`
+        (one pose by the compiled solver, as :meth:`forward_kinematics`)."""
+        return fk_native.forward_kinematics_report(self, l, q0=q0, tol=tol, max_iterations=max_iterations,
+                                                   singular_condition=singular_condition)
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """Platform Jacobian ``J = dl/dq`` (6, 6); see :func:`kinematics.jacobian`."""
