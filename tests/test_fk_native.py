@@ -3,6 +3,7 @@ formulation), the project's exceptions, the compile cache, and the standalone C 
 
 from __future__ import annotations
 
+import ctypes
 import os
 import shutil
 import subprocess
@@ -109,6 +110,17 @@ def test_singularity_rule_is_the_numpy_rule_at_every_iterate(platform, monkeypat
     assert 5 < sum(singular) < 35
     got = [fk_native.solve_status(platform, li)[0] == fk_native.STATUS["SINGULAR"] for li in l]
     assert got == singular
+
+
+def test_c_condition_number_matches_lapack():
+    """The one-sided Jacobi SVD of the C solver against numpy's (LAPACK) cond_2."""
+    cond = fk_native.solver()._dll.stewart_fk_condition
+    cond.restype, cond.argtypes = ctypes.c_double, [ctypes.c_void_p]
+    rng = np.random.default_rng(5)
+    for target in (1.0, 3.0, 1e3, 1e6, 1e9):
+        U, _, Vt = np.linalg.svd(rng.normal(size=(6, 6)))
+        J = np.asfortranarray((U * np.geomspace(1.0, 1.0 / target, 6)) @ Vt)
+        assert cond(J.ctypes.data) == pytest.approx(np.linalg.cond(J), rel=1e-6)
 
 
 def test_not_converging_and_bad_input(platform):

@@ -100,7 +100,7 @@ def header(plat: Platform | None = None) -> str:
 #endif
 {status}{sizes}/* Weyl bounds must certify cond_2 J <= this fraction of singular_condition. */
 #define STEWART_FK_CERTIFY {kinematics.CERTIFY_FRACTION!r}
-/* geometry[48]: a (6x3), b (6x3), stroke (6x2) in m; stroke starts at: */
+/* geometry[{GEOMETRY_SIZE}]: a (6x3), b (6x3), stroke (6x2) in m; stroke starts at: */
 #define STEWART_FK_STROKE 36
 int {NAME}_eval(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 /* cond_2 of a column-major 6 x 6 matrix. */
@@ -112,7 +112,7 @@ int stewart_fk_solve(const double* geometry, const double* l, const double* q0,
                      const double* options, double* q, double* info);
 """
     if plat is not None:
-        text += """extern const double stewart_fk_geometry[48];
+        text += f"""extern const double stewart_fk_geometry[{GEOMETRY_SIZE}];
 extern const double stewart_fk_home[6];
 extern const double stewart_fk_options[3];
 /* stewart_fk_solve for this platform from its home pose with the project's defaults. */
