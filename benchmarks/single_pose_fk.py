@@ -5,10 +5,10 @@
 Times, on the same random workspace poses (Newton from the home pose, the project's
 tolerance and singularity rule):
 
-* ``numpy, one pose``: :func:`stewart_dyn.kinematics.forward_kinematics` called with one
-  pose (what ``Platform.forward_kinematics`` ran before :mod:`stewart_dyn.fk_native`);
+* ``numpy, one pose``: :func:`stewart_dyn.model.kinematics.forward_kinematics` called with one
+  pose (what ``Platform.forward_kinematics`` ran before :mod:`stewart_dyn.model.fk_native`);
 * ``compiled, one pose``: ``Platform.forward_kinematics`` with one pose (the C solver of
-  :mod:`stewart_dyn.fk_native` through ctypes, Python argument handling included);
+  :mod:`stewart_dyn.model.fk_native` through ctypes, Python argument handling included);
 * ``C call alone``: the ctypes call of ``stewart_fk_solve`` on prepared buffers (the
   floor of any Python wrapper);
 * ``numpy, batch``: the batched solver on all the poses at once, per pose.
@@ -32,9 +32,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from conftest import random_poses  # noqa: E402
 
-from stewart_dyn import Platform, fk_native  # noqa: E402
-from stewart_dyn import kinematics as kin  # noqa: E402
-from stewart_dyn.compile_cache import cpu_model  # noqa: E402
+from stewart_dyn import Platform  # noqa: E402
+from stewart_dyn.core.compile_cache import cpu_model  # noqa: E402
+from stewart_dyn.model import fk_native  # noqa: E402
+from stewart_dyn.model import kinematics as kin  # noqa: E402
 
 
 def uptime() -> str:

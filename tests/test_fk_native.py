@@ -14,10 +14,10 @@ import pinocchio as pin
 import pytest
 
 from conftest import random_poses
-from stewart_dyn import fk_native
-from stewart_dyn import kinematics as kin
-from stewart_dyn.defaults import defaults
-from stewart_dyn.exceptions import ForwardKinematicsError, InputError, SingularityError, WorkspaceError
+from stewart_dyn.core.defaults import defaults
+from stewart_dyn.core.exceptions import ForwardKinematicsError, InputError, SingularityError, WorkspaceError
+from stewart_dyn.model import fk_native
+from stewart_dyn.model import kinematics as kin
 
 pytestmark = pytest.mark.skipif(not fk_native.has_compiler(), reason="no C compiler")
 
