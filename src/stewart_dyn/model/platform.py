@@ -233,8 +233,9 @@ class Platform:
         """Pose(s) (m, rad) with leg lengths ``l`` (m); see :func:`kinematics.forward_kinematics`.
 
         One pose (``l`` and ``q0`` of shape (6,)) runs the compiled C solver
-        (:mod:`stewart_dyn.model.fk_native`, about 10 us a call), a batch the numpy solver; the
-        results and exceptions are those of :func:`kinematics.forward_kinematics`.
+        (:mod:`stewart_dyn.model.fk_native`; 8-21 us a call, ``benchmarks/single_pose_fk.py``),
+        a batch the numpy solver; the results and exceptions are those of
+        :func:`kinematics.forward_kinematics`.
         """
         return fk_native.forward_kinematics(self, l, q0=q0, tol=tol, max_iterations=max_iterations,
                                             singular_condition=singular_condition)
