@@ -15,6 +15,7 @@ import zipfile
 from pathlib import Path
 from typing import Callable
 
+from .deploy.command import add_commands as add_deploy_commands
 from .exceptions import InputError, StewartDynError
 
 FORMATS = ("text", "csv", "json")
@@ -222,6 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
     mj.add_argument("--timestep", type=float, default=1e-3, metavar="S",
                     help="MuJoCo time step (s) (default: 0.001)")
     mj.set_defaults(func=_cmd_export_mjcf)
+    add_deploy_commands(sub)
     return parser
 
 

@@ -1,0 +1,12 @@
+"""Deployment: the designed SMCSPO as a standalone real-time C program
+(:mod:`~stewart_dyn.deploy.export`) and the experiment plant as a simulated rig on UDP
+(:mod:`~stewart_dyn.deploy.rig`), talking the packet of :mod:`~stewart_dyn.deploy.protocol`."""
+
+from .design import DeployedDesign, deployed_design
+from .export import SafetyLimits, build_project, export_controller
+from .protocol import Counters, Packet, Receiver, pack
+from .rig import Rig, open_socket
+from .rig_plant import RigPlant
+
+__all__ = ["DeployedDesign", "deployed_design", "SafetyLimits", "build_project", "export_controller", "Counters",
+           "Packet", "Receiver", "pack", "Rig", "open_socket", "RigPlant"]
