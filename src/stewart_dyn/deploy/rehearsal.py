@@ -5,7 +5,8 @@ of the same design, reference and noise stream the rig uses (seed ``seed``, stre
 :func:`agreement` compares, period by period over the reference, the rig's readings
 :math:`y_k` and true leg lengths :math:`l_k` and the controller's commands :math:`u_k` (its
 log) with it: the largest differences (m, m, V), the number of periods that differ at all,
-and the first such period. :func:`read_log` reads the controller's CSV log.
+and the first such period (a period the controller computed no command for differs).
+:func:`read_log` reads the controller's CSV log.
 """
 
 from __future__ import annotations
@@ -40,6 +41,17 @@ def read_log(path: str | Path) -> dict[str, np.ndarray]:
     return cols
 
 
+def commands_by_period(log: dict[str, np.ndarray], periods: int, initial_seq: int = 1) -> np.ndarray:
+    """The controller's fresh commands ``(periods, 6)`` placed at the period of the reading they
+    answer (reading ``initial_seq + 1 + k`` is :math:`y_k`); NaN where it computed none."""
+    u = np.full((periods, 6), np.nan)
+    fresh = log["fresh"] == 1
+    index = log["reading_seq"][fresh].astype(int) - initial_seq - 1
+    keep = (index >= 0) & (index < periods)
+    u[index[keep]] = log["u"][fresh][keep]
+    return u
+
+
 @dataclass(frozen=True)
 class Agreement:
     """Largest differences to the offline loop over ``periods`` periods: readings ``dy``
@@ -59,12 +71,13 @@ class Agreement:
 
 
 def agreement(offline: RolloutResult, y: np.ndarray, l: np.ndarray, u: np.ndarray) -> Agreement:
-    """Compare the rig's ``y``, ``l`` and the controller's fresh commands ``u`` (each ``(T, 6)``,
-    one row per reference period) with ``offline`` (module docstring)."""
+    """Compare the rig's ``y``, ``l`` and the controller's commands ``u`` (each ``(T, 6)``, one
+    row per reference period, :func:`commands_by_period`; a NaN row differs) with ``offline``
+    (module docstring)."""
     n = min(len(y), len(l), len(u), offline.y.shape[1])
     if n == 0:
         raise InputError("no period to compare: the rig or the controller recorded nothing")
     d = [np.abs(a[:n] - b[0, :n]) for a, b in ((y, offline.y), (l, offline.l), (u, offline.u))]
     differs = np.any(np.concatenate(d, axis=1) != 0, axis=1)
     first = int(np.argmax(differs)) if differs.any() else -1
-    return Agreement(n, float(d[0].max()), float(d[1].max()), float(d[2].max()), int(differs.sum()), first)
+    return Agreement(n, *(float(np.nanmax(v, initial=0.0)) for v in d), int(differs.sum()), first)

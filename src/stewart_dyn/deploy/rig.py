@@ -48,6 +48,9 @@ from .rig_plant import RigPlant
 MODES = ("lockstep", "wallclock")
 #: The initial reading's sequence number; reading :math:`y_k` has ``INITIAL_SEQ + 1 + k``.
 INITIAL_SEQ = 1
+#: Lock-step: periods without a command after which the rig sends its reading again (lost
+#: reading or command; the controller answers a repeated reading with its command again).
+RESEND_PERIODS = 3
 #: Frames per second of the live meshcat view.
 VIEW_FPS = 25.0
 
@@ -67,12 +70,14 @@ def open_socket(host: str, port: int) -> socket.socket:
 @dataclass
 class RigRecord:
     """What the rig did, per simulated period ``k``: the reading sent ``y`` (m), the true leg
-    lengths ``l`` (m) at the tick, the command that acted over the period ``u`` (V); and the
+    lengths ``l`` (m) at the tick, the command that acted over the period ``u`` (V), ``held``:
+    no fresh command had arrived for it (wall clock: the previous one acted); and the
     timing samples (ns) of every accepted command."""
 
     y: list[np.ndarray] = field(default_factory=list)
     l: list[np.ndarray] = field(default_factory=list)
     u: list[np.ndarray] = field(default_factory=list)
+    held: list[bool] = field(default_factory=list)
     reply_ns: list[int] = field(default_factory=list)
     transit_ns: list[int] = field(default_factory=list)
     poses: list[np.ndarray] = field(default_factory=list)
@@ -117,15 +122,23 @@ class Rig:
         self.record = RigRecord()
         self.peer: Any = None
         self.seq = INITIAL_SEQ
-        self.late_periods = self.missing_commands = self.stale_commands = 0
+        self.late_periods = self.missing_commands = self.stale_commands = self.resent_readings = 0
+        self._sent: list[bytes] = []             # the last datagrams sent (initial, y_0: a restart)
         self.outcome = "not started"
         self._view = _LiveView(plant) if view else None
 
     # -- sending and receiving ----------------------------------------------------------
     def _send_reading(self, sock: socket.socket, y: np.ndarray, ack: int, flags: int = 0) -> None:
         flags |= pr.LOCKSTEP if self.mode == "lockstep" else 0
-        sock.sendto(pr.pack(pr.Packet(pr.READING, self.seq, tuple(y), flags=flags, ack=ack,
-                                      t_send_ns=time.monotonic_ns())), self.peer)
+        data = pr.pack(pr.Packet(pr.READING, self.seq, tuple(y), flags=flags, ack=ack,
+                                 t_send_ns=time.monotonic_ns()))
+        self._sent.append(data)
+        del self._sent[:-2]
+        self._transmit(sock, data)
+
+    def _transmit(self, sock: socket.socket, data: bytes) -> None:
+        """Send one datagram to the controller (a test replaces it to inject faults)."""
+        sock.sendto(data, self.peer)
 
     def _receive(self, sock: socket.socket, timeout: float | None) -> pr.Packet | None:
         """The next valid packet from the peer within ``timeout`` s (``None``: none)."""
@@ -144,6 +157,10 @@ class Rig:
             self.peer = addr
         return packet
 
+    def _drain(self, sock: socket.socket) -> None:
+        while self._receive(sock, 0.0) is not None:
+            pass
+
     def _accept_command(self, p: pr.Packet, now: int) -> None:
         self.record.reply_ns.append(now - p.t_echo_ns)
         self.record.transit_ns.append(now - p.t_send_ns)
@@ -159,6 +176,7 @@ class Rig:
                 self.outcome = "no controller"
                 return self.summary()
             self._receive(sock, left)
+        self._drain(sock)                        # HELLOs queued while the rig was not serving
         self._send_reading(sock, self.plant.initial_reading(), 0, pr.INITIAL)
         try:
             (self._lockstep if self.mode == "lockstep" else self._wallclock)(sock)
@@ -186,31 +204,40 @@ class Rig:
 
     def _lockstep(self, sock: socket.socket) -> None:
         self._reading(sock, 0)
-        last = time.monotonic_ns()
+        last = sent = time.monotonic_ns()
         while True:
-            p = self._receive(sock, self.timeout)
+            p = self._receive(sock, RESEND_PERIODS * self.dt_ns / 1e9)
             now = time.monotonic_ns()
             if p is None:
                 if now - last >= self.timeout * 1e9:
                     self.outcome = f"no command for {self.timeout:g} s"
                     return
+                if now - sent >= RESEND_PERIODS * self.dt_ns:   # reading or command lost: again
+                    self._transmit(sock, self._sent[-1])
+                    self.resent_readings, sent = self.resent_readings + 1, now
                 continue
             if p.kind == pr.BYE:
                 self.outcome = "controller finished"
                 return
+            if p.kind == pr.HELLO and not self.record.u:        # the initial reading was lost
+                for data in self._sent:
+                    self._transmit(sock, data)
+                continue
             if p.kind != pr.COMMAND or p.ack != self.seq:
                 self.stale_commands += p.kind == pr.COMMAND
                 continue
             gap = round((now - last) / self.dt_ns)
-            if self.record.u and gap > 1:        # the controller skipped ticks
+            if self.record.u and gap > 1:        # more than a period since the last command
                 self.late_periods += 1
                 self.missing_commands += gap - 1
             last = now
             self._accept_command(p, now)
             self.record.u.append(self.plant.advance(np.array(p.values)))
+            self.record.held.append(False)
             if self._finished():
                 return
             self._reading(sock, p.seq)
+            sent = time.monotonic_ns()
 
     def _wallclock(self, sock: socket.socket) -> None:
         tick = time.monotonic_ns() + self.dt_ns
@@ -228,8 +255,9 @@ class Rig:
                     self._accept_command(p, last_command)
                     u, fresh = np.array(p.values), fresh or p.ack == self.seq
                     self.stale_commands += p.ack != self.seq
-            if self.record.y and not fresh:
-                self.missing_commands += 1
+            held = bool(self.record.y) and not fresh
+            self.missing_commands += held
+            self.record.held.append(held)
             fresh = False
             self._reading(sock, self.rx.last_seq or 0)
             self.record.u.append(self.plant.advance_with(u))
@@ -246,7 +274,7 @@ class Rig:
         """Counts and timing of the session (JSON-ready)."""
         return {"outcome": self.outcome, "mode": self.mode, "periods": self.plant.k,
                 "late_periods": self.late_periods, "missing_commands": self.missing_commands,
-                "stale_commands": self.stale_commands, "packets": self.rx.counters.as_dict(),
+                "stale_commands": self.stale_commands, "resent_readings": self.resent_readings, "packets": self.rx.counters.as_dict(),
                 "reply_us": _percentiles(self.record.reply_ns), "transit_us": _percentiles(self.record.transit_ns)}
 
     def save(self, path: str | Path) -> Path:
@@ -255,7 +283,7 @@ class Rig:
         n = len(self.record.u)
         rec = self.record
         np.savez(path, y=np.array(rec.y[:n]).reshape(-1, 6), l=np.array(rec.l[:n]).reshape(-1, 6),
-                 u=np.array(rec.u).reshape(-1, 6), reply_ns=np.array(rec.reply_ns, dtype=np.int64),
+                 u=np.array(rec.u).reshape(-1, 6), held=np.array(rec.held, dtype=bool), reply_ns=np.array(rec.reply_ns, dtype=np.int64),
                  transit_ns=np.array(rec.transit_ns, dtype=np.int64), summary=json.dumps(self.summary()))
         return path
 

@@ -229,8 +229,9 @@ static void send_packet(sd_link *l, uint32_t kind, uint32_t flags, const double 
   sendto(l->fd, buf, sizeof buf, 0, (const struct sockaddr *)&l->o->rig, sizeof l->o->rig);
 }
 
-/* Drain the socket; 1 and the newest valid reading in *out if one arrived. */
-static int newest_reading(sd_link *l, sd_packet *out) {
+/* Drain the socket; 1 and the newest valid reading in *out if one arrived; *repeat: the last
+ * reading used came again (the rig did not get its command). */
+static int newest_reading(sd_link *l, sd_packet *out, int *repeat) {
   int got = 0;
   unsigned char buf[512];
   for (;;) {
@@ -243,9 +244,12 @@ static int newest_reading(sd_link *l, sd_packet *out) {
       continue;
     }
     sd_packet p;
-    if (sd_accept(&l->rx, buf, n, &p) && !(p.flags & SD_FLAG_INITIAL)) {
+    int r = sd_accept(&l->rx, buf, n, &p);
+    if (r == 1 && !(p.flags & SD_FLAG_INITIAL)) {
       *out = p;
       got = 1;
+    } else if (r == -1 && repeat != NULL) {
+      *repeat = 1;
     }
   }
   return got;
@@ -273,8 +277,10 @@ static int64_t wait_for_rig(sd_link *l, double *y0) {
     socklen_t len = sizeof from;
     ssize_t n = recvfrom(l->fd, buf, sizeof buf, MSG_DONTWAIT, (struct sockaddr *)&from, &len);
     sd_packet p;
-    if (n >= 0 && from.sin_port == l->o->rig.sin_port && sd_accept(&l->rx, buf, n, &p) &&
+    sd_receiver trial = l->rx; /* only the initial reading starts the sequence */
+    if (n >= 0 && from.sin_port == l->o->rig.sin_port && sd_accept(&trial, buf, n, &p) == 1 &&
         (p.flags & SD_FLAG_INITIAL)) {
+      l->rx = trial;
       memcpy(y0, p.values, sizeof p.values);
       l->reading_seq = p.seq;
       fprintf(stderr, "rig answered (%s mode): observer initialised from its reading at rest\n",
@@ -310,7 +316,7 @@ static void ramp_to_zero(sd_link *l, long periods, int64_t tick, int64_t dt) {
   for (long i = 1; i <= periods; ++i) {
     sleep_until(tick + i * dt);
     sd_packet p;
-    if (newest_reading(l, &p)) {
+    if (newest_reading(l, &p, NULL)) {
       l->reading_seq = p.seq;
       l->reading_t = p.t_send_ns;
     }
@@ -324,7 +330,8 @@ static int cmp_i64(const void *a, const void *b) {
   return (x > y) - (x < y);
 }
 
-static void summary(sd_link *l, int64_t *jitter, long n, long overruns, long missed, const char *outcome) {
+static void summary(sd_link *l, int64_t *jitter, long n, long overruns, long missed, long resent,
+                    const char *outcome) {
   double p50 = 0, p99 = 0, max = 0;
   if (n > 0) {
     qsort(jitter, (size_t)n, sizeof *jitter, cmp_i64);
@@ -334,10 +341,10 @@ static void summary(sd_link *l, int64_t *jitter, long n, long overruns, long mis
   }
   const sd_counters *c = &l->rx.counters;
   printf("{\"outcome\": \"%s\", \"periods\": %ld, \"jitter_us\": {\"p50\": %.1f, \"p99\": %.1f, \"max\": %.1f}, "
-         "\"overruns\": %ld, \"missed_readings\": %ld, \"packets\": {\"accepted\": %ld, \"bad_length\": %ld, "
+         "\"overruns\": %ld, \"missed_readings\": %ld, \"resent_commands\": %ld, \"packets\": {\"accepted\": %ld, \"bad_length\": %ld, "
          "\"bad_magic\": %ld, \"bad_crc\": %ld, \"bad_version\": %ld, \"bad_kind\": %ld, \"bad_value\": %ld, "
          "\"duplicate\": %ld, \"reordered\": %ld, \"lost\": %ld, \"foreign\": %ld, \"rejected\": %ld}}\n",
-         outcome, n, p50, p99, max, overruns, missed, c->accepted, c->bad_length, c->bad_magic, c->bad_crc,
+         outcome, n, p50, p99, max, overruns, missed, resent, c->accepted, c->bad_length, c->bad_magic, c->bad_crc,
          c->bad_version, c->bad_kind, c->bad_value, c->duplicate, c->reordered, c->lost, c->foreign,
          sd_rejected(c));
   fflush(stdout);
@@ -392,7 +399,7 @@ int main(int argc, char **argv) {
   const int64_t dt = SD_DT_NS;
   const int64_t t0 = t_start + dt + (int64_t)(o.phase * (double)dt);
   const uint32_t seq0 = l.reading_seq;
-  long k = 0, n = 0, silent = 0, overruns = 0, missed = 0, done = 0;
+  long k = 0, n = 0, silent = 0, overruns = 0, missed = 0, resent = 0, done = 0;
   int outcome = EXIT_OK;
   while (!done) {
     const int64_t tick = t0 + k * dt;
@@ -402,7 +409,7 @@ int main(int argc, char **argv) {
     if (n < capacity) jitter[n] = wake - tick;
     ++n;
     sd_packet p;
-    int fresh = newest_reading(&l, &p), limited = 0;
+    int repeat = 0, limited = 0, fresh = newest_reading(&l, &p, &repeat);
     long index = fresh ? (long)(p.seq - seq0) - 1 : -1;
     if (fresh && index >= n_periods) { /* the reference is done */
       l.reading_seq = p.seq;
@@ -424,6 +431,11 @@ int main(int argc, char **argv) {
       send_packet(&l, SD_COMMAND, 0, l.u);
       silent = 0;
     } else {
+      if (repeat && l.cmd_seq > 0) { /* the rig repeated the reading: send the command again */
+        --l.cmd_seq;
+        send_packet(&l, SD_COMMAND, 0, l.u);
+        ++resent;
+      }
       ++missed;
       if (++silent >= o.watchdog) outcome = EXIT_WATCHDOG;
     }
@@ -450,7 +462,7 @@ int main(int argc, char **argv) {
   ramp_to_zero(&l, o.ramp, t0 + k * dt, dt);
   if (outcome == EXIT_OK) send_packet(&l, SD_BYE, 0, NULL);
   fclose(log);
-  summary(&l, jitter, n < capacity ? n : capacity, overruns, missed,
+  summary(&l, jitter, n < capacity ? n : capacity, overruns, missed, resent,
           outcome == EXIT_OK ? "finished" : outcome == EXIT_WATCHDOG ? "watchdog" : "signal");
   return outcome;
 }

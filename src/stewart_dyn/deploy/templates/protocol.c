@@ -60,7 +60,7 @@ int sd_accept(sd_receiver *r, const unsigned char *data, long n, sd_packet *p) {
   }
   if (p->kind > 31u || !(r->expect_mask & (1u << p->kind))) { c->bad_kind++; return 0; }
   if (r->have_last) {
-    if (p->seq == r->last_seq) { c->duplicate++; return 0; }
+    if (p->seq == r->last_seq) { c->duplicate++; return -1; }
     if (p->seq < r->last_seq) { c->reordered++; return 0; }
     c->lost += (long)(p->seq - r->last_seq - 1u);
   }

@@ -39,7 +39,8 @@ typedef struct {
 
 uint32_t sd_crc32(const unsigned char *data, size_t n);
 void sd_pack(const sd_packet *p, unsigned char out[SD_PACKET_SIZE]);
-/* 1 and *p filled if the datagram is valid and new, else 0 (counted in r->counters). */
+/* 1 and *p filled if the datagram is valid and new; -1 a valid repeat of the last one (its
+ * seq); 0 otherwise. Rejections are counted in r->counters. */
 int sd_accept(sd_receiver *r, const unsigned char *data, long n, sd_packet *p);
 long sd_rejected(const sd_counters *c);
 
