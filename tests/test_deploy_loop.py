@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import socket
 import time
+import zlib
 
 import numpy as np
 import pytest
@@ -68,7 +69,6 @@ def _flip(data: bytes, at: int) -> bytes:
 
 
 def _recrc(data: bytes) -> bytes:
-    import zlib
     return data[:84] + zlib.crc32(data[:84]).to_bytes(4, "little")
 
 

@@ -17,7 +17,7 @@ from pathlib import Path
 from ..exceptions import InputError
 from .design import DEFAULT_IDENTIFICATION, DEFAULT_TUNING, deployed_design
 from .export import RAMP_PERIODS, RATE_LIMIT, STROKE_GUARD, WATCHDOG_PERIODS, SafetyLimits, build_project, export_controller
-from .rig import MODES, Rig, open_socket
+from .rig import MODES, Rig, go_realtime, open_socket
 from .rig_plant import RigPlant
 
 DEFAULT_LISTEN = "127.0.0.1:47000"
@@ -86,6 +86,7 @@ def add_commands(sub) -> None:
     rg.add_argument("--seed", type=int, default=1, metavar="N", help="sensor-noise seed (default: 1, the evaluation's)")
     rg.add_argument("--timeout", type=_seconds, default=2.0, metavar="S",
                     help="end the session after S s without a command (default: 2)")
+    rg.add_argument("--no-realtime", action="store_true", help="do not ask for SCHED_FIFO (default: ask, say when refused)")
     rg.add_argument("--record", default=None, metavar="FILE", help="save readings, leg lengths, commands, timing (.npz)")
     _add_design_arguments(rg)
     rg.set_defaults(func=run_rig)
@@ -114,8 +115,9 @@ def run_rig(args: argparse.Namespace) -> int:
     host, port = args.listen
     with open_socket(host, port) as sock:
         bound = sock.getsockname()
+        realtime = "realtime off (--no-realtime)" if args.no_realtime else go_realtime()
         print(f"rig listening on {bound[0]}:{bound[1]} ({args.mode}, {design.plant.control_dt * 1e3:g} ms periods, "
-              f"noise seed {args.seed}); start the controller with --rig {bound[0]}:{bound[1]}", flush=True)
+              f"noise seed {args.seed}, {realtime}); start the controller with --rig {bound[0]}:{bound[1]}", flush=True)
         summary = rig.serve(sock)
     if args.record:
         rig.save(Path(args.record))

@@ -80,4 +80,5 @@ def agreement(offline: RolloutResult, y: np.ndarray, l: np.ndarray, u: np.ndarra
     d = [np.abs(a[:n] - b[0, :n]) for a, b in ((y, offline.y), (l, offline.l), (u, offline.u))]
     differs = np.any(np.concatenate(d, axis=1) != 0, axis=1)
     first = int(np.argmax(differs)) if differs.any() else -1
-    return Agreement(n, *(float(np.nanmax(v, initial=0.0)) for v in d), int(differs.sum()), first)
+    dy, dl, du = (float(np.nanmax(v, initial=0.0)) for v in d)
+    return Agreement(n, dy, dl, du, int(differs.sum()), first)

@@ -32,6 +32,7 @@ leaves its stroke. ``view`` shows the pose in meshcat at up to 25 frames per sec
 from __future__ import annotations
 
 import json
+import os
 import socket
 import time
 from dataclasses import dataclass, field
@@ -53,6 +54,20 @@ INITIAL_SEQ = 1
 RESEND_PERIODS = 3
 #: Frames per second of the live meshcat view.
 VIEW_FPS = 25.0
+
+
+#: The rig's SCHED_FIFO priority where permitted: below the controller's (half the maximum).
+RIG_PRIORITY = 40
+
+
+def go_realtime() -> str:
+    """Ask for ``SCHED_FIFO`` at :data:`RIG_PRIORITY` (the rig's periods on time under load);
+    returns what was granted, for the rig's start line."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(RIG_PRIORITY))
+    except (OSError, AttributeError) as exc:
+        return f"SCHED_FIFO not permitted ({exc}): running SCHED_OTHER"
+    return f"SCHED_FIFO priority {RIG_PRIORITY}"
 
 
 def open_socket(host: str, port: int) -> socket.socket:
@@ -274,7 +289,8 @@ class Rig:
         """Counts and timing of the session (JSON-ready)."""
         return {"outcome": self.outcome, "mode": self.mode, "periods": self.plant.k,
                 "late_periods": self.late_periods, "missing_commands": self.missing_commands,
-                "stale_commands": self.stale_commands, "resent_readings": self.resent_readings, "packets": self.rx.counters.as_dict(),
+                "stale_commands": self.stale_commands, "resent_readings": self.resent_readings,
+                "packets": self.rx.counters.as_dict(),
                 "reply_us": _percentiles(self.record.reply_ns), "transit_us": _percentiles(self.record.transit_ns)}
 
     def save(self, path: str | Path) -> Path:
@@ -283,7 +299,8 @@ class Rig:
         n = len(self.record.u)
         rec = self.record
         np.savez(path, y=np.array(rec.y[:n]).reshape(-1, 6), l=np.array(rec.l[:n]).reshape(-1, 6),
-                 u=np.array(rec.u).reshape(-1, 6), held=np.array(rec.held, dtype=bool), reply_ns=np.array(rec.reply_ns, dtype=np.int64),
+                 u=np.array(rec.u).reshape(-1, 6), held=np.array(rec.held, dtype=bool),
+                 reply_ns=np.array(rec.reply_ns, dtype=np.int64),
                  transit_ns=np.array(rec.transit_ns, dtype=np.int64), summary=json.dumps(self.summary()))
         return path
 
