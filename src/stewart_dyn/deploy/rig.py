@@ -11,7 +11,10 @@ the initial reading (flag INITIAL: the noise-free reading at rest, the offline l
     :math:`y_{k+1}`, ... The simulated time waits for the controller, so the trajectory is
     the offline closed loop's whatever the timing: with the same commands and noise the
     leg lengths agree bit for bit; a controller tick without a fresh reading only delays it
-    (counted as a late period of the controller, ``late_periods``).
+    (commands more than a period apart count as ``late_periods``). A reading or command lost
+    on the way stalls the loop: after :data:`RESEND_PERIODS` periods without a command the
+    rig sends its reading again, and the controller answers a repeated reading with its
+    command again.
 ``wallclock``
     The rig keeps its own 100 Hz clock (absolute deadlines, ``time.monotonic_ns``): at tick
     :math:`k` it sends :math:`y_k`, then advances the plant with the newest command that
@@ -27,6 +30,8 @@ time on the rig's clock and the command's transit (the controller's send time to
 receive time: one clock on one host). The run ends on the controller's BYE, after
 ``duration`` s of simulated time, after ``timeout`` s without a command, or when the plant
 leaves its stroke. ``view`` shows the pose in meshcat at up to 25 frames per second.
+:func:`go_realtime` asks for ``SCHED_FIFO`` (below the controller's priority) where
+permitted: on a loaded machine a time-shared Python rig misses its 10 ms ticks.
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ from __future__ import annotations
 import json
 import os
 import socket
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -306,7 +312,8 @@ class Rig:
 
 
 class _LiveView:
-    """The pose in a meshcat viewer, at most :data:`VIEW_FPS` frames per second."""
+    """The pose in a meshcat viewer, drawn by a thread at most :data:`VIEW_FPS` times per
+    second (the rig's loop only leaves the newest pose)."""
 
     def __init__(self, plant: RigPlant) -> None:
         # optional dependency (the viz extra): meshcat
@@ -314,10 +321,15 @@ class _LiveView:
         from ..viz.viewer import view
         self.vis = view(plant.platform, plant.pose())
         self.scene = PlatformScene(plant.platform)
-        self.next = 0.0
+        self.pose: np.ndarray | None = None
+        threading.Thread(target=self._draw, daemon=True).start()
 
     def show(self, q: np.ndarray) -> None:
-        now = time.monotonic()
-        if now >= self.next:
-            self.scene.set_pose(self.vis, q)
-            self.next = now + 1.0 / VIEW_FPS
+        self.pose = q
+
+    def _draw(self) -> None:
+        while True:
+            q, self.pose = self.pose, None
+            if q is not None:
+                self.scene.set_pose(self.vis, q)
+            time.sleep(1.0 / VIEW_FPS)

@@ -8,7 +8,7 @@ period with the command in flight (:func:`~stewart_dyn.plant.delayed_plant_step`
 delay's queues of :mod:`stewart_dyn.loop_delay`). Both are generated C compiled with the
 rollout's flags and math (:func:`~stewart_dyn.compiled.compile_native`), so a rig fed the
 offline loop's commands and noise reproduces its leg lengths bit for bit
-(``tests/test_deploy_rig.py``). The noise of period :math:`k` is row :math:`k` of the
+(``tests/test_deploy_loop.py``). The noise of period :math:`k` is row :math:`k` of the
 offline loop's draw, ``default_rng([seed, stream]).normal(0, sigma, (T, 6))``, drawn here one
 row per period from the same generator (the same stream of numbers).
 """
