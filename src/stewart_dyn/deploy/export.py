@@ -11,8 +11,9 @@ rows (``reference.csv``, 17 significant digits: the doubles round-trip exactly) 
 Safety limits (:class:`SafetyLimits`): the command saturation is the design's
 :math:`u_{max}`; the rate limit :data:`RATE_LIMIT` (250 V/s, 2.5 V per 10 ms period) is four
 times the largest step of the designed controller's command in the offline Fig. 6 run
-(0.61 V over the first 3 s, ``benchmarks/deploy_rehearsal.py`` reports the whole run's),
-so that it guards against a faulty step without shaping a healthy one.
+(0.61 V over the 63 s run of ``benchmarks/deploy_rehearsal.py``, which counts the periods
+each limit acted: none), so that it guards against a faulty step without shaping a healthy
+one.
 """
 
 from __future__ import annotations
