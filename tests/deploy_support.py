@@ -37,8 +37,8 @@ def built_controller(tmp: Path, design, limits: SafetyLimits = SafetyLimits()) -
 class RigThread:
     """A rig serving one session from a thread on an ephemeral 127.0.0.1 port."""
 
-    def __init__(self, design, rig_class=Rig, **kw) -> None:
-        self.sock = open_socket("127.0.0.1", 0)
+    def __init__(self, design, rig_class=Rig, port: int = 0, **kw) -> None:
+        self.sock = open_socket("127.0.0.1", port)
         self.port = self.sock.getsockname()[1]
         self.rig = rig_class(RigPlant(design.platform, design.plant, design.reference, seed=1), **kw)
         self.summary: dict = {}

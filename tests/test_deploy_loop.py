@@ -98,11 +98,7 @@ def test_controller_started_before_the_rig_waits(setup):
     proc = start_controller(exe, port)
     time.sleep(1.0)
     assert proc.poll() is None                            # still waiting, not failed
-    rig = RigThread.__new__(RigThread)
-    RigThread.__init__(rig, design)
-    rig.sock.close()
-    rig.sock, rig.port = open_socket("127.0.0.1", port), port
-    rig.start()
+    rig = RigThread(design, port=port).start()
     out, err = proc.communicate(timeout=60)
     rig.join()
     assert proc.returncode == 0, err
