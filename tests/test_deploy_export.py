@@ -12,7 +12,7 @@ import pytest
 from deploy_support import built_controller, need_compiler, short_design
 from stewart_dyn.control.codegen import CompiledController, compile_shared
 from stewart_dyn.deploy.export import SafetyLimits, export_controller
-from stewart_dyn.exceptions import InputError
+from stewart_dyn.core.exceptions import InputError
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,7 @@ import json
 import math
 from pathlib import Path
 
-from ..exceptions import InputError
+from ..core.exceptions import InputError
 from .design import DEFAULT_IDENTIFICATION, DEFAULT_TUNING, deployed_design
 from .export import RAMP_PERIODS, RATE_LIMIT, STROKE_GUARD, WATCHDOG_PERIODS, SafetyLimits, build_project, export_controller
 from .rig import MODES, Rig, go_realtime, open_socket

@@ -6,7 +6,7 @@ model (an ``identification.toml``; without one the Eq. 25 split of the plant's e
 cylinder), at the GA's :math:`\lambda_d` and design mode when a ``tuning.toml`` is given,
 with the valve dead band compensated (:func:`~stewart_dyn.studies.evaluation.run_gains`).
 The plant is the experiment rig as the evaluation protocol runs it
-(:meth:`~stewart_dyn.plant.PlantConfig.for_evaluation`, the scenario's ``[plant]`` delay
+(:meth:`~stewart_dyn.sim.plant.PlantConfig.for_evaluation`, the scenario's ``[plant]`` delay
 and valve), the reference the Fig. 6 motion of ``[reference]``.
 """
 
@@ -15,18 +15,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..config import load_scenario
+from ..scenario.loader import load_scenario
 from ..control import build_controller
 from ..control.base import DiscreteController
 from ..control.design import Gains
-from ..evaluation import Run, run_gains
-from ..exceptions import InputError
+from ..studies.evaluation import Run, run_gains
+from ..core.exceptions import InputError
 from ..identification import load_identification
-from ..plant import PlantConfig
-from ..platform import Platform
-from ..scenario import Scenario
-from ..symbolic import build_symbolic_model
-from ..trajectory import LegReference, paper_roll_translation
+from ..sim.plant import PlantConfig
+from ..model.platform import Platform
+from ..scenario.sections import Scenario
+from ..model.symbolic import build_symbolic_model
+from ..model.trajectory import LegReference, paper_roll_translation
 from ..tuning.fitness import default_nominal
 from ..tuning.runner import TuningResult
 

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ..control.codegen import find_compiler, generate_c
-from ..exceptions import InputError, SimulationError
+from ..core.exceptions import InputError, SimulationError
 from . import protocol
 from .design import DeployedDesign
 

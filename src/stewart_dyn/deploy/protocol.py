@@ -39,7 +39,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ..exceptions import InputError
+from ..core.exceptions import InputError
 
 MAGIC = 0x4E594453
 VERSION = 1

@@ -1,6 +1,6 @@
 r"""A rehearsal's evidence: the rig's and the controller's records against the offline loop.
 
-:func:`offline_run` is the compiled closed loop (:class:`~stewart_dyn.simulate.ClosedLoop`)
+:func:`offline_run` is the compiled closed loop (:class:`~stewart_dyn.sim.simulate.ClosedLoop`)
 of the same design, reference and noise stream the rig uses (seed ``seed``, stream 0);
 :func:`agreement` compares, period by period over the reference, the rig's readings
 :math:`y_k` and true leg lengths :math:`l_k` and the controller's commands :math:`u_k` (its
@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import InputError
-from ..simulate import ClosedLoop, RolloutResult
+from ..core.exceptions import InputError
+from ..sim.simulate import ClosedLoop, RolloutResult
 from .design import DeployedDesign
 
 

@@ -47,8 +47,8 @@ from typing import Any
 
 import numpy as np
 
-from ..exceptions import ConfigurationError, InputError
-from ..loop_delay import LoopDelay
+from ..core.exceptions import ConfigurationError, InputError
+from ..sim.loop_delay import LoopDelay
 from . import protocol as pr
 from .rig_plant import RigPlant
 
@@ -316,9 +316,8 @@ class _LiveView:
     second (the rig's loop only leaves the newest pose)."""
 
     def __init__(self, plant: RigPlant) -> None:
-        # optional dependency (the viz extra): meshcat
-        from ..viz.scene import PlatformScene
-        from ..viz.viewer import view
+        from ..viz.scene import PlatformScene  # optional: the viewer needs meshcat ([viz])
+        from ..viz.viewer import view  # optional: the viewer needs meshcat ([viz])
         self.vis = view(plant.platform, plant.pose())
         self.scene = PlatformScene(plant.platform)
         self.pose: np.ndarray | None = None

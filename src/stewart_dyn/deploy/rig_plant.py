@@ -1,12 +1,12 @@
 r"""The experiment plant one controller period at a time, as the simulated rig steps it.
 
-The same pieces as the compiled closed loop (:func:`~stewart_dyn.plant.control_period`),
+The same pieces as the compiled closed loop (:func:`~stewart_dyn.sim.plant.control_period`),
 without the controller: at the tick :math:`k` the sensor reads
 :math:`y_k = q_r\lfloor (l(x_k) + n_k)/q_r + \tfrac12\rceil` (resolution :math:`q_r`, noise
-:math:`n_k`, :func:`~stewart_dyn.sensors.measurement`), then the plant advances over the
-period with the command in flight (:func:`~stewart_dyn.plant.delayed_plant_step`, the loop
-delay's queues of :mod:`stewart_dyn.loop_delay`). Both are generated C compiled with the
-rollout's flags and math (:func:`~stewart_dyn.compiled.compile_native`), so a rig fed the
+:math:`n_k`, :func:`~stewart_dyn.sim.sensors.measurement`), then the plant advances over the
+period with the command in flight (:func:`~stewart_dyn.sim.plant.delayed_plant_step`, the loop
+delay's queues of :mod:`stewart_dyn.sim.loop_delay`). Both are generated C compiled with the
+rollout's flags and math (:func:`~stewart_dyn.sim.compiled.compile_native`), so a rig fed the
 offline loop's commands and noise reproduces its leg lengths bit for bit
 (``tests/test_deploy_loop.py``). The noise of period :math:`k` is row :math:`k` of the
 offline loop's draw, ``default_rng([seed, stream]).normal(0, sigma, (T, 6))``, drawn here one
@@ -18,16 +18,16 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from ..compiled import compile_native
-from ..defaults import defaults
-from ..exceptions import ConfigurationError
-from ..loop_delay import initial_queues
-from ..plant import PlantConfig, continuous_dynamics, delayed_plant_step, latch_directions
-from ..platform import Platform
-from ..sensors import measurement
-from ..simulate import ClosedLoop
-from ..symbolic import build_symbolic_model
-from ..trajectory import LegReference
+from ..sim.compiled import compile_native
+from ..core.defaults import defaults
+from ..core.exceptions import ConfigurationError
+from ..sim.loop_delay import initial_queues
+from ..sim.plant import PlantConfig, continuous_dynamics, delayed_plant_step, latch_directions
+from ..model.platform import Platform
+from ..sim.sensors import measurement
+from ..sim.simulate import ClosedLoop
+from ..model.symbolic import build_symbolic_model
+from ..model.trajectory import LegReference
 
 
 def _functions(plat: Platform, config: PlantConfig) -> tuple[ca.Function, ca.Function]:
@@ -95,7 +95,7 @@ class RigPlant:
 
     def advance(self, u: np.ndarray) -> np.ndarray:
         """Queue the command ``u`` (V) computed at this tick and advance the plant one period
-        with the command in flight (:func:`~stewart_dyn.loop_delay.advance_queue`); returns
+        with the command in flight (:func:`~stewart_dyn.sim.loop_delay.advance_queue`); returns
         the command that acted (the late one with a computation delay). A plant that
         diverges or leaves its stroke by more than ``stroke_margin`` is frozen and
         :attr:`failed` says why."""
