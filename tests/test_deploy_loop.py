@@ -75,9 +75,15 @@ def _recrc(data: bytes) -> bytes:
 def test_faulty_packets_are_rejected_and_counted_while_the_loop_holds(setup):
     design, exe, offline = setup
     rig = RigThread(design, rig_class=FaultyRig).start()
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as junk:   # before the session: dropped
+        command = pr.pack(pr.Packet(pr.COMMAND, 5, (9.0,) * 6))
+        for data in (command[:40], _flip(command, 40), command):
+            junk.sendto(data, ("127.0.0.1", rig.port))
     code, summary, err = run_controller(exe, rig.port)
     served = rig.join()
     assert code == 0, err
+    assert served["packets"]["bad_length"] == 1 and served["packets"]["bad_crc"] == 1
+    assert served["packets"]["foreign"] >= 1          # the stray command moved no sequence
     counts = summary["packets"]
     for reason in ("bad_length", "bad_crc", "bad_magic", "bad_version", "bad_kind", "bad_value", "duplicate",
                    "reordered"):

@@ -171,10 +171,15 @@ class Rig:
         if self.peer is not None and addr != self.peer:
             self.rx.counters.foreign += 1
             return None
-        packet = self.rx.accept(data)
-        if packet is not None and self.peer is None:
-            if packet.kind != pr.HELLO:          # only a HELLO starts a session
-                return None
+        if self.peer is not None:
+            return self.rx.accept(data)
+        # no session yet: only a HELLO starts one, and nothing else may move the sequence
+        packet = pr.Receiver(self.rx.expect, self.rx.counters).accept(data)
+        if packet is not None and packet.kind != pr.HELLO:
+            self.rx.counters.accepted -= 1
+            self.rx.counters.foreign += 1
+            return None
+        if packet is not None:
             self.peer = addr
         return packet
 
