@@ -22,6 +22,7 @@ import tomli_w
 
 from .core.exceptions import InputError, StewartDynError
 from .core.progress import log_to_stdout
+from .deploy.command import add_commands as add_deploy_commands
 from .hydraulics import NominalCylinder
 from .identification import load_identification
 from .model.info import format_summary
@@ -214,6 +215,7 @@ def build_parser() -> argparse.ArgumentParser:
     mj.add_argument("--timestep", type=float, default=1e-3, metavar="S",
                     help="MuJoCo time step (s) (default: 0.001)")
     mj.set_defaults(func=_cmd_export_mjcf)
+    add_deploy_commands(sub)
     return parser
 
 
