@@ -41,6 +41,19 @@ def test_lockstep_run_is_the_offline_loop_bit_for_bit(setup):
     agree = _agreement(rig.rig, exe, offline)
     assert agree.periods == design.reference.n_samples and agree.bitwise, agree
     assert np.ptp(offline.l[0], axis=0).max() > 5e-3        # the legs did move
+    _logged_pose_is_the_forward_kinematics_of_the_reading(design, read_log(exe.parent / "log.csv"))
+
+
+def _logged_pose_is_the_forward_kinematics_of_the_reading(design, log):
+    """The loop's compiled C forward kinematics (stewart_fk.c) against Platform's of the
+    same readings, on every third fresh row."""
+    fresh = np.flatnonzero(log["fresh"] == 1)[::3]
+    assert fresh.size > 10 and np.all(log["fk_status"][fresh] == 0)
+    pose = np.stack([log[k] for k in ("x_m", "y_m", "z_m", "alpha_rad", "beta_rad", "gamma_rad")], axis=1)
+    for k in fresh:
+        q = design.platform.forward_kinematics(log["y"][k], q0=pose[k - 1] if k else None)
+        np.testing.assert_allclose(pose[k], q, atol=1e-10)
+    assert np.ptp(pose[fresh, 2]) > 1e-3                      # the platform heaved
 
 
 class FaultyRig(Rig):

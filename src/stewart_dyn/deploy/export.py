@@ -3,7 +3,9 @@ r"""``stewart-dyn export-controller``: the designed SMCSPO as a self-contained C
 :func:`export_controller` writes into a folder the CasADi-generated step and init
 (:func:`~stewart_dyn.control.codegen.generate_c`), ``deploy_config.h`` (the parameter
 vector, the period, the safety limits), the packet code and the real-time loop
-(``templates/``: ``protocol.c``, ``protocol.h``, ``main.c``, ``Makefile``), the reference
+(``templates/``: ``protocol.c``, ``protocol.h``, ``main.c``, ``Makefile``), the compiled
+forward kinematics (:func:`~stewart_dyn.model.fk_native.write_c`: ``stewart_fk.c``, with
+which the loop logs the platform pose of every reading), the reference
 rows (``reference.csv``, 17 significant digits: the doubles round-trip exactly) and a
 ``README.md`` documenting the loop and the packet (:mod:`stewart_dyn.deploy.protocol`).
 :func:`build_project` runs ``make`` there. The program needs libc and libm only.
@@ -29,6 +31,7 @@ import numpy as np
 
 from ..control.codegen import find_compiler, generate_c
 from ..core.exceptions import InputError, SimulationError
+from ..model.fk_native import write_c as write_fk_c
 from . import protocol
 from .design import DeployedDesign
 
@@ -132,6 +135,7 @@ def export_controller(design: DeployedDesign, out: str | Path, limits: SafetyLim
     try:
         out.mkdir(parents=True, exist_ok=True)
         generate_c(design.controller, out)
+        write_fk_c(design.platform, out)      # the pose from the readings, for the log
         for name in TEMPLATES:
             (out / name).write_text(_template(name), encoding="utf-8")
         config = string.Template(_template("deploy_config.h.in")).substitute(_config_values(design, limits))

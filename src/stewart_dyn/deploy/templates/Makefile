@@ -3,9 +3,9 @@
 CC ?= cc
 CFLAGS ?= -O2 -std=c99 -Wall -Wno-unused-parameter -Wno-unused-variable -Wno-unused-function -ffp-contract=off
 LDLIBS = -lm
-SOURCES = main.c protocol.c smcspo.c
+SOURCES = main.c protocol.c smcspo.c stewart_fk.c
 
-smcspo_controller: $(SOURCES) protocol.h deploy_config.h smcspo.h
+smcspo_controller: $(SOURCES) protocol.h deploy_config.h smcspo.h stewart_fk.h
 	$(CC) $(CFLAGS) -o $@ $(SOURCES) $(LDLIBS)
 
 clean:

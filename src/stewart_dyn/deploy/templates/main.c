@@ -19,6 +19,7 @@
 
 #include "deploy_config.h"
 #include "protocol.h"
+#include "stewart_fk.h"
 
 enum { EXIT_OK = 0, EXIT_USAGE = 2, EXIT_WATCHDOG = 3, EXIT_NO_RIG = 4, EXIT_SYSTEM = 5, EXIT_SIGNAL = 6 };
 
@@ -366,8 +367,12 @@ int main(int argc, char **argv) {
   }
   static char log_buffer[1 << 20];
   setvbuf(log, log_buffer, _IOFBF, sizeof log_buffer);
-  fprintf(log, "period,t_s,jitter_us,compute_us,reading_seq,fresh,%s,%s,limited,%s\n", SD_READING_NAMES,
-          SD_COMMAND_NAMES, SD_STATE_NAMES);
+  fprintf(log, "period,t_s,jitter_us,compute_us,reading_seq,fresh,%s,%s,limited,%s,fk_status,"
+          "x_m,y_m,z_m,alpha_rad,beta_rad,gamma_rad\n", SD_READING_NAMES, SD_COMMAND_NAMES, SD_STATE_NAMES);
+  /* the platform pose from the readings (stewart_fk.c, warm-started from the last pose), logged */
+  double pose[6];
+  memcpy(pose, stewart_fk_home, sizeof pose);
+  int fk_status = -1;
   long n_periods = o.periods > 0 && o.periods < n_ref ? o.periods : n_ref;
   long capacity = 2 * n_periods + 16;
   int64_t *jitter = malloc(sizeof(int64_t) * (size_t)capacity);
@@ -430,6 +435,9 @@ int main(int argc, char **argv) {
       memcpy(x, x_next, sizeof x);
       send_packet(&l, SD_COMMAND, 0, l.u);
       silent = 0;
+      double pose_next[6], fk_info[3];
+      fk_status = stewart_fk_solve(stewart_fk_geometry, y, pose, stewart_fk_options, pose_next, fk_info);
+      if (fk_status == STEWART_FK_OK) memcpy(pose, pose_next, sizeof pose);
     } else {
       if (repeat && l.cmd_seq > 0) { /* the rig repeated the reading: send the command again */
         --l.cmd_seq;
@@ -446,6 +454,8 @@ int main(int argc, char **argv) {
     for (int j = 0; j < 6; ++j) fprintf(log, ",%.17g", l.u[j]);
     fprintf(log, ",%d", limited);
     for (int j = 0; j < SD_NX; ++j) fprintf(log, ",%.17g", x[j]);
+    fprintf(log, ",%d", fk_status);
+    for (int j = 0; j < 6; ++j) fprintf(log, ",%.17g", pose[j]);
     fputc('\n', log);
     if (outcome == EXIT_WATCHDOG) break;
     long next = k + 1;
