@@ -55,7 +55,7 @@ def _mass_terms(sym, plat, config, q, qd, x):
     return M + dM, bias + dh + dG
 
 
-def _cylinders(config, x, u, l_rel, ld):
+def held_cylinders(config, x, u, l_rel, ld):
     """``(zdot, F, U_P, extra)``: cylinder state rates, the leg forces on the platform
     :math:`F = U_P + F_{ext}` (N), the rod forces and the parameter block's rate (a drawn
     plant's clock) at the state ``x``, commands ``u`` (V), piston positions and rates."""
@@ -88,7 +88,7 @@ def held_multibody_terms(sym, plat, config, dt: float) -> ca.Function:
     M, bias = _mass_terms(sym, plat, config, q_m, qd, x_mid)
     solved = spd_solve(M, ca.horzcat(J.T, bias))
     P = solved[:, :6]
-    _, force, _, _ = _cylinders(config, x, ca.SX.zeros(6), l_0 + J @ q, J @ qd)  # U_P does not depend on u
+    _, force, _, _ = held_cylinders(config, x, ca.SX.zeros(6), l_0 + J @ q, J @ qd)  # U_P does not depend on u
     qd_m = qd + 0.5 * dt * (P @ force - solved[:, 6])
     b = spd_solve(M, _mass_terms(sym, plat, config, q_m, qd_m, x_mid)[1])
     w = ca.cse(ca.vertcat(ca.vec(P), b, ca.vec(J), l_0))
@@ -104,9 +104,9 @@ def held_dynamics(config) -> ca.Function:
     u, w = uw[:6], uw[6:]
     P, b = ca.reshape(w[:36], 6, 6), w[36:42]
     J, l_0 = ca.reshape(w[42:78], 6, 6), w[78:84]
-    zdot, force, rod_force, extra = _cylinders(config, x, u, l_0 + J @ q, J @ qd)
+    zdot, force, rod_force, extra = held_cylinders(config, x, u, l_0 + J @ q, J @ qd)
     out = ca.cse(ca.vertcat(qd, P @ force - b, zdot, extra, rod_force))
     return ca.Function("held_plant_dynamics", [x, uw], [out[:-6], out[-6:]], ["x", "uw"], ["xdot", "U_P"])
 
 
-__all__ = ["N_HELD", "held_multibody_terms", "held_dynamics"]
+__all__ = ["N_HELD", "held_cylinders", "held_multibody_terms", "held_dynamics"]

@@ -30,7 +30,7 @@ compiled once per model (:mod:`stewart_dyn.compiled`, SIMD lanes across trajecto
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 import casadi as ca
 import numpy as np
@@ -43,6 +43,7 @@ from .hydraulics import NominalCylinder, ServoHydraulicCylinder
 from .hydraulics.valves import ValveName, valve_preset
 from .loop_delay import NO_DELAY, LoopDelay, advance_queue
 from .options import PLANT_KINDS, PlantKind
+from .rosenbrock import rosenbrock_held_step
 from .sensors import SensorModel, measurement
 from .status import ROLLOUT_STATUSES, status_texts
 from .symbolic import spd_solve
@@ -58,6 +59,9 @@ STATUS = status_texts(ROLLOUT_STATUSES)
 #: A state entry beyond this magnitude counts as diverged (the factory value of
 #: ``defaults["plant.divergence_bound"]``, which the rollout reads when it is built).
 DIVERGENCE_BOUND = FACTORY["plant.divergence_bound"]
+#: The steps of the experiment plant's held hydraulics (:attr:`PlantConfig.hydraulic_step`).
+HydraulicStep = Literal["rk4", "ros2", "rodas3"]
+HYDRAULIC_STEPS: tuple[str, ...] = ("rk4", "ros2", "rodas3")
 
 
 @dataclass(frozen=True)
@@ -101,6 +105,12 @@ class PlantConfig:
         values, :data:`~stewart_dyn.robustness.physics.N_PARAMETER_STATES` constant entries
         at the end of the plant state (:mod:`stewart_dyn.robustness.physics`), so that one
         compiled rollout runs a different plant in each trajectory.
+    hydraulic_step : str
+        Experiment plant, multirate: how the held model advances, ``"rk4"`` (explicit, at
+        0.2 ms) or ``"ros2"`` (linearly implicit, :mod:`stewart_dyn.rosenbrock`: the seal
+        friction at rest and the chamber pressures implicitly, at 1 ms). The simulation
+        plant and the single-rate plant (``multibody_dt=None``) take ``"rk4"``
+        (:data:`stewart_dyn.integrators.PLANT_METHOD`).
     """
 
     kind: PlantKind = "simulation"
@@ -114,6 +124,7 @@ class PlantConfig:
     loaded_start: bool = True
     multibody_dt: float | None = None
     spread: PlantSpread | None = None
+    hydraulic_step: HydraulicStep = "rk4"
 
     def __post_init__(self) -> None:
         if self.kind not in PLANT_KINDS:
@@ -127,6 +138,10 @@ class PlantConfig:
                                      f"control_dt ({self.control_dt} s)")
         if self.multibody_dt is not None:
             self._check_multibody_dt(self.multibody_dt)
+        if self.hydraulic_step not in HYDRAULIC_STEPS or (self.hydraulic_step != "rk4" and self.multibody_dt is None):
+            raise ConfigurationError(f"PlantConfig.hydraulic_step must be one of {HYDRAULIC_STEPS} ('ros2' on the "
+                                     f"multirate experiment plant only, multibody_dt set), got "
+                                     f"{self.hydraulic_step!r} with multibody_dt={self.multibody_dt}")
         if not isinstance(self.delay, LoopDelay):
             raise ConfigurationError(f"PlantConfig.delay must be a LoopDelay, got {self.delay!r}")
         self.computation_steps()
@@ -318,7 +333,10 @@ def plant_step(sym, plat, config: PlantConfig, f: ca.Function, steps: int | None
     from .multirate import held_dynamics, held_multibody_terms
     inner = int(round(config.multibody_dt / config.plant_dt))
     outer = config.substeps // inner if steps is None else steps
-    return held_step(held_multibody_terms(sym, plat, config, config.multibody_dt), held_dynamics(config),
+    slow = held_multibody_terms(sym, plat, config, config.multibody_dt)
+    if config.hydraulic_step != "rk4":
+        return rosenbrock_held_step(slow, config, config.plant_dt, inner, outer, config.hydraulic_step)
+    return held_step(slow, held_dynamics(config),
                      config.plant_dt, inner, outer, method)
 
 

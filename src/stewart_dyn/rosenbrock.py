@@ -1,0 +1,228 @@
+r"""A linearly implicit (Rosenbrock W-method) step of the experiment plant's held model.
+
+The valve-driven plant is stiff in two places that an explicit step must resolve: the seal
+friction at rest, :math:`\partial F_f/\partial v = F_S/v_\epsilon + \sigma` = 2.3e5 N s/m on
+a leg-space mass of about 32 kg (an eigenvalue about -7e3 1/s of the leg velocities), and
+the orifice-chamber pole of a stalled cylinder (about -1.4e4 1/s,
+:func:`stewart_dyn.hydraulics.stiffness_hint`); RK4 needs 0.2 ms for them. Both live in the
+cylinder block and the leg velocities, which a linearly implicit step takes implicitly at
+the cost of small linear solves.
+
+On the held model of :mod:`stewart_dyn.multirate` (terms :math:`P, b, J, l_0` held over
+the step, :math:`x = [q, \dot q, z, \pi]` with the cylinder states :math:`z` and a drawn
+plant's constant parameters :math:`\pi`),
+
+.. math::
+
+    \dot q = \dot q,\quad \ddot q = P\,F(z, l, v) - b,\quad \dot z = G(z, u, l, v),
+    \qquad l = l_0 + Jq,\ v = J\dot q,
+
+one step of size :math:`h` of ROS2 (J. G. Verwer, E. J. Spee, J. G. Blom, W. Hundsdorfer,
+"A second-order Rosenbrock method applied to photochemical dispersion problems", SIAM J.
+Sci. Comput. 20, 1999), :math:`\gamma = 1 + 1/\sqrt2`:
+
+.. math::
+
+    W k_1 = f(x),\qquad W k_2 = f(x + h k_1) - 2k_1,\qquad
+    x^+ = x + \tfrac32 h k_1 + \tfrac12 h k_2,\qquad W = I - \gamma h A.
+
+It is a W-method: second order and L-stable for any matrix :math:`A`, which is
+here the Jacobian of the held model at :math:`x` without the couplings that are not stiff:
+no column of :math:`q` (the volumes' and end stops' dependence on the piston positions),
+no column of :math:`\pi`, and of :math:`\partial G/\partial z` only the per-leg 4x4 blocks
+(a drawn plant's shared pump couples the legs weakly). With
+:math:`G_z, G_v = \partial G/\partial z, \partial G/\partial v` and
+:math:`F_z, F_v = \partial F/\partial z, \partial F/\partial v` (per leg; :math:`F_v` the
+friction and end-stop damping slope, diagonal), :math:`W k = r` is solved by eliminating
+the cylinder block first:
+
+.. math::
+
+    Y = (I - \gamma h G_z)^{-1}\,[r_z,\ G_v],\qquad
+    S = F_v + \gamma h F_z Y_v \ (\text{diagonal}),
+
+    (I - \gamma h P S J)\,k_{\dot q} = r_{\dot q} + \gamma h P F_z Y_r,\qquad
+    k_z = Y_r + \gamma h Y_v J k_{\dot q},\qquad k_q = r_q + \gamma h k_{\dot q},\qquad
+    k_\pi = r_\pi
+
+(six 2x2 spool and six 2x2 chamber blocks, one 6x6 system). The factorizations of the
+second stage are those of the first (common subexpressions of the generated code).
+``tests/test_rosenbrock.py`` checks the solve against a dense one and the second order.
+
+Measured (8 PD runs of 10 s of ``benchmarks/plant_speed.py``, leg lengths at the 100 Hz
+instants against the single-rate plant at 0.05 ms): it does **not** keep the 5 um guard,
+so it is not the default (:attr:`~stewart_dyn.plant.PlantConfig.hydraulic_step` ``"rk4"``).
+ROS2 deviates 56 um at 1 ms, 32 um at 0.5 ms, 55 um at 0.2 ms and 61 um at 0.1 ms (the
+explicit held plant: 0.42 um at 0.2 ms, 0.05 um at 0.1 ms); ``"rodas3"`` (order 3,
+stiffly accurate) 60 um at 1 ms, 58 um at 0.5 ms. The error does not fall with the step:
+the friction's stiffness at rest is that of :math:`\tanh(v/v_\epsilon)` with
+:math:`v_\epsilon` = 2 mm/s, so a linearization at the start of a step holds only while
+the leg rates stay within a fraction of :math:`v_\epsilon`; a step through the break-away
+(the force saturating at :math:`F_S` while the linearized one keeps growing) makes an
+error that the step size hardly changes, and the runs through the Stribeck range
+amplify it. One step from a moving state (rates far beyond :math:`v_\epsilon`) converges
+with the second order; from rest with unbalanced pressures it falls only 7x from 0.1 to
+0.025 ms. A method for this friction needs the nonlinearity solved (Newton iterations on
+the leg rates) or a friction model at rest with its own state.
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+
+from .multirate import N_HELD, held_cylinders
+
+#: :math:`\gamma` of ROS2 (L-stable).
+GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
+#: Rosenbrock methods in the form :math:`(\tfrac{1}{\gamma h} I - A)K_i = f(x + \sum_{j<i}
+#: a_{ij}K_j) + \sum_{j<i}\tfrac{c_{ij}}{h}K_j`, :math:`x^+ = x + \sum_i m_i K_i`:
+#: ``(gamma, a rows, c rows, m, new f per stage)`` (coefficients as in KPP's rosenbrock
+#: integrator: A. Sandu et al., Atmos. Environ. 31, 1997). ``"ros2"``: order 2, a W-method
+#: (any A); ``"rodas3"``: order 3, stiffly accurate, 4 stages and 3 evaluations of f.
+TABLEAUX: dict[str, tuple[float, list[list[float]], list[list[float]], list[float], list[bool]]] = {
+    "ros2": (GAMMA, [[], [1.0 / GAMMA]], [[], [-2.0 / GAMMA]], [1.5 / GAMMA, 0.5 / GAMMA], [True, True]),
+    "rodas3": (0.5, [[], [0.0], [2.0, 0.0], [2.0, 0.0, 1.0]], [[], [4.0], [1.0, -1.0], [1.0, -1.0, -8.0 / 3.0]],
+               [2.0, 0.0, 1.0, 1.0], [True, False, True, True]),
+}
+
+
+def _leg_blocks(n_legs: int, rows: int) -> ca.Sparsity:
+    """The block-diagonal pattern of ``n_legs`` dense ``rows x rows`` blocks."""
+    return ca.diagcat(*[ca.DM.ones(rows, rows)] * n_legs).sparsity()
+
+
+def _solve2(W, r):
+    """``W^{-1} r`` for a 2x2 ``W`` (Cramer's rule; any number of columns of ``r``)."""
+    det = W[0, 0] * W[1, 1] - W[0, 1] * W[1, 0]
+    return ca.vertcat(W[1, 1] * r[0, :] - W[0, 1] * r[1, :], W[0, 0] * r[1, :] - W[1, 0] * r[0, :]) / det
+
+
+def _leg_solve(Wz, r):
+    r"""``Wz^{-1} r`` for the block-diagonal cylinder matrix: per leg the spool block
+    :math:`W_{ss}` (the spool does not see the pressures), then the chambers,
+    :math:`y_p = W_{pp}^{-1}(r_p - W_{ps}y_s)`. Explicit 2x2 solves: a generic symbolic QR
+    loses about 1e-3 here (pressure entries 1e9 times the spool's)."""
+    out = []
+    for j in range(Wz.size1() // 4):
+        s, p = slice(4 * j, 4 * j + 2), slice(4 * j + 2, 4 * j + 4)
+        y_s = _solve2(Wz[s, s], r[s, :])
+        out += [y_s, _solve2(Wz[p, p], r[p, :] - Wz[p, s] @ y_s)]
+    return ca.vertcat(*out)
+
+
+def _cylinder_jacobians(config, x, u):
+    """SX ``(z_dot, F, U_P, extra)`` and their slopes at the state ``x`` of the held model:
+    ``(Gz, Gv, Fz, Fv)`` with respect to the cylinder states and the piston velocities,
+    taken at free piston positions and velocities ``l, v`` (SX symbols returned last)."""
+    nz = config.n_cylinder_states
+    l_s, v_s = ca.SX.sym("l", 6), ca.SX.sym("v", 6)
+    zdot, force, rod, extra = held_cylinders(config, x, u, l_s, v_s)
+    z = x[12:12 + nz]
+    Gz = ca.project(ca.jacobian(zdot, z), _leg_blocks(6, nz // 6))
+    spool_on_pressures = [ca.depends_on(zdot[4 * j + k], z[4 * j + 2:4 * j + 4]) for j in range(6) for k in (0, 1)]
+    if any(spool_on_pressures):
+        raise ValueError("the linearly implicit step needs spool rates that do not depend on the pressures")
+    return (zdot, force, rod, extra), (Gz, ca.jacobian(zdot, v_s), ca.jacobian(force, z),
+                                       ca.jacobian(force, v_s)), (l_s, v_s)
+
+
+def rosenbrock_dynamics(config, dt: float, method: str = "ros2") -> ca.Function:
+    r"""``(x, [u; w]) -> (x_next, U_P)``: one step of ``dt`` (s) of the Rosenbrock ``method``
+    (:data:`TABLEAUX`) on the held model (multibody terms ``w`` of
+    :func:`stewart_dyn.multirate.held_multibody_terms`, valve commands ``u``, V); ``U_P``
+    the rod forces (N) at ``x`` (module docstring)."""
+    if method not in TABLEAUX:
+        raise ValueError(f"unknown Rosenbrock method {method!r}; known: {sorted(TABLEAUX)}")
+    nz, npar = config.n_cylinder_states, config.n_parameter_states
+    nx = 12 + nz + npar
+    x, uw = ca.SX.sym("x", nx), ca.SX.sym("uw", 6 + N_HELD)
+    u, w = uw[:6], uw[6:]
+    P, b = ca.reshape(w[:36], 6, 6), w[36:42]
+    J, l_0 = ca.reshape(w[42:78], 6, 6), w[78:84]
+    values, slopes, free = _cylinder_jacobians(config, x, u)
+    parts = ca.Function("held_parts", [x, u, *free], [*values, *slopes])
+
+    def rates(xs):
+        zdot, force, rod, extra, *jac = parts(xs, u, l_0 + J @ xs[:6], J @ xs[6:12])
+        return ca.vertcat(xs[6:12], P @ force - b, zdot, extra), rod, jac
+
+    f0, rod0, (Gz, Gv, Fz, Fv) = rates(x)
+    gamma, a, c, m, new_f = TABLEAUX[method]
+    gh = gamma * dt
+    Wz = ca.DM.eye(nz) - gh * Gz
+    Y_v = _leg_solve(Wz, Gv)                                  # (nz, 6)
+    S = Fv + gh * (Fz @ Y_v)
+    Wq = ca.DM.eye(6) - gh * (P @ S @ J)
+
+    def solve(r):
+        r_q, r_qd, r_z = r[:6], r[6:12], r[12:12 + nz]
+        Y_r = _leg_solve(Wz, r_z)
+        k_qd = ca.solve(Wq, r_qd + gh * (P @ (Fz @ Y_r)))
+        k_z = Y_r + gh * (Y_v @ (J @ k_qd))
+        return ca.vertcat(r_q + gh * k_qd, k_qd, k_z, r[12 + nz:])
+
+    K: list = []
+    F = f0
+    for i in range(len(m)):
+        if i > 0 and new_f[i]:
+            F = rates(x + sum((a_ij * k for a_ij, k in zip(a[i], K) if a_ij != 0.0), ca.SX.zeros(nx)))[0]
+        rhs = F + sum((c_ij / dt * k for c_ij, k in zip(c[i], K) if c_ij != 0.0), ca.SX.zeros(nx))
+        K.append(gh * solve(rhs))
+    x_next = ca.cse(x + sum((m_i * k for m_i, k in zip(m, K) if m_i != 0.0), ca.SX.zeros(nx)))
+    return ca.Function(f"{method}_held_step", [x, uw], [x_next, rod0], ["x", "uw"], ["x_next", "U_P"])
+
+
+def rosenbrock_held_step(slow: ca.Function, config, dt: float, substeps: int, steps: int,
+                         method: str = "ros2") -> ca.Function:
+    r"""``steps`` multirate steps of ``substeps`` ROS2 steps of ``dt`` (s) each,
+    ``(x, u) -> (x_next, U_P)``: the multibody terms ``slow(x)`` evaluated once per
+    multirate step and held (:func:`stewart_dyn.integrators.held_step` with the explicit
+    method); ``U_P`` at the initial state."""
+    step = rosenbrock_dynamics(config, dt, method)
+    x, u = ca.MX.sym("x", step.size1_in(0)), ca.MX.sym("u", 6)
+    xs, y = ca.MX.sym("x", step.size1_in(0)), ca.MX.sym("uw", 6 + N_HELD)
+    x_k, force = step(xs, y)
+    for _ in range(substeps - 1):
+        x_k = step(x_k, y)[0]
+    inner = ca.Function(f"{method}_held_multistep", [xs, y], [x_k, force])
+    x_next, force = inner(x, ca.vertcat(u, slow(x)))
+    for _ in range(steps - 1):
+        x_next = inner(x_next, ca.vertcat(u, slow(x_next)))[0]
+    return ca.Function(f"held_{method}_{steps}x{substeps}", [x, u], [x_next, force], ["x", "u"], ["x_next", "U_P"])
+
+
+def dense_reference_step(config, dt: float) -> ca.Function:
+    r"""The same ROS2 step with :math:`W = I - \gamma h A` for the same matrix :math:`A`
+    assembled in full and solved densely (a second formulation, for the tests)."""
+    nz, npar = config.n_cylinder_states, config.n_parameter_states
+    nx = 12 + nz + npar
+    x, uw = ca.SX.sym("x", nx), ca.SX.sym("uw", 6 + N_HELD)
+    u, w = uw[:6], uw[6:]
+    P, b = ca.reshape(w[:36], 6, 6), w[36:42]
+    J, l_0 = ca.reshape(w[42:78], 6, 6), w[78:84]
+    values, slopes, free = _cylinder_jacobians(config, x, u)
+    parts = ca.Function("held_parts", [x, u, *free], [*values, *slopes])
+
+    def rates(xs):
+        zdot, force, _, extra, *jac = parts(xs, u, l_0 + J @ xs[:6], J @ xs[6:12])
+        return ca.vertcat(xs[6:12], P @ force - b, zdot, extra), jac
+
+    f0, (Gz, Gv, Fz, Fv) = rates(x)
+    A = ca.SX.zeros(nx, nx)
+    A[:6, 6:12] = ca.DM.eye(6)
+    A[6:12, 6:12] = P @ Fv @ J
+    A[6:12, 12:12 + nz] = P @ Fz
+    A[12:12 + nz, 6:12] = Gv @ J
+    A[12:12 + nz, 12:12 + nz] = Gz
+    W = ca.densify(ca.DM.eye(nx) - GAMMA * dt * A)
+    fw = ca.Function("dense_W", [x, uw], [W, f0])
+    xn, un = ca.MX.sym("x", nx), ca.MX.sym("uw", 6 + N_HELD)
+    Wn, f0n = fw(xn, un)
+    k1 = ca.solve(Wn, f0n)
+    k2 = ca.solve(Wn, fw(xn + dt * k1, un)[1] - 2.0 * k1)
+    return ca.Function("ros2_dense", [xn, un], [xn + dt * (1.5 * k1 + 0.5 * k2)])
+
+
+__all__ = ["GAMMA", "rosenbrock_dynamics", "rosenbrock_held_step", "dense_reference_step"]
