@@ -54,16 +54,17 @@ instants against the single-rate plant at 0.05 ms): it does **not** keep the 5 u
 so it is not the default (:attr:`~stewart_dyn.plant.PlantConfig.hydraulic_step` ``"rk4"``).
 ROS2 deviates 56 um at 1 ms, 32 um at 0.5 ms, 55 um at 0.2 ms and 61 um at 0.1 ms (the
 explicit held plant: 0.42 um at 0.2 ms, 0.05 um at 0.1 ms); ``"rodas3"`` (order 3,
-stiffly accurate) 60 um at 1 ms, 58 um at 0.5 ms. The error does not fall with the step:
-the friction's stiffness at rest is that of :math:`\tanh(v/v_\epsilon)` with
-:math:`v_\epsilon` = 2 mm/s, so a linearization at the start of a step holds only while
-the leg rates stay within a fraction of :math:`v_\epsilon`; a step through the break-away
-(the force saturating at :math:`F_S` while the linearized one keeps growing) makes an
-error that the step size hardly changes, and the runs through the Stribeck range
-amplify it. One step from a moving state (rates far beyond :math:`v_\epsilon`) converges
-with the second order; from rest with unbalanced pressures it falls only 7x from 0.1 to
-0.025 ms. A method for this friction needs the nonlinearity solved (Newton iterations on
-the leg rates) or a friction model at rest with its own state.
+stiffly accurate) 60 um at 1 ms, 58 um at 0.5 ms; with the friction's smoothing velocity
+:math:`v_\epsilon` made 4x larger (8 mm/s, the friction at rest 4x less stiff) ROS2 at
+1 ms still 51 um (RK4 at 0.2 ms: 0.009 um). The deviation does not fall with the step from
+1 to 0.1 ms, while one step from a moving state converges with the second order
+(``tests/test_rosenbrock.py``; its error constant is large: 8e-7 m after 1 ms at 0.1 ms
+steps from the random transient). Not verified, the
+likely reading: the PD runs amplify any deviation above a threshold to tens of um (the
+leg PD's 20 V/m against the proportional valve's 0.3 V dead band leaves the legs free
+over +-15 mm, held by the seal friction alone; RK4 at 0.25 ms already reached
+10-34 um), so the guard asks for the local accuracy of RK4 at 0.2 ms, which a second or
+third order step at 1 ms does not have.
 """
 
 from __future__ import annotations

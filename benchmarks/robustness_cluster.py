@@ -1,0 +1,140 @@
+"""The Monte-Carlo study locally and on a dask cluster of separate processes: throughput and
+bit-identical results.
+
+    python benchmarks/robustness_cluster.py [--plants 16] [--batch 8] [--workers 2]
+                                            [--hydraulic-step rk4] [--port 8799]
+
+Draws ``--plants`` experiment plants (``data/robustness.toml``, the scenario's seed), builds
+the study's inputs as ``stewart-dyn robustness`` does (without its GA pair: SMC raw and
+filtered, SMCSPO at Eq. 18 and at the scenario's lambda_d), and runs
+:func:`stewart_dyn.robustness.study.run_study` twice:
+
+* locally (one process, its rollouts on the loop's threads);
+* on a cluster started as a user would, ``dask scheduler --host 127.0.0.1`` and
+  ``--workers`` processes ``dask worker tcp://127.0.0.1:PORT --nthreads 1`` (separate
+  processes, each loading the compiled rollouts from the shared cache);
+
+and prints the wall time of each, the units' compute seconds per worker process (the
+``seconds`` each unit measured where it ran) as plants per second per worker, the
+extrapolation to 10,000 plants (linear in the plants: every unit is one batch of the same
+size), and whether every metric of every run and scenario is bit-identical between the two
+(NaN where both are NaN). The processes it starts are stopped at the end (by their pid).
+``--hydraulic-step`` runs the plant with another step of the held hydraulics
+(:attr:`stewart_dyn.plant.PlantConfig.hydraulic_step`, ``ros2`` at 1 ms).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import subprocess
+import sys
+import time
+import warnings
+
+import numpy as np
+
+from stewart_dyn import Platform
+from stewart_dyn.config import load_scenario
+from stewart_dyn.control import RobustnessWarning
+from stewart_dyn.plant import PlantConfig
+from stewart_dyn.split import linear_split
+from stewart_dyn.symbolic import build_symbolic_model
+from stewart_dyn.robustness.spread import PlantSpread
+from stewart_dyn.robustness.study import SCENARIOS, StudyInputs, run_study, study_runs
+from stewart_dyn.trajectory import paper_roll_translation
+
+#: The study size the target is stated for.
+TARGET_PLANTS = 10_000
+
+
+def study_inputs(plat, n_plants: int, hydraulic_step: str) -> StudyInputs:
+    """The study's inputs as :func:`stewart_dyn.robustness.stage.robustness_stage` builds
+    them, on ``n_plants`` drawn plants, the GA pair left out; the controllers' nominal model the
+    Eq. 25 split of the plant's equivalent cylinder (``stewart-dyn robustness`` without
+    ``--identification``)."""
+    scenario = load_scenario()
+    spread = PlantSpread.from_toml(scenario.robustness.spread or None)
+    config = dataclasses.replace(PlantConfig.for_evaluation("experiment", scenario.plant.delay,
+                                                            valve=scenario.plant.valve), spread=spread)
+    if hydraulic_step != "rk4":
+        config = dataclasses.replace(config, plant_dt=config.multibody_dt, hydraulic_step=hydraulic_step)
+    reference = paper_roll_translation(plat, **scenario.reference.as_kwargs())
+    runs = study_runs(scenario.design, float(scenario.design.lambda_d), scenario.tuning.design_mode)
+    plants = spread.draw(n_plants, scenario.robustness.seed, hydraulics=config.hydraulics, platform=plat)
+    nominal = linear_split(plat, build_symbolic_model(plat), config.equivalent_cylinder).nominal
+    return StudyInputs(config, spread, plants, nominal, scenario.design, reference, runs,
+                       seed=int(scenario.tuning.seed))
+
+
+def start_cluster(port: int, workers: int) -> list[subprocess.Popen]:
+    """A scheduler and ``workers`` single-thread worker processes on 127.0.0.1."""
+    env = os.environ | {"PYTHONPATH": os.pathsep.join(sys.path)}
+    procs = [subprocess.Popen(["dask", "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                               "--no-dashboard"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    time.sleep(3.0)
+    procs += [subprocess.Popen(["dask", "worker", f"tcp://127.0.0.1:{port}", "--nthreads", "1", "--host",
+                                "127.0.0.1", "--no-dashboard", "--name", f"w{i}"], env=env,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL) for i in range(workers)]
+    from distributed import Client        # optional dependency (the benchmark needs it)
+    with Client(f"tcp://127.0.0.1:{port}", timeout="30s") as client:
+        client.wait_for_workers(workers, timeout=60)
+    return procs
+
+
+def timed_study(inputs: StudyInputs, batch: int, scheduler: str | None):
+    """``(result, wall seconds)`` of the study's both scenarios."""
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RobustnessWarning)     # the study counts them
+        result = run_study(inputs, scenarios=SCENARIOS, batch=batch, scheduler=scheduler)
+    return result, time.perf_counter() - t0
+
+
+def identical(a, b) -> bool:
+    """Every metric of every (run, scenario) bit-identical (NaN where both are NaN)."""
+    return all(np.array_equal(a.metrics[k][m], b.metrics[k][m], equal_nan=True)
+               for k in a.metrics for m in a.metrics[k])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--plants", type=int, default=16)
+    ap.add_argument("--batch", type=int, default=8)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--port", type=int, default=8799)
+    ap.add_argument("--hydraulic-step", choices=("rk4", "ros2", "rodas3"), default="rk4")
+    args = ap.parse_args()
+    plat = Platform.from_urdf()
+    inputs = study_inputs(plat, args.plants, args.hydraulic_step)
+    n_traj = args.plants * len(inputs.runs) * 2            # the disturbance units run a twin
+    print(f"load average {os.getloadavg()[0]:.1f} at start, {os.cpu_count()} cores; {args.plants} plants, "
+          f"{len(inputs.runs)} runs x {len(SCENARIOS)} scenarios ({n_traj} trajectories of "
+          f"{inputs.reference.t[-1]:.1f} s), batch {args.batch}, hydraulic step {inputs.config.hydraulic_step} at "
+          f"{inputs.config.plant_dt * 1e3:g} ms")
+    timed_study(inputs, args.batch, None)                  # compile or load before timing
+    local, t_local = timed_study(inputs, args.batch, None)
+    print(f"local: {t_local:.1f} s wall, {args.plants / t_local:.2f} plants/s -> {TARGET_PLANTS} plants "
+          f"{TARGET_PLANTS / args.plants * t_local / 60:.1f} min (extrapolated, linear)")
+    procs = start_cluster(args.port, args.workers)
+    try:
+        address = f"tcp://127.0.0.1:{args.port}"
+        timed_study(inputs, args.batch, address)           # the workers compile or load
+        remote, t_remote = timed_study(inputs, args.batch, address)
+    finally:
+        for p in procs[::-1]:
+            p.terminate()
+        for p in procs:
+            p.wait(timeout=30)
+    compute = remote.seconds
+    print(f"cluster ({args.workers} worker processes, 1 thread each): {t_remote:.1f} s wall, "
+          f"{args.plants / t_remote:.2f} plants/s -> {TARGET_PLANTS} plants "
+          f"{TARGET_PLANTS / args.plants * t_remote / 60:.1f} min (extrapolated); unit compute "
+          f"{compute:.1f} s over {remote.timed_units} units: {args.plants / compute:.2f} plants/s per worker")
+    print(f"results bit-identical to the local run: {identical(local, remote)}")
+    print(f"load average {os.getloadavg()[0]:.1f} at the end")
+
+
+if __name__ == "__main__":
+    main()
