@@ -21,7 +21,14 @@ is microseconds of wall time per simulated millisecond per trajectory):
   the simulation and experiment plants in closed loop with a 100 Hz leg PD controller
   (``ClosedLoop.run``, 10 s references, loaded start: the time includes everything a run
   does, initial equilibria, noise, records), SIMD and scalar; the experiment plant at its
-  default multirate step (:mod:`stewart_dyn.multirate`) and single rate.
+  default multirate step (:mod:`stewart_dyn.multirate`), single rate, and with the
+  linearly implicit ROS2 step of the held hydraulics at 1 ms (:mod:`stewart_dyn.rosenbrock`,
+  ``PlantConfig.hydraulic_step="ros2"``, not the default: it misses the accuracy guard).
+* The cost per step of each closed-loop SIMD row: the wall time inside the compiled
+  rollout (:func:`stewart_dyn.batch.run_batch`) and outside it (Python: initial equilibria,
+  noise, records, threads), the compiled part split by the CasADi instructions of one
+  controller period (multibody terms, hydraulics with the held mechanism, controller,
+  sensor/kinematics/status).
 
 Open-loop input: the leg forces that hold the platform at home plus per-leg sinusoids
 (20-60 N, 0.2-1 Hz, random phase), held over 10 ms (what a 100 Hz controller does).
@@ -58,13 +65,16 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
+import stewart_dyn.simulate as simulate_module
 from stewart_dyn import Platform
 from stewart_dyn.batch import run_batch
 from stewart_dyn.compiled import compile_native, cpu_model
 from stewart_dyn.control.leg_pd import leg_pd_controller
 from stewart_dyn.integrators import PLANT_METHOD, rk_step
+from stewart_dyn.multirate import held_dynamics, held_multibody_terms
 from stewart_dyn.mjcf import mjcf_string
-from stewart_dyn.plant import PlantConfig, continuous_dynamics
+from stewart_dyn.plant import PlantConfig, continuous_dynamics, control_period, delayed_plant_step
+from stewart_dyn.rosenbrock import rosenbrock_dynamics
 from stewart_dyn.simulate import ClosedLoop
 from stewart_dyn.symbolic import build_symbolic_model
 from stewart_dyn.trajectory import pose_sine
@@ -77,6 +87,8 @@ MJ_OPTIONS = ("integrator", "solver", "iterations", "tolerance", "ls_iterations"
               "ls_tolerance", "cone", "jacobian", "noslip_iterations")
 #: SIMD width of the SIMD rows (doubles per vector: AVX2).
 LANES = 4
+#: The experiment plant's single-rate reference step (s) of the closed-loop accuracy rows.
+EXPERIMENT_REFERENCE_DT = 5e-5
 
 
 # ---------------------------------------------------------------------------- MuJoCo
@@ -279,7 +291,7 @@ def closed_loop_accuracy(plat, config: PlantConfig, fine_dt: float, ref, threads
     every stage evaluates the whole model), and on the simulation plant the runs whose
     Eq. 23 direction decisions moved (a switch at a controller instant,
     :mod:`stewart_dyn.hydraulics.direction`)."""
-    fine = dataclasses.replace(config, plant_dt=fine_dt, multibody_dt=None)
+    fine = dataclasses.replace(config, plant_dt=fine_dt, multibody_dt=None, hydraulic_step="rk4")
     runs = [closed_loop(plat, cfg, threads, LANES).run(ref, seed=0) for cfg in (config, fine)]
     for res in runs:
         check_closed_loop(res)
@@ -291,6 +303,72 @@ def closed_loop_accuracy(plat, config: PlantConfig, fine_dt: float, ref, threads
         others = dev[~moved].max() if (~moved).any() else 0.0
         text += f"; {moved.sum()} of {len(dev)} runs decide a direction at another instant, the others {others:.2e}"
     return text
+
+
+def period_instructions(plat, config: PlantConfig, controller) -> dict[str, int]:
+    """CasADi instructions of one controller period (expanded to scalar operations) by
+    part: the plant step split between the multibody terms and the hydraulics with the held
+    mechanism in proportion to their functions' instructions (the held terms of
+    :mod:`stewart_dyn.multirate` times their evaluations and the stages of the held model;
+    on the single-rate plants every stage is the whole model, counted as multibody), the
+    controller, and the rest of the period (sensor, kinematics of the readings, status)."""
+    sym = build_symbolic_model(plat)
+    f = continuous_dynamics(sym, plat, config)
+    total = control_period(sym, plat, config, controller, f).expand().n_instructions()
+    plant = delayed_plant_step(sym, plat, config, f).expand().n_instructions()
+    control = controller.step.n_instructions()
+    if config.multibody_dt is None:
+        multibody, hydraulics = plant, 0
+    else:
+        per = int(round(config.control_dt / config.multibody_dt))
+        inner = int(round(config.multibody_dt / config.plant_dt))
+        slow = per * held_multibody_terms(sym, plat, config, config.multibody_dt).n_instructions()
+        fast = per * inner * (rosenbrock_dynamics(config, config.plant_dt, config.hydraulic_step).n_instructions()
+                              if config.hydraulic_step != "rk4" else 4 * held_dynamics(config).n_instructions())
+        multibody = round(plant * slow / (slow + fast))
+        hydraulics = plant - multibody
+    return {"multibody terms": multibody, "hydraulics + held mechanism": hydraulics, "controller": control,
+            "sensor, kinematics, status": total - plant - control}
+
+
+def timed_call(fn, seconds: list):
+    """``fn`` that appends the wall time of each call to ``seconds``."""
+    def timed(*a, **k):
+        t0 = time.perf_counter()
+        fn(*a, **k)
+        seconds.append(time.perf_counter() - t0)
+    return timed
+
+
+def print_cost_breakdown(plat, loops: dict, ref, repeats: int) -> None:
+    """Per closed-loop SIMD row: the compiled share of a run's wall time (the time inside
+    :func:`stewart_dyn.batch.run_batch`, timed around it) and the rest (Python: initial
+    equilibria, noise, records), and the compiled share split by the CasADi instruction
+    counts of :func:`period_instructions` (us per simulated ms per trajectory)."""
+    print("\ncost per step, closed loop (PD), SIMD rows: us of wall time per simulated ms per trajectory "
+          "(min over rounds); the compiled part split by CasADi instructions per period")
+    original = simulate_module.run_batch
+    for key, lp in loops.items():
+        inside: list[float] = []
+        simulate_module.run_batch = timed_call(original, inside)
+        try:
+            totals = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                lp.run(ref)
+                totals.append(time.perf_counter() - t0)
+        finally:
+            simulate_module.run_batch = original
+        k = int(np.argmin(totals))
+        ms = ref.n_trajectories * (ref.t[-1] - ref.t[0] + lp.config.control_dt) * 1e3
+        compiled, python = inside[k] / ms * 1e6, (totals[k] - inside[k]) / ms * 1e6
+        parts = period_instructions(plat, lp.config, lp.controller)
+        total = sum(parts.values())
+        split = ", ".join(f"{name} {compiled * n / total:.3f} ({n} instr.)" for name, n in parts.items())
+        rate = f"multibody held {key[2] * 1e3:g} ms" if key[2] else "single rate"
+        method = key[3] if key[3] != "rk4" else PLANT_METHOD[key[0]]
+        print(f"  {key[0]} plant, {rate}, {method} {key[1] * 1e3:g} ms: total {(totals[k]) / ms * 1e6:.3f} = Python and "
+              f"batching {python:.3f} + compiled {compiled:.3f}: {split}")
 
 
 def main() -> None:
@@ -323,9 +401,11 @@ def main() -> None:
     opens[(one_step.plant_dt, LANES)] = OpenLoopPlant(plat, sim, one_step.plant_dt, ns, th, LANES)
     U = opens[(sim.plant_dt, 1)].inputs(forces)
     single_rate = dataclasses.replace(exp, multibody_dt=None)
-    loops = {(cfg.kind, cfg.plant_dt, cfg.multibody_dt, lanes): closed_loop(plat, cfg, th, lanes)
-             for cfg in (sim, exp, single_rate) for lanes in (LANES, 1)}
-    loops[(sim.kind, one_step.plant_dt, None, LANES)] = closed_loop(plat, one_step, th, LANES)
+    implicit = dataclasses.replace(exp, plant_dt=exp.multibody_dt, hydraulic_step="ros2")
+    configs = {(cfg.kind, cfg.plant_dt, cfg.multibody_dt, cfg.hydraulic_step, lanes): cfg
+               for cfg in (sim, exp, single_rate, implicit) for lanes in (LANES, 1)}
+    configs[(sim.kind, one_step.plant_dt, None, "rk4", LANES)] = one_step
+    loops = {key: closed_loop(plat, cfg, th, key[-1]) for key, cfg in configs.items()}
     ref = closed_loop_reference(plat, n, args.seconds)
 
     print(f"CPU: {cpu_model()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start")
@@ -346,23 +426,27 @@ def main() -> None:
           f"step per {sim.control_dt * 1e3:g} ms period, below); experiment "
           f"plant (servo-hydraulics, {exp.n_cylinder_states} cylinder states): multibody terms held over "
           f"{exp.multibody_dt * 1e3:g} ms (stewart_dyn.multirate), {PLANT_METHOD['experiment']} at "
-          f"{exp.plant_dt * 1e3:g} ms, and single rate beside it; compile/load "
+          f"{exp.plant_dt * 1e3:g} ms, single rate and linearly implicit (ROS2, stewart_dyn.rosenbrock, at "
+          f"{implicit.plant_dt * 1e3:g} ms) beside it; compile/load "
           f"{sum(o.compile_seconds for o in opens.values()):.1f} s "
           f"(open loop), {sum(lp.compile_seconds for lp in loops.values()):.1f} s (closed loop)")
 
     rows = {name: (lambda r=r, c=mj_ctrl[name]: r.run(c)) for name, r in mj_runs.items()}
-    def label(dt: float, lanes: int, kind: str = "simulation", multibody_dt: float | None = None) -> str:
+    def label(dt: float, lanes: int, kind: str = "simulation", multibody_dt: float | None = None,
+              step: str = "rk4") -> str:
         held = f"multibody held {multibody_dt * 1e3:g} ms + " if multibody_dt else ""
-        return f"{held}{PLANT_METHOD[kind]} {dt * 1e3:g} ms, {f'SIMD x{lanes}' if lanes > 1 else 'scalar'}"
+        method = step if step != "rk4" else PLANT_METHOD[kind]
+        return f"{held}{method} {dt * 1e3:g} ms, {f'SIMD x{lanes}' if lanes > 1 else 'scalar'}"
 
     for (dt, lanes), o in opens.items():
         rows[f"ours: simulation plant, open loop, {label(dt, lanes)}"] = lambda o=o: o.run(U)
-    for (kind, dt, held, lanes), lp in loops.items():
-        rows[f"ours: {kind} plant, closed loop (PD), {label(dt, lanes, kind, held)}"] = \
+    for (kind, dt, held, step, lanes), lp in loops.items():
+        rows[f"ours: {kind} plant, closed loop (PD), {label(dt, lanes, kind, held, step)}"] = \
             lambda lp=lp: check_closed_loop(lp.run(ref))
     sim_ms = {k: (closed_ms if "closed loop" in k else open_ms) for k in rows}
     times = interleaved(rows, args.repeats)
     print_timing(times, sim_ms, baselines=tuple(list(mj)[:2]))
+    print_cost_breakdown(plat, {key: lp for key, lp in loops.items() if key[-1] == LANES}, ref, args.repeats)
 
     fine = OpenLoopPlant(plat, sim, 1e-4, ns, th, LANES)
     fine.run(U[:n_acc])
@@ -379,8 +463,10 @@ def main() -> None:
         print(f"{'open loop, ours ' + label(dt, lanes):66s} {max_dev(o.leg_lengths(n_acc), l_ref):19.2e}")
     print(f"{'open loop, MuJoCo RK4 0.1 ms, tolerance 1e-12 (model difference)':66s} {max_dev(l_mj_ref, l_ref):19.2e}")
     ref_acc = closed_loop_reference(plat, n_acc, args.seconds)
-    for cfg, fine_dt in ((sim, 1e-4), (one_step, 1e-4), (exp, exp.plant_dt / 4), (single_rate, exp.plant_dt / 4)):
-        print(f"{'closed loop, ours ' + cfg.kind + ', ' + label(cfg.plant_dt, LANES, cfg.kind, cfg.multibody_dt):66s} "
+    for cfg, fine_dt in ((sim, 1e-4), (one_step, 1e-4), (exp, EXPERIMENT_REFERENCE_DT),
+                         (single_rate, EXPERIMENT_REFERENCE_DT), (implicit, EXPERIMENT_REFERENCE_DT)):
+        name = label(cfg.plant_dt, LANES, cfg.kind, cfg.multibody_dt, cfg.hydraulic_step)
+        print(f"{'closed loop, ours ' + cfg.kind + ', ' + name:66s} "
               f"{closed_loop_accuracy(plat, cfg, fine_dt, ref_acc, th)}")
     print(f"(open loop: first {n_acc} trajectories, {args.open_seconds:g} s, leg lengths every "
           f"{FORCE_DT * 1e3:g} ms from the platform pose, legs up to "
