@@ -47,7 +47,7 @@ Accuracy, each against a fine-step reference of the same model and input:
   over samples, legs and trajectories;
 * closed loop (ours only; MuJoCo has no servo-hydraulics): leg lengths at the controller
   instants at the default step against the same run at a finer step, single rate
-  (simulation plant 0.1 ms, experiment plant a quarter of its step), same controller,
+  (simulation plant 0.1 ms, experiment plant RK4 at 0.05 ms), same controller,
   references and noise;
   on the simulation plant also the runs whose Eq. 23 direction decisions moved
   (``benchmarks/step_decisions.py``).
