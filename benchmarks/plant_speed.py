@@ -7,7 +7,7 @@ What runs (all rows timed in one process, interleaved, ``--repeats`` times; the 
 is microseconds of wall time per simulated millisecond per trajectory):
 
 * MuJoCo (``mujoco.rollout``, ``--threads`` threads) of the exported MJCF
-  (:func:`stewart_dyn.mjcf.mjcf_string`), with MuJoCo's **default** options (Euler,
+  (:func:`stewart_dyn.model.mjcf.mjcf_string`), with MuJoCo's **default** options (Euler,
   Newton, tolerance 1e-8, 100 iterations, ...) copied from an empty model, at 1 ms (the
   baseline of the ratios) and at 2 ms (MuJoCo's default timestep); beside them the
   exported MJCF's own RK4 / tolerance 1e-12. The slide joints get the nominal cylinders'
@@ -15,17 +15,17 @@ is microseconds of wall time per simulated millisecond per trajectory):
   :math:`K_{SV,e} U_A`, so that the model is the simulation plant's Eq. 23 mechanism.
 * stewart-dyn's simulation plant, open loop on the same forces (same batch and horizon):
   the compiled Eq. 23 dynamics (``continuous_dynamics``), integrated as the plant does
-  (:data:`stewart_dyn.integrators.PLANT_METHOD`: 6th-order Runge-Kutta at the default
+  (:data:`stewart_dyn.sim.integrators.PLANT_METHOD`: 6th-order Runge-Kutta at the default
   5 ms, and one step per 10 ms controller period beside it), SIMD across trajectories
-  (:mod:`stewart_dyn.simd`) and scalar; and, as the GA runs them,
+  (:mod:`stewart_dyn.sim.simd`) and scalar; and, as the GA runs them,
   the simulation and experiment plants in closed loop with a 100 Hz leg PD controller
   (``ClosedLoop.run``, 10 s references, loaded start: the time includes everything a run
   does, initial equilibria, noise, records), SIMD and scalar; the experiment plant at its
-  default multirate step (:mod:`stewart_dyn.multirate`), single rate, and with the
-  linearly implicit ROS2 step of the held hydraulics at 1 ms (:mod:`stewart_dyn.rosenbrock`,
+  default multirate step (:mod:`stewart_dyn.sim.multirate`), single rate, and with the
+  linearly implicit ROS2 step of the held hydraulics at 1 ms (:mod:`stewart_dyn.sim.rosenbrock`,
   ``PlantConfig.hydraulic_step="ros2"``, not the default: it misses the accuracy guard).
 * The cost per step of each closed-loop SIMD row: the wall time inside the compiled
-  rollout (:func:`stewart_dyn.batch.run_batch`) and outside it (Python: initial equilibria,
+  rollout (:func:`stewart_dyn.sim.batch.run_batch`) and outside it (Python: initial equilibria,
   noise, records, threads), the compiled part split by the CasADi instructions of one
   controller period (multibody terms, hydraulics with the held mechanism, controller,
   sensor/kinematics/status).
@@ -65,19 +65,19 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-import stewart_dyn.simulate as simulate_module
+import stewart_dyn.sim.simulate as simulate_module
 from stewart_dyn import Platform
-from stewart_dyn.batch import run_batch
-from stewart_dyn.compiled import compile_native, cpu_model
+from stewart_dyn.sim.batch import run_batch
+from stewart_dyn.sim.compiled import compile_native, cpu_model
 from stewart_dyn.control.leg_pd import leg_pd_controller
-from stewart_dyn.integrators import PLANT_METHOD, rk_step
-from stewart_dyn.multirate import held_dynamics, held_multibody_terms
-from stewart_dyn.mjcf import mjcf_string
-from stewart_dyn.plant import PlantConfig, continuous_dynamics, control_period, delayed_plant_step
-from stewart_dyn.rosenbrock import rosenbrock_dynamics
-from stewart_dyn.simulate import ClosedLoop
-from stewart_dyn.symbolic import build_symbolic_model
-from stewart_dyn.trajectory import pose_sine
+from stewart_dyn.sim.integrators import PLANT_METHOD, rk_step
+from stewart_dyn.sim.multirate import held_dynamics, held_multibody_terms
+from stewart_dyn.model.mjcf import mjcf_string
+from stewart_dyn.sim.plant import PlantConfig, continuous_dynamics, control_period, delayed_plant_step
+from stewart_dyn.sim.rosenbrock import rosenbrock_dynamics
+from stewart_dyn.sim.simulate import ClosedLoop
+from stewart_dyn.model.symbolic import build_symbolic_model
+from stewart_dyn.model.trajectory import pose_sine
 
 #: Sample period (s) of the open-loop forces (zero-order hold), the controller's period:
 #: a multiple of every step.
@@ -179,7 +179,7 @@ class MujocoRollout:
 class OpenLoopPlant:
     """The simulation plant's compiled dynamics, its Runge-Kutta method at ``dt`` on forces
     held over FORCE_DT,
-    run as ``ClosedLoop.run`` runs its rollouts (:func:`stewart_dyn.batch.run_batch`).
+    run as ``ClosedLoop.run`` runs its rollouts (:func:`stewart_dyn.sim.batch.run_batch`).
 
     The directions of Eq. 23 stay at expansion (``K_SV,e``), as MuJoCo's motor gain.
     """
@@ -309,7 +309,7 @@ def period_instructions(plat, config: PlantConfig, controller) -> dict[str, int]
     """CasADi instructions of one controller period (expanded to scalar operations) by
     part: the plant step split between the multibody terms and the hydraulics with the held
     mechanism in proportion to their functions' instructions (the held terms of
-    :mod:`stewart_dyn.multirate` times their evaluations and the stages of the held model;
+    :mod:`stewart_dyn.sim.multirate` times their evaluations and the stages of the held model;
     on the single-rate plants every stage is the whole model, counted as multibody), the
     controller, and the rest of the period (sensor, kinematics of the readings, status)."""
     sym = build_symbolic_model(plat)
@@ -342,7 +342,7 @@ def timed_call(fn, seconds: list):
 
 def print_cost_breakdown(plat, loops: dict, ref, repeats: int) -> None:
     """Per closed-loop SIMD row: the compiled share of a run's wall time (the time inside
-    :func:`stewart_dyn.batch.run_batch`, timed around it) and the rest (Python: initial
+    :func:`stewart_dyn.sim.batch.run_batch`, timed around it) and the rest (Python: initial
     equilibria, noise, records), and the compiled share split by the CasADi instruction
     counts of :func:`period_instructions` (us per simulated ms per trajectory)."""
     print("\ncost per step, closed loop (PD), SIMD rows: us of wall time per simulated ms per trajectory "
@@ -425,8 +425,8 @@ def main() -> None:
           f"{PLANT_METHOD['simulation']} at {sim.plant_dt * 1e3:g} ms (PlantConfig.simulation(); also one "
           f"step per {sim.control_dt * 1e3:g} ms period, below); experiment "
           f"plant (servo-hydraulics, {exp.n_cylinder_states} cylinder states): multibody terms held over "
-          f"{exp.multibody_dt * 1e3:g} ms (stewart_dyn.multirate), {PLANT_METHOD['experiment']} at "
-          f"{exp.plant_dt * 1e3:g} ms, single rate and linearly implicit (ROS2, stewart_dyn.rosenbrock, at "
+          f"{exp.multibody_dt * 1e3:g} ms (stewart_dyn.sim.multirate), {PLANT_METHOD['experiment']} at "
+          f"{exp.plant_dt * 1e3:g} ms, single rate and linearly implicit (ROS2, stewart_dyn.sim.rosenbrock, at "
           f"{implicit.plant_dt * 1e3:g} ms) beside it; compile/load "
           f"{sum(o.compile_seconds for o in opens.values()):.1f} s "
           f"(open loop), {sum(lp.compile_seconds for lp in loops.values()):.1f} s (closed loop)")

@@ -7,7 +7,7 @@ bit-identical results.
 Draws ``--plants`` experiment plants (``data/robustness.toml``, the scenario's seed), builds
 the study's inputs as ``stewart-dyn robustness`` does (without its GA pair: SMC raw and
 filtered, SMCSPO at Eq. 18 and at the scenario's lambda_d), and runs
-:func:`stewart_dyn.robustness.study.run_study` twice:
+:func:`stewart_dyn.studies.robustness.study.run_study` twice:
 
 * locally (one process, its rollouts on the loop's threads);
 * on a cluster started as a user would, ``dask scheduler --host 127.0.0.1`` and
@@ -20,7 +20,7 @@ extrapolation to 10,000 plants (linear in the plants: every unit is one batch of
 size), and whether every metric of every run and scenario is bit-identical between the two
 (NaN where both are NaN). The processes it starts are stopped at the end (by their pid).
 ``--hydraulic-step`` runs the plant with another step of the held hydraulics
-(:attr:`stewart_dyn.plant.PlantConfig.hydraulic_step`, ``ros2`` at 1 ms).
+(:attr:`stewart_dyn.sim.plant.PlantConfig.hydraulic_step`, ``ros2`` at 1 ms).
 """
 
 from __future__ import annotations
@@ -36,21 +36,21 @@ import warnings
 import numpy as np
 
 from stewart_dyn import Platform
-from stewart_dyn.config import load_scenario
+from stewart_dyn.scenario.loader import load_scenario
 from stewart_dyn.control import RobustnessWarning
-from stewart_dyn.plant import PlantConfig
-from stewart_dyn.split import linear_split
-from stewart_dyn.symbolic import build_symbolic_model
-from stewart_dyn.robustness.spread import PlantSpread
-from stewart_dyn.robustness.study import SCENARIOS, StudyInputs, run_study, study_runs
-from stewart_dyn.trajectory import paper_roll_translation
+from stewart_dyn.sim.plant import PlantConfig
+from stewart_dyn.model.split import linear_split
+from stewart_dyn.model.symbolic import build_symbolic_model
+from stewart_dyn.studies.robustness.spread import PlantSpread
+from stewart_dyn.studies.robustness.study import SCENARIOS, StudyInputs, run_study, study_runs
+from stewart_dyn.model.trajectory import paper_roll_translation
 
 #: The study size the target is stated for.
 TARGET_PLANTS = 10_000
 
 
 def study_inputs(plat, n_plants: int, hydraulic_step: str) -> StudyInputs:
-    """The study's inputs as :func:`stewart_dyn.robustness.stage.robustness_stage` builds
+    """The study's inputs as :func:`stewart_dyn.studies.robustness.stage.robustness_stage` builds
     them, on ``n_plants`` drawn plants, the GA pair left out; the controllers' nominal model the
     Eq. 25 split of the plant's equivalent cylinder (``stewart-dyn robustness`` without
     ``--identification``)."""

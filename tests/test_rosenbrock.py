@@ -1,4 +1,4 @@
-"""The linearly implicit step of the held experiment plant (stewart_dyn.rosenbrock): the
+"""The linearly implicit step of the held experiment plant (stewart_dyn.sim.rosenbrock): the
 structured solve is the dense one, ROS2 converges to the explicit held plant with its
 second order from a moving state, and the configuration is validated."""
 
@@ -9,12 +9,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from stewart_dyn.exceptions import ConfigurationError
-from stewart_dyn.multirate import held_multibody_terms
-from stewart_dyn.plant import PlantConfig, continuous_dynamics, plant_step
-from stewart_dyn.robustness import PlantSpread
-from stewart_dyn.rosenbrock import dense_reference_step, rosenbrock_dynamics
-from stewart_dyn.symbolic import build_symbolic_model
+from stewart_dyn.core.exceptions import ConfigurationError
+from stewart_dyn.sim.multirate import held_multibody_terms
+from stewart_dyn.sim.plant import PlantConfig, continuous_dynamics, plant_step
+from stewart_dyn.studies.robustness import PlantSpread
+from stewart_dyn.sim.rosenbrock import dense_reference_step, rosenbrock_dynamics
+from stewart_dyn.model.symbolic import build_symbolic_model
 
 from test_multirate import drawn_parameters, moving_state
 
