@@ -59,12 +59,15 @@ stiffly accurate) 60 um at 1 ms, 58 um at 0.5 ms; with the friction's smoothing 
 1 ms still 51 um (RK4 at 0.2 ms: 0.009 um). The deviation does not fall with the step from
 1 to 0.1 ms, while one step from a moving state converges with the second order
 (``tests/test_rosenbrock.py``; its error constant is large: 8e-7 m after 1 ms at 0.1 ms
-steps from the random transient). Not verified, the
-likely reading: the PD runs amplify any deviation above a threshold to tens of um (the
-leg PD's 20 V/m against the proportional valve's 0.3 V dead band leaves the legs free
-over +-15 mm, held by the seal friction alone; RK4 at 0.25 ms already reached
-10-34 um), so the guard asks for the local accuracy of RK4 at 0.2 ms, which a second or
-third order step at 1 ms does not have.
+steps from the random transient). Why: its local error. From states of a PD run (leg rates
+0.9-15 mm/s), one 1 ms step of the plant deviates from RK4 at 1/64 ms by 0.4 nm-0.3 um
+with ROS2 at 1 ms (falling to 0.01 nm-45 nm at 1/8 ms), by 0.1-22 pm with RK4 at 0.2 ms;
+10^4 such steps in a 10 s run add up to the tens of um above. The PD runs do not amplify
+a deviation: the initial pose raised by 1e-9, 1e-7 and 1e-6 m moves the leg lengths by at
+most 1.6e-8, 3.5e-7 and 1.1e-6 m. So the guard asks for a local error of about 1e-9 m per
+ms, which a second or third order step at 1 ms has not (an estimate of the cause, not
+measured: the oil column, about 540 rad/s and lightly damped, is resolved by a 1 ms step
+only to :math:`(h\omega)^3/12` = 1 % per step in phase at second order).
 """
 
 from __future__ import annotations
