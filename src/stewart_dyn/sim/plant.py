@@ -70,8 +70,8 @@ STATUS = status_texts(ROLLOUT_STATUSES)
 #: ``defaults["plant.divergence_bound"]``, which the rollout reads when it is built).
 DIVERGENCE_BOUND = FACTORY["plant.divergence_bound"]
 #: The steps of the experiment plant's held hydraulics (:attr:`PlantConfig.hydraulic_step`).
-HydraulicStep = Literal["rk4", "ros2", "rodas3"]
-HYDRAULIC_STEPS: tuple[str, ...] = ("rk4", "ros2", "rodas3")
+HydraulicStep = Literal["rk4", "ros2", "rodas3", "ros4"]
+HYDRAULIC_STEPS: tuple[str, ...] = ("rk4", "ros2", "rodas3", "ros4")
 
 
 @dataclass(frozen=True)

@@ -1,4 +1,4 @@
-r"""A linearly implicit (Rosenbrock W-method) step of the experiment plant's held model.
+r"""A linearly implicit (Rosenbrock) step of the experiment plant's held model.
 
 The valve-driven plant is stiff in two places that an explicit step must resolve: the seal
 friction at rest, :math:`\partial F_f/\partial v = F_S/v_\epsilon + \sigma` = 2.3e5 N s/m on
@@ -17,44 +17,46 @@ plant's constant parameters :math:`\pi`),
     \dot q = \dot q,\quad \ddot q = P\,F(z, l, v) - b,\quad \dot z = G(z, u, l, v),
     \qquad l = l_0 + Jq,\ v = J\dot q,
 
-one step of size :math:`h` of ROS2 (J. G. Verwer, E. J. Spee, J. G. Blom, W. Hundsdorfer,
-"A second-order Rosenbrock method applied to photochemical dispersion problems", SIAM J.
-Sci. Comput. 20, 1999), :math:`\gamma = 1 + 1/\sqrt2`:
+a step of size :math:`h` of a Rosenbrock method (:data:`TABLEAUX`; ROS2: J. G. Verwer,
+E. J. Spee, J. G. Blom, W. Hundsdorfer, SIAM J. Sci. Comput. 20, 1999,
+:math:`\gamma = 1 + 1/\sqrt2`),
 
 .. math::
 
     W k_1 = f(x),\qquad W k_2 = f(x + h k_1) - 2k_1,\qquad
-    x^+ = x + \tfrac32 h k_1 + \tfrac12 h k_2,\qquad W = I - \gamma h A.
+    x^+ = x + \tfrac32 h k_1 + \tfrac12 h k_2,\qquad W = I - \gamma h A,
 
-It is a W-method: second order and L-stable for any matrix :math:`A`, which is
-here the Jacobian of the held model at :math:`x` without the couplings that are not stiff:
-no column of :math:`q` (the volumes' and end stops' dependence on the piston positions),
-no column of :math:`\pi`, and of :math:`\partial G/\partial z` only the per-leg 4x4 blocks
-(a drawn plant's shared pump couples the legs weakly). With
-:math:`G_z, G_v = \partial G/\partial z, \partial G/\partial v` and
-:math:`F_z, F_v = \partial F/\partial z, \partial F/\partial v` (per leg; :math:`F_v` the
-friction and end-stop damping slope, diagonal), :math:`W k = r` is solved by eliminating
-the cylinder block first:
+with :math:`A` the Jacobian of the held model at :math:`x` except the columns of
+:math:`\pi` (a drawn plant's clock: its pulse and payload step) and, of
+:math:`\partial G/\partial z`, the couplings between legs (a drawn plant's shared pump):
+exact on the nominal plant, which the non-W methods ``"rodas3"``, ``"ros4"`` need; ROS2 is a
+W-method, second order for any :math:`A`. With
+:math:`G_z, G_v, G_l = \partial G/\partial (z, v, l)` and
+:math:`F_z, F_v, F_l = \partial F/\partial (z, v, l)` (per leg; :math:`F_v` the friction
+and end-stop damping slope, :math:`F_l` the end-stop stiffness, diagonal), :math:`W k = r`
+is solved by eliminating the cylinder block first (:math:`l_r = J r_q`):
 
 .. math::
 
-    Y = (I - \gamma h G_z)^{-1}\,[r_z,\ G_v],\qquad
-    S = F_v + \gamma h F_z Y_v \ (\text{diagonal}),
+    Y_v = W_z^{-1}(G_v + \gamma h G_l),\quad Y_r = W_z^{-1}(r_z + \gamma h G_l l_r),\quad
+    W_z = I - \gamma h G_z,\quad S = F_v + \gamma h F_l + \gamma h F_z Y_v\ (\text{diagonal}),
 
-    (I - \gamma h P S J)\,k_{\dot q} = r_{\dot q} + \gamma h P F_z Y_r,\qquad
-    k_z = Y_r + \gamma h Y_v J k_{\dot q},\qquad k_q = r_q + \gamma h k_{\dot q},\qquad
+    (I - \gamma h P S J)\,k_{\dot q} = r_{\dot q} + \gamma h P (F_z Y_r + F_l l_r),\quad
+    k_z = Y_r + \gamma h Y_v J k_{\dot q},\quad k_q = r_q + \gamma h k_{\dot q},\quad
     k_\pi = r_\pi
 
-(six 2x2 spool and six 2x2 chamber blocks, one 6x6 system). The factorizations of the
-second stage are those of the first (common subexpressions of the generated code).
+(six 2x2 spool and six 2x2 chamber blocks, one 6x6 system). The factorizations of later
+stages are those of the first (common subexpressions of the generated code).
 ``tests/test_rosenbrock.py`` checks the solve against a dense one and the second order.
 
 Measured (8 PD runs of 10 s of ``benchmarks/plant_speed.py``, leg lengths at the 100 Hz
 instants against the single-rate plant at 0.05 ms): it does **not** keep the 5 um guard,
 so it is not the default (:attr:`~stewart_dyn.sim.plant.PlantConfig.hydraulic_step` ``"rk4"``).
-ROS2 deviates 56 um at 1 ms, 32 um at 0.5 ms, 55 um at 0.2 ms and 61 um at 0.1 ms (the
-explicit held plant: 0.42 um at 0.2 ms, 0.05 um at 0.1 ms); ``"rodas3"`` (order 3,
-stiffly accurate) 60 um at 1 ms, 58 um at 0.5 ms; with the friction's smoothing velocity
+ROS2 deviates 56 um at 1 ms (with or without the :math:`q` columns in :math:`A`), 32 um at
+0.5 ms, 55 um at 0.2 ms and 61 um at 0.1 ms (these without them; the explicit held plant: 0.42 um at 0.2 ms, 0.05 um at 0.1 ms); ``"rodas3"`` (order 3,
+stiffly accurate) 60 um at 1 ms, 58 um at 0.5 ms (before the :math:`q` columns too);
+``"ros4"`` (order 4, with the exact :math:`A`) 55 um at 1 ms (the other runs 3-31 um),
+29 um at 0.5 ms (the other runs 0.6-4.2 um); with the friction's smoothing velocity
 :math:`v_\epsilon` made 4x larger (8 mm/s, the friction at rest 4x less stiff) ROS2 at
 1 ms still 51 um (RK4 at 0.2 ms: 0.009 um). The deviation does not fall with the step from
 1 to 0.1 ms, while one step from a moving state converges with the second order
@@ -75,6 +77,7 @@ from __future__ import annotations
 import math
 
 import casadi as ca
+import numpy as np
 
 from .multirate import N_HELD, held_cylinders
 
@@ -87,6 +90,12 @@ GAMMA = 1.0 + 1.0 / math.sqrt(2.0)
 #: (any A); ``"rodas3"``: order 3, stiffly accurate, 4 stages and 3 evaluations of f.
 TABLEAUX: dict[str, tuple[float, list[list[float]], list[list[float]], list[float], list[bool]]] = {
     "ros2": (GAMMA, [[], [1.0 / GAMMA]], [[], [-2.0 / GAMMA]], [1.5 / GAMMA, 0.5 / GAMMA], [True, True]),
+    "ros4": (0.572816062482135, [[], [2.0], [1.867943637803922, 0.2344449711399156],
+                                 [1.867943637803922, 0.2344449711399156, 0.0]],
+             [[], [-7.137615036412310], [2.580708087951457, 0.6515950076447975],
+              [-2.137148994382534, -0.3214669691237626, -0.6949742501781779]],
+             [2.255570073418735, 0.2870493262186792, 0.4353179431840180, 1.093502252409163],
+             [True, True, True, False]),
     "rodas3": (0.5, [[], [0.0], [2.0, 0.0], [2.0, 0.0, 1.0]], [[], [4.0], [1.0, -1.0], [1.0, -1.0, -8.0 / 3.0]],
                [2.0, 0.0, 1.0, 1.0], [True, False, True, True]),
 }
@@ -118,8 +127,9 @@ def _leg_solve(Wz, r):
 
 def _cylinder_jacobians(config, x, u):
     """SX ``(z_dot, F, U_P, extra)`` and their slopes at the state ``x`` of the held model:
-    ``(Gz, Gv, Fz, Fv)`` with respect to the cylinder states and the piston velocities,
-    taken at free piston positions and velocities ``l, v`` (SX symbols returned last)."""
+    ``(Gz, Gv, Fz, Fv, Gl, Fl)`` with respect to the cylinder states, the piston velocities
+    and the piston positions, taken at free piston positions and velocities ``l, v`` (SX
+    symbols returned last)."""
     nz = config.n_cylinder_states
     l_s, v_s = ca.SX.sym("l", 6), ca.SX.sym("v", 6)
     zdot, force, rod, extra = held_cylinders(config, x, u, l_s, v_s)
@@ -129,7 +139,8 @@ def _cylinder_jacobians(config, x, u):
     if any(spool_on_pressures):
         raise ValueError("the linearly implicit step needs spool rates that do not depend on the pressures")
     return (zdot, force, rod, extra), (Gz, ca.jacobian(zdot, v_s), ca.jacobian(force, z),
-                                       ca.jacobian(force, v_s)), (l_s, v_s)
+                                       ca.jacobian(force, v_s), ca.jacobian(zdot, l_s),
+                                       ca.jacobian(force, l_s)), (l_s, v_s)
 
 
 def rosenbrock_dynamics(config, dt: float, method: str = "ros2") -> ca.Function:
@@ -152,18 +163,19 @@ def rosenbrock_dynamics(config, dt: float, method: str = "ros2") -> ca.Function:
         zdot, force, rod, extra, *jac = parts(xs, u, l_0 + J @ xs[:6], J @ xs[6:12])
         return ca.vertcat(xs[6:12], P @ force - b, zdot, extra), rod, jac
 
-    f0, rod0, (Gz, Gv, Fz, Fv) = rates(x)
+    f0, rod0, (Gz, Gv, Fz, Fv, Gl, Fl) = rates(x)
     gamma, a, c, m, new_f = TABLEAUX[method]
     gh = gamma * dt
     Wz = ca.DM.eye(nz) - gh * Gz
-    Y_v = _leg_solve(Wz, Gv)                                  # (nz, 6)
-    S = Fv + gh * (Fz @ Y_v)
+    Y_v = _leg_solve(Wz, Gv + gh * Gl)                        # (nz, 6)
+    S = Fv + gh * Fl + gh * (Fz @ Y_v)
     Wq = ca.DM.eye(6) - gh * (P @ S @ J)
 
     def solve(r):
         r_q, r_qd, r_z = r[:6], r[6:12], r[12:12 + nz]
-        Y_r = _leg_solve(Wz, r_z)
-        k_qd = ca.solve(Wq, r_qd + gh * (P @ (Fz @ Y_r)))
+        l_q = J @ r_q
+        Y_r = _leg_solve(Wz, r_z + gh * (Gl @ l_q))
+        k_qd = ca.solve(Wq, r_qd + gh * (P @ (Fz @ Y_r + Fl @ l_q)))
         k_z = Y_r + gh * (Y_v @ (J @ k_qd))
         return ca.vertcat(r_q + gh * k_qd, k_qd, k_z, r[12 + nz:])
 
@@ -213,19 +225,28 @@ def dense_reference_step(config, dt: float) -> ca.Function:
         zdot, force, _, extra, *jac = parts(xs, u, l_0 + J @ xs[:6], J @ xs[6:12])
         return ca.vertcat(xs[6:12], P @ force - b, zdot, extra), jac
 
-    f0, (Gz, Gv, Fz, Fv) = rates(x)
+    f0, (Gz, Gv, Fz, Fv, Gl, Fl) = rates(x)
     A = ca.SX.zeros(nx, nx)
     A[:6, 6:12] = ca.DM.eye(6)
+    A[6:12, :6] = P @ Fl @ J
+    A[12:12 + nz, :6] = Gl @ J
     A[6:12, 6:12] = P @ Fv @ J
     A[6:12, 12:12 + nz] = P @ Fz
     A[12:12 + nz, 6:12] = Gv @ J
     A[12:12 + nz, 12:12 + nz] = Gz
-    W = ca.densify(ca.DM.eye(nx) - GAMMA * dt * A)
+    scale = np.ones(nx)                     # pressures in 10 MPa: W's entries nearer 1
+    scale[14:12 + nz:4], scale[15:12 + nz:4] = 1e7, 1e7
+    D = ca.DM(np.diag(scale))
+    W = ca.densify(ca.DM(np.diag(1.0 / scale)) @ (ca.DM.eye(nx) - GAMMA * dt * A) @ D)
     fw = ca.Function("dense_W", [x, uw], [W, f0])
     xn, un = ca.MX.sym("x", nx), ca.MX.sym("uw", 6 + N_HELD)
     Wn, f0n = fw(xn, un)
-    k1 = ca.solve(Wn, f0n)
-    k2 = ca.solve(Wn, fw(xn + dt * k1, un)[1] - 2.0 * k1)
+
+    def solve(r):
+        return D @ ca.solve(Wn, r / scale)
+
+    k1 = solve(f0n)
+    k2 = solve(fw(xn + dt * k1, un)[1] - 2.0 * k1)
     return ca.Function("ros2_dense", [xn, un], [xn + dt * (1.5 * k1 + 0.5 * k2)])
 
 
