@@ -53,7 +53,8 @@ Measured (8 PD runs of 10 s of ``benchmarks/plant_speed.py``, leg lengths at the
 instants against the single-rate plant at 0.05 ms): it does **not** keep the 5 um guard,
 so it is not the default (:attr:`~stewart_dyn.sim.plant.PlantConfig.hydraulic_step` ``"rk4"``).
 ROS2 deviates 56 um at 1 ms (with or without the :math:`q` columns in :math:`A`), 32 um at
-0.5 ms, 55 um at 0.2 ms and 61 um at 0.1 ms (these without them; the explicit held plant: 0.42 um at 0.2 ms, 0.05 um at 0.1 ms); ``"rodas3"`` (order 3,
+0.5 ms, 55 um at 0.2 ms and 61 um at 0.1 ms (these without them; the explicit held plant:
+0.42 um at 0.2 ms, 0.05 um at 0.1 ms); ``"rodas3"`` (order 3,
 stiffly accurate) 60 um at 1 ms, 58 um at 0.5 ms (before the :math:`q` columns too);
 ``"ros4"`` (order 4, with the exact :math:`A`) 55 um at 1 ms (the other runs 3-31 um),
 29 um at 0.5 ms (the other runs 0.6-4.2 um); with the friction's smoothing velocity
