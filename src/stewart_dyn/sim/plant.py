@@ -116,10 +116,13 @@ class PlantConfig:
         at the end of the plant state (:mod:`stewart_dyn.sim.drawn_parameters`), so that one
         compiled rollout runs a different plant in each trajectory.
     hydraulic_step : str
-        Experiment plant, multirate: how the held model advances, ``"rk4"`` (explicit, at
-        0.2 ms) or ``"ros2"`` (linearly implicit, :mod:`stewart_dyn.sim.rosenbrock`: the seal
-        friction at rest and the chamber pressures implicitly, at 1 ms). The simulation
-        plant and the single-rate plant (``multibody_dt=None``) take ``"rk4"``
+        Experiment plant, multirate: how the held model advances, ``"rk4"`` (explicit, the
+        default, at 0.2 ms) or a linearly implicit Rosenbrock step (``"ros2"``,
+        ``"rodas3"``, ``"ros4"``, :mod:`stewart_dyn.sim.rosenbrock`: the seal friction at
+        rest and the chamber pressures implicitly, stable at 1 ms, ROS2 there 3.5x faster, but
+        50-60 um from the converged reference over the PD runs of
+        ``benchmarks/plant_speed.py``, against the 5 um guard). The simulation plant and the
+        single-rate plant (``multibody_dt=None``) take ``"rk4"``
         (:data:`stewart_dyn.sim.integrators.PLANT_METHOD`).
     """
 
