@@ -21,6 +21,13 @@ size), and whether every metric of every run and scenario is bit-identical betwe
 (NaN where both are NaN). The processes it starts are stopped at the end (by their pid).
 ``--hydraulic-step`` runs the plant with another step of the held hydraulics
 (:attr:`stewart_dyn.sim.plant.PlantConfig.hydraulic_step`, ``ros2`` at 1 ms).
+
+Measured on 2 cores shared with other jobs (load average 12-18, so the times are upper
+bounds; ``--plants 16 --batch 8``, 128 trajectories): RK4 (the default) 48.5 s locally,
+50.5 s on 2 worker processes (0.16 plants/s per worker), 505 min extrapolated to 10,000
+plants; ROS2 at 1 ms 8.7 s locally, 23.7 s on the cluster (0.36 plants/s per worker);
+results bit-identical to the local run in both. At load 6, 8 plants: RK4 9.6 s locally,
+8.0 s on the cluster.
 """
 
 from __future__ import annotations
