@@ -1,0 +1,138 @@
+r"""Recordings for the payload identification and its validation on the drawn payloads.
+
+A drawn plant of the Monte-Carlo study (:mod:`stewart_dyn.robustness.spread`) keeps the
+URDF's payload :math:`\pi_0` and adds a point mass :math:`\Delta m` at :math:`c` (platform
+frame, :mod:`stewart_dyn.robustness.physics`), so its payload is
+
+.. math::
+
+    \pi = \pi_0 + \Delta m\,[1,\; c,\; -[c]_\times^2\ \text{entries}]
+
+(:func:`drawn_payload`). Two recordings of an exciting trajectory:
+
+* :func:`rigid_body_recording`: the leg forces of the drawn rigid-body plant,
+  :math:`f = J^{-T}((M_P + \Delta M)\ddot q + C_P\dot q + \Delta h + G_P + \Delta G)`, by
+  the drawn plant's own formulation (the symbolic model and
+  :func:`~stewart_dyn.robustness.physics.payload_function`, independent of Pinocchio's
+  regressor), with white noise on the pose and the forces;
+* :func:`rollout_recording`: a closed-loop run of the experiment plant, the pose from the
+  forward kinematics of the measured leg lengths, the leg forces from the chamber pressures,
+  :math:`f = p_A A_A - p_B A_B` (N) with white pressure noise, less the nominal seal
+  friction at the filtered leg rate (a known leg term; a drawn friction multiplier is an
+  error the identification sees).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import casadi as ca
+import numpy as np
+import pinocchio as pin
+
+from ..exceptions import InputError
+from ..hydraulics import ServoHydraulicCylinder, friction_force
+from ..robustness.physics import parameter_index, payload_function
+from .payload import PayloadEstimate, identify_payload, payload_inertia
+from .payload_excitation import SumOfSines, recording_derivatives
+
+if TYPE_CHECKING:
+    from ..platform import Platform
+    from ..simulate import RolloutResult
+    from ..symbolic import SymbolicModel
+
+
+def drawn_payload(plat: Platform, row: np.ndarray) -> np.ndarray:
+    r""":math:`\pi` (10,) of the payload of one drawn plant's parameter block ``row``
+    (URDF payload + the drawn point mass, module docstring)."""
+    mass = float(row[parameter_index("payload_mass")])
+    first = parameter_index("payload_x")
+    assert isinstance(first, int)
+    c = np.asarray(row[first:first + 3], float)
+    point = pin.Inertia(mass, c, np.zeros((3, 3))).toDynamicParameters()
+    return payload_inertia(plat).toDynamicParameters() + point
+
+
+def _drawn_inverse_dynamics(plat: Platform, sym: SymbolicModel, mass: float, com: np.ndarray) -> ca.Function:
+    """``(q, qd, qdd) -> f`` of the drawn rigid-body plant (module docstring)."""
+    q, qd, qdd = ca.SX.sym("q", 6), ca.SX.sym("qd", 6), ca.SX.sym("qdd", 6)
+    dM, dh, dG = payload_function(np.array(plat.model.gravity.linear))(q, qd, mass, ca.DM(com))
+    rhs = (sym["mass_matrix"](q) + dM) @ qdd + sym["bias"](q, qd) + dh + sym["gravity"](q) + dG
+    return ca.Function("drawn_inverse_dynamics", [q, qd, qdd], [ca.solve(sym["jacobian"](q).T, rhs)])
+
+
+def rigid_body_recording(plat: Platform, sym: SymbolicModel, row: np.ndarray, traj: SumOfSines,
+                         t: np.ndarray, *, pose_noise: float = 0.0, force_noise: float = 0.0,
+                         seed: int = 0) -> dict[str, np.ndarray]:
+    r"""A recording ``{t, q, leg_forces}`` of ``traj`` at ``t`` (s) on the drawn rigid-body
+    plant of the parameter block ``row``, with white noise of standard deviation
+    ``pose_noise`` (m and rad) on the pose and ``force_noise`` (N) on the leg forces."""
+    mass = float(row[parameter_index("payload_mass")])
+    first = parameter_index("payload_x")
+    assert isinstance(first, int)
+    f = _drawn_inverse_dynamics(plat, sym, mass, np.asarray(row[first:first + 3], float))
+    q, qd, qdd = traj.sample(t)
+    forces = np.asarray(f.map(len(t))(q.T, qd.T, qdd.T)).T
+    rng = np.random.default_rng(seed)
+    return {"t": np.asarray(t, float), "q": q + pose_noise * rng.normal(size=q.shape),
+            "leg_forces": forces + force_noise * rng.normal(size=forces.shape)}
+
+
+def rollout_recording(plat: Platform, result: RolloutResult, k: int, hydraulics: ServoHydraulicCylinder,
+                      *, pressure_noise: float = 0.0, seed: int = 0) -> dict[str, np.ndarray]:
+    r"""A recording ``{t, q, hydraulic_forces}`` of trajectory ``k`` of an experiment-plant
+    rollout: the pose from the forward kinematics of the measured leg lengths ``result.y``,
+    :math:`p_A A_A - p_B A_B` (N) from the chamber-pressure states with white noise of
+    ``pressure_noise`` (Pa) on each pressure. The seal friction is not in it:
+    :func:`identify_from_recording` subtracts the nominal one."""
+    rng = np.random.default_rng(seed)
+    p_a = np.stack([result.state(f"p_a.leg{j}")[k] for j in range(1, 7)], axis=1)
+    p_b = np.stack([result.state(f"p_b.leg{j}")[k] for j in range(1, 7)], axis=1)
+    p_a, p_b = (p + pressure_noise * rng.normal(size=p.shape) for p in (p_a, p_b))
+    q = plat.forward_kinematics(result.y[k], q0=plat.home_pose)
+    return {"t": np.asarray(result.t, float), "q": q,
+            "hydraulic_forces": p_a * hydraulics.piston_area - p_b * hydraulics.annulus_area}
+
+
+def identify_from_recording(plat: Platform, recording: dict[str, np.ndarray], *, cutoff: float,
+                            hydraulics: ServoHydraulicCylinder | None = None,
+                            max_condition: float = 1.0e4) -> PayloadEstimate:
+    r"""Filter and differentiate a recording (:func:`recording_derivatives`) and identify its
+    payload (:func:`identify_payload`). ``recording`` has ``t, q`` and either ``leg_forces``
+    (N, the rods' forces) or ``hydraulic_forces`` (N, :math:`p_A A_A - p_B A_B`), from which
+    the nominal seal friction of ``hydraulics`` at the leg rate :math:`J\dot q` is taken off."""
+    key = "leg_forces" if "leg_forces" in recording else "hydraulic_forces"
+    d = recording_derivatives(recording["t"], recording["q"], recording[key], cutoff=cutoff)
+    forces = d["leg_forces"]
+    if key == "hydraulic_forces":
+        if hydraulics is None:
+            raise InputError("a recording of hydraulic forces needs hydraulics= (the seal friction to subtract)")
+        ld = np.einsum("nij,nj->ni", plat.jacobian(d["q"]), d["qd"])
+        forces = forces - np.asarray(friction_force(hydraulics, ld))
+    fs = 1.0 / float(np.mean(np.diff(d["t"])))
+    return identify_payload(plat, d["q"], d["qd"], d["qdd"], forces, max_condition=max_condition,
+                            correlation=max(1.0, fs / (2.0 * cutoff)))
+
+
+@dataclass(frozen=True)
+class PayloadErrors:
+    """Errors of an estimate against the true payload: mass (relative, -), centre of mass
+    (m, Euclidean), inertia about the centre of mass (relative Frobenius, -)."""
+
+    mass: float
+    com: float
+    inertia: float
+
+    @classmethod
+    def of(cls, estimate: PayloadEstimate, truth: np.ndarray) -> PayloadErrors:
+        true = pin.Inertia.FromDynamicParameters(np.asarray(truth, float))
+        est = estimate.inertia
+        return cls(abs(est.mass - true.mass) / true.mass,
+                   float(np.linalg.norm(np.asarray(est.lever) - np.asarray(true.lever))),
+                   float(np.linalg.norm(np.asarray(est.inertia) - np.asarray(true.inertia))
+                         / np.linalg.norm(np.asarray(true.inertia))))
+
+
+__all__ = ["drawn_payload", "rigid_body_recording", "rollout_recording", "identify_from_recording",
+           "PayloadErrors"]
