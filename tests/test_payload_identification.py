@@ -5,13 +5,17 @@ inverse dynamics with and without the URDF's payload, and the analytic change of
 
 from __future__ import annotations
 
+import csv
+import tomllib
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from stewart_dyn import Platform
+from stewart_dyn.cli import main
 from stewart_dyn.exceptions import IdentificationError, InputError
-from stewart_dyn.hydraulics import NominalCylinder
+from stewart_dyn.hydraulics import NominalCylinder, friction_force
 from stewart_dyn.hydraulics.valves import valve_preset
 from stewart_dyn.identification.payload import (PARAMETERS, identify_payload, payload_inertia, payload_model,
                                                 payload_regressor, platform_without_payload, regressor_condition,
@@ -19,7 +23,8 @@ from stewart_dyn.identification.payload import (PARAMETERS, identify_payload, pa
 from stewart_dyn.identification.payload_excitation import (SumOfSines, design_excitation, excitation_margin,
                                                            recording_derivatives)
 from stewart_dyn.identification.payload_validation import (PayloadErrors, drawn_payload, identify_from_recording,
-                                                           rigid_body_recording)
+                                                           payload_spread, rigid_body_recording, rollout_recording,
+                                                           simulate_experiment)
 from stewart_dyn.robustness import PlantSpread, payload_reference
 from stewart_dyn.robustness.physics import payload_function
 from stewart_dyn.rotations import euler_rate_matrix, euler_rate_matrix_dot, rotation_matrix
@@ -195,3 +200,53 @@ def test_the_identified_payload_updates_the_split_as_the_mass_change_predicts(pl
     with pytest.raises(InputError, match="10 finite numbers"):
         with_payload(plat, np.zeros(9))
     assert [n for n, _ in PARAMETERS][:4] == ["mass", "mc_x", "mc_y", "mc_z"]
+
+
+def test_identify_payload_cli_from_pressures_in_a_csv(plat, design, tmp_path):
+    """End to end: chamber pressures (p_B fixed, p_A holding the drawn plant's rod force plus
+    the nominal seal friction at the true leg rate) in the documented CSV; the command
+    subtracts the friction, identifies the payload and writes payload.toml with the split."""
+    hyd = valve_preset("proportional")
+    sym = build_symbolic_model(plat)
+    row = PlantSpread.from_toml().draw(1, 9, hydraulics=hyd, platform=plat).parameters[0]
+    t = np.arange(0.0, 2 * design.trajectory.period, 0.005)
+    rec = rigid_body_recording(plat, sym, row, design.trajectory, t)
+    q, qd, _ = design.trajectory.sample(t)
+    ld = np.einsum("nij,nj->ni", plat.jacobian(q), qd)
+    p_b = np.full((len(t), 6), 5.0e6)
+    p_a = (rec["leg_forces"] + np.asarray(friction_force(hyd, ld)) + p_b * hyd.annulus_area) / hyd.piston_area
+    path = tmp_path / "rec.csv"
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["t", "x", "y", "z", "alpha", "beta", "gamma"] + [f"p_a{j}" for j in range(1, 7)]
+                   + [f"p_b{j}" for j in range(1, 7)])
+        w.writerows(np.column_stack([t, q, p_a, p_b]).tolist())
+    assert main(["identify-payload", str(path), "--cutoff", str(design.trajectory.cutoff),
+                 "--out", str(tmp_path / "out")]) == 0
+    out = tomllib.loads((tmp_path / "out" / "payload.toml").read_text())
+    truth = drawn_payload(plat, row)
+    assert out["payload"]["mass_kg"] == pytest.approx(truth[0], rel=2e-3)
+    assert out["payload"]["mass_kg_std"] > 0 and out["fit"]["rank"] == 10
+    assert np.allclose(out["payload"]["com_m"], truth[1:4] / truth[0], atol=2e-3)
+    assert len(out["split"]["m_tl_after_kg"]) == 6
+    assert main(["identify-payload", str(tmp_path / "missing.npz"), "--cutoff", "3"]) == 2
+
+
+@pytest.mark.slow
+def test_experiment_plant_recordings_of_drawn_payloads(plat, design):
+    """The experiment plant (valve-driven hydraulics, seal friction, 20 um sensors) runs the
+    exciting trajectory in closed loop with two drawn payloads, recorded at 500 Hz with
+    0.1 bar pressure noise. Tolerances: mass 1 %, centre of mass 25 mm; the inertia is
+    not asserted (the seal friction, 300-450 N per leg at each reversal, leaves it 35-50 %
+    off: the README's measurement)."""
+    spread = payload_spread(PlantSpread.from_toml())
+    hyd = valve_preset("proportional")
+    plants = spread.draw(2, 11, hydraulics=hyd, platform=plat)
+    res = simulate_experiment(plat, design.trajectory, spread, plants.parameters, duration=20.0, seed=3)
+    assert res.status_text() == ["ok", "ok"]
+    for k in range(2):
+        rec = rollout_recording(plat, res, k, hyd, pressure_noise=PRESSURE_NOISE, seed=k)
+        rec = {key: v[len(v) // 8:] for key, v in rec.items()}      # the start transient
+        est = identify_from_recording(plat, rec, cutoff=design.trajectory.cutoff, hydraulics=hyd)
+        err = PayloadErrors.of(est, drawn_payload(plat, plants.parameters[k]))
+        assert err.mass < 0.01 and err.com < 0.025, (k, err)

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Callable
 
 from .exceptions import InputError, StewartDynError
+from .identification.payload_cli import add_identify_payload
 
 FORMATS = ("text", "csv", "json")
 #: Where ``stewart-dyn export-mjcf`` writes without an explicit path (beside the other outputs).
@@ -206,6 +207,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("tune", help="GA tuning of lambda_d (Eqs. 19-20), defaults = the GA of "
                    "reproduce; see stewart-dyn tune --help", add_help=False)
     _add_robustness(sub)
+    add_identify_payload(sub)
     sp = sub.add_parser("split", help="print the Eq. 25 nominal split as a Table 1-like table")
     sp.add_argument("--urdf", default=None, help=urdf_help)
     sp.add_argument("--gain", type=float, default=None, metavar="KP",

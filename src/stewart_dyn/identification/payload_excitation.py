@@ -14,13 +14,15 @@ the URDF's joint limits, and keeps the candidate with the smallest condition num
 payload regressor :math:`W` on one period (in SI units by default, or column-equilibrated:
 :func:`~stewart_dyn.identification.payload.regressor_condition`).
 
-Derivatives of a recording (:func:`recording_derivatives`): the pose and the leg forces
-pass the same zero-phase Butterworth low-pass (order 4, ``scipy.signal.sosfiltfilt``), so
-that both carry the same filter and the regression stays consistent; the rates and
-accelerations are central differences of the filtered pose (``numpy.gradient``, second
-order), and ``trim`` seconds at each end (the filter's edge transients) are dropped.
-Cut-off rule: :attr:`SumOfSines.cutoff`, three times the highest excited frequency, below
-which the excitation passes with less than 0.1 % gain error.
+Derivatives of a recording (:func:`recording_derivatives`): the pose passes a zero-phase
+Butterworth low-pass (order 4, ``scipy.signal.sosfiltfilt``); the rates and accelerations
+are central differences of the filtered pose (``numpy.gradient``, second order), and
+``trim`` seconds at each end (the filter's edge transients) are dropped. The leg forces are
+not filtered: the least squares is linear in them, so their noise and their content above
+the cut-off (the hydraulics' oscillations, uncorrelated with the regressor's band) average
+out, where a filter would smear the seal friction's switch at a leg's reversal over the
+neighbouring samples. Cut-off rule: :attr:`SumOfSines.cutoff`, three times the highest
+excited frequency, below which the excitation passes with less than 0.1 % gain error.
 """
 
 from __future__ import annotations
@@ -181,7 +183,7 @@ def design_excitation(plat: Platform, *, frequency: float = 0.4, harmonics: tupl
         traj = _fit_to_limits(plat, shape, t, stroke_fraction, leg_speed)
         cond, cond_raw, _ = regressor_condition(payload_regressor(bare, *traj.sample(t)))
         conds.append((cond, cond_raw))
-        if best is None or conds[-1][pick] < best[1 + pick]:
+        if best is None or conds[-1][pick] < (best[1], best[2])[pick]:
             best = (traj, cond, cond_raw)
     assert best is not None
     return ExcitationDesign(best[0], best[1], best[2], np.array(conds))
@@ -189,7 +191,8 @@ def design_excitation(plat: Platform, *, frequency: float = 0.4, harmonics: tupl
 
 def recording_derivatives(t: np.ndarray, q: np.ndarray, leg_forces: np.ndarray, *, cutoff: float,
                           trim: float | None = None) -> dict[str, np.ndarray]:
-    r"""Filtered pose, rates, accelerations and leg forces of a recording (module docstring).
+    r"""Filtered pose, its rates and accelerations, and the leg forces of a recording at the
+    same (trimmed) instants (module docstring).
 
     Parameters
     ----------
@@ -204,30 +207,28 @@ def recording_derivatives(t: np.ndarray, q: np.ndarray, leg_forces: np.ndarray, 
 
     Returns
     -------
-    dict with ``t, q, qd, qdd, leg_forces`` (the trimmed samples).
+    dict with ``t, q, qd, qdd, leg_forces`` (the trimmed samples; the forces as recorded).
     """
     t = np.asarray(t, dtype=float)
     q, f = np.asarray(q, dtype=float), np.asarray(leg_forces, dtype=float)
     if t.ndim != 1 or len(t) < 30 or q.shape != (len(t), 6) or f.shape != (len(t), 6):
         raise InputError(f"recording: t (T,), q and leg_forces (T, 6) with T >= 30; got {t.shape}, {q.shape}, {f.shape}")
-    dt = np.diff(t)
     if not np.all(np.isfinite(q)) or not np.all(np.isfinite(f)) or not np.all(np.isfinite(t)):
         raise InputError("recording: t, q or leg_forces has non-finite entries")
+    dt = np.diff(t)
     if dt.min() <= 0 or (dt.max() - dt.min()) > 1e-6 * dt.mean():
         raise InputError(f"recording: time must be uniformly spaced, steps range {dt.min():.6g}..{dt.max():.6g} s")
     fs = 1.0 / dt.mean()
     if not 0 < cutoff < 0.5 * fs:
         raise InputError(f"recording: cutoff {cutoff} Hz must lie in (0, {0.5 * fs:.6g}) Hz (Nyquist)")
-    sos = scipy.signal.butter(4, cutoff, fs=fs, output="sos")
-    qf, ff = scipy.signal.sosfiltfilt(sos, q, axis=0), scipy.signal.sosfiltfilt(sos, f, axis=0)
-    step = dt.mean()
-    qd = np.gradient(qf, step, axis=0, edge_order=2)
-    qdd = np.gradient(qd, step, axis=0, edge_order=2)
+    qf = scipy.signal.sosfiltfilt(scipy.signal.butter(4, cutoff, fs=fs, output="sos"), q, axis=0)
+    qd = np.gradient(qf, dt.mean(), axis=0, edge_order=2)
+    qdd = np.gradient(qd, dt.mean(), axis=0, edge_order=2)
     n_trim = int(np.ceil((3.0 / cutoff if trim is None else trim) * fs))
-    keep = slice(n_trim, len(t) - n_trim)
     if len(t) - 2 * n_trim < 30:
         raise InputError(f"recording: {len(t)} samples leave fewer than 30 after trimming {n_trim} at each end")
-    return {"t": t[keep], "q": qf[keep], "qd": qd[keep], "qdd": qdd[keep], "leg_forces": ff[keep]}
+    keep = slice(n_trim, len(t) - n_trim)
+    return {"t": t[keep], "q": qf[keep], "qd": qd[keep], "qdd": qdd[keep], "leg_forces": f[keep]}
 
 
 __all__ = ["AXIS_SCALE", "SumOfSines", "ExcitationDesign", "excitation_margin", "design_excitation",

@@ -24,23 +24,33 @@ frame, :mod:`stewart_dyn.robustness.physics`), so its payload is
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import casadi as ca
 import numpy as np
 import pinocchio as pin
 
+from ..control.leg_pd import leg_pd_controller
 from ..exceptions import InputError
 from ..hydraulics import ServoHydraulicCylinder, friction_force
+from ..plant import PlantConfig
 from ..robustness.physics import parameter_index, payload_function
+from ..simulate import ClosedLoop, RolloutResult
+from ..split import EXPERIMENT_GAIN
+from ..trajectory import LegReference, from_pose_trajectory
 from .payload import PayloadEstimate, identify_payload, payload_inertia
 from .payload_excitation import SumOfSines, recording_derivatives
 
 if TYPE_CHECKING:
     from ..platform import Platform
-    from ..simulate import RolloutResult
+    from ..robustness.spread import PlantSpread
     from ..symbolic import SymbolicModel
+
+#: Recording period (s) of :func:`simulate_experiment`: the loop and its record at 500 Hz, a
+#: data logger's rate. At the controller's 100 Hz the chamber pressures alias (42 % of the
+#: rod force's power lies above 50 Hz on the proportional-valve rig) and the inertia is lost.
+RECORD_DT = 2.0e-3
 
 
 def drawn_payload(plat: Platform, row: np.ndarray) -> np.ndarray:
@@ -52,6 +62,15 @@ def drawn_payload(plat: Platform, row: np.ndarray) -> np.ndarray:
     c = np.asarray(row[first:first + 3], float)
     point = pin.Inertia(mass, c, np.zeros((3, 3))).toDynamicParameters()
     return payload_inertia(plat).toDynamicParameters() + point
+
+
+def payload_spread(spread: PlantSpread) -> PlantSpread:
+    """``spread`` with every tolerance but the payload's collapsed onto its nominal value
+    (:meth:`~stewart_dyn.robustness.spread.PlantSpread.without_spread`): the drawn payloads
+    alone, the legs' friction as the identification subtracts it."""
+    base, tol = spread.without_spread(), dict(spread.tolerances)
+    return replace(base, tolerances=tuple((key, tol[key] if key[1].startswith("payload") else t)
+                                          for key, t in base.tolerances))
 
 
 def _drawn_inverse_dynamics(plat: Platform, sym: SymbolicModel, mass: float, com: np.ndarray) -> ca.Function:
@@ -95,24 +114,52 @@ def rollout_recording(plat: Platform, result: RolloutResult, k: int, hydraulics:
             "hydraulic_forces": p_a * hydraulics.piston_area - p_b * hydraulics.annulus_area}
 
 
+def simulate_experiment(plat: Platform, traj: SumOfSines, spread: PlantSpread, parameters: np.ndarray, *,
+                        duration: float, record_dt: float = RECORD_DT, kp: float = EXPERIMENT_GAIN,
+                        seed: int = 0) -> RolloutResult:
+    r"""Run ``traj`` for ``duration`` s on the experiment plant of each drawn parameter block
+    (``parameters`` (n, N_PARAMETER_STATES), drawn from ``spread``), leg P loops of gain
+    ``kp`` (V/m) sampled, and recorded, every ``record_dt`` s; sensor noise stream ``seed``.
+    :func:`rollout_recording` reads the recordings out of the result."""
+    rows = np.atleast_2d(parameters)
+    config = PlantConfig.experiment(control_dt=record_dt, spread=spread)
+    t = np.arange(0.0, duration, record_dt)
+    q, qd, qdd = traj.sample(t)
+    ref = LegReference.concatenate([from_pose_trajectory(plat, t, q, qd, qdd)] * len(rows))
+    loop = ClosedLoop(plat, config, leg_pd_controller(kp, 0.0, dt=record_dt), block=1)
+    return loop.run(ref, q0=np.broadcast_to(q[0], (len(rows), 6)), plant_parameters=rows, seed=seed)
+
+
 def identify_from_recording(plat: Platform, recording: dict[str, np.ndarray], *, cutoff: float,
                             hydraulics: ServoHydraulicCylinder | None = None,
+                            min_leg_speed: float | None = None,
                             max_condition: float = 1.0e4) -> PayloadEstimate:
-    r"""Filter and differentiate a recording (:func:`recording_derivatives`) and identify its
-    payload (:func:`identify_payload`). ``recording`` has ``t, q`` and either ``leg_forces``
-    (N, the rods' forces) or ``hydraulic_forces`` (N, :math:`p_A A_A - p_B A_B`), from which
-    the nominal seal friction of ``hydraulics`` at the leg rate :math:`J\dot q` is taken off."""
+    r"""Differentiate a recording (:func:`recording_derivatives`) and identify its payload
+    (:func:`identify_payload`).
+
+    ``recording`` has ``t`` (s), ``q`` (m, rad) and either ``leg_forces`` (N, the rods'
+    forces) or ``hydraulic_forces`` (N, :math:`p_A A_A - p_B A_B`), from which the nominal
+    seal friction of ``hydraulics`` at the leg rate :math:`\dot l = J\dot q` is taken off.
+    Samples where a leg moves slower than ``min_leg_speed`` (m/s; default: the friction's
+    Stribeck velocity with ``hydraulic_forces``, else 0) are left out: there the friction
+    switches within the rate estimate's error.
+    """
     key = "leg_forces" if "leg_forces" in recording else "hydraulic_forces"
     d = recording_derivatives(recording["t"], recording["q"], recording[key], cutoff=cutoff)
     forces = d["leg_forces"]
+    ld = np.einsum("nij,nj->ni", plat.jacobian(d["q"]), d["qd"])
     if key == "hydraulic_forces":
         if hydraulics is None:
             raise InputError("a recording of hydraulic forces needs hydraulics= (the seal friction to subtract)")
-        ld = np.einsum("nij,nj->ni", plat.jacobian(d["q"]), d["qd"])
         forces = forces - np.asarray(friction_force(hydraulics, ld))
-    fs = 1.0 / float(np.mean(np.diff(d["t"])))
-    return identify_payload(plat, d["q"], d["qd"], d["qdd"], forces, max_condition=max_condition,
-                            correlation=max(1.0, fs / (2.0 * cutoff)))
+    default = hydraulics.stribeck_velocity if key == "hydraulic_forces" and hydraulics is not None else 0.0
+    speed = default if min_leg_speed is None else float(min_leg_speed)
+    keep = np.all(np.abs(ld) > speed, axis=1)
+    if keep.sum() < 30:
+        raise InputError(f"recording: only {int(keep.sum())} samples have every leg faster than "
+                         f"min_leg_speed = {speed} m/s; lower it or excite faster")
+    return identify_payload(plat, d["q"][keep], d["qd"][keep], d["qdd"][keep], forces[keep],
+                            max_condition=max_condition)
 
 
 @dataclass(frozen=True)
@@ -134,5 +181,6 @@ class PayloadErrors:
                          / np.linalg.norm(np.asarray(true.inertia))))
 
 
-__all__ = ["drawn_payload", "rigid_body_recording", "rollout_recording", "identify_from_recording",
+__all__ = ["RECORD_DT", "drawn_payload", "payload_spread", "rigid_body_recording", "simulate_experiment",
+           "rollout_recording", "identify_from_recording",
            "PayloadErrors"]
