@@ -49,7 +49,7 @@ with :math:`\kappa` the samples per independent (filtered) residual.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING
 
 import casadi as ca
@@ -219,6 +219,10 @@ class PayloadEstimate:
     row_sigma : ndarray (6,)
         Residual standard deviation per pose row (N, N, N, N m, N m, N m), the weights' inverse.
     samples : int
+    extra : dict
+        ``{name: (value, std)}`` of the ``extra`` columns of :func:`identify_payload`.
+    correlation : float
+        :func:`integrated_correlation` of the residual, applied to the standard deviations.
     """
 
     parameters: np.ndarray
@@ -229,6 +233,8 @@ class PayloadEstimate:
     relative_residual: float
     row_sigma: np.ndarray
     samples: int
+    extra: dict[str, tuple[float, float]] = field(default_factory=dict)
+    correlation: float = 1.0
 
     @property
     def mass(self) -> float:
@@ -257,7 +263,7 @@ class PayloadEstimate:
 
 
 def regressor_condition(Y: np.ndarray, weights: np.ndarray | None = None) -> tuple[float, float, int]:
-    r"""``(cond, cond_raw, rank)`` of the stacked :math:`W` (``Y`` (N, 6, 10)): ``cond`` after
+    r"""``(cond, cond_raw, rank)`` of the stacked :math:`W` (``Y`` (N, 6, k)): ``cond`` after
     weighting the rows by ``weights`` (6,) and scaling each column to unit norm (the
     condition number that does not depend on the parameters' units), ``rank`` at
     :data:`RANK_TOLERANCE` of its largest singular value (a column below 1e-8 of the largest
@@ -280,7 +286,7 @@ def _column_norms(W: np.ndarray) -> np.ndarray:
     return np.where(norms > 1e-8 * norms.max(), norms, 0.0)
 
 
-def _unexcited(W: np.ndarray, rank: int) -> list[str]:
+def _unexcited(W: np.ndarray, rank: int, names: list[str]) -> list[str]:
     """The parameters the motion leaves unexcited or dependent: those a pivoted QR of the
     equilibrated ``W`` puts after its rank, or (full rank, ill-conditioned) the largest entry
     of the weakest right singular vector."""
@@ -288,24 +294,43 @@ def _unexcited(W: np.ndarray, rank: int) -> list[str]:
     Wn = W / np.where(norms > 0, norms, 1.0) * (norms > 0)
     if rank < W.shape[1]:
         _, _, piv = scipy.linalg.qr(Wn, mode="economic", pivoting=True)
-        return [PARAMETERS[i][0] for i in sorted(piv[rank:])]
-    return [PARAMETERS[int(np.argmax(np.abs(np.linalg.svd(Wn)[2][-1])))][0]]
+        return [names[i] for i in sorted(piv[rank:])]
+    return [names[int(np.argmax(np.abs(np.linalg.svd(Wn)[2][-1])))]]
+
+
+def integrated_correlation(residual: np.ndarray) -> float:
+    r""":math:`\kappa = 1 + 2\sum_{k\ge1}\rho_k` of a residual ``(N, 6)`` (its autocorrelation
+    summed up to the first negative lag, averaged over the six rows, at least 1): the number
+    of consecutive samples per independent one, by which the white-residual covariance of a
+    least-squares estimate is too small."""
+    r = residual - residual.mean(axis=0)
+    n = len(r)
+    spec = np.fft.rfft(r, 2 * n, axis=0)
+    acf = np.fft.irfft(spec * np.conj(spec), axis=0)[:n]
+    acf = acf / np.where(acf[0] > 0, acf[0], 1.0)
+    kappas = []
+    for col in acf.T:
+        negative = np.flatnonzero(col[1:] < 0)
+        stop = int(negative[0]) + 1 if len(negative) else n
+        kappas.append(1.0 + 2.0 * float(col[1:stop].sum()))
+    return max(1.0, float(np.mean(kappas)))
 
 
 def identify_payload(plat: Platform, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
                      leg_forces: np.ndarray, *, bare: Platform | None = None,
-                     max_condition: float = 1.0e4, correlation: float = 1.0) -> PayloadEstimate:
+                     extra: np.ndarray | None = None, extra_names: tuple[str, ...] = (),
+                     max_condition: float = 1.0e4) -> PayloadEstimate:
     r"""Identify the payload's :math:`\pi` from samples of the pose ``q`` (m, rad), its rates
     ``qd``, accelerations ``qdd`` and the leg forces ``leg_forces`` (N), each ``(N, 6)``
     (module docstring: :math:`W\pi = b`, weighted least squares).
 
     ``plat`` is the model whose payload is replaced (its mechanism without the payload,
-    :func:`platform_without_payload`, is the known part; or give ``bare``). The recorded
-    samples should be filtered consistently (the same zero-phase filter on pose and forces,
-    :func:`~stewart_dyn.identification.payload_excitation.recording_derivatives`).
-    ``correlation`` (>= 1) is the number of consecutive samples per independent residual:
-    a residual low-passed to :math:`f_c` at the sampling rate :math:`f_s` has about
-    :math:`f_s/(2f_c)`, and the covariance is that many times the white-residual one.
+    :func:`platform_without_payload`, is the known part; or give ``bare``). ``extra``
+    ``(N, 6, k)``: further unknown-coefficient columns of generalized force (N, N m per unit
+    coefficient, e.g. the legs' friction levels mapped by :math:`J^T`), estimated with
+    :math:`\pi` and named ``extra_names`` (:attr:`PayloadEstimate.extra`). The standard
+    deviations are those of a white residual times :func:`integrated_correlation` of the
+    residual (filtered or otherwise correlated samples).
 
     Raises
     ------
@@ -314,39 +339,47 @@ def identify_payload(plat: Platform, q: np.ndarray, qd: np.ndarray, qdd: np.ndar
         ``max_condition``: the message names the condition number, the rank and the
         parameters the motion does not excite.
     """
-    if not correlation >= 1.0:
-        raise InputError(f"identify_payload: correlation {correlation!r} must be >= 1 (samples per independent residual)")
     bare = platform_without_payload(plat) if bare is None else bare
     Y = payload_regressor(bare, q, qd, qdd)
+    names = [n for n, _ in PARAMETERS] + list(extra_names)
+    if extra is not None:
+        extra = np.asarray(extra, float)
+        if extra.shape[:2] != Y.shape[:2] or extra.ndim != 3 or len(extra_names) != extra.shape[2]:
+            raise InputError(f"identify_payload: extra must be (N, 6, k) = ({len(Y)}, 6, {len(extra_names)}) "
+                             f"with one name per column, got {extra.shape}")
+        Y = np.concatenate([Y, extra], axis=2)
+    k = Y.shape[2]
     b = payload_forces(bare, q, qd, qdd, leg_forces)
     cond, cond_raw, rank = regressor_condition(Y)
-    if rank < 10 or not cond <= max_condition:
-        missing = _unexcited(Y.reshape(-1, 10), rank)
+    if rank < k or not cond <= max_condition:
+        missing = _unexcited(Y.reshape(-1, k), rank, names)
         raise IdentificationError(
-            f"payload regressor: rank {rank} of 10, condition number {cond:.3g} (limit {max_condition:.3g}); "
+            f"payload regressor: rank {rank} of {k}, condition number {cond:.3g} (limit {max_condition:.3g}); "
             f"the motion does not excite {', '.join(missing)}: rotate about all three axes and translate "
             "(e.g. design_excitation)")
     sigma = _row_sigma(Y, b, np.ones(6))
     sigma = _row_sigma(Y, b, 1.0 / sigma)       # a second pass: the weights from the weighted fit
     w = 1.0 / sigma
-    W, rhs = (Y * w[None, :, None]).reshape(-1, 10), (b * w).reshape(-1)
-    pi, *_ = np.linalg.lstsq(W, rhs, rcond=None)
-    r = W @ pi - rhs
-    dof = max(len(rhs) - 10, 1)
-    cov = correlation * (r @ r / dof) * np.linalg.inv(W.T @ W)
+    W, rhs = (Y * w[None, :, None]).reshape(-1, k), (b * w).reshape(-1)
+    theta, *_ = np.linalg.lstsq(W, rhs, rcond=None)
+    r = W @ theta - rhs
+    kappa = integrated_correlation(r.reshape(-1, 6))
+    std = np.sqrt(np.diag(kappa * (r @ r / max(len(rhs) - k, 1)) * np.linalg.inv(W.T @ W)))
     cond_w, _, _ = regressor_condition(Y, w)
-    return PayloadEstimate(pi, np.sqrt(np.diag(cov)), cond_w, cond_raw, rank,
-                           float(np.linalg.norm(r) / np.linalg.norm(rhs)), sigma, len(q))
+    return PayloadEstimate(theta[:10], std[:10], cond_w, cond_raw, rank,
+                           float(np.linalg.norm(r) / np.linalg.norm(rhs)), sigma, len(q),
+                           extra=dict(zip(extra_names, zip(theta[10:].tolist(), std[10:].tolist()))),
+                           correlation=kappa)
 
 
 def _row_sigma(Y: np.ndarray, b: np.ndarray, w: np.ndarray) -> np.ndarray:
     """Residual standard deviation per pose row of the fit weighted by ``w`` (6,)."""
-    W, rhs = (Y * w[None, :, None]).reshape(-1, 10), (b * w).reshape(-1)
-    pi, *_ = np.linalg.lstsq(W, rhs, rcond=None)
-    res = np.einsum("nik,k->ni", Y, pi) - b
+    W, rhs = (Y * w[None, :, None]).reshape(-1, Y.shape[2]), (b * w).reshape(-1)
+    theta, *_ = np.linalg.lstsq(W, rhs, rcond=None)
+    res = np.einsum("nik,k->ni", Y, theta) - b
     return np.maximum(res.std(axis=0), 1e-12 * max(1.0, float(np.abs(b).max())))
 
 
 __all__ = ["PARAMETERS", "RANK_TOLERANCE", "PAYLOAD_FRAME", "PayloadEstimate", "payload_inertia",
            "platform_without_payload", "with_payload", "payload_model", "payload_regressor", "payload_forces",
-           "regressor_condition", "identify_payload"]
+           "regressor_condition", "integrated_correlation", "identify_payload"]

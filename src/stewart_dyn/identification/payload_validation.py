@@ -130,28 +130,54 @@ def simulate_experiment(plat: Platform, traj: SumOfSines, spread: PlantSpread, p
     return loop.run(ref, q0=np.broadcast_to(q[0], (len(rows), 6)), plant_parameters=rows, seed=seed)
 
 
+#: How :func:`identify_from_recording` treats the seal friction of a pressure recording.
+FRICTION_MODES = ("nominal", "identified")
+
+
+def friction_columns(hydraulics: ServoHydraulicCylinder, J: np.ndarray, ld: np.ndarray) -> np.ndarray:
+    r"""``(N, 6, 12)`` generalized-force columns of the legs' friction levels: per leg
+    :math:`j`, :math:`J^T e_j F_{C}(\dot l_j)` (the Coulomb and break-away part of
+    :func:`~stewart_dyn.hydraulics.friction_force`, per unit multiplier) and
+    :math:`J^T e_j\,\sigma\dot l_j` (the viscous part): the multipliers the Monte-Carlo
+    study draws (``leg.coulomb_friction``, ``leg.viscous_friction``)."""
+    viscous = hydraulics.viscous_friction * ld
+    coulomb = np.asarray(friction_force(hydraulics, ld)) - viscous
+    return np.concatenate([np.einsum("nji,nj->nij", J, c) for c in (coulomb, viscous)], axis=2)
+
+
 def identify_from_recording(plat: Platform, recording: dict[str, np.ndarray], *, cutoff: float,
                             hydraulics: ServoHydraulicCylinder | None = None,
-                            min_leg_speed: float | None = None,
+                            min_leg_speed: float | None = None, friction: str = "nominal",
                             max_condition: float = 1.0e4) -> PayloadEstimate:
     r"""Differentiate a recording (:func:`recording_derivatives`) and identify its payload
     (:func:`identify_payload`).
 
     ``recording`` has ``t`` (s), ``q`` (m, rad) and either ``leg_forces`` (N, the rods'
-    forces) or ``hydraulic_forces`` (N, :math:`p_A A_A - p_B A_B`), from which the nominal
-    seal friction of ``hydraulics`` at the leg rate :math:`\dot l = J\dot q` is taken off.
-    Samples where a leg moves slower than ``min_leg_speed`` (m/s; default: the friction's
-    Stribeck velocity with ``hydraulic_forces``, else 0) are left out: there the friction
-    switches within the rate estimate's error.
+    forces) or ``hydraulic_forces`` (N, :math:`p_A A_A - p_B A_B`). Of the latter, the seal
+    friction of ``hydraulics`` at the leg rate :math:`\dot l = J\dot q` is either taken off
+    at its nominal level (``friction="nominal"``) or its per-leg Coulomb and viscous
+    multipliers are estimated with the payload (``"identified"``, :func:`friction_columns`;
+    in :attr:`PayloadEstimate.extra`). Samples where a leg moves slower than
+    ``min_leg_speed`` (m/s; default: the friction's Stribeck velocity with
+    ``hydraulic_forces``, else 0) are left out: there the friction switches within the rate
+    estimate's error.
     """
+    if friction not in FRICTION_MODES:
+        raise InputError(f"friction must be one of {FRICTION_MODES}, got {friction!r}")
     key = "leg_forces" if "leg_forces" in recording else "hydraulic_forces"
     d = recording_derivatives(recording["t"], recording["q"], recording[key], cutoff=cutoff)
-    forces = d["leg_forces"]
-    ld = np.einsum("nij,nj->ni", plat.jacobian(d["q"]), d["qd"])
+    forces, extra = d["leg_forces"], None
+    names: tuple[str, ...] = ()
+    J = plat.jacobian(d["q"])
+    ld = np.einsum("nij,nj->ni", J, d["qd"])
     if key == "hydraulic_forces":
         if hydraulics is None:
-            raise InputError("a recording of hydraulic forces needs hydraulics= (the seal friction to subtract)")
-        forces = forces - np.asarray(friction_force(hydraulics, ld))
+            raise InputError("a recording of hydraulic forces needs hydraulics= (the seal friction)")
+        if friction == "nominal":
+            forces = forces - np.asarray(friction_force(hydraulics, ld))
+        else:
+            extra = friction_columns(hydraulics, J, ld)
+            names = tuple(f"{kind}_friction_multiplier.leg{j}" for kind in ("coulomb", "viscous") for j in range(1, 7))
     default = hydraulics.stribeck_velocity if key == "hydraulic_forces" and hydraulics is not None else 0.0
     speed = default if min_leg_speed is None else float(min_leg_speed)
     keep = np.all(np.abs(ld) > speed, axis=1)
@@ -159,6 +185,7 @@ def identify_from_recording(plat: Platform, recording: dict[str, np.ndarray], *,
         raise InputError(f"recording: only {int(keep.sum())} samples have every leg faster than "
                          f"min_leg_speed = {speed} m/s; lower it or excite faster")
     return identify_payload(plat, d["q"][keep], d["qd"][keep], d["qdd"][keep], forces[keep],
+                            extra=None if extra is None else extra[keep], extra_names=names,
                             max_condition=max_condition)
 
 
@@ -182,5 +209,5 @@ class PayloadErrors:
 
 
 __all__ = ["RECORD_DT", "drawn_payload", "payload_spread", "rigid_body_recording", "simulate_experiment",
-           "rollout_recording", "identify_from_recording",
+           "rollout_recording", "FRICTION_MODES", "friction_columns", "identify_from_recording",
            "PayloadErrors"]
