@@ -226,27 +226,34 @@ def test_identify_payload_cli_from_pressures_in_a_csv(plat, design, tmp_path):
     out = tomllib.loads((tmp_path / "out" / "payload.toml").read_text())
     truth = drawn_payload(plat, row)
     assert out["payload"]["mass_kg"] == pytest.approx(truth[0], rel=2e-3)
-    assert out["payload"]["mass_kg_std"] > 0 and out["fit"]["rank"] == 10
+    assert out["payload"]["mass_kg_std"] > 0 and out["fit"]["rank"] == 22      # 10 + 12 friction levels
     assert np.allclose(out["payload"]["com_m"], truth[1:4] / truth[0], atol=2e-3)
     assert len(out["split"]["m_tl_after_kg"]) == 6
+    multipliers = [out["fit"][f"{kind}_friction_multiplier_leg{j}"] for kind in ("coulomb", "viscous")
+                   for j in range(1, 7)]
+    np.testing.assert_allclose(multipliers, 1.0, atol=0.02)      # the friction it was built with
     assert main(["identify-payload", str(tmp_path / "missing.npz"), "--cutoff", "3"]) == 2
 
 
 @pytest.mark.slow
 def test_experiment_plant_recordings_of_drawn_payloads(plat, design):
     """The experiment plant (valve-driven hydraulics, seal friction, 20 um sensors) runs the
-    exciting trajectory in closed loop with two drawn payloads, recorded at 500 Hz with
-    0.1 bar pressure noise. Tolerances: mass 1 %, centre of mass 25 mm; the inertia is
-    not asserted (the seal friction, 300-450 N per leg at each reversal, leaves it 35-50 %
+    exciting trajectory in closed loop, recorded at 500 Hz with 0.1 bar pressure noise.
+    Payloads drawn alone, the nominal friction subtracted: mass 1 %, centre of mass 25 mm.
+    The full Monte-Carlo draw (friction +-30 % per leg, leakage, valves, supply), friction
+    multipliers identified with the payload: mass 1 %, centre of mass 70 mm. The inertia is
+    not asserted (the seal friction, 300-450 N per leg at each reversal, leaves it 30-75 %
     off: the README's measurement)."""
-    spread = payload_spread(PlantSpread.from_toml())
     hyd = valve_preset("proportional")
-    plants = spread.draw(2, 11, hydraulics=hyd, platform=plat)
-    res = simulate_experiment(plat, design.trajectory, spread, plants.parameters, duration=20.0, seed=3)
-    assert res.status_text() == ["ok", "ok"]
-    for k in range(2):
-        rec = rollout_recording(plat, res, k, hyd, pressure_noise=PRESSURE_NOISE, seed=k)
-        rec = {key: v[len(v) // 8:] for key, v in rec.items()}      # the start transient
-        est = identify_from_recording(plat, rec, cutoff=design.trajectory.cutoff, hydraulics=hyd)
-        err = PayloadErrors.of(est, drawn_payload(plat, plants.parameters[k]))
-        assert err.mass < 0.01 and err.com < 0.025, (k, err)
+    for spread, friction, com_tol in ((payload_spread(PlantSpread.from_toml()), "nominal", 0.025),
+                                      (PlantSpread.from_toml(), "identified", 0.07)):
+        plants = spread.draw(2, 11, hydraulics=hyd, platform=plat)
+        res = simulate_experiment(plat, design.trajectory, spread, plants.parameters, duration=20.0, seed=3)
+        assert res.status_text() == ["ok", "ok"]
+        for k in range(2):
+            rec = rollout_recording(plat, res, k, hyd, pressure_noise=PRESSURE_NOISE, seed=k)
+            rec = {key: v[len(v) // 8:] for key, v in rec.items()}      # the start transient
+            est = identify_from_recording(plat, rec, cutoff=design.trajectory.cutoff, hydraulics=hyd,
+                                          friction=friction)
+            err = PayloadErrors.of(est, drawn_payload(plat, plants.parameters[k]))
+            assert err.mass < 0.01 and err.com < com_tol, (friction, k, err)

@@ -10,9 +10,11 @@ Recording formats (SI units, uniformly sampled):
 
 With pressures the leg force is :math:`p_A A_A - p_B A_B` less the nominal seal friction
 of the ``--valve`` preset's cylinder (:func:`~stewart_dyn.identification.payload_validation.identify_from_recording`).
-Writes ``DIR/payload.toml``: each of the 10 inertial parameters with its unit in its name
-and its standard deviation beside it, the mass, centre of mass, inertia about it, the fit's
-condition number, rank and residual, and ``[split]``: :math:`M_{TL}` (kg) per leg of the
+With ``--friction identified`` the per-leg Coulomb and viscous friction multipliers are
+estimated with the payload instead. Writes ``DIR/payload.toml``: each of the 10 inertial
+parameters with its unit in its name and its standard deviation beside it, the mass, centre
+of mass, inertia about it, the fit's condition number, rank, residual (and the friction
+multipliers), and ``[split]``: :math:`M_{TL}` (kg) per leg of the
 Eq. 25 split before and after the payload update (:func:`~stewart_dyn.identification.payload.payload_model`).
 """
 
@@ -33,7 +35,7 @@ from ..platform import Platform
 from ..split import linear_split
 from ..symbolic import build_symbolic_model
 from .payload import PayloadEstimate, payload_model
-from .payload_validation import identify_from_recording
+from .payload_validation import FRICTION_MODES, identify_from_recording
 
 POSE_COLUMNS = ("x", "y", "z", "alpha", "beta", "gamma")
 
@@ -86,6 +88,9 @@ def payload_report(plat: Platform, estimate: PayloadEstimate, cylinder: NominalC
     after = payload_model(plat, estimate.parameters, cylinder)[2].nominal.m_tl[:, 0]
     figures = estimate.as_dict()
     fit = {k: figures.pop(k) for k in ("condition", "condition_raw", "rank", "relative_residual", "samples")}
+    fit["residual_correlation"] = estimate.correlation
+    fit.update({f"{name}": value for name, (value, _) in estimate.extra.items()})
+    fit.update({f"{name}_std": std for name, (_, std) in estimate.extra.items()})
     return {"payload": {**figures, "com_m": estimate.com.tolist(),
                         "inertia_about_com_kg_m2": np.asarray(estimate.inertia.inertia).tolist()},
             "fit": {**fit, "rank": int(fit["rank"]), "samples": int(fit["samples"])},
@@ -103,6 +108,9 @@ def add_identify_payload(sub) -> None:
                          "the highest excited frequency (SumOfSines.cutoff)")
     ip.add_argument("--valve", choices=("proportional", "servo"), default="proportional",
                     help="cylinder preset for the areas and seal friction with pressures (default proportional)")
+    ip.add_argument("--friction", choices=FRICTION_MODES, default="identified",
+                    help="with pressures: identify each leg's Coulomb and viscous friction multipliers "
+                         "with the payload (identified, default) or subtract the preset's nominal friction")
     ip.add_argument("--min-leg-speed", type=float, default=None, metavar="M_S",
                     help="leave out samples with a leg slower than this (m/s; default: the friction's "
                          "Stribeck velocity with pressures, else 0)")
@@ -120,7 +128,8 @@ def run_identify_payload(args: argparse.Namespace) -> int:
     if "p_a" in rec:
         rec = {"t": rec["t"], "q": rec["q"],
                "hydraulic_forces": rec["p_a"] * hyd.piston_area - rec["p_b"] * hyd.annulus_area}
-    est = identify_from_recording(plat, rec, cutoff=args.cutoff, hydraulics=hyd, min_leg_speed=args.min_leg_speed)
+    est = identify_from_recording(plat, rec, cutoff=args.cutoff, hydraulics=hyd, min_leg_speed=args.min_leg_speed,
+                                  friction=args.friction)
     path = Path(args.out) / "payload.toml"
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(path, tomli_w.dumps(payload_report(plat, est, NominalCylinder.from_servo(hyd))))

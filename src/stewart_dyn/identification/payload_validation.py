@@ -147,7 +147,7 @@ def friction_columns(hydraulics: ServoHydraulicCylinder, J: np.ndarray, ld: np.n
 
 def identify_from_recording(plat: Platform, recording: dict[str, np.ndarray], *, cutoff: float,
                             hydraulics: ServoHydraulicCylinder | None = None,
-                            min_leg_speed: float | None = None, friction: str = "nominal",
+                            min_leg_speed: float | None = None, friction: str = "identified",
                             max_condition: float = 1.0e4) -> PayloadEstimate:
     r"""Differentiate a recording (:func:`recording_derivatives`) and identify its payload
     (:func:`identify_payload`).
@@ -156,8 +156,10 @@ def identify_from_recording(plat: Platform, recording: dict[str, np.ndarray], *,
     forces) or ``hydraulic_forces`` (N, :math:`p_A A_A - p_B A_B`). Of the latter, the seal
     friction of ``hydraulics`` at the leg rate :math:`\dot l = J\dot q` is either taken off
     at its nominal level (``friction="nominal"``) or its per-leg Coulomb and viscous
-    multipliers are estimated with the payload (``"identified"``, :func:`friction_columns`;
-    in :attr:`PayloadEstimate.extra`). Samples where a leg moves slower than
+    multipliers are estimated with the payload (``"identified"``, the default,
+    :func:`friction_columns`; in :attr:`PayloadEstimate.extra`): on the Monte-Carlo plants,
+    whose friction levels are drawn within +-30 %, the nominal one leaves the centre of mass
+    up to 0.5 m off. Samples where a leg moves slower than
     ``min_leg_speed`` (m/s; default: the friction's Stribeck velocity with
     ``hydraulic_forces``, else 0) are left out: there the friction switches within the rate
     estimate's error.
@@ -177,7 +179,7 @@ def identify_from_recording(plat: Platform, recording: dict[str, np.ndarray], *,
             forces = forces - np.asarray(friction_force(hydraulics, ld))
         else:
             extra = friction_columns(hydraulics, J, ld)
-            names = tuple(f"{kind}_friction_multiplier.leg{j}" for kind in ("coulomb", "viscous") for j in range(1, 7))
+            names = tuple(f"{kind}_friction_multiplier_leg{j}" for kind in ("coulomb", "viscous") for j in range(1, 7))
     default = hydraulics.stribeck_velocity if key == "hydraulic_forces" and hydraulics is not None else 0.0
     speed = default if min_leg_speed is None else float(min_leg_speed)
     keep = np.all(np.abs(ld) > speed, axis=1)
