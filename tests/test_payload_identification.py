@@ -14,7 +14,7 @@ import pytest
 
 from stewart_dyn import Platform
 from stewart_dyn.cli import main
-from stewart_dyn.exceptions import IdentificationError, InputError
+from stewart_dyn.core.exceptions import IdentificationError, InputError
 from stewart_dyn.hydraulics import NominalCylinder, friction_force
 from stewart_dyn.hydraulics.valves import valve_preset
 from stewart_dyn.identification.payload import (PARAMETERS, identify_payload, payload_inertia, payload_model,
@@ -25,11 +25,11 @@ from stewart_dyn.identification.payload_excitation import (SumOfSines, design_ex
 from stewart_dyn.identification.payload_validation import (PayloadErrors, drawn_payload, identify_from_recording,
                                                            payload_spread, rigid_body_recording, rollout_recording,
                                                            simulate_experiment)
-from stewart_dyn.robustness import PlantSpread, payload_reference
-from stewart_dyn.robustness.physics import payload_function
-from stewart_dyn.rotations import euler_rate_matrix, euler_rate_matrix_dot, rotation_matrix
-from stewart_dyn.split import linear_split
-from stewart_dyn.symbolic import build_symbolic_model
+from stewart_dyn.sim.drawn_parameters import payload_function, payload_reference
+from stewart_dyn.studies.robustness import PlantSpread
+from stewart_dyn.model.rotations import euler_rate_matrix, euler_rate_matrix_dot, rotation_matrix
+from stewart_dyn.model.split import linear_split
+from stewart_dyn.model.symbolic import build_symbolic_model
 
 #: Pressure-transducer noise (Pa) of the validation: 0.1 bar, 0.05 % of a 200 bar range.
 PRESSURE_NOISE = 1.0e4

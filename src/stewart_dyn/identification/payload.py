@@ -15,8 +15,8 @@ Model. The pose chain ``platform_x, _y, _z, _yaw, _pitch, _roll`` has the pose c
 :math:`q = [x, y, z, \alpha, \beta, \gamma]` (m, rad) as its joint coordinates, so its joint
 velocities are the Euler rates :math:`\dot q` themselves (no free flyer, no map
 :math:`\omega = E\dot q` to apply: the chain of 1-DOF joints *is* that map,
-:mod:`stewart_dyn.rotations`). Eq. 21 with a payload splits into the known mechanism
-(platform structure + six legs, :mod:`stewart_dyn.dynamics`) and the payload, which is
+:mod:`stewart_dyn.model.rotations`). Eq. 21 with a payload splits into the known mechanism
+(platform structure + six legs, :mod:`stewart_dyn.model.dynamics`) and the payload, which is
 linear in :math:`\pi`:
 
 .. math::
@@ -57,13 +57,13 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
-from ..exceptions import IdentificationError, InputError
+from ..core.exceptions import IdentificationError, InputError
 from ..hydraulics import NominalCylinder, ServoHydraulicCylinder
-from ..split import LinearSplit, linear_split
-from ..symbolic import SymbolicModel, build_symbolic_model
+from ..model.split import LinearSplit, linear_split
+from ..model.symbolic import SymbolicModel, build_symbolic_model
 
 if TYPE_CHECKING:
-    from ..platform import Platform
+    from ..model.platform import Platform
 
 #: Names and units of the 10 standard inertial parameters, Pinocchio's order.
 PARAMETERS: tuple[tuple[str, str], ...] = (
@@ -112,9 +112,9 @@ def platform_without_payload(plat: Platform, frame: str = PAYLOAD_FRAME) -> Plat
 def with_payload(plat: Platform, parameters: np.ndarray, frame: str = PAYLOAD_FRAME) -> Platform:
     r"""``plat`` with its payload replaced by the one of ``parameters`` :math:`\pi` (10,), e.g.
     :attr:`PayloadEstimate.parameters`: the model the symbolic model
-    (:func:`~stewart_dyn.symbolic.build_symbolic_model`), the Eq. 25 split
-    (:func:`~stewart_dyn.split.linear_split`) and the controllers are built from; the payload
-    frame carries the new payload, so :func:`~stewart_dyn.robustness.spread.payload_reference`
+    (:func:`~stewart_dyn.model.symbolic.build_symbolic_model`), the Eq. 25 split
+    (:func:`~stewart_dyn.model.split.linear_split`) and the controllers are built from; the payload
+    frame carries the new payload, so :func:`~stewart_dyn.sim.drawn_parameters.payload_reference`
     reads its mass and centre of mass.
 
     Raises
@@ -139,7 +139,7 @@ def payload_model(plat: Platform, parameters: np.ndarray, cylinder: NominalCylin
                   frame: str = PAYLOAD_FRAME) -> tuple[Platform, SymbolicModel, LinearSplit]:
     r"""The models the controller is designed from, with the payload :math:`\pi` (10,):
     the platform (:func:`with_payload`), its symbolic model (Eq. 21/22) and the Eq. 25 split
-    (:func:`~stewart_dyn.split.linear_split` with ``cylinder`` and, for its seal friction in
+    (:func:`~stewart_dyn.model.split.linear_split` with ``cylinder`` and, for its seal friction in
     :math:`F`, ``hydraulics``), whose ``nominal`` (:math:`M_{TL}, C_{TL}, K_{SV}`) the
     controller design reads. A payload change :math:`\Delta\pi` changes
     :math:`M_{TL,j}` by :math:`[J^{-T}\Delta M_P J^{-1}]_{jj}` at the home pose."""
@@ -190,7 +190,7 @@ def payload_forces(bare: Platform, q: np.ndarray, qd: np.ndarray, qdd: np.ndarra
     r""":math:`b = J^T f - (M_0\ddot q + C_0\dot q + G_0)` (N, N m), shape ``(N, 6)``: what the
     leg forces ``leg_forces`` :math:`f` (N) do at the pose coordinates beyond the known
     mechanism ``bare`` (:func:`platform_without_payload`), whose Eq. 21 terms come from its
-    symbolic model (:func:`~stewart_dyn.symbolic.build_symbolic_model`, mapped over the samples)."""
+    symbolic model (:func:`~stewart_dyn.model.symbolic.build_symbolic_model`, mapped over the samples)."""
     q, qd, qdd, f = (_pose_batch(a, n) for a, n in ((q, "pose q"), (qd, "pose rate qd"),
                                                     (qdd, "pose acceleration qdd"), (leg_forces, "leg forces")))
     sym = build_symbolic_model(bare)

@@ -3,7 +3,7 @@ r"""``stewart-dyn identify-payload RECORDING --out DIR``: a recording in, the pa
 Recording formats (SI units, uniformly sampled):
 
 * ``.npz`` with arrays ``t`` (T,) s, ``q`` (T, 6) the pose ``[x, y, z, alpha, beta, gamma]``
-  (m, rad; fixed-axis Euler angles, :mod:`stewart_dyn.rotations`) and either
+  (m, rad; fixed-axis Euler angles, :mod:`stewart_dyn.model.rotations`) and either
   ``leg_forces`` (T, 6) N or the chamber pressures ``p_a``, ``p_b`` (T, 6) Pa;
 * ``.csv`` with a header naming the columns ``t, x, y, z, alpha, beta, gamma`` and either
   ``f1 .. f6`` (N) or ``p_a1 .. p_a6, p_b1 .. p_b6`` (Pa).
@@ -27,13 +27,13 @@ from pathlib import Path
 import numpy as np
 import tomli_w
 
-from ..atomic import atomic_write_text
-from ..exceptions import InputError
+from ..core.atomic import atomic_write_text
+from ..core.exceptions import InputError
 from ..hydraulics import NominalCylinder
 from ..hydraulics.valves import valve_preset
-from ..platform import Platform
-from ..split import linear_split
-from ..symbolic import build_symbolic_model
+from ..model.platform import Platform
+from ..model.split import linear_split
+from ..model.symbolic import build_symbolic_model
 from .payload import PayloadEstimate, payload_model
 from .payload_validation import FRICTION_MODES, identify_from_recording
 

@@ -33,13 +33,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 import scipy.signal
 
-from ..exceptions import InputError
-from ..kinematics import inverse_kinematics
-from ..platform import POSE_JOINTS
+from ..core.exceptions import InputError
+from ..model.kinematics import inverse_kinematics
+from ..model.platform import POSE_JOINTS
 from .payload import payload_regressor, platform_without_payload, regressor_condition
 
 if TYPE_CHECKING:
-    from ..platform import Platform
+    from ..model.platform import Platform
 
 #: Per-axis amplitude scale of a candidate before the global scaling (m, m, m, rad, rad, rad).
 AXIS_SCALE = np.array([0.05, 0.05, 0.05, 0.08, 0.08, 0.08])

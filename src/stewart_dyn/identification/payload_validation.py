@@ -1,8 +1,8 @@
 r"""Recordings for the payload identification and its validation on the drawn payloads.
 
-A drawn plant of the Monte-Carlo study (:mod:`stewart_dyn.robustness.spread`) keeps the
+A drawn plant of the Monte-Carlo study (:mod:`stewart_dyn.studies.robustness.spread`) keeps the
 URDF's payload :math:`\pi_0` and adds a point mass :math:`\Delta m` at :math:`c` (platform
-frame, :mod:`stewart_dyn.robustness.physics`), so its payload is
+frame, :mod:`stewart_dyn.sim.drawn_parameters`), so its payload is
 
 .. math::
 
@@ -13,7 +13,7 @@ frame, :mod:`stewart_dyn.robustness.physics`), so its payload is
 * :func:`rigid_body_recording`: the leg forces of the drawn rigid-body plant,
   :math:`f = J^{-T}((M_P + \Delta M)\ddot q + C_P\dot q + \Delta h + G_P + \Delta G)`, by
   the drawn plant's own formulation (the symbolic model and
-  :func:`~stewart_dyn.robustness.physics.payload_function`, independent of Pinocchio's
+  :func:`~stewart_dyn.sim.drawn_parameters.payload_function`, independent of Pinocchio's
   regressor), with white noise on the pose and the forces;
 * :func:`rollout_recording`: a closed-loop run of the experiment plant, the pose from the
   forward kinematics of the measured leg lengths, the leg forces from the chamber pressures,
@@ -32,20 +32,20 @@ import numpy as np
 import pinocchio as pin
 
 from ..control.leg_pd import leg_pd_controller
-from ..exceptions import InputError
+from ..core.exceptions import InputError
 from ..hydraulics import ServoHydraulicCylinder, friction_force
-from ..plant import PlantConfig
-from ..robustness.physics import parameter_index, payload_function
-from ..simulate import ClosedLoop, RolloutResult
-from ..split import EXPERIMENT_GAIN
-from ..trajectory import LegReference, from_pose_trajectory
+from ..sim.plant import PlantConfig
+from ..sim.drawn_parameters import parameter_index, payload_function
+from ..sim.simulate import ClosedLoop, RolloutResult
+from ..model.split import EXPERIMENT_GAIN
+from ..model.trajectory import LegReference, from_pose_trajectory
 from .payload import PayloadEstimate, identify_payload, payload_inertia
 from .payload_excitation import SumOfSines, recording_derivatives
 
 if TYPE_CHECKING:
-    from ..platform import Platform
-    from ..robustness.spread import PlantSpread
-    from ..symbolic import SymbolicModel
+    from ..model.platform import Platform
+    from ..studies.robustness.spread import PlantSpread
+    from ..model.symbolic import SymbolicModel
 
 #: Recording period (s) of :func:`simulate_experiment`: the loop and its record at 500 Hz, a
 #: data logger's rate. At the controller's 100 Hz the chamber pressures alias (42 % of the
@@ -66,7 +66,7 @@ def drawn_payload(plat: Platform, row: np.ndarray) -> np.ndarray:
 
 def payload_spread(spread: PlantSpread) -> PlantSpread:
     """``spread`` with every tolerance but the payload's collapsed onto its nominal value
-    (:meth:`~stewart_dyn.robustness.spread.PlantSpread.without_spread`): the drawn payloads
+    (:meth:`~stewart_dyn.studies.robustness.spread.PlantSpread.without_spread`): the drawn payloads
     alone, the legs' friction as the identification subtracts it."""
     base, tol = spread.without_spread(), dict(spread.tolerances)
     return replace(base, tolerances=tuple((key, tol[key] if key[1].startswith("payload") else t)
