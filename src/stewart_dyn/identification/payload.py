@@ -35,16 +35,17 @@ structure's terms taken off.
 Identifiability. The platform moves in all six coordinates, so the payload is a free body
 seen through its full twist and gravity: :math:`W` has full column rank 10 on a trajectory
 that rotates about three independent axes and translates, and the base parameters are the
-10 standard ones (no regrouping). :func:`identify_payload` checks this with a pivoted QR of
-the column-equilibrated :math:`W` (rank at a relative tolerance
-:data:`RANK_TOLERANCE`) and, if it is short, raises
-:class:`~stewart_dyn.exceptions.IdentificationError` naming the condition number and the
-parameters left unexcited (e.g. a pure heave gives rank 1: the mass only).
+10 standard ones (no regrouping). :func:`identify_payload` checks this on the
+column-equilibrated :math:`W` (rank at a relative tolerance :data:`RANK_TOLERANCE`) and, if
+it is short, raises :class:`~stewart_dyn.core.exceptions.IdentificationError` naming the
+condition number and the parameters a pivoted QR leaves unexcited (a pure heave gives rank
+3: :math:`m` from the vertical force, :math:`m c_x, m c_y` from the tilting moments of the
+weight and the inertial force).
 
 Estimate: weighted least squares, each pose row (N for x, y, z; N m for the angles)
 weighted by :math:`1/\hat\sigma_i`, its residual standard deviation of a first ordinary
 fit; standard deviations :math:`\sqrt{\mathrm{diag}(\kappa\hat s^2 (W^T\Omega W)^{-1})}`
-with :math:`\kappa` the samples per independent (filtered) residual.
+with :math:`\kappa` the residual's :func:`integrated_correlation` (samples per independent one).
 """
 
 from __future__ import annotations
@@ -77,7 +78,8 @@ PAYLOAD_FRAME = "cockpit_mount"
 
 def payload_inertia(plat: Platform, frame: str = PAYLOAD_FRAME) -> pin.Inertia:
     """The URDF's payload as a ``pin.Inertia`` in the platform frame (the body merged onto
-    ``platform_roll`` by the fixed joint ``frame``); ModelError-free: InputError if missing."""
+    ``platform_roll`` by the fixed joint ``frame``); InputError if the frame is missing or
+    not on the platform."""
     model = plat.model
     if not model.existFrame(frame):
         raise InputError(f"payload frame {frame!r} is not in {plat.urdf_path}; name the fixed joint "
