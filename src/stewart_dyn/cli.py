@@ -25,6 +25,7 @@ from .core.progress import log_to_stdout
 from .deploy.command import add_commands as add_deploy_commands
 from .hydraulics import NominalCylinder
 from .identification import load_identification
+from .identification.payload_cli import add_identify_payload
 from .model.info import format_summary
 from .model.mjcf import export_mjcf
 from .model.platform import Platform
@@ -199,6 +200,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("tune", help="GA tuning of lambda_d (Eqs. 19-20), defaults = the GA of "
                    "reproduce; see stewart-dyn tune --help", add_help=False)
     _add_robustness(sub)
+    add_identify_payload(sub)
     sp = sub.add_parser("split", help="print the Eq. 25 nominal split as a Table 1-like table")
     sp.add_argument("--urdf", default=None, help=urdf_help)
     sp.add_argument("--gain", type=float, default=None, metavar="KP",
