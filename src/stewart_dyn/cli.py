@@ -206,6 +206,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("tune", help="GA tuning of lambda_d (Eqs. 19-20), defaults = the GA of "
                    "reproduce; see stewart-dyn tune --help", add_help=False)
     _add_robustness(sub)
+    from .identification.axis_command import add_identify_arguments, run_identify
+    idf = sub.add_parser("identify", help="identify one position-controlled axis from its recordings (CSV, .mat)")
+    add_identify_arguments(idf)
+    idf.set_defaults(func=run_identify)
     sp = sub.add_parser("split", help="print the Eq. 25 nominal split as a Table 1-like table")
     sp.add_argument("--urdf", default=None, help=urdf_help)
     sp.add_argument("--gain", type=float, default=None, metavar="KP",

@@ -56,7 +56,7 @@ _REQUIRED = (*_POSITIVE, "ok")
 _OPTIONAL = {"flags", "identified", "reason", "static_gain", "omega_n_std", "zeta_std", "m_tl_std", "c_tl_std",
              "loop_gain", "rel_residual", "normalized_residual", "mean_coherence",
              "direction_fraction", "band_hz", "m_tl_per_k_sv", "c_tl_per_k_sv",
-             "analog_fit_rel_residual",
+             "analog_fit_rel_residual", "f_c", "f_c_std", "f_0", "f_0_std",  # recorded axes (axis_command)
              *(f"{reading}_{name}" for reading in ("dominant_poles", "analog_fit") for name in PAPER_FIELDS)}
 _CONDITIONS = {"system", "kp_v_per_m", "ramp_speed_m_s", "created", "elapsed_s", "notes",
                *ExperimentDesign().to_dict(), *(f"fit_{f.name}" for f in fields(FitOptions))}
