@@ -232,3 +232,36 @@ def test_cli_csv_mat_validation_and_identification_toml(pd_run, tmp_path, capsys
         parse_columns("position")
     with pytest.raises(ConfigurationError, match="no position signal"):
         read_recording(csv)                         # the file's own names, not the defaults
+
+
+def test_campaign_of_twelve_recordings_gives_a_loadable_identification(tmp_path, capsys):
+    """12 closed-loop records (legs x directions, one-way ramps so f_c folds into f_0), each
+    axis with its own mass; the file loads and carries every leg's m, c per unit gain."""
+    from stewart_dyn.identification.axis_sim import simulate
+    from stewart_dyn.identification.recordings import AxisRecording
+    n = 1000
+    t = np.arange(n) / FS
+    ctrl = Controller(256.0)
+    masses = {}
+    for j in range(1, 7):
+        for s, d in ((1.0, "expansion"), (-1.0, "retraction")):
+            ref = s * 0.02 * t + smooth(n, 3.0, 0.002, 10 * j + (s > 0))
+            masses[(j, d)] = 0.8 + 0.05 * j + (0.1 if s < 0 else 0.0)        # m/k (V s^2/m)
+            theta = np.array([masses[(j, d)], 22.0, 0.02, 0.5])
+            blank = AxisRecording("sim", t, np.zeros(n), None, ref, (), np.ones(n, bool))
+            x = simulate(theta, blank, np.zeros(n), input_gain=None, delay=0, controller=ctrl,
+                         cutoff_hz=20.0)[0]
+            start = int(np.argmax(np.isfinite(x)))      # the simulation starts after the filter's edge
+            write_csv(tmp_path / f"leg{j}_{d}.csv", t[:n - start], x[start:], np.zeros(n - start), ref[start:])
+    out = tmp_path / "campaign"
+    code = main(["identify", "--campaign", str(tmp_path / "leg{leg}_{direction}.csv"), "--columns",
+                 "time=t,position=pos,reference=cmd", "--controller", "p:256",
+                 "--out", str(out)])
+    assert code == 0, capsys.readouterr().err
+    table = load_identification(out / "identification.toml")
+    for (j, d), m in masses.items():
+        col = ("expansion", "retraction").index(d)
+        assert table.nominal.m_tl[j - 1, col] == pytest.approx(m, rel=0.05)
+        assert table.nominal.c_tl[j - 1, col] == pytest.approx(22.0, rel=0.05)
+    assert np.all(table.nominal.k_sv == 1.0)                      # per unit gain
+    assert "one_direction" in table.flags.get((0, "expansion"), ("one_direction",))

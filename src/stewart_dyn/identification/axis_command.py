@@ -25,13 +25,15 @@ import datetime as _dt
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Mapping
 
 import numpy as np
 import tomli_w
 
 from ..atomic import atomic_write_text
-from ..exceptions import ConfigurationError
+from ..exceptions import ConfigurationError, IdentificationError
 from ..nominal import DIRECTIONS, N_LEGS
+from ..options import Direction
 from .axis_fit import NAMES, AxisFit, fit_inverse_dynamics, units
 from .axis_plots import plot_axis
 from .axis_sim import Controller, Validation, controller_input, fit_output_error, parse_controller, validate
@@ -73,25 +75,48 @@ def input_signal(rec: AxisRecording, controller: Controller | None) -> np.ndarra
 
 
 def identify_axis(rec: AxisRecording, *, input_gain: float | None = None,
-                  controller: Controller | None = None, method: str = "both", max_delay: int = 5,
+                  controller: Controller | None = None, method: str = "both", max_delay: int = 3,
                   delay: int | None = None, cutoff_hz: float | None = None) -> AxisIdentification:
     """Inverse dynamics, then (``method="both"``) output error: closed loop when a controller
-    and a reference are known, else open-loop segments driven by the recorded input."""
+    and a reference are known, else open-loop segments driven by the recorded input.
+
+    The input delay, unless given, is chosen among ``0..max_delay`` samples: with
+    ``method="both"`` by the position residual of the simulation (:func:`~.axis_sim.validate`)
+    with each delay's least-squares parameters (an unmodelled lag or friction can lower the
+    force residual of a wrong delay); with ``"inverse"`` by the least-squares residual."""
     if input_gain is not None and not (math.isfinite(input_gain) and input_gain > 0):
         raise ConfigurationError(f"--input-gain must be finite and > 0 (N per input unit), got {input_gain!r}")
     if method not in ("both", "inverse"):
         raise ConfigurationError(f"method must be 'both' or 'inverse', got {method!r}")
     force = input_signal(rec, controller)
-    first = fit_inverse_dynamics(rec, force, input_gain=input_gain, max_delay=max_delay, delay=delay,
-                                 cutoff_hz=cutoff_hz)
     loop = controller if rec.reference is not None else None
-    second = fit_output_error(rec, first, force, controller=loop) if method == "both" else None
-    return AxisIdentification(rec, force, loop, first, second)
+
+    def least_squares(d: int | None) -> AxisFit:
+        return fit_inverse_dynamics(rec, force, input_gain=input_gain, max_delay=max_delay, delay=d,
+                                    cutoff_hz=cutoff_hz)
+
+    if method == "inverse":
+        return AxisIdentification(rec, force, loop, least_squares(delay), None)
+    candidates = range(max_delay + 1) if delay is None else (int(delay),)
+    scored: list[tuple[float, AxisFit]] = []
+    error: IdentificationError | None = None
+    for d in candidates:
+        try:
+            first = least_squares(d)
+            scored.append((validate(first, rec, force, controller=loop).position_rms, first))
+        except IdentificationError as exc:        # a delay the data reject
+            error = exc
+    if not scored:
+        assert error is not None
+        raise error
+    first = min(scored, key=lambda item: item[0])[1]
+    return AxisIdentification(rec, force, loop, first, fit_output_error(rec, first, force, controller=loop))
 
 
 def _quantities(fit: AxisFit) -> dict:
     u = units(fit.per_unit_gain)
-    out = {"condition_number": fit.cond, "relative_residual": fit.rel_residual, "rows": fit.n_used}
+    out: dict[str, object] = {"condition_number": fit.cond, "relative_residual": fit.rel_residual,
+                              "rows": fit.n_used}
     for name in NAMES:
         out[name] = {"value": fit.theta[name], "std": fit.std[name], "unit": u[name]}
     return out
@@ -139,7 +164,7 @@ def identification_entry(fit: AxisFit, design_gain: float) -> dict:
             "rel_residual": fit.rel_residual, "m_tl_per_k_sv": m / k, "c_tl_per_k_sv": c / k}
 
 
-def identification_toml(entries: dict[tuple[int, str], dict], design_gain: float, notes: str) -> dict:
+def identification_toml(entries: Mapping[tuple[int, Direction], dict], design_gain: float, notes: str) -> dict:
     """``identification.toml`` content from 12 entries ``{(leg 1..6, direction): entry}``."""
     content: dict = {"format": FORMAT, "source": "identification (recorded axes)",
                      "conditions": {"system": "recorded", "kp_v_per_m": design_gain, "notes": notes,
@@ -173,10 +198,11 @@ def add_identify_arguments(parser: argparse.ArgumentParser) -> None:
                         help="both: inverse dynamics then output error (default); inverse: least squares only")
     parser.add_argument("--cutoff", type=float, default=None, metavar="HZ",
                         help="low-pass cut-off (Hz) (default: chosen from the data's noise floor)")
-    parser.add_argument("--max-delay", type=int, default=5, metavar="N",
-                        help="largest input delay tried, samples (default: 5)")
+    parser.add_argument("--max-delay", type=int, default=3, metavar="N",
+                        help="largest input delay tried, samples (default: 3)")
     parser.add_argument("--delay", type=int, default=None, metavar="N",
-                        help="known input delay, samples (default: the best of 0..--max-delay)")
+                        help="known input delay, samples (default: the best of 0..--max-delay by the "
+                             "output-error position residual)")
     parser.add_argument("--campaign", default=None, metavar="PATTERN",
                         help="12 recordings named by a pattern with {leg} (1..6) and {direction} "
                              "(expansion/retraction), e.g. 'runs/leg{leg}_{direction}.mat': writes "
@@ -222,24 +248,25 @@ def run_identify(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     if args.campaign is None:
         ident = _one(args.recording, args, columns, out, "axis")
-        flagged = [f for f in ident.best.flags if f != "one_direction"]
+        flags = [f for f in ident.best.flags if f != "one_direction"]
         if args.all_legs:
             entry = identification_entry(ident.best, args.design_gain)
             entries = {(j, d): entry for j in range(1, N_LEGS + 1) for d in DIRECTIONS}
             path = atomic_write_text(out / "identification.toml", tomli_w.dumps(identification_toml(
                 entries, args.design_gain, f"one axis ({args.recording}) for every leg and direction")))
             print(f"wrote {path}")
-        return 1 if flagged else 0
+        return 1 if flags else 0
     if "{leg}" not in args.campaign or "{direction}" not in args.campaign:
         raise ConfigurationError(f"--campaign {args.campaign!r} must contain {{leg}} and {{direction}}")
-    entries, flagged = {}, False
+    found: dict[tuple[int, Direction], dict] = {}
+    flagged = False
     for j in range(1, N_LEGS + 1):
         for d in DIRECTIONS:
             path = Path(args.campaign.format(leg=j, direction=d))
             ident = _one(path, args, columns, out, f"leg{j}_{d}")
-            entries[(j, d)] = identification_entry(ident.best, args.design_gain)
-            flagged |= not entries[(j, d)]["ok"]
+            found[(j, d)] = identification_entry(ident.best, args.design_gain)
+            flagged |= not found[(j, d)]["ok"]
     path = atomic_write_text(out / "identification.toml", tomli_w.dumps(identification_toml(
-        entries, args.design_gain, f"campaign {args.campaign}")))
+        found, args.design_gain, f"campaign {args.campaign}")))
     print(f"wrote {path}")
     return 1 if flagged else 0

@@ -182,7 +182,7 @@ def _solve(phi: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, floa
     dof = max(phi.shape[0] - phi.shape[1], 1)
     sigma2 = float(r @ r) / dof
     cov = sigma2 * np.linalg.pinv(phi.T @ phi)
-    rel = float(np.linalg.norm(r) / max(np.linalg.norm(y), 1e-300))
+    rel = float(np.linalg.norm(r)) / max(float(np.linalg.norm(y)), 1e-300)
     return theta, np.sqrt(np.abs(np.diag(cov))), cond, rel, scaled
 
 

@@ -204,7 +204,7 @@ def simulate(theta: np.ndarray, rec: AxisRecording, force: np.ndarray, *, input_
     seg_u = applied[idx]                                        # (S, L)
     pos = _integrate(theta, k, dt, length, np.tile(x_f[starts], (p, 1)), np.tile(v_f[starts], (p, 1)),
                      lambda i, x: seg_u[None, :, i])
-    for j, start in enumerate(starts):
+    for j, start in enumerate(starts.tolist()):
         stop = min(start + length, n)
         out[:, start:stop] = pos[:, j, :stop - start]
     return out
@@ -277,7 +277,8 @@ class Validation:
     force, force_model : ndarray
         :math:`k u` (N or input units) and the model's
         :math:`m\\ddot x + c\\dot x + f_c\\,\\mathrm{sign}\\,\\dot x + f_0` from the
-        filtered measured motion (compared where the axis moves faster than the fit's
+        filtered measured motion (NaN within the filter's transients at the ends; compared
+        where the axis moves faster than the fit's
         :math:`v_{min}`, away from stops, as in the fit).
     position_rms, position_fit, force_rel_error : float
         RMS position error (m); fit :math:`1 - \\|x_{sim} - x\\|/\\|x - \\bar x\\|`;
@@ -315,6 +316,7 @@ def validate(fit: AxisFit, rec: AxisRecording, force: np.ndarray, *,
     err = (sim - rec.position)[used]
     centred = rec.position[used] - rec.position[used].mean()
     f_err = np.linalg.norm((model - applied)[ok]) / np.linalg.norm(applied[ok] - applied[ok].mean())
+    applied[:edge] = applied[-edge:] = model[:edge] = model[-edge:] = np.nan   # filter transients
     return Validation(rec.source, rec.time, rec.position, sim, applied, model,
                       float(np.sqrt(np.mean(err**2))),
                       float(1.0 - np.linalg.norm(err) / np.linalg.norm(centred)), float(f_err))
