@@ -13,11 +13,16 @@ from scipy.io import savemat
 from scipy.signal import butter, sosfiltfilt
 
 from stewart_dyn.cli import main
-from stewart_dyn.exceptions import ConfigurationError, IdentificationError
+from stewart_dyn.core.exceptions import ConfigurationError, IdentificationError
 from stewart_dyn.identification import load_identification
 from stewart_dyn.identification.axis_command import identify_axis
-from stewart_dyn.identification.axis_sim import Controller, validate
-from stewart_dyn.identification.recordings import parse_columns, read_recording, recording_from_arrays
+from stewart_dyn.identification.axis_sim import Controller, simulate, validate
+from stewart_dyn.identification.linearized import linearized_loop_prediction
+from stewart_dyn.identification.on_plant import plant_respond_factory, spool_constants
+from stewart_dyn.identification.recordings import (AxisRecording, parse_columns, read_recording,
+                                                  recording_from_arrays)
+from stewart_dyn.model.split import EXPERIMENT_GAIN, IDENTIFICATION_GAIN
+from stewart_dyn.sim.plant import PlantConfig
 
 TRUE = {"m": 90.0, "c": 2000.0, "f_c": 60.0, "f_0": 300.0}
 K_GAIN, FS = 90.9, 200.0
@@ -118,10 +123,6 @@ def test_project_plants_give_their_linear_prediction(platform, kind):
     against the coupled linear prediction (on_plant / linearized): the simulation plant (ideal
     sensor) within 8 %, the experiment plant (20 um noise, 1 um quantization, one-sample command
     delay, given; its valve's lags are outside the axis model) c/k within 6 %, m/k 15 %."""
-    from stewart_dyn.identification.linearized import linearized_loop_prediction
-    from stewart_dyn.identification.on_plant import plant_respond_factory, spool_constants
-    from stewart_dyn.plant import PlantConfig
-    from stewart_dyn.split import EXPERIMENT_GAIN, IDENTIFICATION_GAIN
     config = PlantConfig.simulation() if kind == "simulation" else PlantConfig.experiment()
     kp, hold, damp = ((IDENTIFICATION_GAIN, 4320.0, 43.2) if kind == "simulation"
                       else (EXPERIMENT_GAIN, EXPERIMENT_GAIN, 0.6))
@@ -237,8 +238,6 @@ def test_cli_csv_mat_validation_and_identification_toml(pd_run, tmp_path, capsys
 def test_campaign_of_twelve_recordings_gives_a_loadable_identification(tmp_path, capsys):
     """12 closed-loop records (legs x directions, one-way ramps so f_c folds into f_0), each
     axis with its own mass; the file loads and carries every leg's m, c per unit gain."""
-    from stewart_dyn.identification.axis_sim import simulate
-    from stewart_dyn.identification.recordings import AxisRecording
     n = 1000
     t = np.arange(n) / FS
     ctrl = Controller(256.0)

@@ -24,6 +24,7 @@ from .core.exceptions import InputError, StewartDynError
 from .core.progress import log_to_stdout
 from .hydraulics import NominalCylinder
 from .identification import load_identification
+from .identification.axis_command import add_identify_arguments, run_identify
 from .model.info import format_summary
 from .model.mjcf import export_mjcf
 from .model.platform import Platform
@@ -198,7 +199,6 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("tune", help="GA tuning of lambda_d (Eqs. 19-20), defaults = the GA of "
                    "reproduce; see stewart-dyn tune --help", add_help=False)
     _add_robustness(sub)
-    from .identification.axis_command import add_identify_arguments, run_identify
     idf = sub.add_parser("identify", help="identify one position-controlled axis from its recordings (CSV, .mat)")
     add_identify_arguments(idf)
     idf.set_defaults(func=run_identify)

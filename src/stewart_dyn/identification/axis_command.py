@@ -30,10 +30,10 @@ from typing import Mapping
 import numpy as np
 import tomli_w
 
-from ..atomic import atomic_write_text
-from ..exceptions import ConfigurationError, IdentificationError
-from ..nominal import DIRECTIONS, N_LEGS
-from ..options import Direction
+from ..core.atomic import atomic_write_text
+from ..core.exceptions import ConfigurationError, IdentificationError
+from ..model.nominal import DIRECTIONS, N_LEGS
+from ..core.options import Direction
 from .axis_fit import NAMES, AxisFit, fit_inverse_dynamics, units
 from .axis_plots import plot_axis
 from .axis_sim import Controller, Validation, controller_input, fit_output_error, parse_controller, validate

@@ -54,7 +54,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.signal import butter, sosfiltfilt, welch
 
-from ..exceptions import IdentificationError
+from ..core.exceptions import IdentificationError
 from .recordings import AxisRecording
 
 __all__ = ["AxisFit", "COND_LIMIT", "NAMES", "REL_STD_LIMIT", "choose_cutoff", "derivatives",

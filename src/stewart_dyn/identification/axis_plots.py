@@ -6,14 +6,17 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 
-from ..atomic import atomic_savefig
+from ..core.atomic import atomic_savefig
 from .axis_sim import Validation
 
 __all__ = ["axis_figure", "plot_axis"]
 
 
-def _panels(ax_pos, ax_force, v: Validation, label: str, force_unit: str) -> None:
+def _panels(ax_pos, ax_err, ax_force, v: Validation, label: str, force_unit: str) -> None:
     t = v.time - v.time[0]
+    ax_err.plot(t, 1e3 * (v.simulated - v.position), color="C3", lw=0.8)
+    ax_err.set_ylabel("simulated - measured (mm)")
+    ax_err.set_title(f"{label}: position error", fontsize=9)
     ax_pos.plot(t, 1e3 * v.position, color="0.3", lw=1.0, label="measured")
     ax_pos.plot(t, 1e3 * v.simulated, color="C1", lw=1.0, ls="--", label="model (simulated)")
     ax_pos.set_title(f"{label}: position, RMS error {1e3 * v.position_rms:.3g} mm, "
@@ -31,15 +34,15 @@ def _panels(ax_pos, ax_force, v: Validation, label: str, force_unit: str) -> Non
 
 def axis_figure(fit_run: Validation, validation: Validation | None, *, per_unit_gain: bool,
                 title: str = "") -> plt.Figure:
-    """Two columns (fit record, validation record) x two rows (position, force)."""
+    """Two columns (fit record, validation record) x three rows (position, its error, force)."""
     cols = 1 if validation is None else 2
-    fig, axes = plt.subplots(2, cols, figsize=(6.5 * cols, 6.5), squeeze=False,
+    fig, axes = plt.subplots(3, cols, figsize=(6.5 * cols, 8.5), squeeze=False,
                              constrained_layout=True)
     unit = "input units (per unit gain)" if per_unit_gain else "N"
-    _panels(axes[0, 0], axes[1, 0], fit_run, "fit record", unit)
+    _panels(axes[0, 0], axes[1, 0], axes[2, 0], fit_run, "fit record", unit)
     if validation is not None:
-        _panels(axes[0, 1], axes[1, 1], validation, "validation record", unit)
-        for row in range(2):                       # compared panels share their y range
+        _panels(axes[0, 1], axes[1, 1], axes[2, 1], validation, "validation record", unit)
+        for row in range(3):                       # compared panels share their y range
             lo = min(a.get_ylim()[0] for a in axes[row])
             hi = max(a.get_ylim()[1] for a in axes[row])
             for a in axes[row]:

@@ -44,7 +44,7 @@ from typing import Callable
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..exceptions import ConfigurationError, IdentificationError
+from ..core.exceptions import ConfigurationError, IdentificationError
 from .axis_fit import NAMES, AxisFit, spectral_filter
 from .recordings import AxisRecording
 
@@ -281,7 +281,8 @@ class Validation:
         where the axis moves faster than the fit's
         :math:`v_{min}`, away from stops, as in the fit).
     position_rms, position_fit, force_rel_error : float
-        RMS position error (m); fit :math:`1 - \\|x_{sim} - x\\|/\\|x - \\bar x\\|`;
+        RMS position error (m); fit :math:`1 - \\|x_{sim} - x\\|/\\|x - \\hat x\\|` with
+        :math:`\\hat x` the position's linear trend (a ramp does not count as fitted);
         :math:`\\|F_{model} - ku\\|/\\|ku - \\overline{ku}\\|` over the valid samples.
     """
 
@@ -314,7 +315,8 @@ def validate(fit: AxisFit, rec: AxisRecording, force: np.ndarray, *,
     ok[:edge] = ok[-edge:] = False
     used = rec.valid & np.isfinite(sim)
     err = (sim - rec.position)[used]
-    centred = rec.position[used] - rec.position[used].mean()
+    tk = rec.time[used]
+    centred = rec.position[used] - np.polyval(np.polyfit(tk, rec.position[used], 1), tk)
     f_err = np.linalg.norm((model - applied)[ok]) / np.linalg.norm(applied[ok] - applied[ok].mean())
     applied[:edge] = applied[-edge:] = model[:edge] = model[-edge:] = np.nan   # filter transients
     return Validation(rec.source, rec.time, rec.position, sim, applied, model,

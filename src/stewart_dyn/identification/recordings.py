@@ -37,8 +37,9 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
+from scipy.io import loadmat
 
-from ..exceptions import ConfigurationError, IdentificationError
+from ..core.exceptions import ConfigurationError, IdentificationError
 from .recorded import _parse_rows
 
 __all__ = ["AxisRecording", "DEFAULT_COLUMNS", "MAX_STROKE_M", "MIN_RUN", "check_recording",
@@ -173,7 +174,6 @@ def _read_hdf5(path: Path) -> dict[str, np.ndarray]:
 
 
 def _read_mat(path: Path) -> dict[str, np.ndarray]:
-    from scipy.io import loadmat
     with path.open("rb") as fh:
         head = fh.read(128)
     if len(head) == 128 and head[124:126] in (b"\x00\x02", b"\x02\x00") and b"7.3" in head[:116]:
