@@ -39,7 +39,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from scipy.signal import butter, sosfiltfilt
 
-from stewart_dyn.cli import main
+from stewart_dyn.cli import build_parser
 from stewart_dyn.control import gains_from_lambda
 from stewart_dyn.identification import load_identification
 from stewart_dyn.identification.axis_command import identify_axis
@@ -86,17 +86,17 @@ print(fit_csv, val_csv)
 
 # %% [markdown]
 # ## 2. `stewart-dyn identify`
-# The command line (here called in-process). `--input-gain` is the valve's $K_{SV}$ (N/V);
+# The command line (here its parser and command, in-process). `--input-gain` is the valve's $K_{SV}$ (N/V);
 # without it the values would be per unit gain ($m/k$, $c/k$), which is all the controller
 # needs. `--all-legs` also writes an `identification.toml` with this cylinder for every leg.
 
 # %%
 k_sv = float(spool_constants(config)[0, 0])
 OUT = WORK / "out"
-code = main(["identify", str(fit_csv), "--columns", "time=t,reference=setpoint,position=length",
+args = build_parser().parse_args(["identify", str(fit_csv), "--columns", "time=t,reference=setpoint,position=length",
              "--controller", f"p:{KP}", "--input-gain", f"{k_sv}", "--validate", str(val_csv),
              "--out", str(OUT), "--all-legs"])
-print("exit status", code)
+print("exit status", args.func(args))  # what `stewart-dyn identify ...` runs (main() would switch to Agg)
 
 # %% [markdown]
 # ## 3. Fit and validation
