@@ -8,7 +8,9 @@ The CSV format (columns ``time_s, command, position_m, ...`` and ``# key = value
 metadata) is documented in :mod:`stewart_dyn.identification.recorded`; options given here
 override the metadata. Prints the identified parameters and writes ``<stem>.toml`` (one
 direction entry with its fit quality and the test conditions) and ``<stem>.png`` to
-``--out`` (default ``identification/results/csv/``). Exit status 1 if the fit is flagged.
+``--out`` (default ``./identify-out/csv`` in the current folder, never the source tree).
+Exit status 1 if the fit is flagged. For any excitation, friction and offset, and a file that
+``tune`` takes: ``stewart-dyn identify`` (README, "Identify your own rig").
 """
 
 from __future__ import annotations
@@ -23,7 +25,6 @@ from stewart_dyn.identification import FitOptions, identify_recorded, read_recor
 from stewart_dyn.identification.plots import plot_result
 from stewart_dyn.identification.store import write_identification_toml
 
-HERE = Path(__file__).resolve().parent
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -37,7 +38,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--method", choices=("frequency", "impulse"), default="frequency")
     parser.add_argument("--loop", choices=("continuous", "sampled"), default="continuous")
     parser.add_argument("--delay", type=int, default=0, help="sensor delay (samples)")
-    parser.add_argument("--out", type=Path, default=HERE / "results" / "csv")
+    parser.add_argument("--out", type=Path, default=Path("identify-out") / "csv",
+                        help="output folder (default: ./identify-out/csv)")
     args = parser.parse_args(argv)
 
     print(f"reading {args.csv}")
