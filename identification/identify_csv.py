@@ -26,7 +26,6 @@ from stewart_dyn.identification.plots import plot_result
 from stewart_dyn.identification.store import write_identification_toml
 
 
-
 def main(argv: list[str] | None = None) -> int:
     matplotlib.use("Agg")  # a script: figures go to files
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
