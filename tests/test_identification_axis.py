@@ -145,6 +145,8 @@ def test_project_plants_give_their_linear_prediction(platform, kind):
     assert ident.output.theta["m"] == pytest.approx(m_pred, rel=tol_m), ident.output.summary()
     assert ident.output.theta["c"] == pytest.approx(c_pred, rel=tol_c), ident.output.summary()
     assert k_sv > 0 and ident.output.rel_residual < 0.05
+    # the valve's lags: the inverse dynamics alone is far off there, and the result says so
+    assert ("methods_disagree" in ident.output.flags) == (kind == "experiment")
 
 
 # --- bad recordings --------------------------------------------------------------------------

@@ -23,7 +23,7 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Mapping
 
@@ -46,6 +46,10 @@ __all__ = ["AXIS_FORMAT", "AxisIdentification", "add_identify_arguments", "axis_
 AXIS_FORMAT = "stewart-dyn axis identification 1"
 #: P gain (input units per m) for omega_n, zeta in identification.toml (the split's gain).
 DESIGN_GAIN = 256.0
+#: Relative difference of m or c between the two methods above which the result is flagged
+#: ``methods_disagree`` (the inverse dynamics sees unmodelled dynamics that the output error
+#: absorbs differently).
+DISAGREE = 0.25
 
 
 @dataclass(frozen=True)
@@ -83,7 +87,9 @@ def identify_axis(rec: AxisRecording, *, input_gain: float | None = None,
     The input delay, unless given, is chosen among ``0..max_delay`` samples: with
     ``method="both"`` by the position residual of the simulation (:func:`~.axis_sim.validate`)
     with each delay's least-squares parameters (an unmodelled lag or friction can lower the
-    force residual of a wrong delay); with ``"inverse"`` by the least-squares residual."""
+    force residual of a wrong delay); with ``"inverse"`` by the least-squares residual. When
+    the two methods' :math:`m` or :math:`c` differ by more than :data:`DISAGREE`, the output
+    error's result is flagged ``methods_disagree``."""
     if input_gain is not None and not (math.isfinite(input_gain) and input_gain > 0):
         raise ConfigurationError(f"--input-gain must be finite and > 0 (N per input unit), got {input_gain!r}")
     if method not in ("both", "inverse"):
@@ -110,7 +116,11 @@ def identify_axis(rec: AxisRecording, *, input_gain: float | None = None,
         assert error is not None
         raise error
     first = min(scored, key=lambda item: item[0])[1]
-    return AxisIdentification(rec, force, loop, first, fit_output_error(rec, first, force, controller=loop))
+    second = fit_output_error(rec, first, force, controller=loop)
+    apart = [n for n in ("m", "c") if abs(second.theta[n] / first.theta[n] - 1.0) > DISAGREE]
+    if apart:                   # dynamics outside the model (e.g. a valve's lag) or a poor record
+        second = replace(second, flags=(*second.flags, "methods_disagree"))
+    return AxisIdentification(rec, force, loop, first, second)
 
 
 def _quantities(fit: AxisFit) -> dict:
