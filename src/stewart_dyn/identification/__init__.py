@@ -16,7 +16,11 @@ Entry points
     6 cylinders x 2 directions from a respond factory, writing ``identification.toml``,
     Table 1-style tables and figures, with progress output;
 :func:`load_identification`
-    the validating loader that controller design and tuning use (:mod:`.store`).
+    the validating loader that controller design and tuning use (:mod:`.store`);
+:func:`read_recording` / :func:`identify_axis` (``stewart-dyn identify``)
+    one position-controlled axis from ordinary CSV / MATLAB recordings, with friction and
+    offset: inverse dynamics (:mod:`.axis_fit`) and output error (:mod:`.axis_sim`),
+    ``axis.toml`` and ``identification.toml`` (:mod:`.axis_command`).
 
 Test systems with Table 1's values live in :mod:`.testsystems`; the swept-sine
 alternative used for comparison in :mod:`.swept_sine`.
@@ -24,6 +28,9 @@ alternative used for comparison in :mod:`.swept_sine`.
 May import: core, hydraulics, model, sim, viz, control (the P loop of the experiment).
 """
 
+from .axis_command import AxisIdentification, identify_axis
+from .axis_fit import AxisFit, fit_inverse_dynamics
+from .axis_sim import Controller, fit_output_error, validate
 from .campaign import (PlatformIdentification, RespondFactory, identify_platform,
                        run_platform_identification, write_outputs)
 from .compression import CompressedResponse, compress
@@ -31,10 +38,13 @@ from .experiment import IdentificationResult, Respond, analyze, identify
 from .fit import FitOptions, SecondOrderFit, fit_frequency_response, fit_second_order
 from .model import PhysicalParameters, frequency_response, impulse_response, physical_parameters
 from .recorded import RecordedExperiment, identify_recorded, read_recorded_csv, write_recorded_csv
+from .recordings import AxisRecording, read_recording, recording_from_arrays
 from .signal import ExperimentDesign, time_stretched_pulse, tsp_spectrum
 from .store import IdentificationTable, load_identification
 
 __all__ = [
+    "AxisFit", "AxisIdentification", "AxisRecording", "Controller", "fit_inverse_dynamics",
+    "fit_output_error", "identify_axis", "read_recording", "recording_from_arrays", "validate",
     "CompressedResponse", "ExperimentDesign", "FitOptions", "IdentificationResult",
     "IdentificationTable", "PhysicalParameters", "PlatformIdentification", "RecordedExperiment",
     "Respond", "RespondFactory", "SecondOrderFit", "analyze", "compress",
