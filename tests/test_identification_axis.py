@@ -115,6 +115,13 @@ def test_per_unit_gain_is_the_ratio(pd_run):
     assert per.per_unit_gain and "per unit input gain" in per.summary()
     for name in TRUE:
         assert per.theta[name] * K_GAIN == pytest.approx(si.theta[name], rel=1e-9)
+    # central differences: the same axis within 2 % at 200 Hz (their gain error grows with f/fs)
+    central = identify_axis(rec, input_gain=K_GAIN, controller=ctrl, method="inverse",
+                            derivative="central").inverse
+    check(central, {"m": 0.05, "c": 0.05})
+    assert central.theta["m"] == pytest.approx(si.theta["m"], rel=0.02)
+    with pytest.raises(ConfigurationError, match="derivative must be"):
+        identify_axis(rec, controller=ctrl, method="inverse", derivative="forward")
 
 
 @pytest.mark.parametrize("kind", ["simulation", "experiment"])

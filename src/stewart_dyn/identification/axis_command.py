@@ -80,7 +80,8 @@ def input_signal(rec: AxisRecording, controller: Controller | None) -> np.ndarra
 
 def identify_axis(rec: AxisRecording, *, input_gain: float | None = None,
                   controller: Controller | None = None, method: str = "both", max_delay: int = 3,
-                  delay: int | None = None, cutoff_hz: float | None = None) -> AxisIdentification:
+                  delay: int | None = None, cutoff_hz: float | None = None,
+                  derivative: str = "spectral") -> AxisIdentification:
     """Inverse dynamics, then (``method="both"``) output error: closed loop when a controller
     and a reference are known, else open-loop segments driven by the recorded input.
 
@@ -99,7 +100,7 @@ def identify_axis(rec: AxisRecording, *, input_gain: float | None = None,
 
     def least_squares(d: int | None) -> AxisFit:
         return fit_inverse_dynamics(rec, force, input_gain=input_gain, max_delay=max_delay, delay=d,
-                                    cutoff_hz=cutoff_hz)
+                                    cutoff_hz=cutoff_hz, derivative=derivative)
 
     if method == "inverse":
         return AxisIdentification(rec, force, loop, least_squares(delay), None)
@@ -208,6 +209,9 @@ def add_identify_arguments(parser: argparse.ArgumentParser) -> None:
                         help="both: inverse dynamics then output error (default); inverse: least squares only")
     parser.add_argument("--cutoff", type=float, default=None, metavar="HZ",
                         help="low-pass cut-off (Hz) (default: chosen from the data's noise floor)")
+    parser.add_argument("--derivative", choices=("spectral", "central"), default="spectral",
+                        help="derivatives of the filtered position: spectral (exact in the band, default) "
+                             "or central differences (whose gain is 6 %% low at fs/10)")
     parser.add_argument("--max-delay", type=int, default=3, metavar="N",
                         help="largest input delay tried, samples (default: 3)")
     parser.add_argument("--delay", type=int, default=None, metavar="N",
@@ -230,7 +234,8 @@ def _one(path: Path, args: argparse.Namespace, columns: dict[str, str], out: Pat
     ctrl = parse_controller(args.controller, args.input_limit)
     rec = read_recording(path, columns, position_unit=args.position_unit)
     ident = identify_axis(rec, input_gain=args.input_gain, controller=ctrl, method=args.method,
-                          max_delay=args.max_delay, delay=args.delay, cutoff_hz=args.cutoff)
+                          max_delay=args.max_delay, delay=args.delay, cutoff_hz=args.cutoff,
+                          derivative=args.derivative)
     print(f"{path}: {rec.n} samples at {1 / rec.dt:g} Hz")
     print(ident.inverse.summary())
     if ident.output is not None:

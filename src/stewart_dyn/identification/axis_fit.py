@@ -54,7 +54,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.signal import butter, sosfiltfilt, welch
 
-from ..core.exceptions import IdentificationError
+from ..core.exceptions import ConfigurationError, IdentificationError
 from .recordings import AxisRecording
 
 __all__ = ["AxisFit", "COND_LIMIT", "NAMES", "REL_STD_LIMIT", "choose_cutoff", "derivatives",
@@ -267,14 +267,15 @@ def fit_inverse_dynamics(rec: AxisRecording, force: np.ndarray, *, input_gain: f
     derivative : {"spectral", "central"}
         Derivatives of the filtered position in the frequency domain (exact within the band)
         or by central differences (their gains :math:`\sin\omega T_s/\omega T_s` and
-        :math:`(2 - 2\cos\omega T_s)/(\omega T_s)^2` bias :math:`c` and :math:`m` by a few
-        per cent at :math:`f_s/10`).
+        :math:`(2 - 2\cos\omega T_s)/(\omega T_s)^2` are 6 % and 3 % low at :math:`f_s/10`).
 
     Raises
     ------
     IdentificationError
         Too little excitation (condition number, relative standard deviation), too few rows.
     """
+    if derivative not in ("spectral", "central"):
+        raise ConfigurationError(f"derivative must be 'spectral' or 'central', got {derivative!r}")
     k = 1.0 if input_gain is None else float(input_gain)
     auto_cut, floor = choose_cutoff(rec.position, rec.dt)
     cutoff = auto_cut if cutoff_hz is None else float(cutoff_hz)
