@@ -246,7 +246,8 @@ def test_cli_csv_mat_validation_and_identification_toml(pd_run, tmp_path, capsys
 
 def test_campaign_of_twelve_recordings_gives_a_loadable_identification(tmp_path, capsys):
     """12 closed-loop records (legs x directions, one-way ramps so f_c folds into f_0), each
-    axis with its own mass; the file loads and carries every leg's m, c per unit gain."""
+    axis with its own mass; the file loads and carries every leg's m, c per unit gain (least
+    squares with the known delay: the output error is tested above)."""
     n = 1000
     t = np.arange(n) / FS
     ctrl = Controller(256.0)
@@ -263,7 +264,8 @@ def test_campaign_of_twelve_recordings_gives_a_loadable_identification(tmp_path,
             write_csv(tmp_path / f"leg{j}_{d}.csv", t[:n - start], x[start:], np.zeros(n - start), ref[start:])
     out = tmp_path / "campaign"
     code = main(["identify", "--campaign", str(tmp_path / "leg{leg}_{direction}.csv"), "--columns",
-                 "time=t,position=pos,reference=cmd", "--controller", "p:256",
+                 "time=t,position=pos,reference=cmd", "--controller", "p:256", "--method", "inverse",
+                 "--delay", "0",
                  "--out", str(out)])
     assert code == 0, capsys.readouterr().err
     table = load_identification(out / "identification.toml")
