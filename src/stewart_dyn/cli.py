@@ -26,6 +26,7 @@ from .deploy.command import add_commands as add_deploy_commands
 from .hydraulics import NominalCylinder
 from .identification import load_identification
 from .identification.payload_cli import add_identify_payload
+from .identification.axis_command import add_identify_arguments, run_identify
 from .model.info import format_summary
 from .model.mjcf import export_mjcf
 from .model.platform import Platform
@@ -201,6 +202,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "reproduce; see stewart-dyn tune --help", add_help=False)
     _add_robustness(sub)
     add_identify_payload(sub)
+    idf = sub.add_parser("identify", help="identify one position-controlled axis from its recordings (CSV, .mat)")
+    add_identify_arguments(idf)
+    idf.set_defaults(func=run_identify)
     sp = sub.add_parser("split", help="print the Eq. 25 nominal split as a Table 1-like table")
     sp.add_argument("--urdf", default=None, help=urdf_help)
     sp.add_argument("--gain", type=float, default=None, metavar="KP",
