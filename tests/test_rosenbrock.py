@@ -11,7 +11,8 @@ import pytest
 
 from stewart_dyn.core.exceptions import ConfigurationError
 from stewart_dyn.sim.multirate import held_multibody_terms
-from stewart_dyn.sim.plant import PlantConfig, continuous_dynamics, plant_step
+from stewart_dyn.sim.loop_delay import LoopDelay
+from stewart_dyn.sim.plant import PlantConfig, continuous_dynamics, delayed_plant_step, plant_step
 from stewart_dyn.studies.robustness import PlantSpread
 from stewart_dyn.sim.rosenbrock import dense_reference_step, rosenbrock_dynamics
 from stewart_dyn.model.symbolic import build_symbolic_model
@@ -73,3 +74,27 @@ def test_hydraulic_step_is_validated():
         PlantConfig.experiment(multibody_dt=None, hydraulic_step="ros2")
     with pytest.raises(ConfigurationError, match="hydraulic_step"):
         PlantConfig.experiment(hydraulic_step="euler")
+
+
+def test_ros2_period_converges_to_the_explicit_plant(platform, sym):
+    """A whole controller period (10 ms: ten refreshes of the held multibody terms, the
+    previous command over the computation delay's first half, then the new one) from moving
+    states: ROS2 against the explicit held plant at 1/64 ms falls by more than 3x per halving
+    of the step from 0.1 to 0.025 ms (second order: 4x; measured 3.5x-4.0x) and is within
+    2e-6 m at 0.025 ms (measured 0.4 and 0.9 um from these violent transients). A
+    right-hand side, command segment or held-term refresh that differed from the explicit
+    plant's leaves a deviation that does not fall with the step (the rod forces 0.1 % larger
+    in the ROS2 step only: 3.2x, then 2.3x)."""
+    base = replace(PlantConfig.experiment(), plant_dt=1 / 64000, delay=LoopDelay(computation=0.5))
+    f = continuous_dynamics(sym, platform, base)
+    reference = delayed_plant_step(sym, platform, base, f)
+    rng = np.random.default_rng(11)
+    for _ in range(2):
+        x, u_early, u_late = moving_state(platform, rng), rng.normal(0.0, 1.0, 6), rng.normal(0.0, 1.0, 6)
+        exact = np.array(reference(x, u_early, u_late)[0]).ravel()
+        errors = []
+        for dt in (1e-4, 5e-5, 2.5e-5):
+            step = delayed_plant_step(sym, platform, replace(base, plant_dt=dt, hydraulic_step="ros2"), f)
+            errors.append(np.abs(np.array(step(x, u_early, u_late)[0]).ravel() - exact)[:6].max())
+        assert errors[0] / errors[1] > 3.0 and errors[1] / errors[2] > 3.0, errors
+        assert errors[2] < 2e-6, errors                   # m or rad after 10 ms

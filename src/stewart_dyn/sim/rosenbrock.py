@@ -47,30 +47,34 @@ is solved by eliminating the cylinder block first (:math:`l_r = J r_q`):
 
 (six 2x2 spool and six 2x2 chamber blocks, one 6x6 system). The factorizations of later
 stages are those of the first (common subexpressions of the generated code).
-``tests/test_rosenbrock.py`` checks the solve against a dense one and the second order.
+``tests/test_rosenbrock.py`` checks the solve against a dense one and the second order over
+one step and over a controller period.
 
 Measured (8 PD runs of 10 s of ``benchmarks/plant_speed.py``, leg lengths at the 100 Hz
-instants against the single-rate plant at 0.05 ms): it does **not** keep the 5 um guard,
-so it is not the default (:attr:`~stewart_dyn.sim.plant.PlantConfig.hydraulic_step` ``"rk4"``).
-ROS2 deviates 56 um at 1 ms (with or without the :math:`q` columns in :math:`A`), 32 um at
-0.5 ms, 55 um at 0.2 ms and 61 um at 0.1 ms (these without them; the explicit held plant:
-0.42 um at 0.2 ms, 0.05 um at 0.1 ms); ``"rodas3"`` (order 3,
-stiffly accurate) 60 um at 1 ms, 58 um at 0.5 ms (before the :math:`q` columns too);
-``"ros4"`` (order 4, with the exact :math:`A`) 55 um at 1 ms (the other runs 3-31 um),
-29 um at 0.5 ms (the other runs 0.6-4.2 um); with the friction's smoothing velocity
-:math:`v_\epsilon` made 4x larger (8 mm/s, the friction at rest 4x less stiff) ROS2 at
-1 ms still 51 um (RK4 at 0.2 ms: 0.009 um). The deviation does not fall with the step from
-1 to 0.1 ms, while one step from a moving state converges with the second order
-(``tests/test_rosenbrock.py``; its error constant is large: 8e-7 m after 1 ms at 0.1 ms
-steps from the random transient). Why: its local error. From states of a PD run (leg rates
-0.9-15 mm/s), one 1 ms step of the plant deviates from RK4 at 1/64 ms by 0.4 nm-0.3 um
-with ROS2 at 1 ms (falling to 0.01 nm-45 nm at 1/8 ms), by 0.1-22 pm with RK4 at 0.2 ms;
-10^4 such steps in a 10 s run add up to the tens of um above. The PD runs do not amplify
-a deviation: the initial pose raised by 1e-9, 1e-7 and 1e-6 m moves the leg lengths by at
-most 1.6e-8, 3.5e-7 and 1.1e-6 m. So the guard asks for a local error of about 1e-9 m per
-ms, which a second or third order step at 1 ms has not (an estimate of the cause, not
-measured: the oil column, about 540 rad/s and lightly damped, is resolved by a 1 ms step
-only to :math:`(h\omega)^3/12` = 1 % per step in phase at second order).
+instants, worst leg and run): it does **not** keep the 5 um guard, so it is not the default
+(:attr:`~stewart_dyn.sim.plant.PlantConfig.hydraulic_step` ``"rk4"``). Against the
+single-rate plant at 0.05 ms ROS2 deviates 56 um at 1 ms, 32 um at 0.5 ms, 55 um at 0.2 ms;
+``"rodas3"`` 60 um at 1 ms, 58 um at 0.5 ms; ``"ros4"`` 55 um at 1 ms, 29 um at 0.5 ms.
+Against the explicit held plant at 0.05 ms (the same held model, so only the step
+differs; RK4 at 0.2 ms: 0.40 um): ROS2 61 um at 0.1 ms, 61 um at 0.05 ms, 22 um at
+0.025 ms (per run 0.4-22 um). This is not a model discrepancy: the right-hand side is the
+explicit plant's function, the matrix :math:`A` is its exact Jacobian (to 4e-16 relative,
+against ``ca.jacobian`` of :func:`~stewart_dyn.sim.multirate.held_dynamics`), and ROS2
+converges to the explicit plant with its second order, on a whole controller period with
+the held terms refreshed and the computation delay's two commands
+(``tests/test_rosenbrock.py``: 3.5-4.0x per halving) and on a closed-loop run (one PD run
+of 2 s: 24 um at 1 ms, 21 um at 0.5 ms, 34 um at 0.2 ms, then 20.8, 5.4, 1.4 um at 0.1,
+0.05, 0.025 ms, 3.8-3.9x per halving; RK4 at 0.1 ms: 4.3 nm). Why the 10 s deviation
+saturates near 60 um: on these P-loop runs legs keep oscillating about their smooth path by
+up to 31-45 um peak (the converged explicit plant, the worst run, about a cubic fit over
+three 0.4 s windows), and
+the phase of a sustained oscillation is not restored, so a step's phase error accumulates
+over the run until the two solutions are out of phase: about twice the amplitude, whatever
+the step, until the accumulated phase error is small (ROS2: below 0.025 ms; RK4's error
+constant is about 5000x smaller at 0.1 ms). One 1 ms step from a PD-run state (leg rates
+0.9-15 mm/s) deviates from RK4 at 1/64 ms by 0.4 nm-0.3 um with ROS2 at 1 ms, by 0.1-22 pm
+with RK4 at 0.2 ms; a linearly implicit step would need a far smaller phase error at 1 ms
+(e.g. a higher order in the oil column, about 540 rad/s) to keep the guard.
 """
 
 from __future__ import annotations
