@@ -67,9 +67,11 @@ of 2 s: 24 um at 1 ms, 21 um at 0.5 ms, 34 um at 0.2 ms, then 20.8, 5.4, 1.4 um 
 0.05, 0.025 ms, 3.8-3.9x per halving; RK4 at 0.1 ms: 4.3 nm). Why the 10 s deviation
 saturates near 60 um: on these P-loop runs legs keep oscillating about their smooth path by
 up to 31-45 um peak (the converged explicit plant, the worst run, about a cubic fit over
-three 0.4 s windows), and
-the phase of a sustained oscillation is not restored, so a step's phase error accumulates
-over the run until the two solutions are out of phase: about twice the amplitude, whatever
+three 0.4 s windows; rms rate over rms length 240-770 rad/s, the oil column's range, an
+estimate from the 100 Hz samples), and the phase of a sustained oscillation is not restored
+(ROS2's deviation there is, to 75-98 % of its variance in five of six windows, the
+oscillation shifted by 0.1-1.2 ms; the sixth is out of phase), so a step's phase error
+accumulates over the run until the two solutions are out of phase: about twice the amplitude, whatever
 the step, until the accumulated phase error is small (ROS2: below 0.025 ms; RK4's error
 constant is about 5000x smaller at 0.1 ms). One 1 ms step from a PD-run state (leg rates
 0.9-15 mm/s) deviates from RK4 at 1/64 ms by 0.4 nm-0.3 um with ROS2 at 1 ms, by 0.1-22 pm
