@@ -41,12 +41,14 @@ a compiled rollout, and as generated C code (:mod:`stewart_dyn.control.codegen`)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import casadi as ca
 import numpy as np
 
-from ..core.exceptions import ConfigurationError
+from ..core import validate
+from ..core.exceptions import ConfigurationError, InputError
 
 N_LEGS = 6
 #: Every observer/controller state ends with the direction estimate :math:`\hat\sigma` of
@@ -85,6 +87,19 @@ PARAM_NAMES: tuple[str, ...] = PARAM_SCALARS + tuple(
     f"{t}[{j},{d}]" for t in NOMINAL_TABLES for j in range(N_LEGS) for d in range(2)
 )
 N_PARAMS = len(PARAM_NAMES)
+#: ``(unit, lower bound, bound included)`` of each parameter by its base name (before ``[``):
+#: the ranges :class:`~stewart_dyn.control.design.Gains` enforces, checked on every vector a
+#: rollout gets (:meth:`DiscreteController.checked_params`); the leg PD's ``kp``, ``kd``,
+#: ``u_ff`` (:mod:`stewart_dyn.control.leg_pd`) too.
+PARAM_BOUNDS: dict[str, tuple[str, float, bool]] = {
+    "k1": ("m/s", 0.0, False), "k2": ("m/s^2", 0.0, False), "alpha1": ("1/s", 0.0, True),
+    "alpha2": ("1/s^2", 0.0, True), "alpha3": ("s^-1/2", 0.0, False), "eps_o": ("m", 0.0, False),
+    "K": ("m/s^2", 0.0, False), "eps_s": ("m/s", 0.0, False), "c": ("1/s", 0.0, False),
+    "beta": ("-", 0.0, True), "u_max": ("V", 0.0, False), "tau_v": ("s", 0.0, True),
+    "v_h": ("m/s", 0.0, True), "gravity_ff": ("-", 0.0, True), "deadband_v": ("V", 0.0, True),
+    "m_tl": ("kg", 0.0, False), "c_tl": ("N s/m", 0.0, False), "k_sv": ("N/V", 0.0, False),
+    "kp": ("V/m", 0.0, True), "kd": ("V s/m", 0.0, True), "u_ff": ("V", -math.inf, True),
+}
 
 
 def sat(v):
@@ -179,6 +194,9 @@ class DiscreteController:
         0: it takes its reading as the present. A loop that pairs the reference with the
         reading (:class:`~stewart_dyn.sim.simulate.ClosedLoop` ``pair_reference``) delays the
         reference by the reading's age less this.
+    param_names : tuple of str
+        The name of every entry of ``p`` (default :data:`PARAM_NAMES`); the entries named in
+        :data:`PARAM_BOUNDS` are range-checked by :meth:`checked_params`.
     """
 
     name: str
@@ -189,6 +207,7 @@ class DiscreteController:
     diag_names: tuple[str, ...] = ()
     n_direction_states: int = N_DIRECTION_STATES
     predicts: int = 0
+    param_names: tuple[str, ...] = PARAM_NAMES
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "params", np.asarray(self.params, dtype=float).reshape(-1))
@@ -200,8 +219,33 @@ class DiscreteController:
             raise ConfigurationError(
                 f"controller '{self.name}': diag has {self.step.size1_out(2)} rows, "
                 f"diag_names {self.diag_names} imply {N_LEGS * len(self.diag_names)}")
-        if not self.dt > 0.0:
-            raise ConfigurationError(f"controller '{self.name}': dt must be > 0 s, got {self.dt}")
+        validate.positive(self.dt, f"controller '{self.name}': dt", "s", error=ConfigurationError)
+        validate.array(self.params, f"controller '{self.name}': params", ((self.params.size,),),
+                       error=ConfigurationError)
+
+    def checked_params(self, p, n: int) -> np.ndarray:
+        """Parameter vectors ``p`` ((np,) or (n, np)) of a run of ``n`` trajectories, each
+        entry finite and inside :data:`PARAM_BOUNDS`, else InputError naming the entry, its
+        value, unit and range."""
+        size = self.step.size1_in(3)
+        what = f"controller '{self.name}' parameter vector params"
+        arr = validate.array(p, what, ((size,), (None, size)))
+        if arr.ndim == 2 and len(arr) not in (1, n):
+            raise InputError(f"{what} has {len(arr)} rows for {n} trajectories: give one row per "
+                             f"trajectory, or one vector ({size},) for all")
+        if len(self.param_names) != size:
+            return arr
+        rows = arr.reshape(-1, size)
+        for i, name in enumerate(self.param_names):
+            bound = PARAM_BOUNDS.get(name.split("[")[0])
+            if bound is None:
+                continue
+            unit, low, closed = bound
+            column = rows[:, i]
+            worst = column[np.argmin(column)]
+            validate.number(float(worst), f"{what} entry {i} ({name})", unit=unit, low=low,
+                            closed_low=closed)
+        return arr
 
     @property
     def nx(self) -> int:

@@ -177,6 +177,11 @@ def build_controller(name: LoopName, gains: Gains, *, predict: bool = False) -> 
     observer's one-step predictor for a reading one period old (:data:`PREDICTORS` only)."""
     if name not in CONTROLLERS:
         raise ConfigurationError(f"unknown controller '{name}', choose one of {sorted(CONTROLLERS)}")
+    if not isinstance(gains, Gains):
+        raise ConfigurationError(f"build_controller: gains must be a Gains (e.g. gains_from_lambda(...)), "
+                                 f"got {type(gains).__name__}")
+    if not isinstance(predict, bool):
+        raise ConfigurationError(f"build_controller: predict = {predict!r} must be True or False")
     if predict and name not in PREDICTORS:
         raise ConfigurationError(f"predict=True needs an observer-based controller {list(PREDICTORS)}, "
                                  f"got '{name}'")

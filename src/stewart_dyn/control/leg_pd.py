@@ -19,6 +19,9 @@ import numpy as np
 from .base import N_REFERENCE, DiscreteController
 
 N_PD_PARAMS = 19
+#: The entries of :func:`pd_params` by name (ranges: :data:`~.base.PARAM_BOUNDS`).
+PD_PARAM_NAMES = tuple(f"{n}[{j}]" for n in ("kp", "kd") for j in range(6)) + ("u_max",) + tuple(
+    f"u_ff[{j}]" for j in range(6))
 
 
 def pd_params(kp, kd, u_max: float = 10.0, feedforward=None) -> np.ndarray:
@@ -31,7 +34,8 @@ def pd_params(kp, kd, u_max: float = 10.0, feedforward=None) -> np.ndarray:
 
 def leg_pd_controller(kp=40.0, kd=2.0, u_max: float = 10.0, feedforward=None,
                       dt: float = 0.01) -> DiscreteController:
-    """A PD controller on each leg length with backward-difference velocity."""
+    """A PD controller on each leg length with backward-difference velocity; a gain outside
+    :data:`~.base.PARAM_BOUNDS` (``kp``, ``kd`` >= 0, ``u_max`` > 0) is an InputError."""
     x, y, r = ca.SX.sym("x", 6), ca.SX.sym("y", 6), ca.SX.sym("r", N_REFERENCE)
     p = ca.SX.sym("p", N_PD_PARAMS)
     vel = (y - x) / dt
@@ -40,5 +44,8 @@ def leg_pd_controller(kp=40.0, kd=2.0, u_max: float = 10.0, feedforward=None,
     step = ca.Function("leg_pd", [x, y, r, p], [y, u, vel], ["x", "y", "r", "p"], ["x_next", "u", "diag"])
     y0, r0, p0 = ca.SX.sym("y0", 6), ca.SX.sym("r0", N_REFERENCE), ca.SX.sym("p", N_PD_PARAMS)
     init = ca.Function("leg_pd_init", [y0, r0, p0], [y0 - dt * r0[6:12]], ["y0", "r0", "p"], ["x0"])
-    return DiscreteController(name="leg_pd", step=step, init=init, dt=dt,
-                              params=pd_params(kp, kd, u_max, feedforward), diag_names=("velocity",))
+    ctrl = DiscreteController(name="leg_pd", step=step, init=init, dt=dt,
+                              params=pd_params(kp, kd, u_max, feedforward), diag_names=("velocity",),
+                              param_names=PD_PARAM_NAMES)
+    ctrl.checked_params(ctrl.params, 1)          # finite, kp, kd >= 0, u_max > 0
+    return ctrl

@@ -23,7 +23,9 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ..core import validate
 from ..core.atomic import atomic_write_text
+from ..core.exceptions import InputError
 from .dynamics import tree_configuration, tree_tangent
 from .rotations import euler_rate_matrix, euler_rate_matrix_dot, rotation_matrix
 
@@ -58,10 +60,18 @@ def _inertial(parent: ET.Element, inertia: pin.Inertia) -> None:
 
 _MJ_JOINT = {"R": "hinge", "P": "slide"}
 _AXIS = {"X": "1 0 0", "Y": "0 1 0", "Z": "0 0 1"}
+#: MuJoCo's integrators (``<option integrator=...>``).
+INTEGRATORS = ("Euler", "RK4", "implicit", "implicitfast")
+#: Largest MuJoCo time step (s) :func:`mjcf_string` writes.
+MAX_TIMESTEP = 1.0
 
 
 def mjcf_string(plat, timestep: float = 1e-3, integrator: str = "RK4") -> str:
-    """The MJCF document of the platform (see the module docstring)."""
+    """The MJCF document of the platform (see the module docstring): ``timestep`` (s) in
+    (0, :data:`MAX_TIMESTEP`], ``integrator`` one of :data:`INTEGRATORS`; else InputError."""
+    timestep = validate.positive(timestep, "MJCF timestep", "s", high=MAX_TIMESTEP)
+    if integrator not in INTEGRATORS:
+        raise InputError(f"MJCF integrator = {integrator!r}; allowed: {list(INTEGRATORS)}")
     model = plat.model
     root = ET.Element("mujoco", model="stewart_platform")
     ET.SubElement(root, "compiler", angle="radian", autolimits="true")

@@ -35,6 +35,7 @@ from typing import TYPE_CHECKING
 import casadi as ca
 import numpy as np
 
+from ..core import validate
 from ..core.defaults import FACTORY, defaults
 from ..core.exceptions import ConfigurationError
 from ..core.options import PLANT_KINDS, PlantKind
@@ -68,6 +69,10 @@ STATUS = status_texts(ROLLOUT_STATUSES)
 #: A state entry beyond this magnitude counts as diverged (the factory value of
 #: ``defaults["plant.divergence_bound"]``, which the rollout reads when it is built).
 DIVERGENCE_BOUND = FACTORY["plant.divergence_bound"]
+#: Largest controller period (s) a plant accepts.
+MAX_CONTROL_DT = 1.0
+#: Most plant steps per controller period (they are unrolled in the compiled period).
+MAX_SUBSTEPS = 10_000
 
 
 @dataclass(frozen=True)
@@ -80,9 +85,10 @@ class PlantConfig:
         ``"simulation"`` (nominal cylinders) or ``"experiment"`` (servo-hydraulic).
     plant_dt : float
         Integration step (s) of the plant's Runge-Kutta method
-        (:data:`stewart_dyn.sim.integrators.PLANT_METHOD`); must divide ``control_dt``.
+        (:data:`stewart_dyn.sim.integrators.PLANT_METHOD`); must divide ``control_dt``, at most
+        :data:`MAX_SUBSTEPS` steps per period.
     control_dt : float
-        Controller sample period (s), 0.01 in the paper.
+        Controller sample period (s), 0.01 in the paper; in (0, :data:`MAX_CONTROL_DT`].
     sensor : SensorModel
     delay : LoopDelay
         The loop's delay and where it sits (:mod:`stewart_dyn.sim.loop_delay`); default none
@@ -93,7 +99,7 @@ class PlantConfig:
     hydraulics : ServoHydraulicCylinder
         Servo-hydraulic parameters (experiment plant).
     stroke_margin : float
-        A trajectory stops when a leg leaves its stroke by more than this (m).
+        A trajectory stops when a leg leaves its stroke by more than this (m), >= 0.
     loaded_start : bool
         Experiment plant: start with the chamber pressures holding the static load
         (hydraulic equilibrium) instead of balanced at zero rod force. The simulation
@@ -131,8 +137,15 @@ class PlantConfig:
         if self.spread is not None and self.kind != "experiment":
             raise ConfigurationError("a plant spread (PlantConfig.spread) applies to the experiment "
                                      f"plant only, got kind '{self.kind}'")
+        validate.positive(self.control_dt, "PlantConfig.control_dt", "s", high=MAX_CONTROL_DT,
+                          error=ConfigurationError)
+        validate.number(self.plant_dt, "PlantConfig.plant_dt", unit="s", low=self.control_dt / MAX_SUBSTEPS,
+                        high=self.control_dt, error=ConfigurationError)
+        validate.nonnegative(self.stroke_margin, "PlantConfig.stroke_margin", "m", error=ConfigurationError)
+        if not isinstance(self.sensor, SensorModel):
+            raise ConfigurationError(f"PlantConfig.sensor must be a SensorModel, got {self.sensor!r}")
         ratio = self.control_dt / self.plant_dt
-        if not (self.plant_dt > 0 and self.control_dt > 0) or abs(ratio - round(ratio)) > 1e-9:
+        if abs(ratio - round(ratio)) > 1e-9:
             raise ConfigurationError(f"plant_dt ({self.plant_dt} s) must be > 0 and divide "
                                      f"control_dt ({self.control_dt} s)")
         if self.multibody_dt is not None:
@@ -156,8 +169,9 @@ class PlantConfig:
             raise ConfigurationError(f"PlantConfig.multibody_dt applies to cylinders whose rod forces are "
                                      f"functions of their states (the experiment plant's valve-driven ones), "
                                      f"got {dt} s on the '{self.kind}' plant (use None)")
+        validate.positive(dt, "PlantConfig.multibody_dt", "s", high=self.control_dt, error=ConfigurationError)
         inner, outer = dt / self.plant_dt, self.control_dt / dt
-        if not dt > 0 or abs(inner - round(inner)) > 1e-9 or abs(outer - round(outer)) > 1e-9:
+        if abs(inner - round(inner)) > 1e-9 or abs(outer - round(outer)) > 1e-9:
             raise ConfigurationError(f"PlantConfig.multibody_dt ({dt} s) must be a multiple of plant_dt "
                                      f"({self.plant_dt} s) that divides control_dt ({self.control_dt} s)")
 

@@ -8,7 +8,11 @@ from dataclasses import dataclass
 
 import casadi as ca
 
+from ..core import validate
 from ..core.exceptions import ConfigurationError
+
+#: Largest sensor resolution or noise (m): the legs' stroke is below a metre.
+MAX_SENSOR_M = 1.0
 
 
 @dataclass(frozen=True)
@@ -18,18 +22,18 @@ class SensorModel:
     Attributes
     ----------
     resolution : float
-        Quantization step (m); 0 for none.
+        Quantization step (m); 0 for none; in [0, :data:`MAX_SENSOR_M`].
     noise_std : float
-        White measurement noise, standard deviation (m).
+        White measurement noise, standard deviation (m); in [0, :data:`MAX_SENSOR_M`].
     """
 
     resolution: float = 0.0
     noise_std: float = 0.0
 
     def __post_init__(self) -> None:
-        if not (self.resolution >= 0 and self.noise_std >= 0):
-            raise ConfigurationError(f"sensor resolution and noise_std must be >= 0 m, got "
-                                     f"{self.resolution}, {self.noise_std}")
+        for name in ("resolution", "noise_std"):
+            object.__setattr__(self, name, validate.nonnegative(getattr(self, name), f"SensorModel.{name}",
+                                                                "m", high=MAX_SENSOR_M, error=ConfigurationError))
 
 
 def measurement(lengths, noise, sensor: SensorModel):

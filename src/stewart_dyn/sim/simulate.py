@@ -27,7 +27,10 @@ import numpy as np
 
 from ..core.defaults import defaults
 from ..core.exceptions import InputError, SimulationError, StewartDynWarning
+from ..core import validate
+from ..core.arrays import as_array, solve
 from ..core.status import Status
+from ..core.validate import available_memory
 from ..model.symbolic import build_symbolic_model
 from ..model.trajectory import LegReference
 from .batch import run_batch
@@ -108,20 +111,10 @@ def silenced_stderr():
             os.close(saved)
 
 
-def available_memory() -> int | None:
-    """Physical memory available now (bytes), ``None`` where the system does not say."""
-    try:
-        return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
-    except (ValueError, OSError, AttributeError):
-        return None
-
-
 def check_memory(needed: int, what: str) -> None:
-    """Refuse, with the number, a job that needs more memory than is available."""
-    free = available_memory()
-    if free is not None and needed > free:
-        raise InputError(f"{what} needs {needed / 2**30:.3g} GiB of memory, {free / 2**30:.3g} GiB are "
-                         "available: run fewer trajectories or shorter references per call")
+    """Refuse, with the number, a job that needs more memory than is available
+    (:func:`stewart_dyn.core.validate.memory`, with this module's :func:`available_memory`)."""
+    validate.memory(needed, what, available=available_memory())
 
 
 class _ScalarAsLanes:
@@ -284,9 +277,14 @@ class ClosedLoop:
         n = reference.n_trajectories
         if q0 is None:
             q0 = plat.forward_kinematics(reference.position[:, 0])
-        q0 = np.broadcast_to(_finite("initial pose q0", q0), (n, 6))
+        q0 = as_array(q0, "initial pose q0")
+        if q0.ndim == 2 and len(q0) not in (1, n):
+            raise InputError(f"initial pose q0 has shape {q0.shape} for {n} trajectories: give one "
+                             "pose (6,) or one per trajectory (N, 6)")
+        q0 = np.broadcast_to(q0, (n, 6))
         J = plat.jacobian(q0)
-        qd0 = np.linalg.solve(J, reference.velocity[:, 0][..., None])[..., 0]
+        qd0 = solve(J, reference.velocity[:, 0][..., None], "the platform Jacobian at the initial pose q0",
+                    q0)[..., 0]
         x0 = [np.concatenate([q0, qd0], axis=1)]
         model = self.config.cylinders
         hold = (plat.inverse_dynamics(q0, qd0, np.zeros((n, 6))) if self.config.loaded_start and model.holds_load
@@ -303,7 +301,10 @@ class ClosedLoop:
         n = reference.n_trajectories
         if rows is None:
             rows = nominal_parameters(self.config.hydraulics, payload_reference(self.platform)[1])
-        rows = np.array(np.broadcast_to(_finite("plant_parameters", rows), (n, N_PARAMETER_STATES)))
+        rows = validate.array(rows, "plant_parameters", ((N_PARAMETER_STATES,), (None, N_PARAMETER_STATES)))
+        if rows.ndim == 2 and len(rows) not in (1, n):
+            raise InputError(f"plant_parameters has {len(rows)} rows for {n} trajectories")
+        rows = np.array(np.broadcast_to(rows, (n, N_PARAMETER_STATES)))
         rows[:, parameter_index("clock")] = reference.t[0]
         return rows
 
@@ -330,18 +331,35 @@ class ClosedLoop:
             With ``config.spread``: the drawn plants' parameter block, one row per
             trajectory (:mod:`stewart_dyn.sim.drawn_parameters`); default the undrawn plant.
         """
+        if not isinstance(reference, LegReference):
+            raise InputError(f"ClosedLoop.run: reference must be a LegReference, got {type(reference).__name__}")
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise InputError(f"seed must be an integer >= 0 (the sensor-noise seed), got {seed!r}")
         ctrl, lay, n, T = self.controller, self.layout, reference.n_trajectories, reference.n_samples
-        check_memory(self.rollout_bytes(n, T), f"a rollout of {n} trajectories x {T} samples")
-        p = np.broadcast_to(_finite("controller parameters", ctrl.params if params is None else params),
-                            (n, lay.npar))
+        what = f"a rollout of {n} trajectories x {T} samples"
+        check_memory(self.rollout_bytes(n, T), what)
+        p = np.broadcast_to(ctrl.checked_params(ctrl.params if params is None else params, n), (n, lay.npar))
+        try:
+            return self._run(reference, p, q0, seed, progress, streams, plant_parameters)
+        except MemoryError:
+            raise InputError(f"{what} ran out of memory (it needs about "
+                             f"{self.rollout_bytes(n, T) / 2**30:.3g} GiB, "
+                             f"{(available_memory() or 0) / 2**30:.3g} GiB are available now): run "
+                             "fewer trajectories or shorter references per call") from None
+
+    def _run(self, reference: LegReference, p: np.ndarray, q0, seed: int, progress: bool,
+             streams, plant_parameters) -> RolloutResult:
+        """:meth:`run` after its arguments are checked."""
+        ctrl, n, T = self.controller, reference.n_trajectories, reference.n_samples
         x0 = _finite("initial plant state", self.initial_states(reference, q0, plant_parameters))
         sensor = self.config.sensor
         # one noise stream per trajectory, so a run does not depend on its place in the batch
-        stream_ids = list(range(n)) if streams is None else [int(k) for k in streams]
+        stream_ids = (list(range(n)) if streams is None else
+                      [validate.integer(k, f"streams[{i}]", low=0) for i, k in enumerate(np.asarray(streams).tolist())]
+                      if np.ndim(streams) == 1 else [])
         if len(stream_ids) != n:
-            raise InputError(f"streams has {len(stream_ids)} entries for {n} trajectories")
+            raise InputError(f"streams has {len(stream_ids)} entries (shape {np.shape(streams)}) for {n} "
+                             "trajectories: give one integer >= 0 per trajectory")
         noise = np.stack([np.random.default_rng([seed, k]).normal(0.0, sensor.noise_std, (T, 6))
                           for k in stream_ids])
         r = reference.delayed(self.reference_delay).stacked()
@@ -369,7 +387,10 @@ class ClosedLoop:
         """Bytes :meth:`run` allocates for ``n`` trajectories of ``T`` samples (records,
         reference, noise and state, padding included)."""
         t_pad = T + (-T % self.chunk)
-        return 8 * (n * t_pad * (self.n_record + INPUT_WIDTH) + n * T * NOISE_WIDTH + 3 * n * self.layout.size)
+        # records, the padded input and its unpadded concatenation, the stacked reference and
+        # the noise, three copies of the state
+        return 8 * (n * t_pad * (self.n_record + 2 * INPUT_WIDTH) + n * T * (INPUT_WIDTH + NOISE_WIDTH)
+                    + 3 * n * self.layout.size)
 
     def _result(self, reference, rec) -> RolloutResult:
         col = {name: rec[..., sl] for name, sl in self.layout.record_slices(self.controller.nd).items()}
