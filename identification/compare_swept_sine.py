@@ -23,6 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
+from stewart_dyn.core.validate import int_range
 from stewart_dyn.identification import ExperimentDesign, identify
 from stewart_dyn.identification.swept_sine import identify_swept_sine
 from stewart_dyn.identification.testsystems import K_TABLE1, CylinderLoop, table1_parameters
@@ -62,11 +63,9 @@ def configurations():
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--runs", type=int, default=50)
+    parser.add_argument("--runs", type=int_range("--runs", 1), default=50)
     parser.add_argument("--out", type=Path, default=HERE / "results" / "comparison")
     args = parser.parse_args(argv)
-    if args.runs < 1:
-        parser.error(f"--runs must be an integer >= 1, got {args.runs}")
     rows = []
     for name, run in configurations():
         for leg, direction in ROWS:

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import matplotlib
 
+from stewart_dyn.core.validate import int_range, positive_float
 from stewart_dyn.identification import FitOptions, identify_recorded, read_recorded_csv
 from stewart_dyn.identification.plots import plot_result
 from stewart_dyn.identification.store import write_identification_toml
@@ -30,13 +31,13 @@ def main(argv: list[str] | None = None) -> int:
     matplotlib.use("Agg")  # a script: figures go to files
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("csv", type=Path)
-    parser.add_argument("--n-period", type=int, default=None, help="TSP period (samples)")
-    parser.add_argument("--n-settle", type=int, default=None, help="settling periods")
-    parser.add_argument("--loop-gain", type=float, default=None, help="K = Kp K_SV (N/m)")
+    parser.add_argument("--n-period", type=int_range("--n-period", 16, 2**20), default=None, help="TSP period (samples)")
+    parser.add_argument("--n-settle", type=int_range("--n-settle", 1, 1000), default=None, help="settling periods")
+    parser.add_argument("--loop-gain", type=positive_float("--loop-gain", "N/m"), default=None, help="K = Kp K_SV (N/m)")
     parser.add_argument("--direction", choices=("expansion", "retraction"), default=None)
     parser.add_argument("--method", choices=("frequency", "impulse"), default="frequency")
     parser.add_argument("--loop", choices=("continuous", "sampled"), default="continuous")
-    parser.add_argument("--delay", type=int, default=0, help="sensor delay (samples)")
+    parser.add_argument("--delay", type=int_range("--delay", 0, 1), default=0, help="sensor delay (samples)")
     parser.add_argument("--out", type=Path, default=HERE / "results" / "csv")
     args = parser.parse_args(argv)
 

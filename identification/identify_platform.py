@@ -32,6 +32,7 @@ from stewart_dyn.identification import (ExperimentDesign, FitOptions, RespondFac
                                         run_platform_identification)
 from stewart_dyn.identification.testsystems import (TABLE1, TABLE1_K_SV, TABLE1_KP,
                                                     table1_factory, table1_parameters)
+from stewart_dyn.core.validate import int_range, nonnegative_float, positive_float
 from stewart_dyn.scenario.loader import load_scenario
 from stewart_dyn.model.nominal import DIRECTIONS, N_LEGS
 
@@ -147,27 +148,30 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
                              "(omega_n, zeta)")
     parser.add_argument("--loop", choices=("continuous", "sampled"), default="continuous",
                         help="table1: analog P loop or digital P controller at fs")
-    parser.add_argument("--delay", type=int, default=0, help="sensor delay (samples)")
-    parser.add_argument("--noise-mm", type=float, default=0.02, help="position noise, mm RMS")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--fs", type=float, default=100.0, help="sample rate (Hz)")
-    parser.add_argument("--n-period", type=int, default=256, help="TSP period (samples)")
-    parser.add_argument("--periods", type=int, default=6, help="averaged periods")
-    parser.add_argument("--settle", type=int, default=1, help="settling periods")
-    parser.add_argument("--amplitude-mm", type=float, default=1.0, help="TSP peak (mm)")
-    parser.add_argument("--f-max-hz", type=float, default=10.0, help="TSP band edge (Hz)")
-    parser.add_argument("--ramp-mm-s", type=float, default=15.0, help="ramp speed (mm/s)")
+    parser.add_argument("--delay", type=int_range("--delay", 0, 1), default=0, help="sensor delay (samples)")
+    parser.add_argument("--noise-mm", type=nonnegative_float("--noise-mm", "mm", high=10.0),
+                        default=0.02, help="position noise, mm RMS")
+    parser.add_argument("--seed", type=int_range("--seed", 0), default=0)
+    parser.add_argument("--fs", type=positive_float("--fs", "Hz", high=1e5), default=100.0, help="sample rate (Hz)")
+    parser.add_argument("--n-period", type=int_range("--n-period", 16, 2**20), default=256, help="TSP period (samples)")
+    parser.add_argument("--periods", type=int_range("--periods", 2, 1000), default=6, help="averaged periods")
+    parser.add_argument("--settle", type=int_range("--settle", 1, 1000), default=1, help="settling periods")
+    parser.add_argument("--amplitude-mm", type=positive_float("--amplitude-mm", "mm", high=50.0),
+                        default=1.0, help="TSP peak (mm)")
+    parser.add_argument("--f-max-hz", type=positive_float("--f-max-hz", "Hz", high=5e4), default=10.0, help="TSP band edge (Hz)")
+    parser.add_argument("--ramp-mm-s", type=positive_float("--ramp-mm-s", "mm/s", high=100.0),
+                        default=15.0, help="ramp speed (mm/s)")
     parser.add_argument("--method", choices=("frequency", "impulse"), default="frequency")
     parser.add_argument("--valve", choices=("proportional", "servo"), default="proportional",
                         help="experiment: the rig's valve (proportional: the default rig)")
     loops = load_scenario().identification
-    parser.add_argument("--kp", type=float, default=None,
+    parser.add_argument("--kp", type=positive_float("--kp", "V/m", high=1e4), default=None,
                         help=f"plants: P gain of the leg under test (V/m); default the packaged scenario's "
                              f"[identification]: {loops.kp:g} (simulation) or {loops.experiment_kp:g} (experiment)")
-    parser.add_argument("--hold-gain", type=float, default=None,
+    parser.add_argument("--hold-gain", type=positive_float("--hold-gain", "V/m", high=1e4), default=None,
                         help=f"plants: P gain of the holding legs (V/m); default {loops.hold_gain:g} (simulation) "
                              f"or {loops.experiment_hold_gain:g} (experiment)")
-    parser.add_argument("--hold-damping", type=float, default=None,
+    parser.add_argument("--hold-damping", type=nonnegative_float("--hold-damping", "V s/m", high=1e3), default=None,
                         help=f"plants: D gain of the holding legs (V s/m); default {loops.hold_damping:g} "
                              f"(simulation) or {loops.experiment_hold_damping:g} (experiment)")
     parser.add_argument("--no-plots", action="store_true")

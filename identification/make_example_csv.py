@@ -17,6 +17,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from stewart_dyn.core.validate import int_range
 from stewart_dyn.identification import ExperimentDesign, write_recorded_csv
 from stewart_dyn.identification.testsystems import (K_TABLE1, TABLE1_KP, CylinderLoop,
                                                     table1_parameters)
@@ -28,7 +29,7 @@ DEFAULT = HERE / "data" / "example_leg1_expansion.csv"
 def main(argv: list[str] | None = None) -> Path:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, default=DEFAULT)
-    parser.add_argument("--seed", type=int, default=2002)
+    parser.add_argument("--seed", type=int_range("--seed", 0), default=2002)
     args = parser.parse_args(argv)
     design = ExperimentDesign().for_direction("expansion", 0.015)
     system = CylinderLoop(table1_parameters(1, "expansion"), table1_parameters(1, "retraction"),

@@ -20,6 +20,17 @@ from stewart_dyn.model.platform import Platform  # noqa: E402
 
 NOTEBOOKS = Path(__file__).resolve().parents[1] / "notebooks"
 
+try:   # hypothesis ([dev]) profiles of the property tests: HYPOTHESIS_PROFILE=dev (default) | ci | thorough
+    from hypothesis import HealthCheck, settings as _hypothesis_settings
+except ImportError:     # the property tests skip themselves
+    pass
+else:
+    _COMMON = dict(deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+    _hypothesis_settings.register_profile("dev", max_examples=40, **_COMMON)
+    _hypothesis_settings.register_profile("ci", max_examples=25, derandomize=True, print_blob=True, **_COMMON)
+    _hypothesis_settings.register_profile("thorough", max_examples=400, **_COMMON)
+    _hypothesis_settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dev"))
+
 #: Half-ranges of the random poses around home: x, y, z (m), alpha, beta, gamma (rad).
 WORKSPACE_HALF_RANGE = np.array([0.15, 0.15, 0.12, 0.15, 0.15, 0.2])
 

@@ -22,14 +22,16 @@ import tomli_w
 
 from .core.exceptions import InputError, StewartDynError
 from .core.progress import log_to_stdout
+from .core.validate import int_range, positive_float
 from .hydraulics import NominalCylinder
 from .identification import load_identification
 from .model.info import format_summary
-from .model.mjcf import export_mjcf
+from .model.mjcf import MAX_TIMESTEP, export_mjcf
 from .model.platform import Platform
 from .model.split import IDENTIFICATION_GAIN, format_csv, format_json, format_table, linear_split
 from .model.symbolic import build_symbolic_model
 from .scenario.loader import load_scenario
+from .scenario.schema import LAMBDA_MAX, check_section
 from .sim.plant import PlantConfig
 from .studies.report import write_report
 from .studies.reproduce import run
@@ -47,21 +49,6 @@ def package_version() -> str:
         return version("stewart-dyn")
     except PackageNotFoundError:  # running from a source tree that is not installed
         return "unknown (not installed)"
-
-
-def _integer_at_least(text: str, low: int, what: str) -> int:
-    """``text`` as an integer >= ``low``, else the argparse error naming ``what`` and the range."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"invalid {what} {text!r}: an integer >= {low}") from None
-    if value < low:
-        raise argparse.ArgumentTypeError(f"invalid {what} {value}: must be >= {low}")
-    return value
-
-
-def _seed(text: str) -> int:
-    return _integer_at_least(text, 0, "seed")
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
@@ -116,9 +103,7 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
                if v is not None}
     if args.no_tuning:
         changes["tuning"] = False
-    settings = replace(scenario.robustness, **changes)
-    if settings.plants < 1:
-        raise InputError(f"--plants must be >= 1, got {settings.plants}")
+    settings = check_section("robustness", replace(scenario.robustness, **changes), "command line")
     plat = Platform.from_urdf()
     if args.identification:
         nominal = load_identification(args.identification, allow_flagged=True).nominal
@@ -180,7 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--config", default=None, metavar="FILE",
                     help="TOML scenario overriding the packaged paper.toml (default: paper.toml alone)")
     rp.add_argument("--skip-tuning", action="store_true", help="do not run the GA (default: run it)")
-    rp.add_argument("--seed", type=_seed, default=None, metavar="N",
+    rp.add_argument("--seed", type=int_range("--seed", 0), default=None, metavar="N",
                     help="override the scenario's [tuning] seed (GA and sensor noise; default: the "
                          "scenario's, 1 in paper.toml)")
     rp.add_argument("-q", "--quiet", action="store_true",
@@ -200,7 +185,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_robustness(sub)
     sp = sub.add_parser("split", help="print the Eq. 25 nominal split as a Table 1-like table")
     sp.add_argument("--urdf", default=None, help=urdf_help)
-    sp.add_argument("--gain", type=float, default=None, metavar="KP",
+    sp.add_argument("--gain", type=positive_float("--gain", "V/m"), default=None, metavar="KP",
                     help="P gain of the loop (V/m) (default: the identification gain, 256)")
     sp.add_argument("--format", choices=FORMATS, default="text",
                     help="text: the markdown table (default); csv or json: one record per cylinder "
@@ -211,14 +196,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help=f"output file, folders created (default: {DEFAULT_MJCF}, beside the other "
                          "outputs of reproduce and tune)")
     mj.add_argument("--urdf", default=None, help=urdf_help)
-    mj.add_argument("--timestep", type=float, default=1e-3, metavar="S",
-                    help="MuJoCo time step (s) (default: 0.001)")
+    mj.add_argument("--timestep", type=positive_float("--timestep", "s", high=MAX_TIMESTEP), default=1e-3,
+                    metavar="S", help=f"MuJoCo time step (s), in (0, {MAX_TIMESTEP:g}] (default: 0.001)")
     mj.set_defaults(func=_cmd_export_mjcf)
     return parser
-
-
-def _positive(text: str) -> int:
-    return _integer_at_least(text, 1, "count")
 
 
 def _add_robustness(sub) -> None:
@@ -243,20 +224,21 @@ def _add_robustness(sub) -> None:
                          "analytic Eq. 25 split of the valve's equivalent cylinder)")
     rb.add_argument("--spread", default=None, metavar="FILE",
                     help="tolerance TOML overriding data/robustness.toml (default: the packaged one)")
-    rb.add_argument("--plants", type=_positive, default=None, metavar="N",
+    rb.add_argument("--plants", type=int_range("--plants", 1), default=None, metavar="N",
                     help="number of drawn plants (default: [robustness] plants, 200)")
-    rb.add_argument("--seed", type=_seed, default=None, metavar="N", help="plant seed (default: [robustness] seed, 13)")
+    rb.add_argument("--seed", type=int_range("--seed", 0), default=None, metavar="N",
+                    help="plant seed (default: [robustness] seed, 13)")
     rb.add_argument("--out", default=str(Path("results") / "robustness"), metavar="DIR",
                     help="output folder (default: results/robustness)")
     rb.add_argument("--resume", action="store_true",
                     help="continue from DIR's checkpoints (study and robust GA; default: start afresh)")
     rb.add_argument("--scheduler", default=None, metavar="ADDRESS",
                     help="dask scheduler, e.g. tcp://127.0.0.1:8786 (default: run locally)")
-    rb.add_argument("--lambda-ga", type=float, default=None, metavar="RAD_S",
+    rb.add_argument("--lambda-ga", type=positive_float("--lambda-ga", "rad/s", high=LAMBDA_MAX), default=None, metavar="RAD_S",
                     help="the nominal-plant GA's lambda_d (default: results/tuning.toml, else [design] lambda_d)")
-    rb.add_argument("--failure-rms", type=float, default=None, metavar="MM",
+    rb.add_argument("--failure-rms", type=positive_float("--failure-rms", "mm"), default=None, metavar="MM",
                     help="RMS error counted as failure (default: [robustness] failure_rms_mm, 2)")
-    rb.add_argument("--failure-peak", type=float, default=None, metavar="MM",
+    rb.add_argument("--failure-peak", type=positive_float("--failure-peak", "mm"), default=None, metavar="MM",
                     help="peak error counted as failure (default: [robustness] failure_peak_mm, 10)")
     rb.add_argument("--no-tuning", action="store_true", help="skip the robust GA (default: run it)")
     rb.add_argument("-q", "--quiet", action="store_true", help="no progress lines or bars; only the result lines")

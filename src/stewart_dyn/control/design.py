@@ -70,6 +70,9 @@ from .deadband import valve_deadband_v
 
 #: Largest admissible :math:`\lambda_d \Delta t` (see the module docstring).
 MAX_LAMBDA_DT = 0.5
+#: Largest :math:`\lambda_d` (rad/s) :func:`gains_from_lambda` designs without the sampling
+#: rule (stability analyses); beyond it the gains (:math:`\propto\lambda_d^3`) lose precision.
+MAX_ANALYSIS_LAMBDA = 1.0e6
 #: The designs of :func:`gains_from_lambda` (module docstring).
 DESIGN_MODES = options.DESIGN_MODES
 #: :math:`\rho`: share of the linear observer gains :math:`L_1, L_2` given to
@@ -361,6 +364,13 @@ def gains_from_lambda(lambda_d: float, *, eps_o: float, eps_s: float, beta: floa
     eps_o = _positive("eps_o", eps_o)
     eps_s = _positive("eps_s", eps_s)
     dt = _positive("dt", dt)
+    if not sampling_rule and lam > MAX_ANALYSIS_LAMBDA:      # (the rule itself: check_sampling)
+        raise ConfigurationError(f"'lambda_d' = {lam:g} rad/s lies outside the allowed range "
+                                 f"(0, {MAX_ANALYSIS_LAMBDA:g}] rad/s")
+    if sampling_rule and lam * dt > MAX_LAMBDA_DT:          # before the gains, which overflow
+        raise ConfigurationError(f"sampling too slow for the design: lambda_d * dt = {lam:.6g} rad/s x "
+                                 f"{dt:.6g} s = {lam * dt:.4g} > {MAX_LAMBDA_DT}; use lambda_d <= "
+                                 f"{MAX_LAMBDA_DT / dt:.6g} rad/s or dt <= {MAX_LAMBDA_DT / lam:.6g} s")
     if not isinstance(beta, (int, float)) or not math.isfinite(beta) or beta < 0.0:
         raise ConfigurationError(f"'beta' must be a finite number >= 0, got {beta!r}")
     if not isinstance(nominal, NominalModel):

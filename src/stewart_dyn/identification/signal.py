@@ -38,6 +38,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..core import validate
 from ..core.exceptions import ConfigurationError
 from ..model.nominal import DIRECTIONS
 from ..core.options import Direction
@@ -179,13 +180,13 @@ class ExperimentDesign:
     f_max_hz: float | None = 10.0
 
     def __post_init__(self) -> None:
-        if not (np.isfinite(self.fs) and self.fs > 0.0):
-            raise ConfigurationError(f"sample rate fs must be > 0 Hz, got {self.fs!r}")
-        if self.f_max_hz is not None and not (np.isfinite(self.f_max_hz) and self.f_max_hz > 0):
-            raise ConfigurationError(f"f_max_hz must be > 0 Hz, got {self.f_max_hz!r}")
+        validate.positive(self.fs, "ExperimentDesign.fs (sample rate)", "Hz", error=ConfigurationError)
+        if self.f_max_hz is not None:
+            validate.positive(self.f_max_hz, "ExperimentDesign.f_max_hz", "Hz", error=ConfigurationError)
+        validate.number(self.stretch, "ExperimentDesign.stretch", unit="-", low=0.0, high=1.0, closed_low=False,
+                        error=ConfigurationError)
         _check_length_and_stretch(self.n_period, self.stretch, self.n_band)
-        if not (np.isfinite(self.amplitude) and self.amplitude > 0.0):
-            raise ConfigurationError(f"TSP amplitude must be > 0, got {self.amplitude!r}")
+        validate.positive(self.amplitude, "ExperimentDesign.amplitude (TSP peak)", "m", error=ConfigurationError)
         if not isinstance(self.n_periods, (int, np.integer)) or self.n_periods < 2:
             raise ConfigurationError(
                 f"n_periods (averaged periods) must be an integer >= 2 so that the variance "
@@ -194,8 +195,8 @@ class ExperimentDesign:
             raise ConfigurationError(
                 f"n_settle must be an integer >= 1 (the first period is a transient), "
                 f"got {self.n_settle!r}")
-        if not (np.isfinite(self.offset) and np.isfinite(self.ramp_rate)):
-            raise ConfigurationError("offset and ramp_rate must be finite")
+        validate.number(self.offset, "ExperimentDesign.offset", unit="m", error=ConfigurationError)
+        validate.number(self.ramp_rate, "ExperimentDesign.ramp_rate", unit="m/s", error=ConfigurationError)
 
     @property
     def period_s(self) -> float:

@@ -8,6 +8,7 @@ after identification and the GA. Every message names the file, the field's path
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -119,6 +120,20 @@ def _check_field(where: str, table: str, key: str, value: Any) -> None:
                                  f"{rule.text()}")
 
 
+def check_section(table: str, section: Any, where: str = "argument") -> Any:
+    """Every field of one scenario section (a :mod:`~stewart_dyn.scenario.sections` dataclass,
+    e.g. a :class:`~stewart_dyn.scenario.sections.RobustnessSection` changed by
+    :func:`dataclasses.replace`) against :data:`FIELDS`; returns it, else ConfigurationError
+    naming ``where``, ``table.field``, the value and the range."""
+    for f in dataclasses.fields(section):
+        value = getattr(section, f.name)
+        rule = FIELDS.get((table, f.name))
+        if isinstance(rule, Range) and (isinstance(value, bool) or not isinstance(value, (int, float))):
+            raise ConfigurationError(f"{where}: {table}.{f.name} = {value!r} must be a number in {rule.text()}")
+        _check_field(where, table, f.name, value)
+    return section
+
+
 def validate_scenario(scenario: dict, where: str | Path) -> dict:
     """Check every field of ``scenario`` and the rules between fields; returns it.
 
@@ -156,4 +171,4 @@ def _check_delay(plant: dict, where: str | Path) -> None:
                                  f"{plant['computation_delay']!r}: {exc}") from None
 
 
-__all__ = ["FIELDS", "ORDERED", "Range", "validate_scenario"]
+__all__ = ["FIELDS", "ORDERED", "Range", "check_section", "validate_scenario"]

@@ -13,8 +13,10 @@ import sys
 import tomllib
 from pathlib import Path
 
+from ..core import validate
 from ..core.exceptions import ConfigurationError, StewartDynError
 from ..core.progress import log_to_stdout
+from ..core.validate import int_range
 from ..scenario.loader import load_scenario
 from . import runner
 from .fitness import DaskFitness
@@ -35,13 +37,18 @@ def default_settings() -> TuningSettings:
 def settings_from_file(path: str | Path) -> TuningSettings:
     """The settings of ``--config``: a ``[tuning]`` settings file
     (:meth:`TuningSettings.from_toml`, e.g. a ``tuning.toml`` result), or a scenario file as
-    ``stewart-dyn reproduce --config`` takes (packaged defaults + its tables)."""
+    ``stewart-dyn reproduce --config`` takes (packaged defaults + its tables); a file without a
+    ``[tuning]`` table is a ConfigurationError, never the defaults in silence."""
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
         return TuningSettings.from_toml(path)          # raises its ConfigurationError
     table = data.get("tuning")
+    if table is None:
+        raise ConfigurationError(f"{path}: no [tuning] table (tables: {sorted(data)}): stewart-dyn tune "
+                                 "reads its GA settings from [tuning]; add one (an empty [tuning] in a "
+                                 "scenario file takes the packaged scenario's GA)")
     if set(data) & _SCENARIO_TABLES or (isinstance(table, dict) and set(table) & _SCENARIO_FIELDS):
         return runner.settings_from_scenario(load_scenario(path))
     return TuningSettings.from_toml(path)
@@ -77,11 +84,11 @@ def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.Argu
                         help="continue from the checkpoint DIR/tuning_checkpoint.npz (default: start afresh)")
     parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
                         help="dask scheduler address, e.g. tcp://host:8786 (default: evaluate locally)")
-    parser.add_argument("--generations", type=int, default=None, metavar="N",
+    parser.add_argument("--generations", type=int_range("--generations", 1), default=None, metavar="N",
                         help=f"number of generations (default: {d.generations}, or the --config file's)")
-    parser.add_argument("--population", type=int, default=None, metavar="N",
+    parser.add_argument("--population", type=int_range("--population", 2), default=None, metavar="N",
                         help=f"population size (default: {d.population}, or the --config file's)")
-    parser.add_argument("--seed", type=int, default=None, metavar="N",
+    parser.add_argument("--seed", type=int_range("--seed", 0), default=None, metavar="N",
                         help=f"GA random seed, also the sensor noise of the experiment plant "
                              f"(default: {d.seed}, or the --config file's)")
     parser.add_argument("--identification", default=None, metavar="FILE",
@@ -118,6 +125,7 @@ def _tune(args: argparse.Namespace) -> int:
     """:func:`main` after parsing, inside its reporting context."""
     fitness = None
     try:
+        validate.writable_folder(args.out, "--out")
         settings = settings_from_file(args.config) if args.config else default_settings()
         changes = dict(runner.PAPER_GA) if args.paper else {}
         changes |= {k: getattr(args, k) for k in ("generations", "population", "seed", "scheduler", "identification")
@@ -127,8 +135,9 @@ def _tune(args: argparse.Namespace) -> int:
         fitness = _dask_fitness(settings, settings.scheduler) if settings.scheduler else None
         result = runner.run_tuning(settings, out_dir=args.out, resume=args.resume, fitness=fitness)
         paths = runner.write_outputs(result, args.out)
-    except StewartDynError as exc:
-        print(f"stewart-dyn tune: error: {exc}", file=sys.stderr)
+    except (StewartDynError, OSError) as exc:          # a bad input, or an output it cannot write
+        text = f"{exc.strerror}: {exc.filename}" if isinstance(exc, OSError) and exc.filename else str(exc)
+        print(f"stewart-dyn tune: error: {text}", file=sys.stderr)
         return 2
     finally:
         if isinstance(fitness, DaskFitness):

@@ -20,9 +20,10 @@ import umsgpack
 from meshcat.servers.tree import SceneTree, find_node, walk
 from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
 
+from ..core import validate
 from ..core.atomic import atomic_write_text
 from ..model.platform import Platform
-from .scene import PlatformScene, as_pose_trajectory, set_camera
+from .scene import MAX_REPETITIONS, PlatformScene, as_pose_trajectory, set_camera
 
 #: Default animation frame rate (1/s).
 DEFAULT_FPS = 30.0
@@ -142,9 +143,11 @@ def record_animation(platform: Platform, t: np.ndarray, poses: np.ndarray, path:
     Raises
     ------
     InputError
-        Bad shapes, non-finite entries, non-increasing times, or fps <= 0.
+        Bad shapes, non-finite entries, non-increasing times, fps outside (0, 1000] or
+        repetitions outside [1, 10000].
     """
     t, poses = as_pose_trajectory(t, poses)
+    repetitions = validate.integer(repetitions, "animation repetitions", low=1, high=MAX_REPETITIONS)
     scene = PlatformScene(platform)
     vis = meshcat.Visualizer(window=OfflineWindow(title))
     scene.add_to(vis, poses[0])

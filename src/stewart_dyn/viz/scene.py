@@ -28,6 +28,7 @@ import pinocchio as pin
 from meshcat.animation import Animation, AnimationClip, AnimationTrack
 from meshcat.path import Path as MeshcatPath
 
+from ..core import validate
 from ..model.dynamics import tree_configuration
 from ..core.exceptions import InputError, ModelError
 from ..model.platform import Platform
@@ -137,14 +138,19 @@ def as_pose_trajectory(t: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np
     return t, poses
 
 
+#: Highest animation frame rate (1/s), and most plays of an animation.
+MAX_FPS = 1000.0
+MAX_REPETITIONS = 10_000
+
+
 def resample(t: np.ndarray, poses: np.ndarray, fps: float) -> np.ndarray:
-    """Poses at the animation frames ``t[0] + k / fps`` up to ``t[-1]``, shape (F, 6).
+    """Poses at the animation frames ``t[0] + k / fps`` up to ``t[-1]``, shape (F, 6);
+    ``fps`` in (0, :data:`MAX_FPS`] 1/s, else InputError.
 
     Linear interpolation of each pose coordinate (positions in m, Euler angles in rad).
     """
     t, poses = as_pose_trajectory(t, poses)
-    if not (np.isfinite(fps) and fps > 0):
-        raise InputError(f"animation fps must be a positive number, got {fps}")
+    fps = validate.positive(fps, "animation fps", "1/s", high=MAX_FPS)
     n_frames = int(np.floor((t[-1] - t[0]) * fps + 1e-9)) + 1
     frames = t[0] + np.arange(n_frames) / fps
     return np.column_stack([np.interp(frames, t, poses[:, k]) for k in range(6)])

@@ -27,17 +27,21 @@ from pathlib import Path
 import meshcat
 import numpy as np
 
+from ..core import validate
 from ..core.exceptions import InputError, StewartDynError
+from ..core.validate import int_range, nonnegative_float, positive_float
 from ..model.platform import Platform
 from ..model.trajectory import paper_roll_translation
 from .recording import DEFAULT_FPS, record_animation
-from .scene import PlatformScene, as_pose_trajectory, set_camera
+from .scene import MAX_FPS, MAX_REPETITIONS, PlatformScene, as_pose_trajectory, set_camera
 from .server import DEFAULT_HOST, is_loopback, start_server, stop
 
 #: Column names of a pose CSV file.
 CSV_COLUMNS = ("t", "x", "y", "z", "alpha", "beta", "gamma")
 #: Sample period (s) assumed for poses given without times (the controller's 100 Hz).
 DEFAULT_DT = 0.01
+#: The ``--fps`` option of ``view`` and ``animate``.
+FPS = positive_float("--fps", "1/s", high=MAX_FPS)
 
 
 def demo_poses(platform: Platform) -> tuple[np.ndarray, np.ndarray]:
@@ -141,6 +145,8 @@ def view(platform: Platform, poses: np.ndarray | None = None, t: np.ndarray | No
     meshcat.Visualizer
         The visualizer; ``vis.url()`` is the viewer address (printed).
     """
+    validate.positive(fps, "viewer fps", "1/s", high=MAX_FPS)
+    validate.integer(repetitions, "viewer repetitions", low=1, high=MAX_REPETITIONS)
     proc = None
     if zmq_url is None:
         proc, zmq_url, _ = start_server(host)
@@ -177,13 +183,15 @@ def add_view_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPars
     src.add_argument("--poses", default=None, metavar="FILE",
                      help="poses to play: .npz (t and q / poses / x) or .csv (t,x,y,z,alpha,beta,gamma)")
     src.add_argument("--demo", action="store_true", help="play the Fig. 6 reference (roll + translation)")
-    parser.add_argument("--fps", type=float, default=DEFAULT_FPS, help="animation frame rate (1/s)")
-    parser.add_argument("--repetitions", type=int, default=1, help="times the animation plays")
+    parser.add_argument("--fps", type=FPS, default=DEFAULT_FPS,
+                        help=f"animation frame rate (1/s), in (0, {MAX_FPS:g}] (default {DEFAULT_FPS:g})")
+    parser.add_argument("--repetitions", type=int_range("--repetitions", 1, MAX_REPETITIONS), default=1,
+                        help="times the animation plays (default 1)")
     parser.add_argument("--open", action="store_true", help="open the viewer in the web browser")
     parser.add_argument("--host", default=DEFAULT_HOST,
                         help="address the viewer listens on (default 127.0.0.1: this machine "
                              "only; 0.0.0.0 makes it reachable from the network)")
-    parser.add_argument("--seconds", type=float, default=None,
+    parser.add_argument("--seconds", type=nonnegative_float("--seconds", "s"), default=None,
                         help="keep the viewer up this long (s); default: until Ctrl+C")
     return parser
 
@@ -251,7 +259,8 @@ def add_animate_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentP
     parser.add_argument("--poses", default=None, metavar="FILE",
                         help="poses to animate (.npz / .csv); default: the Fig. 6 reference")
     parser.add_argument("--out", default="results/animation.html", help="output HTML file")
-    parser.add_argument("--fps", type=float, default=DEFAULT_FPS, help="animation frame rate (1/s)")
+    parser.add_argument("--fps", type=FPS, default=DEFAULT_FPS,
+                        help=f"animation frame rate (1/s), in (0, {MAX_FPS:g}] (default {DEFAULT_FPS:g})")
     return parser
 
 

@@ -17,10 +17,12 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable
 
+from ...core import validate
 from ...core.options import DesignMode
 from ...core.progress import messages
 from ...model.nominal import NominalModel
 from ...model.trajectory import paper_roll_translation
+from ...scenario.schema import LAMBDA_MAX, check_section
 from ...scenario.sections import RobustnessSection, Scenario
 from ...sim.plant import PlantConfig
 from ...tuning import TuningResult
@@ -91,7 +93,9 @@ def robustness_stage(plat: Any, nominal: NominalModel, scenario: Scenario, out: 
     ``lambda_ga`` (rad/s) and ``ga_mode`` the nominal-plant GA's result (default:
     :func:`default_ga`)."""
     out = Path(out)
-    settings = settings or scenario.robustness
+    settings = check_section("robustness", settings or scenario.robustness, "robustness settings")
+    if lambda_ga is not None:
+        validate.positive(lambda_ga, "robustness_stage: lambda_ga", "rad/s", high=LAMBDA_MAX)
     say = messages(log, logger)
     spread = PlantSpread.from_toml(settings.spread or None)
     config = replace(PlantConfig.for_evaluation("experiment", scenario.plant.delay,
