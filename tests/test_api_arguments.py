@@ -274,9 +274,13 @@ def test_identify_csv_script_unwritable_output_is_one_line(tmp_path):
     _assert_one_line_error(proc, "identify_csv.py", str(blocker))
 
 
-@pytest.mark.parametrize("args, fragment", [(("--fs", "-1"), "fs must be > 0"),
-                                            (("--periods", "0"), "n_periods"),
-                                            (("--n-period", "0"), "")])
+@pytest.mark.parametrize("args, fragment", [(("--fs", "-1"), "argument --fs: --fs = -1.0 Hz lies outside the "
+                                                              "allowed range (0, 100000] Hz"),
+                                            (("--periods", "0"), "--periods = 0 lies outside the allowed range: "
+                                                                 "an integer in [2, 1000]"),
+                                            (("--n-period", "0"), "--n-period = 0"),
+                                            (("--n-period", "255"), "TSP length n must be an even integer"),
+                                            (("--noise-mm", "nan"), "--noise-mm = nan mm lies outside")])
 def test_identify_platform_script_library_errors_are_one_line(tmp_path, args, fragment):
     proc = _script("identify_platform.py", "--system", "table1", "--no-plots", "--out",
                    str(tmp_path), *args)
@@ -293,7 +297,8 @@ def test_make_example_csv_unwritable_output_is_one_line(tmp_path):
 def test_compare_swept_sine_zero_runs_is_a_usage_error():
     proc = _script("compare_swept_sine.py", "--runs", "0")
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
-    assert "compare_swept_sine.py: error: --runs must be an integer >= 1, got 0" in proc.stderr
+    assert ("compare_swept_sine.py: error: argument --runs: --runs = 0 lies outside the allowed range: an "
+            "integer in [1, inf)") in proc.stderr
 
 
 def test_script_cli_wrappers_turn_library_errors_into_exit_2(monkeypatch, capsys):
@@ -391,3 +396,133 @@ def test_identify_platform_keeps_the_two_rigs_results_apart():
     assert folders == {("--system", "experiment"): "experiment",
                        ("--system", "experiment", "--valve", "servo"): "experiment_servo",
                        ("--system", "simulation"): "simulation"}
+
+
+# -- issue 27 item 1: the low-level API validated like the CLI ------------------------------
+@pytest.mark.parametrize("kw, message", [
+    ({"plant_dt": 0.0}, r"PlantConfig.plant_dt = 0.0 s lies outside the allowed range \[1e-06, 0.01\] s"),
+    ({"plant_dt": -1e-3}, r"PlantConfig.plant_dt = -0.001 s lies outside"),
+    ({"plant_dt": "1e-3"}, r"PlantConfig.plant_dt = '1e-3' must be a real number in \[1e-06, 0.01\] s"),
+    ({"control_dt": np.inf}, r"PlantConfig.control_dt = inf s lies outside the allowed range \(0, 1\] s"),
+    ({"control_dt": 0.0}, r"PlantConfig.control_dt = 0.0 s lies outside"),
+    ({"plant_dt": 0.003}, r"plant_dt \(0.003 s\) must be > 0 and divide control_dt \(0.01 s\)"),
+    ({"stroke_margin": -0.01}, r"PlantConfig.stroke_margin = -0.01 m lies outside the allowed range \[0, inf\) m"),
+    ({"stroke_margin": np.nan}, r"PlantConfig.stroke_margin = nan m"),
+    ({"sensor": 0.02}, r"PlantConfig.sensor must be a SensorModel, got 0.02"),
+])
+def test_plant_config_names_the_field_value_unit_and_range(kw, message):
+    from stewart_dyn.core.exceptions import ConfigurationError
+    from stewart_dyn.sim.plant import PlantConfig
+    with pytest.raises(ConfigurationError, match=message):
+        PlantConfig(**kw)
+
+
+def test_sensor_model_refuses_an_infinite_noise():
+    from stewart_dyn.core.exceptions import ConfigurationError
+    from stewart_dyn.sim.sensors import SensorModel
+    with pytest.raises(ConfigurationError, match=r"SensorModel.noise_std = inf m lies outside the allowed range "
+                                                 r"\[0, 1\] m"):
+        SensorModel(noise_std=np.inf)
+    assert SensorModel(resolution=1e-6, noise_std=2e-5) == SensorModel(1e-6, 2e-5)
+
+
+@pytest.mark.parametrize("timestep", [-1, 0, np.nan, np.inf, 2.0, "0.001", None])
+def test_mjcf_timestep_is_checked_before_anything_is_written(platform, tmp_path, timestep):
+    from stewart_dyn.model.mjcf import export_mjcf
+    with pytest.raises(InputError, match=r"MJCF timestep = .* (lies outside the allowed range|must be a real "
+                                         r"number in) \(0, 1\] s"):
+        export_mjcf(platform, tmp_path / "m.xml", timestep=timestep)
+    assert not (tmp_path / "m.xml").exists()
+    with pytest.raises(InputError, match=r"MJCF integrator = 'rk4'; allowed: \['Euler', 'RK4'"):
+        export_mjcf(platform, tmp_path / "m.xml", integrator="rk4")
+
+
+def test_build_controller_checks_its_arguments():
+    from stewart_dyn.control.controllers import build_controller
+    from stewart_dyn.core.exceptions import ConfigurationError
+    with pytest.raises(ConfigurationError, match="gains must be a Gains .* got NoneType"):
+        build_controller("smc", None)
+    with pytest.raises(ConfigurationError, match="predict = 'yes' must be True or False"):
+        from stewart_dyn.control.design import Gains
+        build_controller("smcspo", Gains(lambda_d=20.0, k1=0.3, k2=6.0, alpha1=0.0, alpha2=0.0, alpha3=2.58,
+                                         eps_o=0.005, K=4.0, eps_s=0.2, c=20.0, beta=1.0), predict="yes")
+
+
+def test_gains_beyond_the_sampling_rule_are_refused_before_they_overflow():
+    from stewart_dyn.control.design import gains_from_lambda
+    from stewart_dyn.core.exceptions import ConfigurationError
+    from stewart_dyn.model.nominal import NominalModel
+    nominal = NominalModel.uniform(100.0, 2000.0, 3000.0, 2000.0)
+    with pytest.raises(ConfigurationError, match=r"lambda_d \* dt = 1e\+300 rad/s x 0.01 s = 1e\+298 > 0.5"):
+        gains_from_lambda(1e300, eps_o=1.0, eps_s=1.0, beta=0.0, nominal=nominal)
+    with pytest.raises(ConfigurationError, match=r"'lambda_d' = 1e\+07 rad/s lies outside the allowed range "
+                                                 r"\(0, 1e\+06\] rad/s"):
+        gains_from_lambda(1e7, eps_o=0.01, eps_s=0.2, beta=1.0, nominal=nominal, sampling_rule=False)
+
+
+def test_leg_pd_gains_are_checked(platform):
+    from stewart_dyn.control.leg_pd import leg_pd_controller
+    with pytest.raises(InputError, match=r"entry 12 \(u_max\) = -1.0 V lies outside the allowed range \(0, inf\) V"):
+        leg_pd_controller(u_max=-1.0)
+    with pytest.raises(StewartDynError, match=r"controller 'leg_pd': params has a non-finite entry at index \[0\]"):
+        leg_pd_controller(kp=np.nan)
+
+
+def test_closed_loop_run_checks_params_pose_and_streams(small_loop, platform):
+    from stewart_dyn.control.leg_pd import pd_params
+    from stewart_dyn.model.trajectory import hold
+    ref = hold(platform, np.arange(5) * small_loop.config.control_dt)
+    with pytest.raises(InputError, match=r"controller 'leg_pd' parameter vector params must have shape \(19,\) or "
+                                         r"\(N, 19\), got \(5,\)"):
+        small_loop.run(ref, params=np.ones(5))
+    with pytest.raises(InputError, match=r"entry 0 \(kp\[0\]\) = -40.0 V/m lies outside the allowed range "
+                                         r"\[0, inf\) V/m"):
+        small_loop.run(ref, params=pd_params(-40.0, 2.0))
+    with pytest.raises(InputError, match=r"params has 3 rows for 1 trajectories"):
+        small_loop.run(ref, params=np.tile(pd_params(40.0, 2.0), (3, 1)))
+    with pytest.raises(InputError, match=r"initial pose q0 must have shape \(6,\) or \(N, 6\), got \(5,\)"):
+        small_loop.run(ref, q0=np.zeros(5))
+    with pytest.raises(InputError, match=r"initial pose q0 has shape \(2, 6\) for 1 trajectories"):
+        small_loop.run(ref, q0=np.tile(platform.home_pose, (2, 1)))
+    with pytest.raises(InputError, match=r"streams\[0\] = -1 lies outside the allowed range"):
+        small_loop.run(ref, streams=[-1])
+    with pytest.raises(InputError, match="reference must be a LegReference, got ndarray"):
+        small_loop.run(np.zeros((5, 6)))
+    res = small_loop.run(ref, params=pd_params(40.0, 2.0), q0=platform.home_pose)   # the valid call: unchanged
+    np.testing.assert_allclose(res.l, small_loop.run(ref).l)
+
+
+def test_a_singular_initial_pose_is_a_singularity_error(small_loop, platform):
+    """A start at the Euler-angle singularity (beta = pi/2) fails in the Jacobian solve as
+    SingularityError (or, outside the stroke, as WorkspaceError), never LinAlgError."""
+    from stewart_dyn.model.trajectory import hold
+    ref = hold(platform, np.arange(5) * small_loop.config.control_dt)
+    q = platform.home_pose.copy()
+    q[4] = GIMBAL_LOCK
+    with pytest.raises(KinematicsError):
+        small_loop.run(ref, q0=q)
+
+
+def test_the_rollout_memory_estimate_covers_the_input_copies(small_loop):
+    """rollout_bytes counts the records, the padded input twice (built by concatenation), the
+    stacked reference and the noise: at least what run allocates for them."""
+    from stewart_dyn.sim.plant import INPUT_WIDTH, NOISE_WIDTH
+    n, T = 7, 130
+    t_pad = T + (-T % small_loop.chunk)
+    floor = 8 * (n * t_pad * (small_loop.n_record + 2 * INPUT_WIDTH) + n * T * (INPUT_WIDTH + NOISE_WIDTH))
+    assert small_loop.rollout_bytes(n, T) >= floor
+
+
+def test_available_memory_honours_the_address_space_limit():
+    import resource
+
+    from stewart_dyn.core.validate import available_memory
+    soft, hard = resource.getrlimit(resource.RLIMIT_AS)
+    free = available_memory()
+    assert free is None or free > 0
+    limit = 2**33 if hard == resource.RLIM_INFINITY else min(hard, 2**33)
+    resource.setrlimit(resource.RLIMIT_AS, (limit, hard))
+    try:
+        assert available_memory() <= limit
+    finally:
+        resource.setrlimit(resource.RLIMIT_AS, (soft, hard))

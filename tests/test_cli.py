@@ -157,8 +157,11 @@ def test_tune_quiet_prints_only_the_result_line(tmp_path, capsys):
 def test_tune_bad_scheduler_and_bad_values_are_one_line_errors(tmp_path, capsys):
     assert main(["tune", "--scheduler", "not a url", "--generations", "1", "--out", str(tmp_path)]) == 2
     assert "not a dask scheduler address" in one_error_line(capsys.readouterr().err, "tune")
-    assert main(["tune", "--population", "1", "--out", str(tmp_path)]) == 2
-    assert "field 'population' = 1" in one_error_line(capsys.readouterr().err, "tune")
+    with pytest.raises(SystemExit) as exit_:          # the typed option refuses it before the settings
+        main(["tune", "--population", "1", "--out", str(tmp_path)])
+    assert exit_.value.code == 2
+    assert "argument --population: --population = 1 lies outside the allowed range: an integer in [2, inf)" \
+        in capsys.readouterr().err
     assert main(["tune", "--config", str(tmp_path / "missing.toml"), "--out", str(tmp_path)]) == 2
     one_error_line(capsys.readouterr().err, "tune")
     missing = tmp_path / "none_identification.toml"
@@ -203,7 +206,8 @@ def test_reproduce_seed_overrides_the_scenario_and_quiet_silences(monkeypatch, t
     assert not logging.getLogger("stewart_dyn").handlers
     with pytest.raises(SystemExit) as exit_:
         main(["reproduce", "--seed", "-1"])
-    assert exit_.value.code == 2 and "invalid seed" in capsys.readouterr().err
+    assert exit_.value.code == 2 and "argument --seed: --seed = -1 lies outside the allowed range: an integer in [0, inf)" \
+        in capsys.readouterr().err
 
 
 def test_reproduce_bad_config_is_a_one_line_error(tmp_path, capsys):

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 
 import numpy as np
 import pytest
@@ -350,3 +351,42 @@ def test_robustness_settings_are_checked_after_the_options(platform):
         check_section("robustness", bad, "command line")
     with pytest.raises(ConfigurationError, match="robustness.plants = 'many' must be a number"):
         check_section("robustness", replace(bad, quantile=0.5, plants="many"), "command line")
+
+
+# -- tune: a --config without [tuning], an --out it cannot write ----------------------------
+def _one_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("stewart-dyn tune: error: ") and "Traceback" not in err, err
+    return lines[0]
+
+
+def test_tune_config_without_a_tuning_table_is_refused(tmp_path, capsys):
+    from stewart_dyn.cli import main
+    cfg = tmp_path / "scenario.toml"
+    cfg.write_text("[design]\neps_s = 0.5\n")
+    assert main(["tune", "--config", str(cfg), "--out", str(tmp_path / "o")]) == 2
+    line = _one_line(capsys.readouterr().err)
+    assert f"{cfg}: no [tuning] table (tables: ['design'])" in line
+    assert not (tmp_path / "o").exists()
+
+
+def test_tune_out_that_cannot_be_written_is_one_line(tmp_path, capsys, monkeypatch):
+    """An --out below a file, in a folder without write permission (simulated: the tests may
+    run as root, who may write anywhere), or failing when written: one line, exit 2."""
+    import stewart_dyn.tuning.runner as runner
+    from stewart_dyn.cli import main
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["tune", "--out", str(blocker / "sub")]) == 2
+    assert f"--out {blocker / 'sub'}: {blocker} exists and is not a folder" in _one_line(capsys.readouterr().err)
+    real_access = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode: False if str(p) == str(tmp_path) else real_access(p, mode))
+    assert main(["tune", "--out", str(tmp_path / "ro")]) == 2
+    assert f"--out {tmp_path / 'ro'}: cannot write in {tmp_path} (permission denied)" in _one_line(capsys.readouterr().err)
+    monkeypatch.setattr(os, "access", real_access)
+
+    def unwritable(*args, **kwargs):
+        raise PermissionError(13, "Permission denied", str(tmp_path / "o" / "tuning.toml"))
+    monkeypatch.setattr(runner, "run_tuning", unwritable)
+    assert main(["tune", "--out", str(tmp_path / "o")]) == 2
+    assert _one_line(capsys.readouterr().err) == f"stewart-dyn tune: error: Permission denied: {tmp_path / 'o' / 'tuning.toml'}"
