@@ -143,6 +143,31 @@ def test_loop_delay(samples, computation):
     _call(LoopDelay, ("samples", "computation"), "command", samples, computation)
 
 
+# -- references -------------------------------------------------------------------------------
+@settings(max_examples=25)
+@given(name=st.sampled_from(["duration", "roll_deg", "roll_hz", "surge", "surge_hz", "heave", "heave_hz",
+                             "ramp", "hold", "dt"]), value=anything)
+def test_paper_reference_arguments(platform, name, value):
+    from stewart_dyn.model.trajectory import paper_roll_translation
+    kwargs = {"duration": 0.2, name: value} if name != "duration" else {name: value}
+    if name in ("dt", "duration") and isinstance(value, (int, float)) and not isinstance(value, bool) \
+            and 0 < value and (value < 1e-4 if name == "dt" else value > 30):
+        kwargs["duration" if name == "dt" else "dt"] = 1.0        # keep accepted references small
+    ref = _call(paper_roll_translation, (f"reference {name}", "memory"), platform, **kwargs)
+    if ref is not None:
+        assert np.all(np.diff(ref.t) > 0) and ref.position.shape == (1, len(ref.t), 6)
+
+
+@given(t=hnp.arrays(np.float64, hnp.array_shapes(min_dims=0, max_dims=2, max_side=6), elements=wild))
+def test_reference_times(platform, t):
+    from stewart_dyn.model.trajectory import LegReference
+    n = len(t) if t.ndim == 1 else 1
+    L = np.zeros((1, n, 6)) + platform.mid_stroke_lengths
+    ref = _call(LegReference, ("reference times t", "reference position"), t, L, 0 * L, 0 * L)
+    if ref is not None:
+        assert ref.n_samples >= 1 and np.all(np.diff(ref.t) > 0)
+
+
 # -- gains and controllers ---------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def nominal():

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+from ..core import validate
 from ..core.exceptions import InputError
 from .symbolic import build_symbolic_model
 
@@ -43,7 +44,11 @@ class LegReference:
     holding_force: np.ndarray = field(default_factory=lambda: np.empty(0))
 
     def __post_init__(self) -> None:
-        t = np.asarray(self.t, dtype=float)
+        t = validate.array(self.t, "reference times t", ((None,),), unit="s")
+        if np.any(np.diff(t) <= 0):
+            k = int(np.argmax(np.diff(t) <= 0))
+            raise InputError(f"reference times t must increase strictly (s): t[{k}] = {t[k]!r}, "
+                             f"t[{k + 1}] = {t[k + 1]!r}")
         object.__setattr__(self, "t", t)
         if np.size(self.holding_force) == 0:
             object.__setattr__(self, "holding_force", np.zeros(np.shape(self.position)))
@@ -176,6 +181,17 @@ def smooth_start(t: np.ndarray, ramp: float) -> tuple[np.ndarray, np.ndarray, np
     return w, wd, wdd
 
 
+#: ``(low, high, unit, low included)`` of every argument of :func:`paper_roll_translation`
+#: (also the ranges of the scenario's ``[reference]``, :mod:`stewart_dyn.scenario.schema`).
+REFERENCE_LIMITS: dict[str, tuple[float, float, str, bool]] = {
+    "duration": (0.0, 600.0, "s", False), "roll_deg": (0.0, 30.0, "deg", True), "roll_hz": (0.0, 5.0, "Hz", False),
+    "surge": (0.0, 0.2, "m", True), "surge_hz": (0.0, 5.0, "Hz", False), "heave": (0.0, 0.2, "m", True),
+    "heave_hz": (0.0, 5.0, "Hz", False), "ramp": (0.0, 60.0, "s", False), "hold": (0.0, 600.0, "s", True),
+}
+#: Longest sample period (s) of :func:`paper_roll_translation`.
+MAX_REFERENCE_DT = 1.0
+
+
 def paper_roll_translation(plat, duration: float = 10.0, dt: float = 0.01, roll_deg: float = 6.0,
                            roll_hz: float = 0.25, surge: float = 0.05, surge_hz: float = 0.2,
                            heave: float = 0.03, heave_hz: float = 0.4, ramp: float = 1.0,
@@ -188,7 +204,16 @@ def paper_roll_translation(plat, duration: float = 10.0, dt: float = 0.01, roll_
     rest at home. Sampled every ``dt`` s (the controller's 100 Hz) over
     :math:`[-h, T]`: ``hold`` :math:`h` s at home (under control, before the motion; see
     :attr:`LegReference.motion`), then ``duration`` :math:`T` s of motion from ``t = 0``.
+    Every argument inside :data:`REFERENCE_LIMITS` (``dt`` in (0, 1] s), else InputError.
     """
+    values = dict(duration=duration, roll_deg=roll_deg, roll_hz=roll_hz, surge=surge, surge_hz=surge_hz,
+                  heave=heave, heave_hz=heave_hz, ramp=ramp, hold=hold)
+    for name, value in values.items():
+        low, high, unit, closed = REFERENCE_LIMITS[name]
+        validate.number(value, f"reference {name}", unit=unit, low=low, high=high, closed_low=closed)
+    validate.positive(dt, "reference dt", "s", high=MAX_REFERENCE_DT)
+    validate.memory(int(8 * 60 * (hold + duration) / dt), f"a reference of {(hold + duration) / dt:.3g} samples",
+                    "use a longer dt or a shorter duration")
     n_hold, n_motion = int(round(hold / dt)), int(round(duration / dt))
     t = dt * np.arange(-n_hold, n_motion + 1)
     w, wd, wdd = smooth_start(t, ramp)

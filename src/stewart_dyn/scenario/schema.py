@@ -17,6 +17,7 @@ from typing import Any
 from ..control.design import DESIGN_MODES, MAX_LAMBDA_DT
 from ..core.exceptions import ConfigurationError
 from ..core.options import OBJECTIVES
+from ..model.trajectory import REFERENCE_LIMITS
 from ..sim.loop_delay import DELAY_PLACEMENTS, LoopDelay
 from ..sim.plant import PlantConfig
 
@@ -61,15 +62,8 @@ FIELDS: dict[tuple[str, str], Range | tuple] = {
     ("identification", "experiment_hold_gain"): Range(0.0, 1e4, "V/m"),
     ("identification", "experiment_hold_damping"): Range(0.0, 1e3, "V s/m", closed_low=True),
     ("identification", "experiment_delay_samples"): (0, 1),
-    ("reference", "duration"): Range(0.0, 600.0, "s"),
-    ("reference", "roll_deg"): Range(0.0, 30.0, "deg", closed_low=True),
-    ("reference", "roll_hz"): Range(0.0, 5.0, "Hz"),
-    ("reference", "surge"): Range(0.0, 0.2, "m", closed_low=True),
-    ("reference", "surge_hz"): Range(0.0, 5.0, "Hz"),
-    ("reference", "heave"): Range(0.0, 0.2, "m", closed_low=True),
-    ("reference", "heave_hz"): Range(0.0, 5.0, "Hz"),
-    ("reference", "ramp"): Range(0.0, 60.0, "s"),
-    ("reference", "hold"): Range(0.0, 600.0, "s", closed_low=True),
+    **{("reference", name): Range(low, high, unit, closed_low=closed)
+       for name, (low, high, unit, closed) in REFERENCE_LIMITS.items()},
     ("plant", "delay_placement"): DELAY_PLACEMENTS,
     ("plant", "delay_samples"): (0, 1, 2, 3, 4),
     ("plant", "computation_delay"): Range(0.0, 0.9, "control periods", closed_low=True),
