@@ -475,9 +475,9 @@ def test_closed_loop_run_checks_params_pose_and_streams(small_loop, platform):
     with pytest.raises(InputError, match=r"controller 'leg_pd' parameter vector params must have shape \(19,\) or "
                                          r"\(N, 19\), got \(5,\)"):
         small_loop.run(ref, params=np.ones(5))
-    with pytest.raises(InputError, match=r"entry 0 \(kp\[0\]\) = -40.0 V/m lies outside the allowed range "
-                                         r"\[0, inf\) V/m"):
-        small_loop.run(ref, params=pd_params(-40.0, 2.0))
+    with pytest.raises(InputError, match=r"entry 12 \(u_max\) = -1.0 V lies outside the allowed range "
+                                         r"\(0, inf\) V"):
+        small_loop.run(ref, params=pd_params(40.0, 2.0, u_max=-1.0))
     with pytest.raises(InputError, match=r"params has 3 rows for 1 trajectories"):
         small_loop.run(ref, params=np.tile(pd_params(40.0, 2.0), (3, 1)))
     with pytest.raises(InputError, match=r"initial pose q0 must have shape \(6,\) or \(N, 6\), got \(5,\)"):
@@ -526,3 +526,20 @@ def test_available_memory_honours_the_address_space_limit():
         assert available_memory() <= limit
     finally:
         resource.setrlimit(resource.RLIMIT_AS, (soft, hard))
+
+
+def test_a_negative_smcspo_gain_is_refused_with_its_name_and_unit():
+    from stewart_dyn.control.base import PARAM_NAMES
+    from stewart_dyn.control.controllers import build_controller
+    from stewart_dyn.control.design import gains_from_lambda
+    from stewart_dyn.model.nominal import NominalModel
+    ctrl = build_controller("smcspo", gains_from_lambda(20.0, eps_o=0.01, eps_s=0.2, beta=1.0,
+                                                        nominal=NominalModel.uniform(100.0, 2000.0, 3000.0, 2000.0)))
+    p = np.tile(ctrl.params, (4, 1))
+    p[3, PARAM_NAMES.index("K")] = -1.0
+    with pytest.raises(InputError, match=r"controller 'smcspo' parameter vector params entry 6 \(K\) = -1.0 m/s\^2 "
+                                         r"lies outside the allowed range \(0, inf\) m/s\^2"):
+        ctrl.checked_params(p, 4)
+    p[3, PARAM_NAMES.index("K")] = ctrl.params[PARAM_NAMES.index("K")]
+    p[0, PARAM_NAMES.index("beta")] = 0.0                     # beta = 0 (no compensation) is allowed
+    assert ctrl.checked_params(p, 4) is not None

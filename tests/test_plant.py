@@ -150,7 +150,8 @@ def test_bad_input_is_rejected_before_compiling(platform, hold_command):
     pd = leg_pd_controller(KP, KD, feedforward=hold_command)
     loop = ClosedLoop(platform, PlantConfig.simulation(), pd)
     ref = sine_reference(platform, seconds=0.2)
-    with pytest.raises(InputError, match="controller parameters has a non-finite entry"):
+    with pytest.raises(InputError, match=r"controller 'leg_pd' parameter vector params has a non-finite entry at "
+                                         r"index \[0\]"):
         loop.run(ref, params=np.r_[np.nan, pd.params[1:]])
     with pytest.raises(InputError, match="initial pose q0 has a non-finite entry"):
         loop.run(ref, q0=np.full(6, np.inf))

@@ -191,7 +191,7 @@ def test_leg_pd_gains(kp, kd, u_max):
     from stewart_dyn.control.leg_pd import leg_pd_controller
     c = _call(leg_pd_controller, ("kp", "kd", "u_max", "params"), kp, kd, u_max)
     if c is not None:
-        assert c.params[0] >= 0 and c.params[12] > 0
+        assert c.params[12] > 0 and np.all(np.isfinite(c.params))
 
 
 @pytest.fixture(scope="module")

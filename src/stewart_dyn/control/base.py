@@ -89,8 +89,9 @@ PARAM_NAMES: tuple[str, ...] = PARAM_SCALARS + tuple(
 N_PARAMS = len(PARAM_NAMES)
 #: ``(unit, lower bound, bound included)`` of each parameter by its base name (before ``[``):
 #: the ranges :class:`~stewart_dyn.control.design.Gains` enforces, checked on every vector a
-#: rollout gets (:meth:`DiscreteController.checked_params`); the leg PD's ``kp``, ``kd``,
-#: ``u_ff`` (:mod:`stewart_dyn.control.leg_pd`) too.
+#: rollout gets (:meth:`DiscreteController.checked_params`). The leg PD's (:mod:`stewart_dyn.control.leg_pd`)
+#: ``u_max`` > 0; its ``kp``, ``kd`` and ``u_ff`` are any finite numbers (a test device: a negative
+#: gain makes a trajectory diverge on purpose).
 PARAM_BOUNDS: dict[str, tuple[str, float, bool]] = {
     "k1": ("m/s", 0.0, False), "k2": ("m/s^2", 0.0, False), "alpha1": ("1/s", 0.0, True),
     "alpha2": ("1/s^2", 0.0, True), "alpha3": ("s^-1/2", 0.0, False), "eps_o": ("m", 0.0, False),
@@ -98,7 +99,7 @@ PARAM_BOUNDS: dict[str, tuple[str, float, bool]] = {
     "beta": ("-", 0.0, True), "u_max": ("V", 0.0, False), "tau_v": ("s", 0.0, True),
     "v_h": ("m/s", 0.0, True), "gravity_ff": ("-", 0.0, True), "deadband_v": ("V", 0.0, True),
     "m_tl": ("kg", 0.0, False), "c_tl": ("N s/m", 0.0, False), "k_sv": ("N/V", 0.0, False),
-    "kp": ("V/m", 0.0, True), "kd": ("V s/m", 0.0, True), "u_ff": ("V", -math.inf, True),
+    "kp": ("V/m", -math.inf, True), "kd": ("V s/m", -math.inf, True), "u_ff": ("V", -math.inf, True),
 }
 
 

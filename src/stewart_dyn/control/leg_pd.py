@@ -34,8 +34,8 @@ def pd_params(kp, kd, u_max: float = 10.0, feedforward=None) -> np.ndarray:
 
 def leg_pd_controller(kp=40.0, kd=2.0, u_max: float = 10.0, feedforward=None,
                       dt: float = 0.01) -> DiscreteController:
-    """A PD controller on each leg length with backward-difference velocity; a gain outside
-    :data:`~.base.PARAM_BOUNDS` (``kp``, ``kd`` >= 0, ``u_max`` > 0) is an InputError."""
+    """A PD controller on each leg length with backward-difference velocity; a non-finite gain
+    or ``u_max`` <= 0 (:data:`~.base.PARAM_BOUNDS`) is a project error."""
     x, y, r = ca.SX.sym("x", 6), ca.SX.sym("y", 6), ca.SX.sym("r", N_REFERENCE)
     p = ca.SX.sym("p", N_PD_PARAMS)
     vel = (y - x) / dt
@@ -47,5 +47,5 @@ def leg_pd_controller(kp=40.0, kd=2.0, u_max: float = 10.0, feedforward=None,
     ctrl = DiscreteController(name="leg_pd", step=step, init=init, dt=dt,
                               params=pd_params(kp, kd, u_max, feedforward), diag_names=("velocity",),
                               param_names=PD_PARAM_NAMES)
-    ctrl.checked_params(ctrl.params, 1)          # finite, kp, kd >= 0, u_max > 0
+    ctrl.checked_params(ctrl.params, 1)          # finite, u_max > 0
     return ctrl
