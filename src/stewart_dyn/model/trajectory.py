@@ -176,8 +176,9 @@ def smooth_start(t: np.ndarray, ramp: float) -> tuple[np.ndarray, np.ndarray, np
     s = np.clip(t / ramp, 0.0, 1.0)
     inside = (t > 0) & (t < ramp)
     w = 10 * s**3 - 15 * s**4 + 6 * s**5
-    wd = np.where(inside, (30 * s**2 - 60 * s**3 + 30 * s**4) / ramp, 0.0)
-    wdd = np.where(inside, (60 * s - 180 * s**2 + 120 * s**3) / ramp**2, 0.0)
+    wd, wdd, si = np.zeros_like(s), np.zeros_like(s), s[inside]     # (a ramp below dt: no inside sample)
+    wd[inside] = (30 * si**2 - 60 * si**3 + 30 * si**4) / ramp
+    wdd[inside] = (60 * si - 180 * si**2 + 120 * si**3) / ramp**2
     return w, wd, wdd
 
 
@@ -186,10 +187,10 @@ def smooth_start(t: np.ndarray, ramp: float) -> tuple[np.ndarray, np.ndarray, np
 REFERENCE_LIMITS: dict[str, tuple[float, float, str, bool]] = {
     "duration": (0.0, 600.0, "s", False), "roll_deg": (0.0, 30.0, "deg", True), "roll_hz": (0.0, 5.0, "Hz", False),
     "surge": (0.0, 0.2, "m", True), "surge_hz": (0.0, 5.0, "Hz", False), "heave": (0.0, 0.2, "m", True),
-    "heave_hz": (0.0, 5.0, "Hz", False), "ramp": (0.0, 60.0, "s", False), "hold": (0.0, 600.0, "s", True),
+    "heave_hz": (0.0, 5.0, "Hz", False), "ramp": (1e-3, 60.0, "s", True), "hold": (0.0, 600.0, "s", True),
 }
-#: Longest sample period (s) of :func:`paper_roll_translation`.
-MAX_REFERENCE_DT = 1.0
+#: Shortest and longest sample period (s) of :func:`paper_roll_translation`.
+MIN_REFERENCE_DT, MAX_REFERENCE_DT = 1e-6, 1.0
 
 
 def paper_roll_translation(plat, duration: float = 10.0, dt: float = 0.01, roll_deg: float = 6.0,
@@ -204,14 +205,14 @@ def paper_roll_translation(plat, duration: float = 10.0, dt: float = 0.01, roll_
     rest at home. Sampled every ``dt`` s (the controller's 100 Hz) over
     :math:`[-h, T]`: ``hold`` :math:`h` s at home (under control, before the motion; see
     :attr:`LegReference.motion`), then ``duration`` :math:`T` s of motion from ``t = 0``.
-    Every argument inside :data:`REFERENCE_LIMITS` (``dt`` in (0, 1] s), else InputError.
+    Every argument inside :data:`REFERENCE_LIMITS` (``dt`` in [1e-6, 1] s), else InputError.
     """
     values = dict(duration=duration, roll_deg=roll_deg, roll_hz=roll_hz, surge=surge, surge_hz=surge_hz,
                   heave=heave, heave_hz=heave_hz, ramp=ramp, hold=hold)
     for name, value in values.items():
         low, high, unit, closed = REFERENCE_LIMITS[name]
         validate.number(value, f"reference {name}", unit=unit, low=low, high=high, closed_low=closed)
-    validate.positive(dt, "reference dt", "s", high=MAX_REFERENCE_DT)
+    validate.number(dt, "reference dt", unit="s", low=MIN_REFERENCE_DT, high=MAX_REFERENCE_DT)
     validate.memory(int(8 * 60 * (hold + duration) / dt), f"a reference of {(hold + duration) / dt:.3g} samples",
                     "use a longer dt or a shorter duration")
     n_hold, n_motion = int(round(hold / dt)), int(round(duration / dt))
