@@ -37,14 +37,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--direction", choices=("expansion", "retraction"), default=None)
     parser.add_argument("--method", choices=("frequency", "impulse"), default="frequency")
     parser.add_argument("--loop", choices=("continuous", "sampled"), default="continuous")
-<<<<<<< HEAD
-    parser.add_argument("--delay", type=int, default=0, help="sensor delay (samples)")
+    parser.add_argument("--delay", type=int_range("--delay", 0, 1), default=0, help="sensor delay (samples)")
     parser.add_argument("--out", type=Path, default=Path("identify-out") / "csv",
                         help="output folder (default: ./identify-out/csv)")
-=======
-    parser.add_argument("--delay", type=int_range("--delay", 0, 1), default=0, help="sensor delay (samples)")
-    parser.add_argument("--out", type=Path, default=HERE / "results" / "csv")
->>>>>>> h27a
     args = parser.parse_args(argv)
 
     print(f"reading {args.csv}")

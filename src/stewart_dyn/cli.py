@@ -22,15 +22,12 @@ import tomli_w
 
 from .core.exceptions import InputError, StewartDynError
 from .core.progress import log_to_stdout
-<<<<<<< HEAD
-from .deploy.command import add_commands as add_deploy_commands
-=======
 from .core.validate import int_range, positive_float
->>>>>>> h27a
+from .deploy.command import add_commands as add_deploy_commands
 from .hydraulics import NominalCylinder
 from .identification import load_identification
-from .identification.payload_cli import add_identify_payload
 from .identification.axis_command import add_identify_arguments, run_identify
+from .identification.payload_cli import add_identify_payload
 from .model.info import format_summary
 from .model.mjcf import MAX_TIMESTEP, export_mjcf
 from .model.platform import Platform
@@ -39,8 +36,8 @@ from .model.symbolic import build_symbolic_model
 from .scenario.loader import load_scenario
 from .scenario.schema import LAMBDA_MAX, check_section
 from .sim.plant import PlantConfig
+from .studies import reproduce
 from .studies.report import write_report
-from .studies.reproduce import run
 from .studies.robustness.stage import report_section, robustness_stage
 from .tuning import main as tune_main
 
@@ -96,7 +93,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory(prefix="stewart-dyn-") as tmp, log_to_stdout(args.quiet):
         config = args.config if args.seed is None else _scenario_with_seed(args.config, args.seed,
                                                                             Path(tmp))
-        report = run(args.out, config, skip_tuning=args.skip_tuning)
+        report = reproduce.run(args.out, config, skip_tuning=args.skip_tuning)
     if args.quiet:
         print(f"wrote {report}")
     return 0
