@@ -20,6 +20,7 @@ from typing import Callable
 
 import tomli_w
 
+from .core.atomic import writable_folder
 from .core.exceptions import InputError, StewartDynError
 from .core.progress import log_to_stdout
 from .hydraulics import NominalCylinder
@@ -110,6 +111,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_robustness(args: argparse.Namespace) -> int:
+    writable_folder(args.out)
     scenario = load_scenario(args.config)
     changes = {k: v for k, v in (("plants", args.plants), ("seed", args.seed), ("spread", args.spread),
                                  ("failure_rms_mm", args.failure_rms), ("failure_peak_mm", args.failure_peak))

@@ -19,7 +19,10 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any, Iterator
 
-__all__ = ["atomic_open", "atomic_savefig", "atomic_write_bytes", "atomic_write_text", "save_png_svg"]
+from .exceptions import InputError
+
+__all__ = ["atomic_open", "atomic_savefig", "atomic_write_bytes", "atomic_write_text", "save_png_svg",
+           "writable_folder"]
 
 
 def _read_umask() -> int:
@@ -106,3 +109,25 @@ def save_png_svg(fig: Any, out_dir: str | Path, name: str, dpi: int = 110) -> Pa
     atomic_savefig(fig, out_dir / f"{name}.svg", dpi=dpi)
     return png
 
+
+
+def writable_folder(path: str | Path, what: str = "--out") -> Path:
+    """``path`` as an existing folder this process can write, checked before any work.
+
+    Creates the folder (and its parents) and writes and removes a probe file in it, so that a
+    read-only or unreachable output folder (``--out /proc/forbidden``) fails at once, not
+    after minutes of computation.
+
+    Raises
+    ------
+    InputError
+        The folder cannot be created or written; the message names ``what`` and the path.
+    """
+    folder = Path(path)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".write-probe-"):
+            pass
+    except OSError as exc:
+        raise InputError(f"{what} {str(path)!r}: not a writable folder ({exc.strerror or exc})") from None
+    return folder

@@ -19,6 +19,7 @@ from ..control import gains_from_lambda
 from ..control.analysis import PlantKind as LoopPlant
 from ..control.analysis import plot_pole_sweep, region_of_attraction
 from ..control.stability import limit_table, plot_limits
+from ..core.atomic import writable_folder
 from ..core.options import PLANT_KINDS, PlantKind
 from ..core.progress import messages
 from ..identification import ExperimentDesign, FitOptions, identify_platform, load_identification, write_outputs
@@ -278,7 +279,7 @@ def run(out: str | Path = "results", config: str | Path | None = None, skip_tuni
     """The whole pipeline; returns the path of ``report.html``."""
     t0 = time.perf_counter()
     say = messages(log, logger)
-    out = Path(out)
+    out = writable_folder(out)
     scenario = load_scenario(config)
     if skip_tuning:
         scenario = scenario.with_changes("tuning", enabled=False)

@@ -13,6 +13,7 @@ import sys
 import tomllib
 from pathlib import Path
 
+from ..core.atomic import writable_folder
 from ..core.exceptions import ConfigurationError, StewartDynError
 from ..core.progress import log_to_stdout
 from ..scenario.loader import load_scenario
@@ -118,6 +119,7 @@ def _tune(args: argparse.Namespace) -> int:
     """:func:`main` after parsing, inside its reporting context."""
     fitness = None
     try:
+        writable_folder(args.out)
         settings = settings_from_file(args.config) if args.config else default_settings()
         changes = dict(runner.PAPER_GA) if args.paper else {}
         changes |= {k: getattr(args, k) for k in ("generations", "population", "seed", "scheduler", "identification")
