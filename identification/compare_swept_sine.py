@@ -27,7 +27,7 @@ from stewart_dyn.identification import ExperimentDesign, identify
 from stewart_dyn.identification.swept_sine import identify_swept_sine
 from stewart_dyn.identification.testsystems import K_TABLE1, CylinderLoop, table1_parameters
 
-HERE = Path(__file__).resolve().parent
+DEFAULT_OUT = Path("results") / "identification" / "comparison"  # in the working directory
 RAMP = 0.015
 ROWS = ((1, "expansion"), (4, "retraction"))
 
@@ -63,7 +63,8 @@ def configurations():
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--runs", type=int, default=50)
-    parser.add_argument("--out", type=Path, default=HERE / "results" / "comparison")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                        help=f"output folder (default: {DEFAULT_OUT} in the working directory)")
     args = parser.parse_args(argv)
     if args.runs < 1:
         parser.error(f"--runs must be an integer >= 1, got {args.runs}")

@@ -8,7 +8,9 @@ The CSV format (columns ``time_s, command, position_m, ...`` and ``# key = value
 metadata) is documented in :mod:`stewart_dyn.identification.recorded`; options given here
 override the metadata. Prints the identified parameters and writes ``<stem>.toml`` (one
 direction entry with its fit quality and the test conditions) and ``<stem>.png`` to
-``--out`` (default ``identification/results/csv/``). Exit status 1 if the fit is flagged.
+``--out`` (default ``results/identification/csv/`` in the working directory). The ``.toml`` is
+a single-experiment record: ``tune``, ``robustness`` and ``reproduce`` take an ``identification.toml``
+of all 6 cylinders x 2 directions and say so when given this record. Exit status 1 if the fit is flagged.
 """
 
 from __future__ import annotations
@@ -23,7 +25,9 @@ from stewart_dyn.identification import FitOptions, identify_recorded, read_recor
 from stewart_dyn.identification.plots import plot_result
 from stewart_dyn.identification.store import write_identification_toml
 
-HERE = Path(__file__).resolve().parent
+#: Where the outputs go without ``--out``: under ``results/`` of the working directory (git-ignored
+#: in the repository), never into the source tree.
+DEFAULT_OUT = Path("results") / "identification" / "csv"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -37,7 +41,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--method", choices=("frequency", "impulse"), default="frequency")
     parser.add_argument("--loop", choices=("continuous", "sampled"), default="continuous")
     parser.add_argument("--delay", type=int, default=0, help="sensor delay (samples)")
-    parser.add_argument("--out", type=Path, default=HERE / "results" / "csv")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                        help=f"output folder (default: {DEFAULT_OUT} in the working directory)")
     args = parser.parse_args(argv)
 
     print(f"reading {args.csv}")

@@ -8,13 +8,14 @@
 
 Writes ``identification.toml``, ``table1.csv``, ``table1.md`` (and ``comparison.md`` when
 the system knows its true parameters) and ``figures/`` under ``--out`` (default
-``identification/results/<system>``, ``experiment_servo`` for the servo-valve rig), printing
+``results/identification/<system>`` in the working directory, ``experiment_servo`` for the
+servo-valve rig; ``--out identification/results/<system>`` refreshes the committed results), printing
 progress as it goes.
 
 A system is a function ``(args) -> SystemSetup`` registered in :data:`SYSTEMS`; it supplies
 the respond factory ``factory(j, direction) -> respond``, the identification loop's gain
 ``kp`` (V/m), the spool constants ``k_sv`` (6, 2) (N/V) and, optionally, reference values to
-compare with. Wiring the project's plant is one such function (see the report of issue 5).
+compare with. The project's plants (``simulation``, ``experiment``) are two such functions.
 """
 
 from __future__ import annotations
@@ -35,7 +36,9 @@ from stewart_dyn.identification.testsystems import (TABLE1, TABLE1_K_SV, TABLE1_
 from stewart_dyn.scenario.loader import load_scenario
 from stewart_dyn.model.nominal import DIRECTIONS, N_LEGS
 
-HERE = Path(__file__).resolve().parent
+#: Without ``--out``: ``results/identification/<system>`` of the working directory (git-ignored in
+#: the repository); the committed results are refreshed with ``--out identification/results/<system>``.
+DEFAULT_ROOT = Path("results") / "identification"
 
 
 def default_folder(args: argparse.Namespace) -> str:
@@ -140,8 +143,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--system", choices=sorted(SYSTEMS), default="table1")
     parser.add_argument("--out", type=Path, default=None,
-                        help="output directory (default identification/results/<system>, "
-                             "identification/results/experiment_servo for --valve servo)")
+                        help=f"output directory (default: {DEFAULT_ROOT}/<system> in the working directory, "
+                             f"{DEFAULT_ROOT}/experiment_servo for --valve servo)")
     parser.add_argument("--parametrization", choices=("physical", "modal"), default="physical",
                         help="table1: build the cylinders from the printed (M_TL, C_TL) or "
                              "(omega_n, zeta)")
@@ -184,7 +187,7 @@ def main(argv: list[str] | None = None) -> int:
     options = FitOptions(method=args.method, loop=setup.loop, delay=setup.delay)
     print(f"identifying '{args.system}': {N_LEGS} cylinders x {len(DIRECTIONS)} directions, "
           f"{design.duration_s:.1f} s per experiment, ramp {args.ramp_mm_s:g} mm/s")
-    out = args.out if args.out is not None else HERE / "results" / default_folder(args)
+    out = args.out if args.out is not None else DEFAULT_ROOT / default_folder(args)
     pid = run_platform_identification(setup.factory, setup.kp, setup.k_sv, out,
                                       reference=setup.reference, plots=not args.no_plots,
                                       design=design, ramp_speed=1e-3 * args.ramp_mm_s,

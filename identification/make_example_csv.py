@@ -21,13 +21,15 @@ from stewart_dyn.identification import ExperimentDesign, write_recorded_csv
 from stewart_dyn.identification.testsystems import (K_TABLE1, TABLE1_KP, CylinderLoop,
                                                     table1_parameters)
 
-HERE = Path(__file__).resolve().parent
-DEFAULT = HERE / "data" / "example_leg1_expansion.csv"
+#: Without ``--out``: under ``results/`` of the working directory; the committed example
+#: ``identification/data/example_leg1_expansion.csv`` is refreshed only with an explicit ``--out``.
+DEFAULT = Path("results") / "identification" / "data" / "example_leg1_expansion.csv"
 
 
 def main(argv: list[str] | None = None) -> Path:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", type=Path, default=DEFAULT)
+    parser.add_argument("--out", type=Path, default=DEFAULT,
+                        help=f"output CSV (default: {DEFAULT} in the working directory)")
     parser.add_argument("--seed", type=int, default=2002)
     args = parser.parse_args(argv)
     design = ExperimentDesign().for_direction("expansion", 0.015)

@@ -3,7 +3,12 @@
 
 from __future__ import annotations
 
+import os
+import signal
 import socket
+import subprocess
+import sys
+import time
 import urllib.request
 from urllib.parse import urlparse
 
@@ -94,3 +99,33 @@ def test_view_help_documents_host(capsys):
     with pytest.raises(SystemExit):
         cli_main(["view", "--help"])
     assert "--host" in capsys.readouterr().out
+
+
+def test_sigterm_on_the_view_command_stops_its_server_child(tmp_path):
+    """SIGTERM (what a service manager or ``kill`` sends) ends ``stewart-dyn view`` and its
+    meshcat server child (started in its own session, so the signal does not reach it): the
+    child's process is gone and its ports refuse connections."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    proc = subprocess.Popen([sys.executable, "-c", "import sys; from stewart_dyn.cli import main; "
+                             "sys.exit(main(['view', '--seconds', '120']))"],
+                            stdout=subprocess.PIPE, text=True, env=env)
+    try:
+        line = ""
+        while "serving" not in line:
+            line = proc.stdout.readline()
+            assert line, "the viewer exited before serving"
+        (child,) = [p for p in psutil.Process(proc.pid).children()
+                    if "stewart_dyn.viz.server" in " ".join(p.cmdline())]
+        ports = {port for _, port in listening(child.pid)}
+        assert ports, "the server child listens on no port"
+        proc.send_signal(signal.SIGTERM)
+        assert proc.wait(timeout=20) == 128 + signal.SIGTERM
+        deadline = time.monotonic() + 10
+        while child.is_running() and child.status() != psutil.STATUS_ZOMBIE and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not child.is_running() or child.status() == psutil.STATUS_ZOMBIE
+        assert all(refused("127.0.0.1", port) for port in ports)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

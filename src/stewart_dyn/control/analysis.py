@@ -1,5 +1,5 @@
 r"""Region of attraction of the saturated SPO and closed-loop poles against :math:`\lambda_d`
-(issue 9, items 1-2; ``docs/smcspo_derivation.md`` sections 5, 7, 9).
+(``docs/smcspo_derivation.md`` sections 5, 7, 9).
 
 Region of attraction. The sampled SPO (:func:`~.observers.sliding_perturbation_observer`,
 command :math:`\bar u = 0` for the zero reference) runs against a plant with a constant

@@ -48,7 +48,7 @@ from .fit import FitOptions
 from .signal import ExperimentDesign
 from .testsystems import TABLE1
 
-__all__ = ["FORMAT", "IdentificationTable", "load_identification",
+__all__ = ["FORMAT", "IdentificationTable", "identification_kind", "load_identification",
            "write_identification_toml", "write_tables"]
 
 FORMAT = "stewart-dyn identification 1"
@@ -125,6 +125,35 @@ def _entry(path: Path, name: str, entry: object) -> dict:
     return entry
 
 
+#: What ``identification/identify_csv.py`` writes: one cylinder and direction, not a model.
+_RECORD_KEYS = {"result", "metadata"}
+
+
+def identification_kind(data: dict) -> str | None:
+    """Which identification output the TOML tables ``data`` are, or ``None`` for neither.
+
+    ``"identification file"``: an ``identification.toml`` (``format = FORMAT``, all 6 cylinders
+    x 2 directions), what ``tune --identification`` and ``robustness --identification`` take;
+    ``"single-experiment record"``: one cylinder and direction from ``identify_csv.py`` (tables
+    ``[result]`` and ``[metadata]``), which no command takes as a model. A command given the
+    wrong kind names it with this (scenario loader, ``tune --config``, :func:`load_identification`).
+    """
+    if data.get("format") == FORMAT or (isinstance(data.get("leg1"), dict) and "conditions" in data):
+        return "identification file"
+    if _RECORD_KEYS <= set(data) and "format" not in data:
+        return "single-experiment record"
+    return None
+
+
+def _reject_record(path: Path, data: dict) -> None:
+    if identification_kind(data) == "single-experiment record":
+        raise ConfigurationError(
+            f"{path} is a single-experiment record (one cylinder and direction, from identify_csv.py), "
+            f"not an identification file: the nominal model needs all 6 cylinders x 2 directions in one "
+            f"file with format = {FORMAT!r} (written by stewart-dyn reproduce as identification.toml, "
+            f"or by identification/identify_platform.py)")
+
+
 def load_identification(path: str | Path, *, allow_flagged: bool = False
                         ) -> IdentificationTable:
     """Read and validate ``identification.toml``.
@@ -154,6 +183,7 @@ def load_identification(path: str | Path, *, allow_flagged: bool = False
         raise ConfigurationError(f"identification file {path} does not exist") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigurationError(f"{path}: not valid TOML: {exc}") from None
+    _reject_record(path, data)
     _unknown(f"{path}: top level", data, _TOP)
     if data.get("format") != FORMAT:
         raise ConfigurationError(f"{path}: field 'format' must be {FORMAT!r}, got "

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from ..core.exceptions import ConfigurationError
+from ..identification.store import identification_kind
 from .sections import Scenario
 from .schema import validate_scenario
 
@@ -53,6 +54,16 @@ def override_items(where: str | Path, base: dict, user: dict) -> Iterator[tuple[
             yield table, key, value
 
 
+def _reject_identification(path: Path, user: dict, base: dict) -> None:
+    """An identification output given where a scenario is expected: say which file is which."""
+    kind = identification_kind(user)
+    if kind is not None:
+        raise ConfigurationError(
+            f"{path} is {'an' if kind[0] in 'aeiou' else 'a'} {kind}, not a scenario file (tables "
+            f"{sorted(base)}, see the packaged data/paper.toml): an identification.toml goes to "
+            "--identification of stewart-dyn tune or stewart-dyn robustness")
+
+
 def load_scenario(path: str | Path | None = None) -> Scenario:
     """The default scenario, updated with the tables of ``path``, validated, as a frozen
     :class:`~stewart_dyn.scenario.Scenario`."""
@@ -62,6 +73,7 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
         return Scenario.from_tables(validate_scenario(base, where), str(where))
     path = Path(path)
     user = _read(path)
+    _reject_identification(path, user, base)
     out = copy.deepcopy(base)
     for table, key, value in override_items(path, base, user):
         expected = type(base[table][key])

@@ -16,6 +16,7 @@ from pathlib import Path
 from ..core.atomic import writable_folder
 from ..core.exceptions import ConfigurationError, StewartDynError
 from ..core.progress import log_to_stdout
+from ..identification.store import identification_kind
 from ..scenario.loader import load_scenario
 from . import runner
 from .fitness import DaskFitness
@@ -42,6 +43,11 @@ def settings_from_file(path: str | Path) -> TuningSettings:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
         return TuningSettings.from_toml(path)          # raises its ConfigurationError
+    kind = identification_kind(data)
+    if kind is not None:
+        raise ConfigurationError(f"--config {path} is {'an' if kind[0] in 'aeiou' else 'a'} {kind}, not a "
+                                 "[tuning] settings or scenario file: an identification.toml goes to "
+                                 "--identification")
     table = data.get("tuning")
     if set(data) & _SCENARIO_TABLES or (isinstance(table, dict) and set(table) & _SCENARIO_FIELDS):
         return runner.settings_from_scenario(load_scenario(path))

@@ -1,6 +1,6 @@
 r"""Two-objective tuning of the SMCSPO design: tracking error against input activity.
 
-Beyond the paper (issue 9, item 5): every design :math:`(\lambda_d, \beta, \varepsilon_o,
+Beyond the paper: every design :math:`(\lambda_d, \beta, \varepsilon_o,
 \varepsilon_s)` (the free variables of a :class:`~.settings.TuningSettings`) is
 scored on the Fig. 6 motion, over its ``T`` motion samples (not the hold before ``t = 0``), by
 

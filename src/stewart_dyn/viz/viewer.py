@@ -16,6 +16,7 @@ Pose files
 from __future__ import annotations
 
 import argparse
+import signal
 import contextlib
 import io
 import sys
@@ -175,16 +176,19 @@ def add_view_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPars
     parser.add_argument("--urdf", default=None, help="URDF file (default: the packaged model)")
     src = parser.add_mutually_exclusive_group()
     src.add_argument("--poses", default=None, metavar="FILE",
-                     help="poses to play: .npz (t and q / poses / x) or .csv (t,x,y,z,alpha,beta,gamma)")
-    src.add_argument("--demo", action="store_true", help="play the Fig. 6 reference (roll + translation)")
-    parser.add_argument("--fps", type=float, default=DEFAULT_FPS, help="animation frame rate (1/s)")
-    parser.add_argument("--repetitions", type=int, default=1, help="times the animation plays")
-    parser.add_argument("--open", action="store_true", help="open the viewer in the web browser")
+                     help="poses to play: .npz (t and q / poses / x) or .csv (t,x,y,z,alpha,beta,gamma) "
+                          "(default: none, the platform at home)")
+    src.add_argument("--demo", action="store_true",
+                     help="play the Fig. 6 reference (roll + translation) (default: off)")
+    parser.add_argument("--fps", type=float, default=DEFAULT_FPS,
+                        help=f"animation frame rate (1/s) (default: {DEFAULT_FPS:g})")
+    parser.add_argument("--repetitions", type=int, default=1, help="times the animation plays (default: 1)")
+    parser.add_argument("--open", action="store_true", help="open the viewer in the web browser (default: off)")
     parser.add_argument("--host", default=DEFAULT_HOST,
-                        help="address the viewer listens on (default 127.0.0.1: this machine "
+                        help=f"address the viewer listens on (default: {DEFAULT_HOST}, this machine "
                              "only; 0.0.0.0 makes it reachable from the network)")
     parser.add_argument("--seconds", type=float, default=None,
-                        help="keep the viewer up this long (s); default: until Ctrl+C")
+                        help="keep the viewer up this long (s) (default: until Ctrl+C or SIGTERM)")
     return parser
 
 
@@ -202,6 +206,7 @@ def run_view(args: argparse.Namespace) -> int:
     motion = _poses_from_args(args, platform)
     t, q = motion if motion is not None else (None, None)
     host = getattr(args, "host", DEFAULT_HOST)
+    previous = signal.signal(signal.SIGTERM, _exit_on_signal)  # SIGTERM runs the finally below
     vis = view(platform, q, t, open_browser=args.open, fps=args.fps, repetitions=args.repetitions,
                host=host)
     if not is_loopback(host):
@@ -217,7 +222,14 @@ def run_view(args: argparse.Namespace) -> int:
         pass
     finally:
         stop_server(vis)
+        signal.signal(signal.SIGTERM, previous)
     return 0
+
+
+def _exit_on_signal(signum: int, frame: object) -> None:
+    """SIGTERM as :class:`SystemExit` (status 128 + signum): the viewer stops its meshcat server
+    child (started in its own session, so a signal to this process does not reach it)."""
+    raise SystemExit(128 + signum)
 
 
 def stop_server(vis: meshcat.Visualizer) -> None:

@@ -1,4 +1,4 @@
-r"""The disturbance scenario judged over its windows (issue 20 item 5).
+r"""The disturbance scenario judged over its windows.
 
 A run of the ``"disturbance"`` scenario is paired with the same run without the disturbance
 (same drawn plant, same controller, same noise stream) in one batch; the deviation

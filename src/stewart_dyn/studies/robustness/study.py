@@ -1,4 +1,4 @@
-r"""The Monte-Carlo study: SMC and SMCSPO on drawn experiment plants (issue 13).
+r"""The Monte-Carlo study: SMC and SMCSPO on drawn experiment plants.
 
 Every plant of a :class:`~stewart_dyn.studies.robustness.spread.PlantSet` runs the evaluation
 protocol (:mod:`stewart_dyn.studies.evaluation`: 3 s hold at home, then the Fig. 6 motion, metrics

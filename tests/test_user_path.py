@@ -1,0 +1,79 @@
+"""A rig owner's path: which file kind each command takes, said when given the wrong one;
+output folders checked before any work; script outputs never default into the source tree."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from stewart_dyn.cli import main as cli_main
+from stewart_dyn.core.atomic import writable_folder
+from stewart_dyn.core.exceptions import ConfigurationError, InputError
+from stewart_dyn.identification import load_identification
+from stewart_dyn.identification.store import identification_kind
+from stewart_dyn.scenario.loader import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+RECORD = ROOT / "identification" / "results" / "csv" / "example_leg1_expansion.toml"
+IDENTIFICATION = ROOT / "identification" / "results" / "table1" / "identification.toml"
+
+
+def test_the_kinds_of_identification_output_are_told_apart():
+    assert identification_kind(tomllib.loads(RECORD.read_text())) == "single-experiment record"
+    assert identification_kind(tomllib.loads(IDENTIFICATION.read_text())) == "identification file"
+    assert identification_kind(tomllib.loads((ROOT / "src/stewart_dyn/data/paper.toml").read_text())) is None
+
+
+def test_a_single_experiment_record_is_refused_as_a_model_naming_what_is_expected():
+    with pytest.raises(ConfigurationError, match="single-experiment record.*6 cylinders x 2 directions"):
+        load_identification(RECORD)
+    assert load_identification(IDENTIFICATION, allow_flagged=True).nominal is not None
+
+
+@pytest.mark.parametrize("path", [RECORD, IDENTIFICATION])
+def test_an_identification_output_given_as_scenario_says_where_it_goes(path):
+    with pytest.raises(ConfigurationError, match="not a scenario file.*--identification"):
+        load_scenario(path)
+
+
+@pytest.mark.parametrize("path", [RECORD, IDENTIFICATION])
+def test_tune_config_with_an_identification_output_is_one_line_naming_the_kind(path, tmp_path, capsys):
+    assert cli_main(["tune", "--config", str(path), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--identification" in err[0] and "not a [tuning] settings" in err[0]
+
+
+@pytest.mark.parametrize("command", ["reproduce", "tune", "robustness"])
+def test_an_unwritable_out_fails_before_any_work(command, capsys):
+    assert cli_main([command, "--out", "/proc/forbidden"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "/proc/forbidden" in err[0] and "not a writable folder" in err[0]
+
+
+def test_writable_folder_creates_and_probes(tmp_path):
+    assert writable_folder(tmp_path / "a" / "b").is_dir()
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(InputError, match="--out"):
+        writable_folder(tmp_path / "file" / "sub")
+
+
+def _script(name: str):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "identification" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module                       # its dataclasses look their module up
+    try:
+        spec.loader.exec_module(module)
+    finally:
+        del sys.modules[name]
+    return module
+
+
+@pytest.mark.parametrize("name, attribute", [("identify_csv", "DEFAULT_OUT"), ("identify_platform", "DEFAULT_ROOT"),
+                                             ("compare_swept_sine", "DEFAULT_OUT"), ("make_example_csv", "DEFAULT")])
+def test_script_outputs_default_to_results_of_the_working_directory(name, attribute):
+    default = getattr(_script(name), attribute)
+    assert not default.is_absolute() and default.parts[0] == "results"   # git-ignored /results/
