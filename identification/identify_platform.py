@@ -5,6 +5,7 @@
     python identification/identify_platform.py --system simulation   # the project's plants
     python identification/identify_platform.py --system experiment   # proportional-valve rig
     python identification/identify_platform.py --system experiment --valve servo
+    python identification/identify_platform.py --system experiment --config my_platform.toml --out results/mine
 
 Writes ``identification.toml``, ``table1.csv``, ``table1.md`` (and ``comparison.md`` when
 the system knows its true parameters) and ``figures/`` under ``--out`` (default
@@ -104,8 +105,8 @@ def plant_system(args: argparse.Namespace) -> SystemSetup:
     from stewart_dyn.model.split import linear_split
     from stewart_dyn.model.symbolic import build_symbolic_model
 
-    plat = Platform.from_urdf()
-    scenario = load_scenario()
+    scenario = load_scenario(args.config)
+    plat = Platform.from_urdf(scenario.plant.urdf_path)
     idn = scenario.identification
     kind = "simulation" if args.system == "simulation" else "experiment"
     kp0, hold0, delay = idn.loop(kind)
@@ -173,6 +174,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--hold-damping", type=float, default=None,
                         help=f"plants: D gain of the holding legs (V s/m); default {loops.hold_damping:g} "
                              f"(simulation) or {loops.experiment_hold_damping:g} (experiment)")
+    parser.add_argument("--config", default=None, metavar="FILE",
+                        help="plants: scenario TOML (your platform's [plant] urdf, [identification] loops, "
+                             "[plant] delay and valve) (default: the packaged paper.toml)")
     parser.add_argument("--no-plots", action="store_true")
     return parser.parse_args(argv)
 

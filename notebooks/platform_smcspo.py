@@ -28,13 +28,14 @@ from stewart_dyn.control import build_controller, gains_from_lambda
 from stewart_dyn.hydraulics import NominalCylinder
 from stewart_dyn.sim.plant import PlantConfig
 from stewart_dyn.sim.simulate import ClosedLoop
+from stewart_dyn.model.info import format_pose
 from stewart_dyn.model.split import format_table, linear_split
 from stewart_dyn.model.symbolic import build_symbolic_model
 from stewart_dyn.model.trajectory import paper_roll_translation
 
 plat = Platform.from_urdf()
 Mt, Ct, Gt = plat.leg_space_dynamics(plat.home_pose, np.zeros(6))
-print("home pose", plat.home_pose.round(6), "\nequivalent mass per leg (kg)", np.diag(Mt).round(1))
+print("home pose", format_pose(plat.home_pose), "\nequivalent mass per leg (kg)", np.diag(Mt).round(1))
 
 # %% [markdown]
 # ## Eq. 25 at home (the analytic counterpart of Table 1)

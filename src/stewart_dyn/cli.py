@@ -121,7 +121,7 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     settings = replace(scenario.robustness, **changes)
     if settings.plants < 1:
         raise InputError(f"--plants must be >= 1, got {settings.plants}")
-    plat = Platform.from_urdf()
+    plat = Platform.from_urdf(scenario.plant.urdf_path)
     if args.identification:
         nominal = load_identification(args.identification, allow_flagged=True).nominal
     else:
@@ -225,6 +225,7 @@ def _positive(text: str) -> int:
 
 def _add_robustness(sub) -> None:
     """The arguments of ``stewart-dyn robustness`` (defaults: the scenario's [robustness])."""
+    r = load_scenario().robustness
     rb = sub.add_parser("robustness", formatter_class=_Formatter,
                         help="Monte Carlo: SMC vs SMCSPO over drawn experiment plants",
                         description="Draws experiment plants from the tolerances of data/robustness.toml (valve "
@@ -234,10 +235,11 @@ def _add_robustness(sub) -> None:
                                     "with a payload step and leg-force pulse. Writes DIR/figures, DIR/tables, "
                                     "DIR/robustness.html, DIR/robust_tuning/ and DIR/nominal_tuning/ (the same GA on the "
                                     "nominal plant).",
-                        epilog="Defaults: the scenario's [robustness] table (packaged: 40 plants, seed 13, failure "
-                               "above 2 mm RMS or 10 mm peak, robust GA of 4 generations of 6 on 8 plants at the 0.9 quantile); "
-                               "the nominal-plant GA's lambda_d from results/tuning.toml when present, else the "
-                               "scenario's [design] lambda_d.")
+                        epilog=f"Defaults: the scenario's [robustness] table (packaged: {r.plants} plants, seed {r.seed}, "
+                               f"failure above {r.failure_rms_mm:g} mm RMS or {r.failure_peak_mm:g} mm peak, robust GA of "
+                               f"{r.tuning_generations} generations of {r.tuning_population} on {r.tuning_plants} plants at "
+                               f"the {r.quantile:g} quantile); the nominal-plant GA's lambda_d from results/tuning.toml "
+                               "when present, else the scenario's [design] lambda_d.")
     rb.add_argument("--config", default=None, metavar="FILE", help="scenario TOML (default: the packaged paper.toml)")
     rb.add_argument("--identification", default=None, metavar="FILE",
                     help="identification.toml of the experiment plant the controllers are designed with, "
@@ -246,8 +248,8 @@ def _add_robustness(sub) -> None:
     rb.add_argument("--spread", default=None, metavar="FILE",
                     help="tolerance TOML overriding data/robustness.toml (default: the packaged one)")
     rb.add_argument("--plants", type=_positive, default=None, metavar="N",
-                    help="number of drawn plants (default: [robustness] plants, 200)")
-    rb.add_argument("--seed", type=_seed, default=None, metavar="N", help="plant seed (default: [robustness] seed, 13)")
+                    help=f"number of drawn plants (default: [robustness] plants, {r.plants})")
+    rb.add_argument("--seed", type=_seed, default=None, metavar="N", help=f"plant seed (default: [robustness] seed, {r.seed})")
     rb.add_argument("--out", default=str(Path("results") / "robustness"), metavar="DIR",
                     help="output folder (default: results/robustness)")
     rb.add_argument("--resume", action="store_true",
@@ -257,9 +259,9 @@ def _add_robustness(sub) -> None:
     rb.add_argument("--lambda-ga", type=float, default=None, metavar="RAD_S",
                     help="the nominal-plant GA's lambda_d (default: results/tuning.toml, else [design] lambda_d)")
     rb.add_argument("--failure-rms", type=float, default=None, metavar="MM",
-                    help="RMS error counted as failure (default: [robustness] failure_rms_mm, 2)")
+                    help=f"RMS error counted as failure (default: [robustness] failure_rms_mm, {r.failure_rms_mm:g})")
     rb.add_argument("--failure-peak", type=float, default=None, metavar="MM",
-                    help="peak error counted as failure (default: [robustness] failure_peak_mm, 10)")
+                    help=f"peak error counted as failure (default: [robustness] failure_peak_mm, {r.failure_peak_mm:g})")
     rb.add_argument("--no-tuning", action="store_true", help="skip the robust GA (default: run it)")
     rb.add_argument("-q", "--quiet", action="store_true", help="no progress lines or bars; only the result lines")
     rb.set_defaults(func=_cmd_robustness)

@@ -32,7 +32,7 @@ def model_summary(plat: Platform) -> str:
         f"URDF: {plat.urdf_path}",
         f"tree: {model.njoints - 1} joints, nv = {model.nv} (6 pose + 6 x 3 leg joints)",
         "home pose q = [x, y, z, alpha, beta, gamma] (m, rad): "
-        + np.array2string(plat.home_pose, precision=6, suppress_small=True),
+        + format_pose(plat.home_pose),
         "",
         "legs: base anchor a_j (base frame, m), platform anchor b_j (platform frame, m),",
         "      stroke (m), equivalent mass diag(J^-T M J^-1) at home (kg), holding force (N)",
@@ -53,6 +53,12 @@ _POSE = ("x_m", "y_m", "z_m", "alpha_rad", "beta_rad", "gamma_rad")
 def _clean(x: float) -> float:
     """``x``, or 0.0 when it is round-off (``|x| < 1e-12``, e.g. -3.99e-14 m)."""
     return 0.0 if abs(x) < 1e-12 else float(x)
+
+
+def format_pose(q: np.ndarray, digits: int = 6) -> str:
+    """A pose as ``[x, y, z, alpha, beta, gamma]`` rounded to ``digits`` decimals, round-off
+    printed as 0 (never ``-0.``)."""
+    return "[" + ", ".join(f"{_clean(round(float(x), digits)) + 0.0:g}" for x in q) + "]"
 
 
 def model_record(plat: Platform) -> dict:

@@ -83,4 +83,17 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
             raise ConfigurationError(f"{path}: {table}.{key} = {value!r} must be "
                                      f"{expected.__name__} (default {base[table][key]!r})")
         out[table][key] = value
+    out["plant"]["urdf"] = _urdf_beside(path, out["plant"]["urdf"])
     return Scenario.from_tables(validate_scenario(out, path), str(path))
+
+
+def _urdf_beside(path: Path, urdf: str) -> str:
+    """``[plant] urdf`` of the scenario file ``path``: absolute (a relative one is relative to the
+    file's folder), ``""`` (the packaged model) as is; a missing file is a ConfigurationError."""
+    if not urdf:
+        return ""
+    resolved = (path.parent / urdf).resolve()
+    if not resolved.is_file():
+        raise ConfigurationError(f"{path}: plant.urdf = {urdf!r}: no such file ({resolved}); give the "
+                                 "platform's URDF, relative to the scenario's folder, or \"\" for the packaged model")
+    return str(resolved)

@@ -101,12 +101,19 @@ class PlantSection:
     """``[plant]``: the loop delay of both plants (``delay_placement``, ``delay_samples``,
     ``computation_delay`` as a fraction of the control period,
     :class:`~stewart_dyn.sim.loop_delay.LoopDelay`) and the experiment rig's ``valve``
-    (:mod:`stewart_dyn.hydraulics.valves`)."""
+    (:mod:`stewart_dyn.hydraulics.valves`); ``urdf``: the platform's URDF file (absolute once
+    loaded), ``""`` the packaged model (:meth:`urdf_path`)."""
 
     delay_placement: DelayPlacement
     delay_samples: int
     computation_delay: float
+    urdf: str
     valve: ValveName
+
+    @property
+    def urdf_path(self) -> str | None:
+        """The URDF for :meth:`~stewart_dyn.model.platform.Platform.from_urdf` (``None``: packaged)."""
+        return self.urdf or None
 
     @property
     def delay(self) -> LoopDelay:

@@ -283,7 +283,7 @@ def run(out: str | Path = "results", config: str | Path | None = None, skip_tuni
     scenario = load_scenario(config)
     if skip_tuning:
         scenario = scenario.with_changes("tuning", enabled=False)
-    plat = Platform.from_urdf()
+    plat = Platform.from_urdf(scenario.plant.urdf_path)
     sym = build_symbolic_model(plat)
     ref = paper_roll_translation(plat, **scenario.reference.as_kwargs())
     configs = plant_configs(scenario)

@@ -171,7 +171,7 @@ class RolloutFitness:
         if loop_config is not None and loop_config.sensor.noise_std != self.config.sensor.noise_std:
             raise ConfigurationError(f"the given loop's sensor noise ({loop_config.sensor.noise_std:g} m) is not "
                                      f"the settings' noise_std ({self.config.sensor.noise_std:g} m)")
-        self.platform = platform or (loop.platform if loop is not None else Platform.from_urdf())
+        self.platform = platform or (loop.platform if loop is not None else Platform.from_urdf(settings.urdf))
         self.nominal, self.reference = problem_inputs(settings, self.platform, nominal, reference,
                                                       sym=loop.sym if loop is not None else None)
         #: boundary layers (eps_o, eps_s) whose robustness violation was reported already
@@ -352,7 +352,7 @@ class DaskFitness:
             self.client = Client(address, timeout=f"{timeout}s", security=security)
         except (OSError, TimeoutError) as exc:
             raise ConfigurationError(f"cannot reach the dask scheduler {address!r}: {exc}") from None
-        nominal, reference = problem_inputs(settings, platform or Platform.from_urdf(), nominal, reference)
+        nominal, reference = problem_inputs(settings, platform or Platform.from_urdf(settings.urdf), nominal, reference)
         self.fingerprint = fingerprint(settings, nominal, reference)
         self._payload = self.client.scatter([(settings.to_dict(), nominal, reference)], broadcast=True)[0]
 

@@ -77,7 +77,7 @@ class RobustFitness(RolloutFitness):
             raise ConfigurationError(f"robust tuning runs on the experiment plant, settings.plant = {settings.plant!r}")
         plant_quantile(np.zeros(1), quantile)
         if loop is None:
-            platform = platform or Platform.from_urdf()
+            platform = platform or Platform.from_urdf(settings.urdf)
             probe = RolloutFitness(settings, platform=platform, nominal=nominal, reference=reference,
                                    loop=cast(ClosedLoop, _Stub(platform)))    # duck-typed stand-in
             lo, hi = settings.bounds

@@ -336,7 +336,8 @@ def settings_from_scenario(scenario: Scenario, **changes: Any) -> TuningSettings
                   hold=float(ref.hold), delay_samples=scenario.plant.delay_samples,
                   delay_placement=scenario.plant.delay_placement,
                   computation_delay=scenario.plant.computation_delay,
-                  design_mode=t.design_mode, objective=t.objective, plant=t.plant)
+                  design_mode=t.design_mode, objective=t.objective, plant=t.plant,
+                  urdf=scenario.plant.urdf_path)
     return TuningSettings(**(values | changes))
 
 
@@ -350,7 +351,7 @@ def within_stable_range(settings: TuningSettings, nominal: Any, log: Callable[[s
     if not isinstance(settings.lambda_d, tuple):
         return settings
     if nominal is None:
-        nominal = problem_inputs(settings, Platform.from_urdf())[0]
+        nominal = problem_inputs(settings, Platform.from_urdf(settings.urdf))[0]
     delay = settings.delay
     lo, hi = settings.lambda_d
     bound = lambda_upper_bound(settings.design_mode, nominal, plant_config(settings.plant).control_dt,

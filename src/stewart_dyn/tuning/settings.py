@@ -173,6 +173,7 @@ class TuningSettings:
     delay_placement: DelayPlacement = "command"
     computation_delay: float = 0.0
     identification: str | None = None
+    urdf: str | None = None
     design_mode: DesignMode = "compensated"
     objective: Objective = "sliding"
     noise_std: float | None = None
@@ -223,7 +224,7 @@ class TuningSettings:
         if self.design_mode not in DESIGN_MODES:
             raise ConfigurationError(f"field 'design_mode' = {self.design_mode!r}; allowed: "
                                      f"{list(DESIGN_MODES)}")
-        for name in ("identification", "checkpoint", "scheduler"):
+        for name in ("identification", "urdf", "checkpoint", "scheduler"):
             value = getattr(self, name)
             if value is not None and (not isinstance(value, str) or not value):
                 raise ConfigurationError(f"field '{name}' = {value!r} must be a non-empty string")
@@ -294,7 +295,7 @@ class TuningSettings:
         if "tuning" not in data:
             raise ConfigurationError(f"{path}: no [tuning] table (tables: {sorted(data)})")
         table = dict(data["tuning"]) if isinstance(data["tuning"], dict) else data["tuning"]
-        for name in ("identification", "checkpoint"):
+        for name in ("identification", "urdf", "checkpoint"):
             value = table.get(name) if isinstance(table, dict) else None
             if isinstance(value, str) and value and not Path(value).is_absolute():
                 table[name] = str(path.parent / value)

@@ -101,19 +101,20 @@ def robustness_stage(plat: Any, nominal: NominalModel, scenario: Scenario, out: 
     lam, mode = (lam if lambda_ga is None else float(lambda_ga)), (ga_mode or mode)
     say(f"robustness: {settings.plants} plants (seed {settings.seed}), nominal GA lambda_d = {lam:.2f} rad/s "
         f"({mode} design, from {where if lambda_ga is None else 'the argument'})")
-    runs = study_runs(scenario.design, lam, mode)
+    source = "lambda_d" if lambda_ga is None and where == "the scenario's [design]" else "reproduce GA"
+    runs = study_runs(scenario.design, lam, mode, source)
     robust = nominal_ga = None
     if settings.tuning:
         say(f"robust GA: {settings.quantile:g} quantile of S_e over {settings.tuning_plants} plants "
             f"(seed {settings.tuning_seed}), {settings.tuning_generations} generations of {settings.tuning_population}; "
             "then the same GA on the nominal plant")
         robust, nominal_ga = _ga_pair(plat, nominal, scenario, spread, settings, reference, out, resume, log)
-        for name, res in (("robust GA", robust), ("nominal GA", nominal_ga)):
+        for name, res in (("robust GA", robust), ("nominal-plant GA", nominal_ga)):
             runs[f"SMCSPO {name} {res.best['lambda_d']:.1f}"] = Run(
                 "smcspo", beta=scenario.design.beta, lambda_d=res.best["lambda_d"], mode=res.settings.design_mode)
     plants = spread.draw(settings.plants, settings.seed, hydraulics=config.hydraulics, platform=plat)
     inputs = StudyInputs(config, spread, plants, nominal, scenario.design, reference, runs,
-                         seed=int(scenario.tuning.seed))
+                         seed=int(scenario.tuning.seed), urdf=scenario.plant.urdf_path)
     study = run_study(inputs, scenarios=SCENARIOS, batch=settings.batch, failure_rms_mm=settings.failure_rms_mm,
                       failure_peak_mm=settings.failure_peak_mm,
                       out=out, resume=resume, scheduler=scheduler, platform=plat, log=log)
@@ -134,7 +135,7 @@ def robust_note(study: StudyResult, lam_nominal: float, lam_robust: float, setti
     parts = []
     for s in study.scenarios:
         rows = {r["controller"]: r for r in study.summary() if r["scenario"] == s}
-        a, b = rows[f"SMCSPO nominal GA {lam_nominal:.1f}"], rows[f"SMCSPO robust GA {lam_robust:.1f}"]
+        a, b = rows[f"SMCSPO nominal-plant GA {lam_nominal:.1f}"], rows[f"SMCSPO robust GA {lam_robust:.1f}"]
         parts.append(f"{s}: RMS median / q90 {a['rms_mm_median']:.3f} / {a['rms_mm_q90']:.3f} mm (nominal GA) "
                      f"against {b['rms_mm_median']:.3f} / {b['rms_mm_q90']:.3f} mm (robust GA), failures "
                      f"{100 * a['failure_rate']:.1f} % against {100 * b['failure_rate']:.1f} %")

@@ -70,13 +70,15 @@ SCHEMA = "stewart-dyn robustness checkpoint v2"
 TWIN = "undisturbed:"
 
 
-def study_runs(design: DesignSection, lambda_ga: float, ga_mode: DesignMode) -> dict[str, Run]:
+def study_runs(design: DesignSection, lambda_ga: float, ga_mode: DesignMode,
+               source: str = "reproduce GA") -> dict[str, Run]:
     """The compared controllers: SMC with the raw and the filtered velocity, SMCSPO at the
     Eq. 18 design (``design``'s lambda_d and mode) and at the GA's ``lambda_ga`` (rad/s)
-    with the GA's design mode ``ga_mode``."""
+    with the GA's design mode ``ga_mode``, labelled ``"SMCSPO <source> <lambda_ga>"`` (the
+    robustness stage's own GA pair adds "robust GA" and "nominal-plant GA" rows)."""
     return {"SMC": Run("smc"), "SMC filtered": Run("smc", filtered_velocity=True),
             "SMCSPO": Run("smcspo", beta=design.beta),
-            f"SMCSPO GA {lambda_ga:.1f}": Run("smcspo", beta=design.beta, lambda_d=lambda_ga, mode=ga_mode)}
+            f"SMCSPO {source} {lambda_ga:.1f}": Run("smcspo", beta=design.beta, lambda_d=lambda_ga, mode=ga_mode)}
 
 
 @dataclass(frozen=True)
@@ -99,12 +101,13 @@ class StudyInputs:
     reference: LegReference
     runs: dict[str, Run]
     seed: int = 1
+    urdf: str | None = None          # the platform's URDF (None: the packaged one), for dask workers
 
     def fingerprint(self) -> str:
         """Hash of the drawn plants, the nominal model, the reference, the design, the noise
         seed and the disturbance (each unit's key names its run, :meth:`unit_key`)."""
-        h = hashlib.sha256(json.dumps({"design": dataclasses.asdict(self.design), "seed": self.seed,
-                                       "spread": repr(self.spread.disturbance)}, sort_keys=True).encode())
+        key = {"design": dataclasses.asdict(self.design), "seed": self.seed, "spread": repr(self.spread.disturbance)}
+        h = hashlib.sha256(json.dumps(key | ({"urdf": self.urdf} if self.urdf else {}), sort_keys=True).encode())
         for arr in (self.plants.parameters, self.plants.m_tl_scale, self.plants.c_tl_scale,
                     self.nominal.m_tl, self.nominal.c_tl, self.nominal.k_sv, self.reference.stacked()):
             h.update(np.ascontiguousarray(arr, dtype=float).tobytes())
@@ -189,7 +192,7 @@ def _loop(inputs: StudyInputs, controller: ControllerName, gains: Any, platform:
 def run_unit(inputs: StudyInputs, unit: Unit, platform: Any = None) -> dict[str, np.ndarray]:
     """Metrics of ``unit``'s plants: one batched rollout (also the dask task)."""
     if platform is None:
-        platform = Platform.from_urdf()
+        platform = Platform.from_urdf(inputs.urdf)
     t0 = time.perf_counter()
     run, idx = inputs.runs[unit.run], np.arange(unit.start, unit.stop)
     with warnings.catch_warnings(record=True) as caught:     # counted, reported once by run_study
