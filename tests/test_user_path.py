@@ -8,6 +8,7 @@ import sys
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from stewart_dyn.cli import main as cli_main
@@ -77,3 +78,54 @@ def _script(name: str):
 def test_script_outputs_default_to_results_of_the_working_directory(name, attribute):
     default = getattr(_script(name), attribute)
     assert not default.is_absolute() and default.parts[0] == "results"   # git-ignored /results/
+
+
+def _user_scenario(tmp_path: Path, cockpit_kg: float = 120.0) -> Path:
+    """A scenario of one's own platform: a URDF beside it (the packaged one with a heavier
+    cockpit) named relative to the scenario's folder, and one's own identification gain."""
+    packaged = (ROOT / "src" / "stewart_dyn" / "data" / "stewart_platform.urdf").read_text()
+    assert packaged.count('<mass value="80"/>') == 1
+    (tmp_path / "mine.urdf").write_text(packaged.replace('<mass value="80"/>', f'<mass value="{cockpit_kg:g}"/>'))
+    path = tmp_path / "mine.toml"
+    path.write_text('[plant]\nurdf = "mine.urdf"\n\n[identification]\nexperiment_hold_gain = 250.0\n')
+    return path
+
+
+def test_a_scenario_names_its_platform_urdf_relative_to_its_folder(tmp_path):
+    from stewart_dyn.model.platform import Platform
+    from stewart_dyn.tuning.runner import settings_from_scenario
+    scenario = load_scenario(_user_scenario(tmp_path))
+    assert scenario.plant.urdf_path == str((tmp_path / "mine.urdf").resolve())
+    assert load_scenario().plant.urdf_path is None
+    assert settings_from_scenario(scenario).urdf == scenario.plant.urdf_path
+    packaged, mine = Platform.from_urdf(), Platform.from_urdf(scenario.plant.urdf_path)
+    # 40 kg more on the top: the static leg forces grow by 40 g / 6 in sum (J^T f = G)
+    extra = mine.inverse_dynamics(mine.home_pose, np.zeros(6), np.zeros(6)).sum() - \
+        packaged.inverse_dynamics(packaged.home_pose, np.zeros(6), np.zeros(6)).sum()
+    assert extra > 0.0
+
+
+def test_a_missing_platform_urdf_is_named_at_load(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text('[plant]\nurdf = "nowhere.urdf"\n')
+    with pytest.raises(ConfigurationError, match=r"plant.urdf = 'nowhere.urdf': no such file"):
+        load_scenario(path)
+
+
+@pytest.mark.slow
+def test_own_platform_identification_design_ga_robustness(tmp_path):
+    """The README's path on one's own platform: identify_platform.py --config -> identification.toml
+    -> tune --config --identification (a GA of 1 generation of 2) -> robustness on 2 drawn plants."""
+    config = _user_scenario(tmp_path)
+    ident = tmp_path / "identification"
+    assert _script("identify_platform").main(["--system", "experiment", "--config", str(config), "--out",
+                                              str(ident), "--no-plots"]) == 0
+    table = load_identification(ident / "identification.toml")
+    assert table.nominal.m_tl.min() > 0
+    assert cli_main(["tune", "--config", str(config), "--identification", str(ident / "identification.toml"),
+                     "--generations", "1", "--population", "2", "--out", str(tmp_path / "tune"), "-q"]) == 0
+    tuned = tomllib.loads((tmp_path / "tune" / "tuning.toml").read_text())
+    assert tuned["tuning"]["urdf"] == str((tmp_path / "mine.urdf").resolve())
+    assert cli_main(["robustness", "--config", str(config), "--identification", str(ident / "identification.toml"),
+                     "--plants", "2", "--no-tuning", "--lambda-ga", "20", "--out", str(tmp_path / "rob"), "-q"]) == 0
+    assert (tmp_path / "rob" / "robustness.html").is_file()
