@@ -17,9 +17,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from stewart_dyn.identification import ExperimentDesign, write_recorded_csv
-from stewart_dyn.identification.testsystems import (K_TABLE1, TABLE1_KP, CylinderLoop,
-                                                    table1_parameters)
+from stewart_dyn.identification.example import write_example_recording
 
 #: Without ``--out``: under ``results/`` of the working directory; the committed example
 #: ``identification/data/example_leg1_expansion.csv`` is refreshed only with an explicit ``--out``.
@@ -32,18 +30,8 @@ def main(argv: list[str] | None = None) -> Path:
                         help=f"output CSV (default: {DEFAULT} in the working directory)")
     parser.add_argument("--seed", type=int, default=2002)
     args = parser.parse_args(argv)
-    design = ExperimentDesign().for_direction("expansion", 0.015)
-    system = CylinderLoop(table1_parameters(1, "expansion"), table1_parameters(1, "retraction"),
-                          fs=design.fs, noise_rms=2e-5, seed=args.seed)
-    u = design.command()
-    y = system(u)
-    meta = {"description": "Table 1 leg 1, 2nd-order P loop, 0.02 mm RMS noise (synthetic)",
-            "fs_hz": design.fs, "n_period": design.n_period, "n_settle": design.n_settle,
-            "direction": "expansion", "loop_gain_n_per_m": K_TABLE1["expansion"],
-            "kp_v_per_m": TABLE1_KP, "true_m_tl_kg": 90.8, "true_c_tl_n_s_m": 2034.1}
-    path = write_recorded_csv(args.out, design.time(), u, y, meta,
-                              extra={"valve_v": TABLE1_KP * (u - y)})
-    print(f"wrote {path} ({u.size} samples, {design.duration_s:.1f} s)")
+    path = write_example_recording(args.out, seed=args.seed)
+    print(f"wrote {path}")
     return path
 
 

@@ -26,12 +26,14 @@
 # 5. the same from a recorded experiment (CSV), as one would with data from a rig.
 
 # %%
+import tempfile
 from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 
 from stewart_dyn import Platform
+from stewart_dyn.identification.example import example_csv
 from stewart_dyn.scenario.loader import load_scenario
 from stewart_dyn.identification import (ExperimentDesign, FitOptions, identify, identify_recorded,
                                         read_recorded_csv)
@@ -140,9 +142,9 @@ for direction, r in results.items():
 # the Table 1 row is the value to match.
 
 # %%
-EXAMPLE = Path("identification", "data", "example_leg1_expansion.csv")
-# the repository root: this notebook's folder's parent, or the folder it is run from
-CSV = next(root / EXAMPLE for root in (Path.cwd(), *Path.cwd().parents) if (root / EXAMPLE).exists())
+# the clone's identification/data/example_leg1_expansion.csv (found from the folder the notebook
+# runs in, up); opened outside a clone, the same recording written to a temporary folder
+CSV = example_csv(Path.cwd(), Path(tempfile.mkdtemp()) / "example_leg1_expansion.csv")
 rec = read_recorded_csv(CSV)
 print(f"{rec.time_s.size} samples at {rec.fs:g} Hz;",
       ", ".join(f"{k} = {v}" for k, v in rec.metadata.items()))

@@ -129,3 +129,16 @@ def test_own_platform_identification_design_ga_robustness(tmp_path):
     assert cli_main(["robustness", "--config", str(config), "--identification", str(ident / "identification.toml"),
                      "--plants", "2", "--no-tuning", "--lambda-ga", "20", "--out", str(tmp_path / "rob"), "-q"]) == 0
     assert (tmp_path / "rob" / "robustness.html").is_file()
+
+
+def test_the_example_recording_is_found_in_a_clone_and_written_outside_one(tmp_path):
+    """A notebook copied out of the repository still has its data: the same experiment written
+    afresh, which identifies to Table 1's leg-1 expansion row (M_TL 90.8 kg, C_TL 2034.1 N s/m)."""
+    from stewart_dyn.identification import identify_recorded, read_recorded_csv
+    from stewart_dyn.identification.example import EXAMPLE_CSV, example_csv
+    assert example_csv(ROOT / "notebooks", tmp_path / "x.csv") == ROOT / EXAMPLE_CSV
+    outside = example_csv(tmp_path, tmp_path / "example.csv")
+    assert outside == tmp_path / "example.csv" and outside.is_file()
+    result = identify_recorded(read_recorded_csv(outside))
+    assert result.physical.m_tl == pytest.approx(90.8, rel=0.02)
+    assert result.physical.c_tl == pytest.approx(2034.1, rel=0.03)
