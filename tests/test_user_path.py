@@ -142,3 +142,23 @@ def test_the_example_recording_is_found_in_a_clone_and_written_outside_one(tmp_p
     result = identify_recorded(read_recorded_csv(outside))
     assert result.physical.m_tl == pytest.approx(90.8, rel=0.02)
     assert result.physical.c_tl == pytest.approx(2034.1, rel=0.03)
+
+
+def test_the_readme_verdict_block_is_generated_from_the_table_and_only_it(tmp_path):
+    from stewart_dyn.studies.readme_summary import END, START, read_verdict, summary_markdown, update_readme
+    table = tmp_path / "verdict.csv"
+    table.write_text("plant,best on RMS error,best on input activity,best SMC,SMCSPO - best SMC (RMS),"
+                     "largest effects on SMCSPO (RMS change)\n"
+                     'rig,SMCSPO (0.150 mm),SMCSPO (31 V),"SMC filtered: 0.359 mm, 52 V",'
+                     '"-0.209 mm [-0.210, -0.208], beyond the noise spread",stale sensor +0.051 mm; x +0.01 mm\n')
+    readme = tmp_path / "README.md"
+    readme.write_text(f"intro\n{START}\nold 9.99 mm\n{END}\noutro\n")
+    rows = read_verdict(table)
+    text = update_readme(readme, rows).read_text()
+    assert text.startswith("intro\n") and text.endswith(f"{END}\noutro\n") and "9.99" not in text
+    assert "| rig | SMCSPO (0.150 mm) | SMCSPO (31 V) |" in text
+    assert "**rig**: SMCSPO tracks better (SMCSPO - best SMC -0.209 mm" in text and "stale sensor +0.051 mm." in text
+    assert update_readme(readme, rows).read_text() == text == text.replace(summary_markdown(rows), summary_markdown(rows))
+    readme.write_text("no markers\n")
+    with pytest.raises(InputError, match="needs one line"):
+        update_readme(readme, rows)

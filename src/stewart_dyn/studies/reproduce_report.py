@@ -18,6 +18,7 @@ from ..control.deadband import valve_deadband_v
 from ..control.design import table2_ratios
 from ..control.frequency import crossover_frequencies
 from ..control.plots import plot_fig3, plot_fig4
+from ..core.atomic import atomic_write_text
 from ..core.options import PlantKind
 from ..identification.testsystems import TABLE1
 from ..model.trajectory import LegReference
@@ -52,6 +53,7 @@ from .figures import (
     save,
     write_csv,
 )
+from .readme_summary import summary_markdown
 from .report import section, write_report
 from .robustness.stage import report_section
 
@@ -285,6 +287,7 @@ def write_pipeline_report(plat, results: PipelineResults, out: Path, seconds: fl
     freq = frequency_note(results.scenario.design.lambda_d)
     verdict = [verdict_row(ev) for ev in evs.values()]
     write_csv(verdict, out / "tables" / "verdict.csv")
+    atomic_write_text(out / "README_summary.md", summary_markdown(verdict))   # the README's generated block
     sections = [
         section("Verdict: SMC vs SMCSPO on each plant", None, tables=[verdict], notes=verdict_note(verdict)),
         table1_section(results, out),
