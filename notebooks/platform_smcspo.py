@@ -82,10 +82,11 @@ print(f"robustness ratio K eps_o / k1^2 = {gains.robustness_ratio:.2f} (conditio
 fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
 for col, name in enumerate(results):
     r = results[name]
-    axes[0, col].plot(r.t[motion], 1e3 * r.error[0][motion])
+    axes[0, col].plot(r.t[motion], 1e3 * r.error[0][motion], label=[f"leg {j + 1}" for j in range(6)])
     axes[0, col].set_title(f"{name}: leg errors (mm)")
     axes[1, col].plot(r.t[motion], r.u[0][motion])
     axes[1, col].set_title(f"{name}: valve commands (V)")
     axes[1, col].set_xlabel("t (s), after the 3 s hold")
+axes[0, 0].legend(fontsize=7, ncol=3)
 fig.tight_layout()
 plt.show()

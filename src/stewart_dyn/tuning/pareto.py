@@ -25,7 +25,7 @@ from typing import Any, Callable, Mapping
 
 import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.ticker import MaxNLocator
+from matplotlib.ticker import LogFormatter, MaxNLocator
 from pymoo.algorithms.moo.nsga2 import NSGA2
 from pymoo.core.problem import Problem
 
@@ -281,6 +281,9 @@ def plot_pareto(result: ParetoResult, out_dir: str | Path, name: str = "pareto_f
     sc = _draw(ax_all, result, marks, labels=False)
     _draw(ax_zoom, result, marks, labels=True)
     ax_all.set(yscale="log", title="all evaluated designs (log TV axis)")
+    # log ticks as plain numbers (30, 40, 60, not 3x10^1); minor ones labelled only where a decade is short
+    ax_all.yaxis.set_major_formatter(LogFormatter(labelOnlyBase=False))
+    ax_all.yaxis.set_minor_formatter(LogFormatter(labelOnlyBase=False, minor_thresholds=(1, 0.4)))
     ax_all.legend(fontsize=8, loc="best")
     pts = np.vstack([result.F, np.reshape(list(marks.values()), (-1, 2))]) * [1e3, 1.0]
     if len(pts):
