@@ -181,7 +181,7 @@ def test_verdict_picks_the_best_rows_and_ranks_the_modelling_choices():
                                              for k, v in rms.items()},
                          per_seed={k: {"rms_error_mm": v + seeds} for k, v in rms.items()})
     row = verdict_row(ev)
-    assert row["best on RMS error"] == "SMCSPO paper GA (0.100 mm)"
+    assert row["best on RMS error"] == "SMCSPO paper GA (0.100 mm, seeds 5-95 % 0.099-0.101)"   # +-0.9e-3 mm
     assert row["best on input activity"] == "SMCSPO (30 V)"
     assert row["best SMC"] == "SMC filtered: 0.250 mm, 50 V"
     assert row["SMCSPO - best SMC (RMS)"] == "-0.050 mm [-0.050, -0.050], beyond the noise spread"

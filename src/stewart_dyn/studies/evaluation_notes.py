@@ -10,8 +10,10 @@ robustness condition :math:`K \\ge k_1^2/\\varepsilon_o` named.
 
 from __future__ import annotations
 
+import numpy as np
+
 from .evaluation import PAPER_SMC, PlantEvaluation, lead_coefficient
-from ..sim.metrics import compared, paired_difference
+from ..sim.metrics import SPREAD_PERCENTILES, compared, paired_difference, percentiles
 
 
 def difference(ev: PlantEvaluation, a: str, b: str, metric: str = "rms_error_mm", unit: str = "mm",
@@ -96,6 +98,15 @@ def _best(ev: PlantEvaluation, labels, metric: str) -> str:
     return min(present, key=lambda k: ev.metrics[k][metric])
 
 
+def _seed_spread(ev: PlantEvaluation, label: str, key: str = "rms_error_mm") -> str:
+    """``", seeds 5-95 % lo-hi"`` of run ``label``'s per-seed ``key`` (mm), ``""`` for one seed."""
+    values = ev.per_seed.get(label, {}).get(key)
+    if values is None or np.size(values) < 2:
+        return ""
+    lo, hi = percentiles(values, SPREAD_PERCENTILES)
+    return f", seeds {SPREAD_PERCENTILES[0]:g}-{SPREAD_PERCENTILES[1]:g} % {lo:.3f}-{hi:.3f}"
+
+
 def verdict_row(ev: PlantEvaluation) -> dict:
     """One plant's verdict from its tracking table: the best controller on RMS error and on
     input activity (total variation per leg), SMCSPO against the best SMC baseline (medians
@@ -111,7 +122,7 @@ def verdict_row(ev: PlantEvaluation) -> dict:
                      key=lambda kv: -abs(kv[1]))[:3]
     best_err, best_tv = _best(ev, candidates, "rms_error_mm"), _best(ev, candidates, "input_total_variation_V")
     return {"plant": ev.plant,
-            "best on RMS error": f"{best_err} ({m[best_err]['rms_error_mm']:.3f} mm)",
+            "best on RMS error": f"{best_err} ({m[best_err]['rms_error_mm']:.3f} mm{_seed_spread(ev, best_err)})",
             "best on input activity": f"{best_tv} ({m[best_tv]['input_total_variation_V']:.0f} V)",
             "SMCSPO (lambda_d design)": f"{m['SMCSPO']['rms_error_mm']:.3f} mm, {m['SMCSPO']['input_total_variation_V']:.0f} V",
             "best SMC": f"{smc}: {m[smc]['rms_error_mm']:.3f} mm, {m[smc]['input_total_variation_V']:.0f} V",
