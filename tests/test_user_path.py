@@ -162,3 +162,20 @@ def test_the_readme_verdict_block_is_generated_from_the_table_and_only_it(tmp_pa
     readme.write_text("no markers\n")
     with pytest.raises(InputError, match="needs one line"):
         update_readme(readme, rows)
+
+
+def test_robustness_warnings_of_a_run_are_collected_once_and_others_pass():
+    import warnings
+    from stewart_dyn.control import RobustnessWarning
+    from stewart_dyn.studies import design_warnings
+    with pytest.warns(UserWarning, match="unrelated") as passed:
+        with design_warnings.collected() as counts:
+            for _ in range(3):
+                warnings.warn("robust gain K = 5.4 < 48.6", RobustnessWarning)
+            warnings.warn("GA designs violate", RobustnessWarning)
+            warnings.warn("unrelated", UserWarning)
+    assert dict(counts) == {"robust gain K = 5.4 < 48.6": 3, "GA designs violate": 1}
+    assert [str(w.message) for w in passed] == ["unrelated"]
+    note = design_warnings.note_section(counts)
+    assert "robust gain K = 5.4 &lt; 48.6 (3 times)" in note and "GA designs violate (1 time)" in note
+    assert design_warnings.note_section(type(counts)()) is None
