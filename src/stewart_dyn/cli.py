@@ -33,7 +33,7 @@ from .model.symbolic import build_symbolic_model
 from .scenario.loader import load_scenario
 from .sim.plant import PlantConfig
 from .studies.report import write_report
-from .studies.reproduce import run
+from .studies import reproduce as reproduce_study  # its run looked up at call time (patchable)
 from .studies.robustness.stage import report_section, robustness_stage
 from .tuning import main as tune_main
 
@@ -104,7 +104,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory(prefix="stewart-dyn-") as tmp, log_to_stdout(args.quiet):
         config = args.config if args.seed is None else _scenario_with_seed(args.config, args.seed,
                                                                             Path(tmp))
-        report = run(args.out, config, skip_tuning=args.skip_tuning)
+        report = reproduce_study.run(args.out, config, skip_tuning=args.skip_tuning)
     if args.quiet:
         print(f"wrote {report}")
     return 0
