@@ -4,6 +4,8 @@ output folders checked before any work; script outputs never default into the so
 from __future__ import annotations
 
 import importlib.util
+import os
+import subprocess
 import sys
 import tomllib
 from pathlib import Path
@@ -171,11 +173,23 @@ def test_robustness_warnings_of_a_run_are_collected_once_and_others_pass():
     with pytest.warns(UserWarning, match="unrelated") as passed:
         with design_warnings.collected() as counts:
             for _ in range(3):
-                warnings.warn("robust gain K = 5.4 < 48.6", RobustnessWarning)
-            warnings.warn("GA designs violate", RobustnessWarning)
-            warnings.warn("unrelated", UserWarning)
+                warnings.warn("robust gain K = 5.4 < 48.6", RobustnessWarning, stacklevel=1)
+            warnings.warn("GA designs violate", RobustnessWarning, stacklevel=1)
+            warnings.warn("unrelated", UserWarning, stacklevel=1)
     assert dict(counts) == {"robust gain K = 5.4 < 48.6": 3, "GA designs violate": 1}
     assert [str(w.message) for w in passed] == ["unrelated"]
     note = design_warnings.note_section(counts)
     assert "robust gain K = 5.4 &lt; 48.6 (3 times)" in note and "GA designs violate (1 time)" in note
     assert design_warnings.note_section(type(counts)()) is None
+
+
+def test_the_reproduce_path_imports_without_the_optional_packages():
+    """``pip install -e .`` alone (no extras) runs reproduce: the CLI and every stage import with
+    meshcat, dask/distributed, mujoco, jupytext and pytest unavailable."""
+    blocked = ["meshcat", "dask", "distributed", "mujoco", "jupytext", "nbclient", "pytest", "hypothesis"]
+    code = ("import sys\n" + "".join(f"sys.modules[{m!r}] = None\n" for m in blocked) +
+            "import stewart_dyn.cli, stewart_dyn.studies.reproduce, stewart_dyn.studies.robustness.stage\n"
+            "import stewart_dyn.studies.reproduce_report, stewart_dyn.tuning.runner\nprint('ok')")
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr
