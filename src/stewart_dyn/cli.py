@@ -111,7 +111,6 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_robustness(args: argparse.Namespace) -> int:
-    writable_folder(args.out)
     scenario = load_scenario(args.config)
     changes = {k: v for k, v in (("plants", args.plants), ("seed", args.seed), ("spread", args.spread),
                                  ("failure_rms_mm", args.failure_rms), ("failure_peak_mm", args.failure_peak))
@@ -128,6 +127,7 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
         config = PlantConfig.for_evaluation("experiment", scenario.plant.delay,
                                             valve=scenario.plant.valve)
         nominal = linear_split(plat, build_symbolic_model(plat), config.equivalent_cylinder).nominal
+    writable_folder(args.out)                    # before any work; a bad argument above writes nothing
     with log_to_stdout(args.quiet):
         result = robustness_stage(plat, nominal, scenario, args.out, settings=settings,
                                   lambda_ga=args.lambda_ga, resume=args.resume, scheduler=args.scheduler)

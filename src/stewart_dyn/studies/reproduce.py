@@ -280,8 +280,8 @@ def run(out: str | Path = "results", config: str | Path | None = None, skip_tuni
     """The whole pipeline; returns the path of ``report.html``."""
     t0 = time.perf_counter()
     say = messages(log, logger)
-    out = writable_folder(out)
-    scenario = load_scenario(config)
+    scenario = load_scenario(config)          # a bad scenario writes nothing
+    out = writable_folder(out)                 # checked before any work
     if skip_tuning:
         scenario = scenario.with_changes("tuning", enabled=False)
     plat = Platform.from_urdf(scenario.plant.urdf_path)

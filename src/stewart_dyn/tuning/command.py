@@ -125,7 +125,6 @@ def _tune(args: argparse.Namespace) -> int:
     """:func:`main` after parsing, inside its reporting context."""
     fitness = None
     try:
-        writable_folder(args.out)
         settings = settings_from_file(args.config) if args.config else default_settings()
         changes = dict(runner.PAPER_GA) if args.paper else {}
         changes |= {k: getattr(args, k) for k in ("generations", "population", "seed", "scheduler", "identification")
@@ -133,6 +132,7 @@ def _tune(args: argparse.Namespace) -> int:
         settings = settings.with_changes(**changes)
         settings = runner.within_stable_range(settings, None)
         fitness = _dask_fitness(settings, settings.scheduler) if settings.scheduler else None
+        writable_folder(args.out)             # before any work; a bad argument above writes nothing
         result = runner.run_tuning(settings, out_dir=args.out, resume=args.resume, fitness=fitness)
         paths = runner.write_outputs(result, args.out)
     except StewartDynError as exc:
