@@ -8,9 +8,12 @@ The CSV format (columns ``time_s, command, position_m, ...`` and ``# key = value
 metadata) is documented in :mod:`stewart_dyn.identification.recorded`; options given here
 override the metadata. Prints the identified parameters and writes ``<stem>.toml`` (one
 direction entry with its fit quality and the test conditions) and ``<stem>.png`` to
-``--out`` (default ``./identify-out/csv`` in the current folder, never the source tree).
-Exit status 1 if the fit is flagged. For any excitation, friction and offset, and a file that
-``tune`` takes: ``stewart-dyn identify`` (README, "Identify your own rig").
+``--out`` (default ``results/identification/csv/`` in the working directory, never the source
+tree). The ``.toml`` is a single-experiment record: ``tune``, ``robustness`` and ``reproduce``
+take an ``identification.toml`` of all 6 cylinders x 2 directions and say so when given this
+record (``stewart-dyn identify --campaign`` writes one from recordings). Exit status 1 if the fit
+is flagged. For any excitation, friction and offset: ``stewart-dyn identify`` (README, "Identify
+your own rig").
 """
 
 from __future__ import annotations
@@ -26,6 +29,10 @@ from stewart_dyn.identification import FitOptions, identify_recorded, read_recor
 from stewart_dyn.identification.plots import plot_result
 from stewart_dyn.identification.store import write_identification_toml
 
+#: Where the outputs go without ``--out``: under ``results/`` of the working directory (git-ignored
+#: in the repository), never into the source tree.
+DEFAULT_OUT = Path("results") / "identification" / "csv"
+
 
 def main(argv: list[str] | None = None) -> int:
     matplotlib.use("Agg")  # a script: figures go to files
@@ -38,8 +45,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--method", choices=("frequency", "impulse"), default="frequency")
     parser.add_argument("--loop", choices=("continuous", "sampled"), default="continuous")
     parser.add_argument("--delay", type=int_range("--delay", 0, 1), default=0, help="sensor delay (samples)")
-    parser.add_argument("--out", type=Path, default=Path("identify-out") / "csv",
-                        help="output folder (default: ./identify-out/csv)")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                        help=f"output folder (default: {DEFAULT_OUT} in the working directory)")
     args = parser.parse_args(argv)
 
     print(f"reading {args.csv}")

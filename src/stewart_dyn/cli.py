@@ -20,6 +20,7 @@ from typing import Callable
 
 import tomli_w
 
+from .core.atomic import writable_folder
 from .core.exceptions import InputError, StewartDynError
 from .core.progress import log_to_stdout
 from .core.validate import int_range, positive_float
@@ -107,13 +108,14 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     if args.no_tuning:
         changes["tuning"] = False
     settings = check_section("robustness", replace(scenario.robustness, **changes), "command line")
-    plat = Platform.from_urdf()
+    plat = Platform.from_urdf(scenario.plant.urdf_path)
     if args.identification:
         nominal = load_identification(args.identification, allow_flagged=True).nominal
     else:
         config = PlantConfig.for_evaluation("experiment", scenario.plant.delay,
                                             valve=scenario.plant.valve)
         nominal = linear_split(plat, build_symbolic_model(plat), config.equivalent_cylinder).nominal
+    writable_folder(args.out)                    # before any work; a bad argument above writes nothing
     with log_to_stdout(args.quiet):
         result = robustness_stage(plat, nominal, scenario, args.out, settings=settings,
                                   lambda_ga=args.lambda_ga, resume=args.resume, scheduler=args.scheduler)
@@ -212,6 +214,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _add_robustness(sub) -> None:
     """The arguments of ``stewart-dyn robustness`` (defaults: the scenario's [robustness])."""
+    r = load_scenario().robustness
     rb = sub.add_parser("robustness", formatter_class=_Formatter,
                         help="Monte Carlo: SMC vs SMCSPO over drawn experiment plants",
                         description="Draws experiment plants from the tolerances of data/robustness.toml (valve "
@@ -221,10 +224,11 @@ def _add_robustness(sub) -> None:
                                     "with a payload step and leg-force pulse. Writes DIR/figures, DIR/tables, "
                                     "DIR/robustness.html, DIR/robust_tuning/ and DIR/nominal_tuning/ (the same GA on the "
                                     "nominal plant).",
-                        epilog="Defaults: the scenario's [robustness] table (packaged: 40 plants, seed 13, failure "
-                               "above 2 mm RMS or 10 mm peak, robust GA of 4 generations of 6 on 8 plants at the 0.9 quantile); "
-                               "the nominal-plant GA's lambda_d from results/tuning.toml when present, else the "
-                               "scenario's [design] lambda_d.")
+                        epilog=f"Defaults: the scenario's [robustness] table (packaged: {r.plants} plants, seed {r.seed}, "
+                               f"failure above {r.failure_rms_mm:g} mm RMS or {r.failure_peak_mm:g} mm peak, robust GA of "
+                               f"{r.tuning_generations} generations of {r.tuning_population} on {r.tuning_plants} plants at "
+                               f"the {r.quantile:g} quantile); the nominal-plant GA's lambda_d from results/tuning.toml "
+                               "when present, else the scenario's [design] lambda_d.")
     rb.add_argument("--config", default=None, metavar="FILE", help="scenario TOML (default: the packaged paper.toml)")
     rb.add_argument("--identification", default=None, metavar="FILE",
                     help="identification.toml of the experiment plant the controllers are designed with, "
@@ -233,9 +237,9 @@ def _add_robustness(sub) -> None:
     rb.add_argument("--spread", default=None, metavar="FILE",
                     help="tolerance TOML overriding data/robustness.toml (default: the packaged one)")
     rb.add_argument("--plants", type=int_range("--plants", 1), default=None, metavar="N",
-                    help="number of drawn plants (default: [robustness] plants, 200)")
+                    help=f"number of drawn plants (default: [robustness] plants, {r.plants})")
     rb.add_argument("--seed", type=int_range("--seed", 0), default=None, metavar="N",
-                    help="plant seed (default: [robustness] seed, 13)")
+                    help=f"plant seed (default: [robustness] seed, {r.seed})")
     rb.add_argument("--out", default=str(Path("results") / "robustness"), metavar="DIR",
                     help="output folder (default: results/robustness)")
     rb.add_argument("--resume", action="store_true",
@@ -245,9 +249,9 @@ def _add_robustness(sub) -> None:
     rb.add_argument("--lambda-ga", type=positive_float("--lambda-ga", "rad/s", high=LAMBDA_MAX), default=None, metavar="RAD_S",
                     help="the nominal-plant GA's lambda_d (default: results/tuning.toml, else [design] lambda_d)")
     rb.add_argument("--failure-rms", type=positive_float("--failure-rms", "mm"), default=None, metavar="MM",
-                    help="RMS error counted as failure (default: [robustness] failure_rms_mm, 2)")
+                    help=f"RMS error counted as failure (default: [robustness] failure_rms_mm, {r.failure_rms_mm:g})")
     rb.add_argument("--failure-peak", type=positive_float("--failure-peak", "mm"), default=None, metavar="MM",
-                    help="peak error counted as failure (default: [robustness] failure_peak_mm, 10)")
+                    help=f"peak error counted as failure (default: [robustness] failure_peak_mm, {r.failure_peak_mm:g})")
     rb.add_argument("--no-tuning", action="store_true", help="skip the robust GA (default: run it)")
     rb.add_argument("-q", "--quiet", action="store_true", help="no progress lines or bars; only the result lines")
     rb.set_defaults(func=_cmd_robustness)

@@ -225,8 +225,8 @@ def add_identify_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also write identification.toml with this one axis for all 12 entries")
     parser.add_argument("--design-gain", type=float, default=DESIGN_GAIN, metavar="KP",
                         help=f"P gain (input units/m) for omega_n, zeta in identification.toml (default: {DESIGN_GAIN:g})")
-    parser.add_argument("--out", type=Path, default=Path("identify-out"), metavar="DIR",
-                        help="output folder (default: ./identify-out in the current directory)")
+    parser.add_argument("--out", type=Path, default=Path("results") / "identify", metavar="DIR",
+                        help="output folder (default: results/identify in the working directory)")
 
 
 def _one(path: Path, args: argparse.Namespace, columns: dict[str, str], out: Path, stem: str

@@ -14,9 +14,11 @@ import tomllib
 from pathlib import Path
 
 from ..core import validate
+from ..core.atomic import writable_folder
 from ..core.exceptions import ConfigurationError, StewartDynError
 from ..core.progress import log_to_stdout
 from ..core.validate import int_range
+from ..identification.store import identification_kind
 from ..scenario.loader import load_scenario
 from . import runner
 from .fitness import DaskFitness
@@ -44,6 +46,11 @@ def settings_from_file(path: str | Path) -> TuningSettings:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
         return TuningSettings.from_toml(path)          # raises its ConfigurationError
+    kind = identification_kind(data)
+    if kind is not None:
+        raise ConfigurationError(f"--config {path} is {'an' if kind[0] in 'aeiou' else 'a'} {kind}, not a "
+                                 "[tuning] settings or scenario file: an identification.toml goes to "
+                                 "--identification")
     table = data.get("tuning")
     if table is None:
         raise ConfigurationError(f"{path}: no [tuning] table (tables: {sorted(data)}): stewart-dyn tune "
@@ -133,6 +140,7 @@ def _tune(args: argparse.Namespace) -> int:
         settings = settings.with_changes(**changes)
         settings = runner.within_stable_range(settings, None)
         fitness = _dask_fitness(settings, settings.scheduler) if settings.scheduler else None
+        writable_folder(args.out)             # before any work; a bad argument above writes nothing
         result = runner.run_tuning(settings, out_dir=args.out, resume=args.resume, fitness=fitness)
         paths = runner.write_outputs(result, args.out)
     except (StewartDynError, OSError) as exc:          # a bad input, or an output it cannot write
