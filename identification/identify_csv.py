@@ -8,9 +8,14 @@ The CSV format (columns ``time_s, command, position_m, ...`` and ``# key = value
 metadata) is documented in :mod:`stewart_dyn.identification.recorded`; options given here
 override the metadata. Prints the identified parameters and writes ``<stem>.toml`` (one
 direction entry with its fit quality and the test conditions) and ``<stem>.png`` to
-``--out`` (default ``identification/results/csv/``), each file atomically, the folder locked
-for the run (a second run into it is refused, naming the first). Exit status 1 if the fit is
-flagged; 130 after Ctrl-C.
+``--out`` (default ``results/identification/csv/`` in the working directory, never the source
+tree). The ``.toml`` is a single-experiment record: ``tune``, ``robustness`` and ``reproduce``
+take an ``identification.toml`` of all 6 cylinders x 2 directions and say so when given this
+record (``stewart-dyn identify --campaign`` writes one from recordings). Exit status 1 if the fit
+is flagged. For any excitation, friction and offset: ``stewart-dyn identify`` (README, "Identify
+your own rig").
+Each file is written atomically and ``--out`` is locked for the run (a second run into it is
+refused, naming the first); Ctrl-C exits with 130.
 """
 
 from __future__ import annotations
@@ -22,25 +27,29 @@ from pathlib import Path
 import matplotlib
 
 from stewart_dyn.core.outlock import output_lock
+from stewart_dyn.core.validate import int_range, positive_float
 from stewart_dyn.identification import FitOptions, identify_recorded, read_recorded_csv
 from stewart_dyn.identification.plots import plot_result
 from stewart_dyn.identification.store import write_identification_toml
 
-HERE = Path(__file__).resolve().parent
+#: Where the outputs go without ``--out``: under ``results/`` of the working directory (git-ignored
+#: in the repository), never into the source tree.
+DEFAULT_OUT = Path("results") / "identification" / "csv"
 
 
 def main(argv: list[str] | None = None) -> int:
     matplotlib.use("Agg")  # a script: figures go to files
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("csv", type=Path)
-    parser.add_argument("--n-period", type=int, default=None, help="TSP period (samples)")
-    parser.add_argument("--n-settle", type=int, default=None, help="settling periods")
-    parser.add_argument("--loop-gain", type=float, default=None, help="K = Kp K_SV (N/m)")
+    parser.add_argument("--n-period", type=int_range("--n-period", 16, 2**20), default=None, help="TSP period (samples)")
+    parser.add_argument("--n-settle", type=int_range("--n-settle", 1, 1000), default=None, help="settling periods")
+    parser.add_argument("--loop-gain", type=positive_float("--loop-gain", "N/m"), default=None, help="K = Kp K_SV (N/m)")
     parser.add_argument("--direction", choices=("expansion", "retraction"), default=None)
     parser.add_argument("--method", choices=("frequency", "impulse"), default="frequency")
     parser.add_argument("--loop", choices=("continuous", "sampled"), default="continuous")
-    parser.add_argument("--delay", type=int, default=0, help="sensor delay (samples)")
-    parser.add_argument("--out", type=Path, default=HERE / "results" / "csv")
+    parser.add_argument("--delay", type=int_range("--delay", 0, 1), default=0, help="sensor delay (samples)")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT,
+                        help=f"output folder (default: {DEFAULT_OUT} in the working directory)")
     args = parser.parse_args(argv)
     with output_lock(args.out, "identify_csv.py"):   # one run per --out folder
         return _identify(args)

@@ -5,16 +5,18 @@
     python identification/identify_platform.py --system simulation   # the project's plants
     python identification/identify_platform.py --system experiment   # proportional-valve rig
     python identification/identify_platform.py --system experiment --valve servo
+    python identification/identify_platform.py --system experiment --config my_platform.toml --out results/mine
 
 Writes ``identification.toml``, ``table1.csv``, ``table1.md`` (and ``comparison.md`` when
 the system knows its true parameters) and ``figures/`` under ``--out`` (default
-``identification/results/<system>``, ``experiment_servo`` for the servo-valve rig), printing
+``results/identification/<system>`` in the working directory, ``experiment_servo`` for the
+servo-valve rig; ``--out identification/results/<system>`` refreshes the committed results), printing
 progress as it goes.
 
 A system is a function ``(args) -> SystemSetup`` registered in :data:`SYSTEMS`; it supplies
 the respond factory ``factory(j, direction) -> respond``, the identification loop's gain
 ``kp`` (V/m), the spool constants ``k_sv`` (6, 2) (N/V) and, optionally, reference values to
-compare with. Wiring the project's plant is one such function (see the report of issue 5).
+compare with. The project's plants (``simulation``, ``experiment``) are two such functions.
 """
 
 from __future__ import annotations
@@ -32,10 +34,13 @@ from stewart_dyn.identification import (ExperimentDesign, FitOptions, RespondFac
                                         run_platform_identification)
 from stewart_dyn.identification.testsystems import (TABLE1, TABLE1_K_SV, TABLE1_KP,
                                                     table1_factory, table1_parameters)
+from stewart_dyn.core.validate import int_range, nonnegative_float, positive_float
 from stewart_dyn.scenario.loader import load_scenario
 from stewart_dyn.model.nominal import DIRECTIONS, N_LEGS
 
-HERE = Path(__file__).resolve().parent
+#: Without ``--out``: ``results/identification/<system>`` of the working directory (git-ignored in
+#: the repository); the committed results are refreshed with ``--out identification/results/<system>``.
+DEFAULT_ROOT = Path("results") / "identification"
 
 
 def default_folder(args: argparse.Namespace) -> str:
@@ -101,8 +106,8 @@ def plant_system(args: argparse.Namespace) -> SystemSetup:
     from stewart_dyn.model.split import linear_split
     from stewart_dyn.model.symbolic import build_symbolic_model
 
-    plat = Platform.from_urdf()
-    scenario = load_scenario()
+    scenario = load_scenario(args.config)
+    plat = Platform.from_urdf(scenario.plant.urdf_path)
     idn = scenario.identification
     kind = "simulation" if args.system == "simulation" else "experiment"
     kp0, hold0, delay = idn.loop(kind)
@@ -140,36 +145,42 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--system", choices=sorted(SYSTEMS), default="table1")
     parser.add_argument("--out", type=Path, default=None,
-                        help="output directory (default identification/results/<system>, "
-                             "identification/results/experiment_servo for --valve servo)")
+                        help=f"output directory (default: {DEFAULT_ROOT}/<system> in the working directory, "
+                             f"{DEFAULT_ROOT}/experiment_servo for --valve servo)")
     parser.add_argument("--parametrization", choices=("physical", "modal"), default="physical",
                         help="table1: build the cylinders from the printed (M_TL, C_TL) or "
                              "(omega_n, zeta)")
     parser.add_argument("--loop", choices=("continuous", "sampled"), default="continuous",
                         help="table1: analog P loop or digital P controller at fs")
-    parser.add_argument("--delay", type=int, default=0, help="sensor delay (samples)")
-    parser.add_argument("--noise-mm", type=float, default=0.02, help="position noise, mm RMS")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--fs", type=float, default=100.0, help="sample rate (Hz)")
-    parser.add_argument("--n-period", type=int, default=256, help="TSP period (samples)")
-    parser.add_argument("--periods", type=int, default=6, help="averaged periods")
-    parser.add_argument("--settle", type=int, default=1, help="settling periods")
-    parser.add_argument("--amplitude-mm", type=float, default=1.0, help="TSP peak (mm)")
-    parser.add_argument("--f-max-hz", type=float, default=10.0, help="TSP band edge (Hz)")
-    parser.add_argument("--ramp-mm-s", type=float, default=15.0, help="ramp speed (mm/s)")
+    parser.add_argument("--delay", type=int_range("--delay", 0, 1), default=0, help="sensor delay (samples)")
+    parser.add_argument("--noise-mm", type=nonnegative_float("--noise-mm", "mm", high=10.0),
+                        default=0.02, help="position noise, mm RMS")
+    parser.add_argument("--seed", type=int_range("--seed", 0), default=0)
+    parser.add_argument("--fs", type=positive_float("--fs", "Hz", high=1e5), default=100.0, help="sample rate (Hz)")
+    parser.add_argument("--n-period", type=int_range("--n-period", 16, 2**20), default=256, help="TSP period (samples)")
+    parser.add_argument("--periods", type=int_range("--periods", 2, 1000), default=6, help="averaged periods")
+    parser.add_argument("--settle", type=int_range("--settle", 1, 1000), default=1, help="settling periods")
+    parser.add_argument("--amplitude-mm", type=positive_float("--amplitude-mm", "mm", high=50.0),
+                        default=1.0, help="TSP peak (mm)")
+    parser.add_argument("--f-max-hz", type=positive_float("--f-max-hz", "Hz", high=5e4), default=10.0, help="TSP band edge (Hz)")
+    parser.add_argument("--ramp-mm-s", type=positive_float("--ramp-mm-s", "mm/s", high=100.0),
+                        default=15.0, help="ramp speed (mm/s)")
     parser.add_argument("--method", choices=("frequency", "impulse"), default="frequency")
     parser.add_argument("--valve", choices=("proportional", "servo"), default="proportional",
                         help="experiment: the rig's valve (proportional: the default rig)")
     loops = load_scenario().identification
-    parser.add_argument("--kp", type=float, default=None,
+    parser.add_argument("--kp", type=positive_float("--kp", "V/m", high=1e4), default=None,
                         help=f"plants: P gain of the leg under test (V/m); default the packaged scenario's "
                              f"[identification]: {loops.kp:g} (simulation) or {loops.experiment_kp:g} (experiment)")
-    parser.add_argument("--hold-gain", type=float, default=None,
+    parser.add_argument("--hold-gain", type=positive_float("--hold-gain", "V/m", high=1e4), default=None,
                         help=f"plants: P gain of the holding legs (V/m); default {loops.hold_gain:g} (simulation) "
                              f"or {loops.experiment_hold_gain:g} (experiment)")
-    parser.add_argument("--hold-damping", type=float, default=None,
+    parser.add_argument("--hold-damping", type=nonnegative_float("--hold-damping", "V s/m", high=1e3), default=None,
                         help=f"plants: D gain of the holding legs (V s/m); default {loops.hold_damping:g} "
                              f"(simulation) or {loops.experiment_hold_damping:g} (experiment)")
+    parser.add_argument("--config", default=None, metavar="FILE",
+                        help="plants: scenario TOML (your platform's [plant] urdf, [identification] loops, "
+                             "[plant] delay and valve) (default: the packaged paper.toml)")
     parser.add_argument("--no-plots", action="store_true")
     return parser.parse_args(argv)
 
@@ -184,7 +195,7 @@ def main(argv: list[str] | None = None) -> int:
     options = FitOptions(method=args.method, loop=setup.loop, delay=setup.delay)
     print(f"identifying '{args.system}': {N_LEGS} cylinders x {len(DIRECTIONS)} directions, "
           f"{design.duration_s:.1f} s per experiment, ramp {args.ramp_mm_s:g} mm/s")
-    out = args.out if args.out is not None else HERE / "results" / default_folder(args)
+    out = args.out if args.out is not None else DEFAULT_ROOT / default_folder(args)
     pid = run_platform_identification(setup.factory, setup.kp, setup.k_sv, out,
                                       reference=setup.reference, plots=not args.no_plots,
                                       design=design, ramp_speed=1e-3 * args.ramp_mm_s,

@@ -28,13 +28,14 @@ from stewart_dyn.control import build_controller, gains_from_lambda
 from stewart_dyn.hydraulics import NominalCylinder
 from stewart_dyn.sim.plant import PlantConfig
 from stewart_dyn.sim.simulate import ClosedLoop
+from stewart_dyn.model.info import format_pose
 from stewart_dyn.model.split import format_table, linear_split
 from stewart_dyn.model.symbolic import build_symbolic_model
 from stewart_dyn.model.trajectory import paper_roll_translation
 
 plat = Platform.from_urdf()
 Mt, Ct, Gt = plat.leg_space_dynamics(plat.home_pose, np.zeros(6))
-print("home pose", plat.home_pose.round(6), "\nequivalent mass per leg (kg)", np.diag(Mt).round(1))
+print("home pose", format_pose(plat.home_pose), "\nequivalent mass per leg (kg)", np.diag(Mt).round(1))
 
 # %% [markdown]
 # ## Eq. 25 at home (the analytic counterpart of Table 1)
@@ -81,10 +82,11 @@ print(f"robustness ratio K eps_o / k1^2 = {gains.robustness_ratio:.2f} (conditio
 fig, axes = plt.subplots(2, 2, figsize=(10, 6), sharex=True)
 for col, name in enumerate(results):
     r = results[name]
-    axes[0, col].plot(r.t[motion], 1e3 * r.error[0][motion])
+    axes[0, col].plot(r.t[motion], 1e3 * r.error[0][motion], label=[f"leg {j + 1}" for j in range(6)])
     axes[0, col].set_title(f"{name}: leg errors (mm)")
     axes[1, col].plot(r.t[motion], r.u[0][motion])
     axes[1, col].set_title(f"{name}: valve commands (V)")
     axes[1, col].set_xlabel("t (s), after the 3 s hold")
+axes[0, 0].legend(fontsize=7, ncol=3)
 fig.tight_layout()
 plt.show()

@@ -27,8 +27,9 @@ import numpy as np
 import pinocchio as pin
 
 from ..core.exceptions import ModelError
+from . import fk_native
 from .dynamics import forward_dynamics, inverse_dynamics, leg_space_dynamics, task_space_dynamics
-from .kinematics import forward_kinematics, forward_kinematics_report, inverse_kinematics, jacobian, jacobian_dot_times_qd
+from .kinematics import forward_kinematics, inverse_kinematics, jacobian, jacobian_dot_times_qd
 from .urdf_check import TRIANGLE_RTOL, URDF_NUMBERS, check_urdf, load_model  # noqa: F401 (re-exported)
 
 if TYPE_CHECKING:
@@ -229,16 +230,23 @@ class Platform:
     def forward_kinematics(self, l: np.ndarray, *, q0: np.ndarray | None = None,
                            tol: float | None = None, max_iterations: int | None = None,
                            singular_condition: float | None = None) -> np.ndarray:
-        """Pose(s) (m, rad) with leg lengths ``l`` (m); see :func:`kinematics.forward_kinematics`."""
-        return forward_kinematics(self, l, q0=q0, tol=tol, max_iterations=max_iterations,
-                                  singular_condition=singular_condition)
+        """Pose(s) (m, rad) with leg lengths ``l`` (m); see :func:`kinematics.forward_kinematics`.
+
+        One pose (``l`` and ``q0`` of shape (6,)) runs the compiled C solver
+        (:mod:`stewart_dyn.model.fk_native`; 8-21 us a call, ``benchmarks/single_pose_fk.py``),
+        a batch the numpy solver; the results and exceptions are those of
+        :func:`kinematics.forward_kinematics`.
+        """
+        return fk_native.forward_kinematics(self, l, q0=q0, tol=tol, max_iterations=max_iterations,
+                                            singular_condition=singular_condition)
 
     def forward_kinematics_report(self, l: np.ndarray, *, q0: np.ndarray | None = None,
                                   tol: float | None = None, max_iterations: int | None = None,
                                   singular_condition: float | None = None) -> FKReport:
-        """Pose(s), iterations and residuals (m); see :func:`kinematics.forward_kinematics_report`."""
-        return forward_kinematics_report(self, l, q0=q0, tol=tol, max_iterations=max_iterations,
-                                         singular_condition=singular_condition)
+        """Pose(s), iterations and residuals (m); see :func:`kinematics.forward_kinematics_report`
+        (one pose by the compiled solver, as :meth:`forward_kinematics`)."""
+        return fk_native.forward_kinematics_report(self, l, q0=q0, tol=tol, max_iterations=max_iterations,
+                                                   singular_condition=singular_condition)
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """Platform Jacobian ``J = dl/dq`` (6, 6); see :func:`kinematics.jacobian`."""

@@ -8,6 +8,7 @@ after identification and the GA. Every message names the file, the field's path
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,6 +17,7 @@ from typing import Any
 from ..control.design import DESIGN_MODES, MAX_LAMBDA_DT
 from ..core.exceptions import ConfigurationError
 from ..core.options import OBJECTIVES
+from ..model.trajectory import REFERENCE_LIMITS
 from ..sim.loop_delay import DELAY_PLACEMENTS, LoopDelay
 from ..sim.plant import PlantConfig
 
@@ -60,15 +62,8 @@ FIELDS: dict[tuple[str, str], Range | tuple] = {
     ("identification", "experiment_hold_gain"): Range(0.0, 1e4, "V/m"),
     ("identification", "experiment_hold_damping"): Range(0.0, 1e3, "V s/m", closed_low=True),
     ("identification", "experiment_delay_samples"): (0, 1),
-    ("reference", "duration"): Range(0.0, 600.0, "s"),
-    ("reference", "roll_deg"): Range(0.0, 30.0, "deg", closed_low=True),
-    ("reference", "roll_hz"): Range(0.0, 5.0, "Hz"),
-    ("reference", "surge"): Range(0.0, 0.2, "m", closed_low=True),
-    ("reference", "surge_hz"): Range(0.0, 5.0, "Hz"),
-    ("reference", "heave"): Range(0.0, 0.2, "m", closed_low=True),
-    ("reference", "heave_hz"): Range(0.0, 5.0, "Hz"),
-    ("reference", "ramp"): Range(0.0, 60.0, "s"),
-    ("reference", "hold"): Range(0.0, 600.0, "s", closed_low=True),
+    **{("reference", name): Range(low, high, unit, closed_low=closed)
+       for name, (low, high, unit, closed) in REFERENCE_LIMITS.items()},
     ("plant", "delay_placement"): DELAY_PLACEMENTS,
     ("plant", "delay_samples"): (0, 1, 2, 3, 4),
     ("plant", "computation_delay"): Range(0.0, 0.9, "control periods", closed_low=True),
@@ -119,6 +114,20 @@ def _check_field(where: str, table: str, key: str, value: Any) -> None:
                                  f"{rule.text()}")
 
 
+def check_section(table: str, section: Any, where: str = "argument") -> Any:
+    """Every field of one scenario section (a :mod:`~stewart_dyn.scenario.sections` dataclass,
+    e.g. a :class:`~stewart_dyn.scenario.sections.RobustnessSection` changed by
+    :func:`dataclasses.replace`) against :data:`FIELDS`; returns it, else ConfigurationError
+    naming ``where``, ``table.field``, the value and the range."""
+    for f in dataclasses.fields(section):
+        value = getattr(section, f.name)
+        rule = FIELDS.get((table, f.name))
+        if isinstance(rule, Range) and (isinstance(value, bool) or not isinstance(value, (int, float))):
+            raise ConfigurationError(f"{where}: {table}.{f.name} = {value!r} must be a number in {rule.text()}")
+        _check_field(where, table, f.name, value)
+    return section
+
+
 def validate_scenario(scenario: dict, where: str | Path) -> dict:
     """Check every field of ``scenario`` and the rules between fields; returns it.
 
@@ -156,4 +165,4 @@ def _check_delay(plant: dict, where: str | Path) -> None:
                                  f"{plant['computation_delay']!r}: {exc}") from None
 
 
-__all__ = ["FIELDS", "ORDERED", "Range", "validate_scenario"]
+__all__ = ["FIELDS", "ORDERED", "Range", "check_section", "validate_scenario"]

@@ -30,11 +30,12 @@ compiled once per model (:mod:`stewart_dyn.sim.compiled`, SIMD lanes across traj
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 import casadi as ca
 import numpy as np
 
+from ..core import validate
 from ..core.defaults import FACTORY, defaults
 from ..core.exceptions import ConfigurationError
 from ..core.options import PLANT_KINDS, PlantKind
@@ -55,6 +56,7 @@ from .drawn_parameters import (
 from .integrators import PLANT_METHOD, held_step, rk_step
 from .loop_delay import NO_DELAY, LoopDelay, advance_queue
 from .multirate import held_dynamics, held_multibody_terms
+from .rosenbrock import rosenbrock_held_step
 from .sensors import SensorModel, measurement
 
 if TYPE_CHECKING:
@@ -68,6 +70,13 @@ STATUS = status_texts(ROLLOUT_STATUSES)
 #: A state entry beyond this magnitude counts as diverged (the factory value of
 #: ``defaults["plant.divergence_bound"]``, which the rollout reads when it is built).
 DIVERGENCE_BOUND = FACTORY["plant.divergence_bound"]
+#: The steps of the experiment plant's held hydraulics (:attr:`PlantConfig.hydraulic_step`).
+HydraulicStep = Literal["rk4", "ros2", "rodas3", "ros4"]
+HYDRAULIC_STEPS: tuple[str, ...] = ("rk4", "ros2", "rodas3", "ros4")
+#: Largest controller period (s) a plant accepts.
+MAX_CONTROL_DT = 1.0
+#: Most plant steps per controller period (they are unrolled in the compiled period).
+MAX_SUBSTEPS = 10_000
 
 
 @dataclass(frozen=True)
@@ -80,9 +89,10 @@ class PlantConfig:
         ``"simulation"`` (nominal cylinders) or ``"experiment"`` (servo-hydraulic).
     plant_dt : float
         Integration step (s) of the plant's Runge-Kutta method
-        (:data:`stewart_dyn.sim.integrators.PLANT_METHOD`); must divide ``control_dt``.
+        (:data:`stewart_dyn.sim.integrators.PLANT_METHOD`); must divide ``control_dt``, at most
+        :data:`MAX_SUBSTEPS` steps per period.
     control_dt : float
-        Controller sample period (s), 0.01 in the paper.
+        Controller sample period (s), 0.01 in the paper; in (0, :data:`MAX_CONTROL_DT`].
     sensor : SensorModel
     delay : LoopDelay
         The loop's delay and where it sits (:mod:`stewart_dyn.sim.loop_delay`); default none
@@ -93,7 +103,7 @@ class PlantConfig:
     hydraulics : ServoHydraulicCylinder
         Servo-hydraulic parameters (experiment plant).
     stroke_margin : float
-        A trajectory stops when a leg leaves its stroke by more than this (m).
+        A trajectory stops when a leg leaves its stroke by more than this (m), >= 0.
     loaded_start : bool
         Experiment plant: start with the chamber pressures holding the static load
         (hydraulic equilibrium) instead of balanced at zero rod force. The simulation
@@ -111,6 +121,15 @@ class PlantConfig:
         values, :data:`~stewart_dyn.sim.drawn_parameters.N_PARAMETER_STATES` constant entries
         at the end of the plant state (:mod:`stewart_dyn.sim.drawn_parameters`), so that one
         compiled rollout runs a different plant in each trajectory.
+    hydraulic_step : str
+        Experiment plant, multirate: how the held model advances, ``"rk4"`` (explicit, the
+        default, at 0.2 ms) or a linearly implicit Rosenbrock step (``"ros2"``,
+        ``"rodas3"``, ``"ros4"``, :mod:`stewart_dyn.sim.rosenbrock`: the seal friction at
+        rest and the chamber pressures implicitly, stable at 1 ms, ROS2 there 3.5x faster, but
+        50-60 um from the converged reference over the PD runs of
+        ``benchmarks/plant_speed.py``, against the 5 um guard). The simulation plant and the
+        single-rate plant (``multibody_dt=None``) take ``"rk4"``
+        (:data:`stewart_dyn.sim.integrators.PLANT_METHOD`).
     """
 
     kind: PlantKind = "simulation"
@@ -124,6 +143,7 @@ class PlantConfig:
     loaded_start: bool = True
     multibody_dt: float | None = None
     spread: PlantSpread | None = None
+    hydraulic_step: HydraulicStep = "rk4"
 
     def __post_init__(self) -> None:
         if self.kind not in PLANT_KINDS:
@@ -131,12 +151,23 @@ class PlantConfig:
         if self.spread is not None and self.kind != "experiment":
             raise ConfigurationError("a plant spread (PlantConfig.spread) applies to the experiment "
                                      f"plant only, got kind '{self.kind}'")
+        validate.positive(self.control_dt, "PlantConfig.control_dt", "s", high=MAX_CONTROL_DT,
+                          error=ConfigurationError)
+        validate.number(self.plant_dt, "PlantConfig.plant_dt", unit="s", low=self.control_dt / MAX_SUBSTEPS,
+                        high=self.control_dt, error=ConfigurationError)
+        validate.nonnegative(self.stroke_margin, "PlantConfig.stroke_margin", "m", error=ConfigurationError)
+        if not isinstance(self.sensor, SensorModel):
+            raise ConfigurationError(f"PlantConfig.sensor must be a SensorModel, got {self.sensor!r}")
         ratio = self.control_dt / self.plant_dt
-        if not (self.plant_dt > 0 and self.control_dt > 0) or abs(ratio - round(ratio)) > 1e-9:
+        if abs(ratio - round(ratio)) > 1e-9:
             raise ConfigurationError(f"plant_dt ({self.plant_dt} s) must be > 0 and divide "
                                      f"control_dt ({self.control_dt} s)")
         if self.multibody_dt is not None:
             self._check_multibody_dt(self.multibody_dt)
+        if self.hydraulic_step not in HYDRAULIC_STEPS or (self.hydraulic_step != "rk4" and self.multibody_dt is None):
+            raise ConfigurationError(f"PlantConfig.hydraulic_step must be one of {HYDRAULIC_STEPS} ('ros2' on the "
+                                     f"multirate experiment plant only, multibody_dt set), got "
+                                     f"{self.hydraulic_step!r} with multibody_dt={self.multibody_dt}")
         if not isinstance(self.delay, LoopDelay):
             raise ConfigurationError(f"PlantConfig.delay must be a LoopDelay, got {self.delay!r}")
         self.computation_steps()
@@ -156,8 +187,9 @@ class PlantConfig:
             raise ConfigurationError(f"PlantConfig.multibody_dt applies to cylinders whose rod forces are "
                                      f"functions of their states (the experiment plant's valve-driven ones), "
                                      f"got {dt} s on the '{self.kind}' plant (use None)")
+        validate.positive(dt, "PlantConfig.multibody_dt", "s", high=self.control_dt, error=ConfigurationError)
         inner, outer = dt / self.plant_dt, self.control_dt / dt
-        if not dt > 0 or abs(inner - round(inner)) > 1e-9 or abs(outer - round(outer)) > 1e-9:
+        if abs(inner - round(inner)) > 1e-9 or abs(outer - round(outer)) > 1e-9:
             raise ConfigurationError(f"PlantConfig.multibody_dt ({dt} s) must be a multiple of plant_dt "
                                      f"({self.plant_dt} s) that divides control_dt ({self.control_dt} s)")
 
@@ -324,7 +356,10 @@ def plant_step(sym, plat, config: PlantConfig, f: ca.Function, steps: int | None
         return rk_step(f, config.plant_dt, config.substeps if steps is None else steps, method)
     inner = int(round(config.multibody_dt / config.plant_dt))
     outer = config.substeps // inner if steps is None else steps
-    return held_step(held_multibody_terms(sym, plat, config, config.multibody_dt), held_dynamics(config),
+    slow = held_multibody_terms(sym, plat, config, config.multibody_dt)
+    if config.hydraulic_step != "rk4":
+        return rosenbrock_held_step(slow, config, config.plant_dt, inner, outer, config.hydraulic_step)
+    return held_step(slow, held_dynamics(config),
                      config.plant_dt, inner, outer, method)
 
 
