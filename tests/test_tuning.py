@@ -257,8 +257,10 @@ def test_main_runs_resumes_and_reports_errors(tmp_path, capsys):
     assert "generation 1/1" in text and "resumed from" in text and "generation 2/2" in text
     result = TuningResult.from_toml(out / "tuning.toml")
     assert len(result.history) == 2 and (out / "tuning_convergence.svg").exists()
-    assert main(["--config", str(cfg), "--out", str(out), "--population", "1"]) == 2
-    assert "field 'population' = 1" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as refused:           # the typed option: refused by argparse
+        main(["--config", str(cfg), "--out", str(out), "--population", "1"])
+    assert refused.value.code == 2
+    assert "--population = 1 lies outside the allowed range" in capsys.readouterr().err
 
 
 # -- dask ----------------------------------------------------------------------------
