@@ -259,10 +259,9 @@ def _draw(ax: plt.Axes, result: ParetoResult, marks: dict[str, tuple[float, floa
             label=f"Pareto front ({len(result.F)})")
     for k, (text, (rms, tv)) in enumerate(marks.items()):
         ax.plot(1e3 * rms, tv, "*", ms=15, color=f"C{(k + 1) % 10}", mec="k", mew=0.6, label=text)
-        side = -1 if len(result.F) and rms > np.median(result.F[:, 0]) else 1   # text inwards
-        if labels:
-            ax.annotate(text, (1e3 * rms, tv), textcoords="offset points", xytext=(9 * side, 7),
-                        ha="right" if side < 0 else "left", fontsize=8)
+        if labels:     # to the right and above, away from the front's steep branch and the axis label
+            ax.annotate(text, (1e3 * rms, tv), textcoords="offset points", xytext=(10, 8 + 4 * k),
+                        ha="left", fontsize=8)
     ax.set(xlabel="RMS leg tracking error over the motion (mm)",
            ylabel="mean input total variation per leg (V)")
     ax.grid(alpha=0.3, which="both")
