@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from stewart_dyn.core.outlock import LOCK_NAME
+
 from stewart_dyn.core.exceptions import ConfigurationError
 from stewart_dyn.sim.loop_delay import LoopDelay
 from stewart_dyn.model.trajectory import paper_roll_translation
@@ -153,7 +155,8 @@ def test_resume_after_a_kill_gives_the_uninterrupted_result(rollout, straight, t
     with pytest.raises(KeyboardInterrupt):
         run_tuning(FAST, out_dir=tmp_path, fitness=dies_in_generation_3, progress=None)
     assert len(load_checkpoint(tmp_path / CHECKPOINT_NAME)["history"]) == 2
-    assert [p.name for p in tmp_path.iterdir()] == [CHECKPOINT_NAME]         # no temporary left over
+    left = [p.name for p in tmp_path.iterdir() if p.name != LOCK_NAME]        # the folder's lock file stays
+    assert left == [CHECKPOINT_NAME]                                          # no temporary left over
     lines = []
     resumed = run_tuning(FAST, out_dir=tmp_path, resume=True, fitness=rollout, progress=lines.append)
     assert lines[0].startswith("resumed from") and len(lines) == 3

@@ -13,7 +13,6 @@ import argparse
 import sys
 import tempfile
 import zipfile
-from contextlib import nullcontext
 from dataclasses import replace
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
@@ -119,11 +118,11 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
                                             valve=scenario.plant.valve)
         nominal = linear_split(plat, build_symbolic_model(plat), config.equivalent_cylinder).nominal
     writable_folder(args.out)                    # before any work; a bad argument above writes nothing
-    with log_to_stdout(args.quiet):
+    with output_lock(args.out, "stewart-dyn robustness"), log_to_stdout(args.quiet):
         result = robustness_stage(plat, nominal, scenario, args.out, settings=settings,
                                   lambda_ga=args.lambda_ga, resume=args.resume, scheduler=args.scheduler)
-    html = write_report(Path(args.out) / "robustness.html", "stewart-dyn: robustness over drawn plants",
-                        [report_section(result)])
+        html = write_report(Path(args.out) / "robustness.html", "stewart-dyn: robustness over drawn plants",
+                            [report_section(result)])
     best = {r["controller"]: r for r in result.study.summary() if r["scenario"] == "fig6"}
     print("; ".join(f"{k}: RMS median {r['rms_mm_median']:.3f} mm, failed {100 * r['failure_rate']:.1f} %"
                     for k, r in best.items()))
@@ -305,13 +304,13 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _dispatch(argv: list[str]) -> int:
-    """Parse ``argv`` and run its command, the output folder locked (:data:`CONTINUE`)."""
+    """Parse ``argv`` and run its command; the commands of :data:`CONTINUE` lock their output
+    folder once their arguments are checked (a bad argument writes nothing)."""
     if argv[:1] == ["tune"]:           # the tuning module owns its arguments (and locks its --out)
         return tune_main(argv[1:])
     args = build_parser().parse_args(argv)
     try:
-        with output_lock(args.out, f"stewart-dyn {args.command}") if args.command in CONTINUE else nullcontext():
-            return args.func(args)
+        return args.func(args)
     except (StewartDynError, OSError) as exc:     # user errors: bad input, unwritable output
         print(f"stewart-dyn {args.command}: error: {error_text(exc)}", file=sys.stderr)
         return 2

@@ -156,9 +156,10 @@ def save_png_svg(fig: Any, out_dir: str | Path, name: str, dpi: int = 110) -> Pa
 def writable_folder(path: str | Path, what: str = "--out") -> Path:
     """``path`` as an existing folder this process can write, checked before any work.
 
-    Creates the folder (and its parents) and writes and removes a probe file in it, so that a
-    read-only or unreachable output folder (``--out /proc/forbidden``) fails at once, not
-    after minutes of computation.
+    The nearest existing ancestor must be a folder this process may write in (checked before
+    anything is created); then the folder (and its parents) is created and a probe file written
+    and removed in it, so that a read-only or unreachable output folder
+    (``--out /proc/forbidden``) fails at once, not after minutes of computation.
 
     Raises
     ------
@@ -166,6 +167,13 @@ def writable_folder(path: str | Path, what: str = "--out") -> Path:
         The folder cannot be created or written; the message names ``what`` and the path.
     """
     folder = Path(path)
+    probe = folder.absolute()
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise InputError(f"{what} {path}: {probe} exists and is not a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise InputError(f"{what} {path}: cannot write in {probe} (permission denied); choose a writable folder")
     try:
         folder.mkdir(parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=folder, prefix=".write-probe-"):

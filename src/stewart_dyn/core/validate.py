@@ -165,22 +165,6 @@ def memory(needed: int, what: str, hint: str = "run fewer trajectories or shorte
                          f"available: {hint}")
 
 
-def writable_folder(path, name: str) -> Path:
-    """``path`` (a folder, existing or to be created) if its nearest existing ancestor is a
-    folder this process may write in, else InputError naming ``name`` and the folder; nothing
-    is created."""
-    path = Path(path)
-    probe = path.absolute()
-    while not probe.exists() and probe != probe.parent:
-        probe = probe.parent
-    if not probe.is_dir():
-        raise InputError(f"{name} {path}: {probe} exists and is not a folder")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise InputError(f"{name} {path}: cannot write in {probe} (permission denied); choose a "
-                         "writable folder")
-    return path
-
-
 # -- the command line's typed options --------------------------------------------------------
 def float_option(option: str, *, unit: str = "", low: float = -math.inf, high: float = math.inf,
                  closed_low: bool = True, closed_high: bool = True) -> Callable[[str], float]:

@@ -30,8 +30,9 @@ from typing import Mapping
 import numpy as np
 import tomli_w
 
-from ..core.atomic import atomic_write_text
+from ..core.atomic import atomic_write_text, writable_folder
 from ..core.exceptions import ConfigurationError, IdentificationError
+from ..core.outlock import output_lock
 from ..model.nominal import DIRECTIONS, N_LEGS
 from ..core.options import Direction
 from .axis_fit import NAMES, AxisFit, fit_inverse_dynamics, units
@@ -259,8 +260,13 @@ def run_identify(args: argparse.Namespace) -> int:
     columns = parse_columns(args.columns)
     if (args.recording is None) == (args.campaign is None):
         raise ConfigurationError("give either one RECORDING or --campaign PATTERN")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = writable_folder(args.out)
+    with output_lock(out, "stewart-dyn identify"):      # one writer per --out folder
+        return _identify_into(args, columns, out)
+
+
+def _identify_into(args: argparse.Namespace, columns: dict[str, str], out: Path) -> int:
+    """The body of :func:`run_identify`, ``out`` checked and locked."""
     if args.campaign is None:
         ident = _one(args.recording, args, columns, out, "axis")
         flags = [f for f in ident.best.flags if f != "one_direction"]

@@ -13,7 +13,7 @@ import sys
 import tomllib
 from pathlib import Path
 
-from ..core import validate
+from ..core.atomic import writable_folder
 from ..core.exceptions import ConfigurationError, StewartDynError, error_text
 from ..core.outlock import output_lock
 from ..core.progress import log_to_stdout
@@ -133,15 +133,14 @@ def _tune(args: argparse.Namespace) -> int:
     (:mod:`stewart_dyn.core.outlock`: a second run into the folder is refused, naming the first)."""
     fitness = None
     try:
-        validate.writable_folder(args.out, "--out")
         settings = settings_from_file(args.config) if args.config else default_settings()
         changes = dict(runner.PAPER_GA) if args.paper else {}
         changes |= {k: getattr(args, k) for k in ("generations", "population", "seed", "scheduler", "identification")
                     if getattr(args, k) is not None}
-        settings = settings.with_changes(**changes)
+        settings = runner.within_stable_range(settings.with_changes(**changes), None)
+        fitness = _dask_fitness(settings, settings.scheduler) if settings.scheduler else None
+        writable_folder(args.out, "--out")          # after the arguments (and the scheduler), before any work
         with output_lock(args.out, "stewart-dyn tune"):   # one run per --out folder, the GA and its outputs
-            settings = runner.within_stable_range(settings, None)
-            fitness = _dask_fitness(settings, settings.scheduler) if settings.scheduler else None
             result = runner.run_tuning(settings, out_dir=args.out, resume=args.resume, fitness=fitness)
             paths = runner.write_outputs(result, args.out)
     except (StewartDynError, OSError) as exc:      # user errors: bad input, an unwritable or full --out
