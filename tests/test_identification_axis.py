@@ -275,3 +275,13 @@ def test_campaign_of_twelve_recordings_gives_a_loadable_identification(tmp_path,
         assert table.nominal.c_tl[j - 1, col] == pytest.approx(22.0, rel=0.05)
     assert np.all(table.nominal.k_sv == 1.0)                      # per unit gain
     assert "one_direction" in table.flags.get((0, "expansion"), ("one_direction",))
+
+
+@pytest.mark.parametrize("option, value", [("--cutoff", "-1"), ("--input-gain", "nan"), ("--max-delay", "-2"),
+                                           ("--design-gain", "0")])
+def test_cli_numeric_options_are_typed(option, value, tmp_path, capsys):
+    """Refused by argparse (exit 2) with the option named, before any file is read or written."""
+    with pytest.raises(SystemExit) as refused:
+        main(["identify", str(tmp_path / "missing.csv"), option, value, "--out", str(tmp_path / "o")])
+    assert refused.value.code == 2
+    assert option in capsys.readouterr().err and not (tmp_path / "o").exists()

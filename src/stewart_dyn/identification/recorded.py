@@ -128,6 +128,23 @@ def _parse_rows(path: Path) -> tuple[dict[str, str], list[str], list[tuple[int, 
     return metadata, header, rows
 
 
+def numeric_table(path: Path, header: list[str], rows: list[tuple[int, list[str]]]) -> np.ndarray:
+    """The rows of :func:`_parse_rows` as a ``(len(rows), len(header))`` float array; a row of
+    another length or a field that is not a number is a ConfigurationError naming the file,
+    the line and the column."""
+    data = np.empty((len(rows), len(header)))
+    for i, (lineno, row) in enumerate(rows):
+        if len(row) != len(header):
+            raise ConfigurationError(f"{path}:{lineno}: {len(row)} fields, header has {len(header)}")
+        for j, text in enumerate(row):
+            try:
+                data[i, j] = float(text)
+            except ValueError:
+                raise ConfigurationError(f"{path}:{lineno}: column '{header[j]}' value "
+                                         f"{text.strip()!r} is not a number") from None
+    return data
+
+
 def read_recorded_csv(path: str | Path) -> RecordedExperiment:
     """Read and validate a recorded experiment (format in the module docstring).
 
@@ -146,17 +163,7 @@ def read_recorded_csv(path: str | Path) -> RecordedExperiment:
     if missing:
         raise ConfigurationError(f"{path}: missing column(s) {', '.join(missing)} (header: "
                                  f"{', '.join(header)})")
-    data = np.empty((len(rows), len(header)))
-    for i, (lineno, row) in enumerate(rows):
-        if len(row) != len(header):
-            raise ConfigurationError(f"{path}:{lineno}: {len(row)} fields, header has "
-                                     f"{len(header)}")
-        for j, text in enumerate(row):
-            try:
-                data[i, j] = float(text)
-            except ValueError:
-                raise ConfigurationError(f"{path}:{lineno}: column '{header[j]}' value "
-                                         f"{text.strip()!r} is not a number") from None
+    data = numeric_table(path, header, rows)
     for name in REQUIRED_COLUMNS:
         j = header.index(name)
         bad = np.flatnonzero(~np.isfinite(data[:, j]))

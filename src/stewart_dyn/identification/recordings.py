@@ -40,7 +40,7 @@ import numpy as np
 from scipy.io import loadmat
 
 from ..core.exceptions import ConfigurationError, IdentificationError
-from .recorded import _parse_rows
+from .recorded import _parse_rows, numeric_table
 
 __all__ = ["AxisRecording", "DEFAULT_COLUMNS", "MAX_STROKE_M", "MIN_RUN", "check_recording",
            "parse_columns", "read_recording", "recording_from_arrays"]
@@ -132,16 +132,7 @@ def _pick(source: str, available: dict[str, np.ndarray], columns: dict[str, str]
 
 def _read_csv(path: Path) -> dict[str, np.ndarray]:
     _, header, rows = _parse_rows(path)
-    data = np.full((len(rows), len(header)), np.nan)
-    for i, (lineno, row) in enumerate(rows):
-        if len(row) != len(header):
-            raise ConfigurationError(f"{path}:{lineno}: {len(row)} fields, header has {len(header)}")
-        for j, text in enumerate(row):
-            try:
-                data[i, j] = float(text)
-            except ValueError:
-                raise ConfigurationError(f"{path}:{lineno}: column '{header[j]}' value "
-                                         f"{text.strip()!r} is not a number") from None
+    data = numeric_table(path, header, rows)
     return {name: data[:, j] for j, name in enumerate(header)}
 
 

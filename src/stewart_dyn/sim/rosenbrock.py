@@ -82,6 +82,7 @@ with RK4 at 0.2 ms; a linearly implicit step would need a far smaller phase erro
 from __future__ import annotations
 
 import math
+from typing import Any, Callable
 
 import casadi as ca
 import numpy as np
@@ -150,13 +151,10 @@ def _cylinder_jacobians(config, x, u):
                                        ca.jacobian(force, l_s)), (l_s, v_s)
 
 
-def rosenbrock_dynamics(config, dt: float, method: str = "ros2") -> ca.Function:
-    r"""``(x, [u; w]) -> (x_next, U_P)``: one step of ``dt`` (s) of the Rosenbrock ``method``
-    (:data:`TABLEAUX`) on the held model (multibody terms ``w`` of
-    :func:`stewart_dyn.sim.multirate.held_multibody_terms`, valve commands ``u``, V); ``U_P``
-    the rod forces (N) at ``x`` (module docstring)."""
-    if method not in TABLEAUX:
-        raise ValueError(f"unknown Rosenbrock method {method!r}; known: {sorted(TABLEAUX)}")
+def _held_model(config) -> tuple[Any, Any, int, int, Any, Any, Callable]:
+    r"""Symbols ``x``, ``uw = [u; w]``, the sizes ``nx``, ``nz``, the held ``P`` and ``J``
+    (from ``w``) and ``rates(xs) -> (f(xs), U_P, [G_z, G_v, F_z, F_v, G_l, F_l])`` of the held
+    model at the state ``xs`` (module docstring)."""
     nz, npar = config.n_cylinder_states, config.n_parameter_states
     nx = 12 + nz + npar
     x, uw = ca.SX.sym("x", nx), ca.SX.sym("uw", 6 + N_HELD)
@@ -170,6 +168,17 @@ def rosenbrock_dynamics(config, dt: float, method: str = "ros2") -> ca.Function:
         zdot, force, rod, extra, *jac = parts(xs, u, l_0 + J @ xs[:6], J @ xs[6:12])
         return ca.vertcat(xs[6:12], P @ force - b, zdot, extra), rod, jac
 
+    return x, uw, nx, nz, P, J, rates
+
+
+def rosenbrock_dynamics(config, dt: float, method: str = "ros2") -> ca.Function:
+    r"""``(x, [u; w]) -> (x_next, U_P)``: one step of ``dt`` (s) of the Rosenbrock ``method``
+    (:data:`TABLEAUX`) on the held model (multibody terms ``w`` of
+    :func:`stewart_dyn.sim.multirate.held_multibody_terms`, valve commands ``u``, V); ``U_P``
+    the rod forces (N) at ``x`` (module docstring)."""
+    if method not in TABLEAUX:
+        raise ValueError(f"unknown Rosenbrock method {method!r}; known: {sorted(TABLEAUX)}")
+    x, uw, nx, nz, P, J, rates = _held_model(config)
     f0, rod0, (Gz, Gv, Fz, Fv, Gl, Fl) = rates(x)
     gamma, a, c, m, new_f = TABLEAUX[method]
     gh = gamma * dt
@@ -219,20 +228,8 @@ def rosenbrock_held_step(slow: ca.Function, config, dt: float, substeps: int, st
 def dense_reference_step(config, dt: float) -> ca.Function:
     r"""The same ROS2 step with :math:`W = I - \gamma h A` for the same matrix :math:`A`
     assembled in full and solved densely (a second formulation, for the tests)."""
-    nz, npar = config.n_cylinder_states, config.n_parameter_states
-    nx = 12 + nz + npar
-    x, uw = ca.SX.sym("x", nx), ca.SX.sym("uw", 6 + N_HELD)
-    u, w = uw[:6], uw[6:]
-    P, b = ca.reshape(w[:36], 6, 6), w[36:42]
-    J, l_0 = ca.reshape(w[42:78], 6, 6), w[78:84]
-    values, slopes, free = _cylinder_jacobians(config, x, u)
-    parts = ca.Function("held_parts", [x, u, *free], [*values, *slopes])
-
-    def rates(xs):
-        zdot, force, _, extra, *jac = parts(xs, u, l_0 + J @ xs[:6], J @ xs[6:12])
-        return ca.vertcat(xs[6:12], P @ force - b, zdot, extra), jac
-
-    f0, (Gz, Gv, Fz, Fv, Gl, Fl) = rates(x)
+    x, uw, nx, nz, P, J, rates = _held_model(config)
+    f0, _, (Gz, Gv, Fz, Fv, Gl, Fl) = rates(x)
     A = ca.SX.zeros(nx, nx)
     A[:6, 6:12] = ca.DM.eye(6)
     A[6:12, :6] = P @ Fl @ J
