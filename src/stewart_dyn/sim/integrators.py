@@ -70,17 +70,65 @@ def rk_step(f: ca.Function, dt: float, steps: int = 1, method: str = "rk4") -> c
 
 
 def held_step(slow: ca.Function, fast: ca.Function, dt: float, substeps: int, steps: int,
-              method: str = "rk4") -> ca.Function:
+              method: str = "rk4", constant: slice | None = None) -> ca.Function:
     r"""``steps`` multirate steps: ``(x, u) -> (x_next, U_P)`` over ``steps * substeps * dt`` (s).
 
     Each step evaluates the slow terms once, :math:`w = \mathrm{slow}(x)`, and holds them
     with the input over ``substeps`` steps of ``method`` (size ``dt``) of
     :math:`\dot x = \mathrm{fast}(x, [u; w])` (:mod:`stewart_dyn.sim.multirate`). ``U_P`` is
     ``fast``'s second output at the initial state.
+
+    ``constant``: rows of ``x`` whose rate ``fast`` gives as zero (a drawn plant's parameter
+    block); they are held with the input instead of being carried through every stage sum
+    (:func:`without_constant_rows`). The other rows take the same operations, so the result
+    is the same to the bit (:math:`x + h\cdot 0 = x`), at fewer instructions.
     """
     x, u = ca.MX.sym("x", fast.size1_in(0)), ca.MX.sym("u", fast.size1_in(1) - slow.size1_out(0))
-    inner = rk_step(fast, dt, substeps, method)
-    x_next, force = inner(x, ca.vertcat(u, slow(x)))
-    for _ in range(steps - 1):
-        x_next = inner(x_next, ca.vertcat(u, slow(x_next)))[0]
+    if constant is None:
+        inner = rk_step(fast, dt, substeps, method)
+        x_next, force = inner(x, ca.vertcat(u, slow(x)))
+        for _ in range(steps - 1):
+            x_next = inner(x_next, ca.vertcat(u, slow(x_next)))[0]
+    else:
+        moving = _complement(x.size1(), constant)
+        inner = rk_step(without_constant_rows(fast, constant), dt, substeps, method)
+        held = x[constant]
+        y, force = inner(x[moving], ca.vertcat(u, slow(x), held))
+        for _ in range(steps - 1):
+            y = inner(y, ca.vertcat(u, slow(_with_rows(y, held, moving, constant)), held))[0]
+        x_next = _with_rows(y, held, moving, constant)
     return ca.Function(f"held_{method}_{steps}x{substeps}", [x, u], [x_next, force], ["x", "u"], ["x_next", "U_P"])
+
+
+def _bounds(n: int, rows: slice) -> tuple[int, int]:
+    """``(start, stop)`` of the contiguous ``rows`` of a state of ``n`` entries."""
+    start, stop, step = rows.indices(n)
+    if step != 1 or not 0 <= start < stop <= n:
+        raise ValueError(f"constant rows must be a non-empty contiguous slice of the {n} states, got {rows}")
+    return start, stop
+
+
+def _complement(n: int, rows: slice) -> list[int]:
+    """The indices of ``range(n)`` outside ``rows``."""
+    start, stop = _bounds(n, rows)
+    return [*range(start), *range(stop, n)]
+
+
+def _with_rows(moving_values, constant_values, moving: list[int], constant: slice):
+    """The full state from its moving rows and its (contiguous) constant rows (MX or SX)."""
+    start = _bounds(len(moving) + constant_values.size1(), constant)[0]
+    return ca.vertcat(moving_values[:start], constant_values, moving_values[start:])
+
+
+def without_constant_rows(fast: ca.Function, constant: slice) -> ca.Function:
+    r"""``fast`` on the rows of its state outside ``constant``: ``(y, [v; c]) -> (ydot, U_P)``
+    with ``x`` the state made of ``y`` and ``c`` (the constant rows, appended to ``fast``'s
+    second input ``v``), ``ydot`` ``fast``'s rates of ``y``; the same name (a leaf SX function,
+    as :mod:`stewart_dyn.sim.mixed` converts by name)."""
+    n = fast.size1_in(0)
+    moving = _complement(n, constant)
+    y = ca.SX.sym("y", len(moving))
+    held = ca.SX.sym("v", fast.size1_in(1) + n - len(moving))
+    v, c = held[:fast.size1_in(1)], held[fast.size1_in(1):]
+    xdot, force = fast(_with_rows(y, c, moving, constant), v)
+    return ca.Function(fast.name(), [y, held], [xdot[moving], force], fast.name_in(), fast.name_out())

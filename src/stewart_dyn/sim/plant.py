@@ -400,8 +400,10 @@ def plant_step(sym, plat, config: PlantConfig, f: ca.Function, steps: int | None
     if config.seal_friction is not None:
         return exponential_held_step(slow, held_dynamics(config), *held_bristle_decay(config),
                                      config.plant_dt, inner, outer)
-    return held_step(slow, held_dynamics(config),
-                     config.plant_dt, inner, outer, method)
+    n_x = 12 + config.n_cylinder_states + config.n_parameter_states
+    constant = slice(n_x - config.n_parameter_states, n_x - 1) if config.spread is not None else None
+    return held_step(slow, held_dynamics(config), config.plant_dt, inner, outer, method,
+                     constant=constant)           # a drawn plant's parameters (not its clock) held
 
 
 def delayed_plant_step(sym, plat, config: PlantConfig, f: ca.Function) -> ca.Function:

@@ -104,11 +104,15 @@ class StudyInputs:
     runs: dict[str, Run]
     seed: int = 1
     urdf: str | None = None          # the platform's URDF (None: the packaged one), for dask workers
+    precision: str = "float64"       # the rollouts' number format (ClosedLoop(precision=))
 
     def fingerprint(self) -> str:
         """Hash of the drawn plants, the nominal model, the reference, the design, the noise
-        seed and the disturbance (each unit's key names its run, :meth:`unit_key`)."""
+        seed, the disturbance and the rollouts' number format (each unit's key names its run,
+        :meth:`unit_key`)."""
         key = {"design": dataclasses.asdict(self.design), "seed": self.seed, "spread": repr(self.spread.disturbance)}
+        if self.precision != "float64":
+            key["precision"] = self.precision
         h = hashlib.sha256(json.dumps(key | ({"urdf": self.urdf} if self.urdf else {}), sort_keys=True).encode())
         for arr in (self.plants.parameters, self.plants.m_tl_scale, self.plants.c_tl_scale,
                     self.nominal.m_tl, self.nominal.c_tl, self.nominal.k_sv, self.reference.stacked()):
@@ -187,7 +191,8 @@ def _loop(inputs: StudyInputs, controller: ControllerName, gains: Any, platform:
     if key not in _LOOPS:
         if len(_LOOPS) > 4:          # a worker keeps the loops of the current study only
             _LOOPS.clear()
-        _LOOPS[key] = ClosedLoop(platform, inputs.config, build_controller(controller, gains))
+        _LOOPS[key] = ClosedLoop(platform, inputs.config, build_controller(controller, gains),
+                                 precision=inputs.precision)
     return _LOOPS[key]
 
 
