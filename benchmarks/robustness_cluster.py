@@ -1,33 +1,35 @@
-"""The Monte-Carlo study locally and on a dask cluster of separate processes: throughput and
-bit-identical results.
+"""The Monte-Carlo study locally, in two number formats, and on a dask cluster of separate
+processes: throughput, agreement and bit-identical results.
 
-    python benchmarks/robustness_cluster.py [--plants 16] [--batch 8] [--workers 2]
+    python benchmarks/robustness_cluster.py [--plants 40] [--batch 40] [--workers 2]
                                             [--hydraulic-step rk4] [--port 8799]
 
 Draws ``--plants`` experiment plants (``data/robustness.toml``, the scenario's seed), builds
 the study's inputs as ``stewart-dyn robustness`` does (without its GA pair: SMC raw and
 filtered, SMCSPO at Eq. 18 and at the scenario's lambda_d), and runs
-:func:`stewart_dyn.studies.robustness.study.run_study` twice:
+:func:`stewart_dyn.studies.robustness.study.run_study`:
 
-* locally (one process, its rollouts on the loop's threads);
+* locally (one process, its rollouts on the loop's threads) with float64 lanes and with the
+  scenario's ``[robustness] precision`` ("mixed": the plant's right-hand side in float32,
+  :mod:`stewart_dyn.sim.mixed`), each once to compile or load and once timed; printed: the
+  wall times, their ratio and the largest per-plant difference of each metric between the two
+  formats (RMS, peak, input TV, status) against the plant-to-plant spread (its 10-90 %
+  range);
 * on a cluster started as a user would, ``dask scheduler --host 127.0.0.1`` and
   ``--workers`` processes ``dask worker tcp://127.0.0.1:PORT --nthreads 1`` (separate
-  processes, each loading the compiled rollouts from the shared cache);
+  processes, each loading the compiled rollouts from the shared cache), in the scenario's
+  format;
 
 and prints the wall time of each, the units' compute seconds per worker process (the
 ``seconds`` each unit measured where it ran) as plants per second per worker, the
 extrapolation to 10,000 plants (linear in the plants: every unit is one batch of the same
-size), and whether every metric of every run and scenario is bit-identical between the two
-(NaN where both are NaN). The processes it starts are stopped at the end (by their pid).
-``--hydraulic-step`` runs the plant with another step of the held hydraulics
-(:attr:`stewart_dyn.sim.plant.PlantConfig.hydraulic_step`, ``ros2`` at 1 ms).
+size; for these four runs and for the six of ``reproduce``'s study, whose GA pair adds two
+SMCSPO runs), and whether every metric of every run and scenario is bit-identical between
+the cluster and the local run (NaN where both are NaN). The processes it starts are stopped
+at the end (by their pid). ``--hydraulic-step`` runs the plant with another step of the held
+hydraulics (:attr:`stewart_dyn.sim.plant.PlantConfig.hydraulic_step`, ``ros2`` at 1 ms).
 
-Measured on 2 cores shared with other jobs (load average 12-18, so the times are upper
-bounds; ``--plants 16 --batch 8``, 128 trajectories): RK4 (the default) 48.5 s locally,
-50.5 s on 2 worker processes (0.16 plants/s per worker), 505 min extrapolated to 10,000
-plants; ROS2 at 1 ms 8.7 s locally, 23.7 s on the cluster (0.36 plants/s per worker);
-results bit-identical to the local run in both. At load 6, 8 plants: RK4 9.6 s locally,
-8.0 s on the cluster.
+Measured numbers are in the README's benchmark section (regenerated with this script).
 """
 
 from __future__ import annotations
@@ -56,7 +58,7 @@ from stewart_dyn.model.trajectory import paper_roll_translation
 TARGET_PLANTS = 10_000
 
 
-def study_inputs(plat, n_plants: int, hydraulic_step: str) -> StudyInputs:
+def study_inputs(plat, n_plants: int, hydraulic_step: str, precision: str = "float64") -> StudyInputs:
     """The study's inputs as :func:`stewart_dyn.studies.robustness.stage.robustness_stage` builds
     them, on ``n_plants`` drawn plants, the GA pair left out; the controllers' nominal model the
     Eq. 25 split of the plant's equivalent cylinder (``stewart-dyn robustness`` without
@@ -72,7 +74,7 @@ def study_inputs(plat, n_plants: int, hydraulic_step: str) -> StudyInputs:
     plants = spread.draw(n_plants, scenario.robustness.seed, hydraulics=config.hydraulics, platform=plat)
     nominal = linear_split(plat, build_symbolic_model(plat), config.equivalent_cylinder).nominal
     return StudyInputs(config, spread, plants, nominal, scenario.design, reference, runs,
-                       seed=int(scenario.tuning.seed))
+                       seed=int(scenario.tuning.seed), precision=precision)
 
 
 def start_cluster(port: int, workers: int) -> list[subprocess.Popen]:
@@ -105,41 +107,67 @@ def identical(a, b) -> bool:
                for k in a.metrics for m in a.metrics[k])
 
 
+def format_differences(a, b) -> str:
+    """The largest per-plant difference of each metric between two studies, over every run
+    and scenario, beside the plants' 10-90 % range of that metric in ``a``."""
+    parts = []
+    for m, unit in (("rms_mm", "mm"), ("peak_mm", "mm"), ("tv_V", "V")):
+        diff = max(float(np.nanmax(np.abs(a.metrics[k][m] - b.metrics[k][m]))) for k in a.metrics)
+        spread = min(float(np.subtract(*np.nanpercentile(a.metrics[k][m], [90, 10]))) for k in a.metrics)
+        parts.append(f"{m} {diff:.2e} {unit} (smallest 10-90 % range over the plants {spread:.3g} {unit})")
+    status = sum(int(np.sum(a.metrics[k]["status"] != b.metrics[k]["status"])) for k in a.metrics)
+    return "; ".join(parts) + f"; status differs in {status} runs"
+
+
+def extrapolated(seconds: float, n_plants: int, n_runs: int) -> str:
+    """Minutes for 10,000 plants, with these runs and with reproduce's six."""
+    per_plant = seconds / n_plants
+    return (f"{TARGET_PLANTS} plants {TARGET_PLANTS * per_plant / 60:.1f} min with these {n_runs} runs, "
+            f"{TARGET_PLANTS * per_plant * 6 / n_runs / 60:.1f} min with reproduce's 6 (extrapolated, linear)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--plants", type=int, default=16)
-    ap.add_argument("--batch", type=int, default=8)
+    ap.add_argument("--plants", type=int, default=40)
+    ap.add_argument("--batch", type=int, default=40)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--port", type=int, default=8799)
     ap.add_argument("--hydraulic-step", choices=("rk4", "ros2", "rodas3"), default="rk4")
     args = ap.parse_args()
     plat = Platform.from_urdf()
-    inputs = study_inputs(plat, args.plants, args.hydraulic_step)
-    n_traj = args.plants * len(inputs.runs) * 2            # the disturbance units run a twin
+    precision = load_scenario().robustness.precision
+    inputs = {p: study_inputs(plat, args.plants, args.hydraulic_step, p) for p in dict.fromkeys(("float64", precision))}
+    base = inputs["float64"]
+    n_runs = len(base.runs)
+    n_traj = args.plants * n_runs * 2                      # the disturbance units run a twin
     print(f"load average {os.getloadavg()[0]:.1f} at start, {os.cpu_count()} cores; {args.plants} plants, "
-          f"{len(inputs.runs)} runs x {len(SCENARIOS)} scenarios ({n_traj} trajectories of "
-          f"{inputs.reference.t[-1]:.1f} s), batch {args.batch}, hydraulic step {inputs.config.hydraulic_step} at "
-          f"{inputs.config.plant_dt * 1e3:g} ms")
-    timed_study(inputs, args.batch, None)                  # compile or load before timing
-    local, t_local = timed_study(inputs, args.batch, None)
-    print(f"local: {t_local:.1f} s wall, {args.plants / t_local:.2f} plants/s -> {TARGET_PLANTS} plants "
-          f"{TARGET_PLANTS / args.plants * t_local / 60:.1f} min (extrapolated, linear)")
+          f"{n_runs} runs x {len(SCENARIOS)} scenarios ({n_traj} trajectories of "
+          f"{base.reference.t[-1]:.1f} s), batch {args.batch}, hydraulic step {base.config.hydraulic_step} at "
+          f"{base.config.plant_dt * 1e3:g} ms; the scenario's precision {precision!r}")
+    local = {}
+    for p, inp in inputs.items():
+        timed_study(inp, args.batch, None)                 # compile or load before timing
+        local[p] = timed_study(inp, args.batch, None)
+        print(f"local, {p}: {local[p][1]:.1f} s wall, {args.plants / local[p][1]:.2f} plants/s -> "
+              + extrapolated(local[p][1], args.plants, n_runs))
+    if precision != "float64":
+        print(f"{precision} against float64: {local['float64'][1] / local[precision][1]:.2f}x faster; largest "
+              f"per-plant difference: {format_differences(local['float64'][0], local[precision][0])}")
     procs = start_cluster(args.port, args.workers)
     try:
         address = f"tcp://127.0.0.1:{args.port}"
-        timed_study(inputs, args.batch, address)           # the workers compile or load
-        remote, t_remote = timed_study(inputs, args.batch, address)
+        timed_study(inputs[precision], args.batch, address)     # the workers compile or load
+        remote, t_remote = timed_study(inputs[precision], args.batch, address)
     finally:
         for p in procs[::-1]:
             p.terminate()
         for p in procs:
             p.wait(timeout=30)
     compute = remote.seconds
-    print(f"cluster ({args.workers} worker processes, 1 thread each): {t_remote:.1f} s wall, "
-          f"{args.plants / t_remote:.2f} plants/s -> {TARGET_PLANTS} plants "
-          f"{TARGET_PLANTS / args.plants * t_remote / 60:.1f} min (extrapolated); unit compute "
+    print(f"cluster ({args.workers} worker processes, 1 thread each, {precision}): {t_remote:.1f} s wall, "
+          f"{args.plants / t_remote:.2f} plants/s -> {extrapolated(t_remote, args.plants, n_runs)}; unit compute "
           f"{compute:.1f} s over {remote.timed_units} units: {args.plants / compute:.2f} plants/s per worker")
-    print(f"results bit-identical to the local run: {identical(local, remote)}")
+    print(f"results bit-identical to the local run: {identical(local[precision][0], remote)}")
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
 
 

@@ -446,3 +446,49 @@ def test_study_pairs_each_disturbed_plant_with_its_undisturbed_twin(setup):
     assert np.all(np.isin(dist["robust_condition"], (0.0, 1.0)))
     row = next(r for r in both.summary() if r["scenario"] == "disturbance")
     assert row["pulse_peak_mm_median"] == pytest.approx(np.median(dist["pulse_peak_mm"]))
+
+
+def test_held_parameter_block_gives_the_same_step_to_the_bit(setup):
+    """The multirate step of a drawn plant with its parameter block held with the input
+    (``held_step(constant=)``) against the same step carrying the block through every stage
+    sum: equal to the bit at random states and commands, the clock advanced by the step."""
+    from stewart_dyn.sim.integrators import held_step, without_constant_rows
+    from stewart_dyn.sim.multirate import held_dynamics, held_multibody_terms
+    plat, sym, config, spread, _, _ = setup
+    cfg = replace(config, spread=spread)
+    slow, fast = held_multibody_terms(sym, plat, cfg, cfg.multibody_dt), held_dynamics(cfg)
+    n = fast.size1_in(0)
+    rows = slice(n - N_PARAMETER_STATES, n - 1)
+    carried = held_step(slow, fast, cfg.plant_dt, 5, 2)
+    held = held_step(slow, fast, cfg.plant_dt, 5, 2, constant=rows)
+    assert without_constant_rows(fast, rows).name() == fast.name()     # still converted by the mixed lanes
+    rng = np.random.default_rng(4)
+    params = spread.draw(3, 5, hydraulics=cfg.hydraulics, platform=plat).parameters
+    for k in range(3):
+        x = np.concatenate([_random_state(rng, plat), spread.with_disturbance(params[k:k + 1])[0]])
+        u = rng.uniform(-3.0, 3.0, 6)
+        a, b = (np.array(f(x, u)[0]).ravel() for f in (carried, held))
+        np.testing.assert_array_equal(a, b)
+        assert a[-1] == pytest.approx(x[-1] + 10 * cfg.plant_dt) and np.all(a[rows] == x[rows])
+    with pytest.raises(ValueError, match="contiguous"):
+        held_step(slow, fast, cfg.plant_dt, 5, 2, constant=slice(0, n, 2))
+
+
+def test_mixed_lanes_study_agrees_with_float64(setup):
+    """The study's rollouts in mixed lanes (``[robustness] precision``, the packaged default)
+    against float64 on the same drawn plants: every metric within a small fraction of the
+    plant-to-plant spread, statuses equal, and the checkpoint fingerprint tells them apart."""
+    plat, _, config, spread, nominal, ref = setup
+    assert load_scenario().robustness.precision == "mixed"
+    plants = spread.draw(4, 2, hydraulics=config.hydraulics, platform=plat)
+    inputs = StudyInputs(replace(config, spread=spread), spread, plants, nominal, load_scenario().design, ref,
+                         {"SMCSPO": RUNS["SMCSPO"]})
+    mixed = replace(inputs, precision="mixed")
+    assert mixed.fingerprint() != inputs.fingerprint()
+    a = run_study(inputs, batch=4, platform=plat, log=None)
+    b = run_study(mixed, batch=4, platform=plat, log=None)
+    for key in a.metrics:
+        np.testing.assert_array_equal(a.metrics[key]["status"], b.metrics[key]["status"])
+        np.testing.assert_allclose(b.metrics[key]["rms_mm"], a.metrics[key]["rms_mm"], rtol=0, atol=2e-3)
+        np.testing.assert_allclose(b.metrics[key]["peak_mm"], a.metrics[key]["peak_mm"], rtol=0, atol=5e-3)
+        assert not np.array_equal(b.metrics[key]["rms_mm"], a.metrics[key]["rms_mm"])   # another format ran

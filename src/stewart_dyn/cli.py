@@ -107,7 +107,8 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 def _cmd_robustness(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.config)
     changes = {k: v for k, v in (("plants", args.plants), ("seed", args.seed), ("spread", args.spread),
-                                 ("failure_rms_mm", args.failure_rms), ("failure_peak_mm", args.failure_peak))
+                                 ("failure_rms_mm", args.failure_rms), ("failure_peak_mm", args.failure_peak),
+                                 ("precision", args.precision))
                if v is not None}
     if args.no_tuning:
         changes["tuning"] = False
@@ -266,6 +267,8 @@ def _add_robustness(sub) -> None:
     rb.add_argument("--failure-peak", type=positive_float("--failure-peak", "mm"), default=None, metavar="MM",
                     help=f"peak error counted as failure (default: [robustness] failure_peak_mm, {r.failure_peak_mm:g})")
     rb.add_argument("--no-tuning", action="store_true", help="skip the robust GA (default: run it)")
+    rb.add_argument("--precision", choices=("float64", "mixed", "float32"), default=None,
+                    help=f"number format of the study's rollouts (default: [robustness] precision, {r.precision})")
     rb.add_argument("-q", "--quiet", action="store_true", help="no progress lines or bars; only the result lines")
     rb.set_defaults(func=_cmd_robustness)
 

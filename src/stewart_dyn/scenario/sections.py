@@ -176,6 +176,7 @@ class RobustnessSection:
     tuning_generations: int
     tuning_seed: int
     spread: str
+    precision: str
 
 
 #: TOML table -> its section type, in the order of ``data/paper.toml``.

@@ -127,7 +127,7 @@ def _stage(plat: Any, nominal: NominalModel, scenario: Scenario, out: Path, say:
                 "smcspo", beta=scenario.design.beta, lambda_d=res.best["lambda_d"], mode=res.settings.design_mode)
     plants = spread.draw(settings.plants, settings.seed, hydraulics=config.hydraulics, platform=plat)
     inputs = StudyInputs(config, spread, plants, nominal, scenario.design, reference, runs,
-                         seed=int(scenario.tuning.seed), urdf=scenario.plant.urdf_path)
+                         seed=int(scenario.tuning.seed), urdf=scenario.plant.urdf_path, precision=settings.precision)
     study = run_study(inputs, scenarios=SCENARIOS, batch=settings.batch, failure_rms_mm=settings.failure_rms_mm,
                       failure_peak_mm=settings.failure_peak_mm,
                       out=out, resume=resume, scheduler=scheduler, platform=plat, log=say)
