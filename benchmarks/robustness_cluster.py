@@ -20,7 +20,7 @@ extrapolation to 10,000 plants (linear in the plants: every unit is one batch of
 size), and whether every metric of every run and scenario is bit-identical between the two
 (NaN where both are NaN). The processes it starts are stopped at the end (by their pid).
 ``--hydraulic-step`` runs the plant with another step of the held hydraulics
-(:attr:`stewart_dyn.sim.plant.PlantConfig.hydraulic_step`, ``ros2`` at 1 ms).
+(:attr:`stewart_dyn.sim.plant_config.PlantConfig.hydraulic_step`, ``ros2`` at 1 ms).
 
 Measured on 2 cores shared with other jobs (load average 12-18, so the times are upper
 bounds; ``--plants 16 --batch 8``, 128 trajectories): RK4 (the default) 48.5 s locally,

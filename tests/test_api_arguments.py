@@ -506,7 +506,7 @@ def test_a_singular_initial_pose_is_a_singularity_error(small_loop, platform):
 def test_the_rollout_memory_estimate_covers_the_input_copies(small_loop):
     """rollout_bytes counts the records, the padded input twice (built by concatenation), the
     stacked reference and the noise: at least what run allocates for them."""
-    from stewart_dyn.sim.plant import INPUT_WIDTH, NOISE_WIDTH
+    from stewart_dyn.sim.state_layout import INPUT_WIDTH, NOISE_WIDTH
     n, T = 7, 130
     t_pad = T + (-T % small_loop.chunk)
     floor = 8 * (n * t_pad * (small_loop.n_record + 2 * INPUT_WIDTH) + n * T * (INPUT_WIDTH + NOISE_WIDTH))

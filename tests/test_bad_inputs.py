@@ -171,7 +171,8 @@ def test_cli_user_errors_exit_2_with_one_line(argv, fragment, tmp_path):
 def test_rollout_arguments(platform):
     from stewart_dyn.control.leg_pd import leg_pd_controller
     from stewart_dyn.sim.loop_delay import LoopDelay
-    from stewart_dyn.sim.plant import PlantConfig, SensorModel
+    from stewart_dyn.sim.plant import PlantConfig
+    from stewart_dyn.sim.sensors import SensorModel
     from stewart_dyn.sim.simulate import ClosedLoop
     from stewart_dyn.model.trajectory import LegReference
     with pytest.raises(StewartDynError, match="control_dt"):

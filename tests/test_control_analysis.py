@@ -25,7 +25,7 @@ NOMINALS = {"inertial": NominalModel.uniform(100, 1e-9, 3000, 3000),
 #: The experiment plant's velocity-matched nominal model (d = 22.3 1/s).
 EXPERIMENT = NominalModel.uniform(89.5, 2000, 90.9, 73.8)
 KINDS = ("position", "perturbation")
-ROBUSTNESS = "ignore::stewart_dyn.control.design.RobustnessWarning"  # eps_s = 0.5 m/s
+ROBUSTNESS = "ignore::stewart_dyn.control.gains.RobustnessWarning"  # eps_s = 0.5 m/s
 
 
 @lru_cache(maxsize=None)

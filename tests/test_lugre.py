@@ -24,7 +24,8 @@ from stewart_dyn.model.symbolic import build_symbolic_model
 from stewart_dyn.sim.exponential import etd_rk4_step, exponential_held_step, phi_functions
 from stewart_dyn.sim.integrators import held_step
 from stewart_dyn.sim.multirate import held_bristle_decay, held_dynamics, held_multibody_terms
-from stewart_dyn.sim.plant import PlantConfig, plant_state_labels
+from stewart_dyn.sim.plant import PlantConfig
+from stewart_dyn.sim.state_layout import plant_state_labels
 
 PARAMS = ServoHydraulicCylinder()
 LUGRE = LuGreFriction()

@@ -12,7 +12,8 @@ import pytest
 
 from stewart_dyn.core.exceptions import ConfigurationError
 from stewart_dyn.sim.multirate import held_dynamics, held_multibody_terms
-from stewart_dyn.sim.plant import MULTIBODY_DT, PlantConfig, continuous_dynamics, plant_step
+from stewart_dyn.sim.plant import PlantConfig, continuous_dynamics, plant_step
+from stewart_dyn.sim.plant_config import MULTIBODY_DT
 from stewart_dyn.studies.robustness import PlantSpread, payload_reference
 from stewart_dyn.sim.drawn_parameters import nominal_parameters, parameter_index
 from stewart_dyn.model.symbolic import build_symbolic_model

@@ -11,7 +11,8 @@ from stewart_dyn.core.exceptions import InputError
 from stewart_dyn.sim.integrators import PLANT_METHOD, TABLEAUX
 from stewart_dyn.sim.loop_delay import LoopDelay
 from stewart_dyn.hydraulics import NominalCylinder, ServoHydraulicCylinder
-from stewart_dyn.sim.plant import PlantConfig, SensorModel
+from stewart_dyn.sim.plant import PlantConfig
+from stewart_dyn.sim.sensors import SensorModel
 from stewart_dyn.sim.simulate import ClosedLoop
 from stewart_dyn.model.trajectory import LegReference, hold, pose_sine
 

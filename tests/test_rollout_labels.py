@@ -7,7 +7,8 @@ import pytest
 
 from stewart_dyn.control.leg_pd import leg_pd_controller
 from stewart_dyn.core.exceptions import InputError
-from stewart_dyn.sim.plant import INPUT_WIDTH, PlantConfig, StateLayout, plant_state_labels
+from stewart_dyn.sim.plant import PlantConfig
+from stewart_dyn.sim.state_layout import INPUT_WIDTH, StateLayout, plant_state_labels
 from stewart_dyn.sim.simulate import ClosedLoop
 from stewart_dyn.core.status import Status
 from stewart_dyn.model.trajectory import hold

@@ -40,7 +40,7 @@ from .model.split import IDENTIFICATION_GAIN, format_csv, format_json, format_ta
 from .model.symbolic import build_symbolic_model
 from .scenario.loader import load_scenario
 from .scenario.schema import LAMBDA_MAX, check_section
-from .sim.plant import PlantConfig
+from .sim.plant_config import PlantConfig
 from .studies import design_warnings, reproduce
 from .studies.report import write_report
 from .studies.robustness.stage import report_section, robustness_stage

@@ -9,7 +9,8 @@ May import: core, hydraulics, model, sim (the loop delay of a sampled cylinder l
 from .base import (N_PARAMS, N_REFERENCE, PARAM_NAMES, PARAM_SCALARS, REFERENCE_SIGNALS, DiscreteController,
                    ParamView)
 from .controllers import CONTROLLERS, build_controller, sliding_mode_controller, smcspo
-from .design import MAX_LAMBDA_DT, Gains, RobustnessWarning, gains_from_lambda, table2_ratios
+from .design import gains_from_lambda, table2_ratios
+from .gains import MAX_LAMBDA_DT, Gains, RobustnessWarning
 from .observers import sliding_observer, sliding_perturbation_observer
 
 __all__ = [

@@ -49,7 +49,8 @@ from ..model.nominal import NominalModel
 from ..core.options import DesignMode, LoopName
 from .base import N_DIRECTION_STATES, N_LEGS, N_REFERENCE
 from .controllers import build_controller
-from .design import Gains, gains_from_lambda, min_observer_layer, robust_sliding_layer
+from .design import gains_from_lambda, min_observer_layer, robust_sliding_layer
+from .gains import Gains
 from .sampled_response import loop_matrix
 
 Kind = Literal["position", "perturbation"]

@@ -19,7 +19,7 @@ name      size   meaning
                  the platform's weight at the reference pose
                  (:attr:`~stewart_dyn.model.trajectory.LegReference.holding_force`)
 ``p``     50     parameter vector, layout :data:`PARAM_NAMES` (built by
-                 :meth:`stewart_dyn.control.design.Gains.param_vector`)
+                 :meth:`stewart_dyn.control.gains.Gains.param_vector`)
 ``u``     6      valve command :math:`U_A` (V), saturated to :math:`\pm u_{max}`
 ``diag``  nd     diagnostics, 6 rows per group named in ``diag_names``
 ========  =====  =======================================================================
@@ -88,7 +88,7 @@ PARAM_NAMES: tuple[str, ...] = PARAM_SCALARS + tuple(
 )
 N_PARAMS = len(PARAM_NAMES)
 #: ``(unit, lower bound, bound included)`` of each parameter by its base name (before ``[``):
-#: the ranges :class:`~stewart_dyn.control.design.Gains` enforces, checked on every vector a
+#: the ranges :class:`~stewart_dyn.control.gains.Gains` enforces, checked on every vector a
 #: rollout gets (:meth:`DiscreteController.checked_params`). The leg PD's (:mod:`stewart_dyn.control.leg_pd`)
 #: ``u_max`` > 0; its ``kp``, ``kd`` and ``u_ff`` are any finite numbers (a test device: a negative
 #: gain makes a trajectory diverge on purpose).

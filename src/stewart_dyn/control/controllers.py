@@ -67,7 +67,7 @@ from ..core.options import LoopName
 from ..core.exceptions import ConfigurationError
 from .base import N_LEGS, REFERENCE_SIGNALS, DiscreteController, make_controller, sat, split
 from .decoupling import estimated_direction, reference_direction, valve_command
-from .design import Gains
+from .gains import Gains
 from .observers import observer_controller, sliding_observer, sliding_perturbation_observer
 
 

@@ -31,7 +31,7 @@ returned unchanged, bit for bit.
 Every controller of :mod:`stewart_dyn.control` applies it to its valve command through the
 parameter ``deadband_v`` (:math:`u_{db}`, V; :func:`~stewart_dyn.control.decoupling.valve_command`);
 :func:`valve_deadband_v` gives the value of a valve, and
-:meth:`~stewart_dyn.control.design.Gains.with_valve_deadband` sets it in a design.
+:meth:`~stewart_dyn.control.gains.Gains.with_valve_deadband` sets it in a design.
 """
 
 from __future__ import annotations

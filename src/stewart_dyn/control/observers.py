@@ -48,7 +48,7 @@ import casadi as ca
 
 from .base import N_LEGS, REFERENCE_SIGNALS, DiscreteController, ParamView, make_controller, sat, split
 from .decoupling import estimated_direction, reference_direction, valve_command
-from .design import Gains
+from .gains import Gains
 
 
 class Innovation(NamedTuple):

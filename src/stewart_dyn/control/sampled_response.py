@@ -25,7 +25,7 @@ from ..model.nominal import NominalModel
 from ..core.options import LoopName
 from .base import N_REFERENCE
 from .controllers import build_controller
-from .design import Gains
+from .gains import Gains
 from .single_cylinder import CylinderPlant, simulate
 
 #: Measured responses per controller: TF key -> signal name.

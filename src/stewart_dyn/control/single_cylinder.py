@@ -34,7 +34,7 @@ from ..sim.loop_delay import NO_DELAY, LoopDelay
 from ..model.nominal import NominalModel
 from .base import N_LEGS, N_REFERENCE, PARAM_SCALARS, DiscreteController
 from .controllers import sliding_mode_controller, smcspo
-from .design import Gains
+from .gains import Gains
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 r"""The stable range of :math:`\lambda_d` of the sampled loop with the plant's loop delay.
 
-:data:`~stewart_dyn.control.design.MAX_LAMBDA_DT` was derived without delay. A rig's
+:data:`~stewart_dyn.control.gains.MAX_LAMBDA_DT` was derived without delay. A rig's
 real-time loop reads at :math:`t_k`, computes, and its command acts after a delay
 :math:`\tau = D\Delta t` (:math:`D = 1`: the command computed from the reading at
 :math:`t_k` acts from :math:`t_{k+1}`; a fractional part is a computation delay). This
@@ -61,7 +61,8 @@ from ..core.options import ControllerName, DesignMode
 from ..model.nominal import NominalModel
 from .base import N_LEGS, N_REFERENCE
 from .controllers import build_controller
-from .design import MAX_LAMBDA_DT, Gains, gains_from_lambda, robust_sliding_layer
+from .design import gains_from_lambda, robust_sliding_layer
+from .gains import MAX_LAMBDA_DT, Gains
 
 #: Share of the stability limit used as the GA's upper bound of :math:`\lambda_d` (module
 #: docstring: the experiment plant's loop breaks into chatter at about 0.8 of the limit).
@@ -225,7 +226,7 @@ def lambda_upper_bound(mode: DesignMode, nominal: NominalModel, dt: float = 0.01
     :math:`\min(\rho_b\,\lambda_{lim}(D),\ \lambda\Delta t_{max}/\Delta t)`, with
     :math:`\rho_b` = :data:`BOUND_FRACTION`, :math:`\lambda_{lim}` =
     :func:`stable_lambda_limit` at the plant's loop delay :math:`D`, and the no-delay
-    sampling rule :data:`~.design.MAX_LAMBDA_DT` that :func:`~.design.gains_from_lambda`
+    sampling rule :data:`~.gains.MAX_LAMBDA_DT` that :func:`~.design.gains_from_lambda`
     enforces. Measured on the identified experiment model: with :math:`D = 1` the SMCSPO
     limits are 56.4 (paper) and 62.5 rad/s (compensated), bounds 42.3 and 46.9 rad/s.
     The SMC's own limit is lower (44.6 rad/s at :math:`D = 1`): a comparison that runs SMC
@@ -252,7 +253,7 @@ def limit_table(nominal: NominalModel, delays: Sequence[float] = (0.0, 1.0, 2.0)
 def plot_limits(table: dict[str, np.ndarray], out_dir: Path, dt: float = 0.01,
                 name: str = "lambda_limit_vs_delay") -> Path:
     r"""Figure of :func:`limit_table`: the stable :math:`\lambda_d` limit against the loop
-    delay, with :data:`~.design.MAX_LAMBDA_DT` (the no-delay rule) dashed; writes
+    delay, with :data:`~.gains.MAX_LAMBDA_DT` (the no-delay rule) dashed; writes
     ``out_dir/name.png`` and ``.svg`` and returns the PNG path."""
     import matplotlib.pyplot as plt  # matplotlib on first plot: the numerical layers import without it
 

@@ -1,7 +1,7 @@
 r"""The robustness-condition warnings of one command, collected and said in one line.
 
 Every Eq. 18 design with :math:`K < k_1^2/\varepsilon_o` (Section 3.1) warns
-(:class:`~.design.RobustnessWarning`); a GA or a Monte Carlo study builds many such designs
+(:class:`~.gains.RobustnessWarning`); a GA or a Monte Carlo study builds many such designs
 on purpose (the paper's Table 2 design violates the condition, and so does every GA design
 above :math:`\lambda_d` = 20 rad/s with the packaged boundary layers). A command
 (``stewart-dyn reproduce``, ``tune``, ``robustness``) records them with :func:`collected`
@@ -18,14 +18,14 @@ from collections import Counter
 from contextlib import contextmanager
 from typing import Iterator
 
-from .design import RobustnessWarning
+from .gains import RobustnessWarning
 
 __all__ = ["collected", "summary_line", "print_summary"]
 
 
 @contextmanager
 def collected() -> Iterator[Counter]:
-    """Record the :class:`~.design.RobustnessWarning` messages raised inside (a ``Counter`` of
+    """Record the :class:`~.gains.RobustnessWarning` messages raised inside (a ``Counter`` of
     message -> count, filled on exit, also when the block raises); every other warning is
     re-emitted as it came."""
     counts: Counter = Counter()

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Literal, get_args
 
-#: The two simulated platforms (:class:`~stewart_dyn.sim.plant.PlantConfig`).
+#: The two simulated platforms (:class:`~stewart_dyn.sim.plant_config.PlantConfig`).
 PlantKind = Literal["simulation", "experiment"]
 #: Motion direction of a cylinder (Eq. 23's spool constant), column order of (6, 2) tables.
 Direction = Literal["expansion", "retraction"]

@@ -6,7 +6,7 @@ model (an ``identification.toml``; without one the Eq. 25 split of the plant's e
 cylinder), at the GA's :math:`\lambda_d` and design mode when a ``tuning.toml`` is given,
 with the valve dead band compensated (:func:`~stewart_dyn.studies.evaluation.run_gains`).
 The plant is the experiment rig as the evaluation protocol runs it
-(:meth:`~stewart_dyn.sim.plant.PlantConfig.for_evaluation`, the scenario's ``[plant]`` delay
+(:meth:`~stewart_dyn.sim.plant_config.PlantConfig.for_evaluation`, the scenario's ``[plant]`` delay
 and valve), the reference the Fig. 6 motion of ``[reference]``.
 """
 
@@ -18,11 +18,11 @@ from pathlib import Path
 from ..scenario.loader import load_scenario
 from ..control import build_controller
 from ..control.base import DiscreteController
-from ..control.design import Gains
+from ..control.gains import Gains
 from ..studies.evaluation import Run, run_gains
 from ..core.exceptions import InputError
 from ..identification import load_identification
-from ..sim.plant import PlantConfig
+from ..sim.plant_config import PlantConfig
 from ..model.platform import Platform
 from ..scenario.sections import Scenario
 from ..model.symbolic import build_symbolic_model

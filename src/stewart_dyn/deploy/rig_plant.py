@@ -22,7 +22,8 @@ from ..sim.compiled import compile_native
 from ..core.defaults import defaults
 from ..core.exceptions import ConfigurationError
 from ..sim.loop_delay import initial_queues
-from ..sim.plant import PlantConfig, continuous_dynamics, delayed_plant_step, latch_directions
+from ..sim.plant import continuous_dynamics, delayed_plant_step, latch_directions
+from ..sim.plant_config import PlantConfig
 from ..model.platform import Platform
 from ..sim.sensors import measurement
 from ..sim.simulate import ClosedLoop

@@ -50,7 +50,8 @@ from scipy.optimize import brentq, least_squares
 from ..core.options import Direction
 from ..hydraulics import steady_motion
 from ..model.nominal import DIRECTIONS
-from ..sim.plant import PlantConfig, continuous_dynamics
+from ..sim.plant import continuous_dynamics
+from ..sim.plant_config import PlantConfig
 from ..model.symbolic import build_symbolic_model
 from .model import frequency_response
 

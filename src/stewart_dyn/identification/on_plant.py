@@ -26,7 +26,7 @@ from ..core.exceptions import SimulationError
 from ..core.options import Direction
 from ..model.nominal import DIRECTIONS
 from ..model.trajectory import LegReference
-from ..sim.plant import PlantConfig
+from ..sim.plant_config import PlantConfig
 from ..sim.simulate import ClosedLoop
 from .campaign import RespondFactory
 
@@ -41,7 +41,7 @@ def hold_command(platform, config: PlantConfig, lengths: np.ndarray) -> np.ndarr
 def spool_constants(config: PlantConfig) -> np.ndarray:
     r"""``(6, 2)`` :math:`K_{SV}` (N/V) used to turn the loop gain into N/m, in Table 1's
     convention (one :math:`C_A`, the direction in :math:`K_{SV}`): the plant's Eq. 23
-    cylinder (:attr:`~stewart_dyn.sim.plant.PlantConfig.equivalent_cylinder`) gives
+    cylinder (:attr:`~stewart_dyn.sim.plant_config.PlantConfig.equivalent_cylinder`) gives
     :math:`K_{SV}` expanding and :math:`r K_{SV}` retracting, :math:`r` its velocity-gain
     ratio (1 for Eq. 26; 0.81 for the valve: 90.9 and 73.8 N/V). Dividing the retraction
     row :math:`rM\ddot l + C\dot l = rK_{SV}U` by :math:`r` gives the flow-switched

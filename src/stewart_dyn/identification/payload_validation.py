@@ -34,7 +34,7 @@ import pinocchio as pin
 from ..control.leg_pd import leg_pd_controller
 from ..core.exceptions import InputError
 from ..hydraulics import ServoHydraulicCylinder, friction_force
-from ..sim.plant import PlantConfig
+from ..sim.plant_config import PlantConfig
 from ..sim.drawn_parameters import parameter_index, payload_function
 from ..sim.simulate import ClosedLoop, RolloutResult
 from ..model.split import EXPERIMENT_GAIN

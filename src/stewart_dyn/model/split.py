@@ -23,7 +23,7 @@ Eq. 26 (the default cylinder), for which the split is exact in both directions.
 Direction convention (Table 1's: one :math:`C_A`, the direction's velocity gain in
 :math:`K_{SV}`): a cylinder whose retraction velocity gain is :math:`r` times the
 expansion one (the flow-switched cylinder of :mod:`stewart_dyn.hydraulics.linear`, and the
-valve's equivalent, :attr:`~stewart_dyn.sim.plant.PlantConfig.equivalent_cylinder`) gets
+valve's equivalent, :attr:`~stewart_dyn.sim.plant_config.PlantConfig.equivalent_cylinder`) gets
 :math:`K_{SV,r} = r K_{SV}` at the same :math:`M_{TL}, C_{TL}`. That is the valve loop
 identification measures (a flow source behind the main-stage lag: :math:`C_{TL}/M_{TL}` the
 main stage's pole and :math:`K_{SV}/C_{TL}` the velocity gain, per direction). For the

@@ -1,7 +1,7 @@
 r"""The plants' cylinder models behind one protocol: what the six cylinders add to the
 multibody model, their states, how they start and what Eq. 23 cylinder stands for them.
 
-:class:`~stewart_dyn.sim.plant.PlantConfig` holds one (:attr:`~stewart_dyn.sim.plant.PlantConfig.cylinders`):
+:class:`~stewart_dyn.sim.plant_config.PlantConfig` holds one (:attr:`~stewart_dyn.sim.plant_config.PlantConfig.cylinders`):
 :class:`NominalCylinders` (the simulation plant: the paper's Eq. 26 per leg, optionally its
 flow-switched variant whose direction is latched at the controller instants) or
 :class:`ValveCylinders` (the experiment plant: spool, orifices, chambers, friction, end

@@ -53,7 +53,7 @@ one step and over a controller period.
 
 Measured (8 PD runs of 10 s of ``benchmarks/plant_speed.py``, leg lengths at the 100 Hz
 instants, worst leg and run): it does **not** keep the 5 um guard, so it is not the default
-(:attr:`~stewart_dyn.sim.plant.PlantConfig.hydraulic_step` ``"rk4"``). Against the
+(:attr:`~stewart_dyn.sim.plant_config.PlantConfig.hydraulic_step` ``"rk4"``). Against the
 single-rate plant at 0.05 ms ROS2 deviates 56 um at 1 ms, 32 um at 0.5 ms, 55 um at 0.2 ms;
 ``"rodas3"`` 60 um at 1 ms, 58 um at 0.5 ms; ``"ros4"`` 55 um at 1 ms, 29 um at 0.5 ms.
 Against the explicit held plant at 0.05 ms (the same held model, so only the step

@@ -37,16 +37,10 @@ from .batch import run_batch
 from .compiled import NativeFunction, compile_native
 from .drawn_parameters import N_PARAMETER_STATES, nominal_parameters, parameter_index, payload_reference
 from .loop_delay import initial_queues
-from .plant import (
-    INPUT_WIDTH,
-    NOISE_WIDTH,
-    PlantConfig,
-    StateLayout,
-    continuous_dynamics,
-    control_period,
-    measurement,
-    plant_state_labels,
-)
+from .plant import continuous_dynamics, control_period
+from .plant_config import PlantConfig
+from .sensors import measurement
+from .state_layout import INPUT_WIDTH, NOISE_WIDTH, StateLayout, plant_state_labels
 from .simd import LANES_BY_PRECISION, check_precision, native_lanes
 
 
@@ -59,7 +53,7 @@ class RolloutResult:
     ``diag[name]``; ``x (N, T, nx)`` the plant state (pose, rates, cylinders);
     ``status (N,)`` codes of :class:`~stewart_dyn.core.status.Status`; ``t_stop (N,)`` the time a
     stopped trajectory was frozen (``nan`` if it ran to the end); ``state_labels`` names the
-    columns of ``x`` (:func:`~stewart_dyn.sim.plant.plant_state_labels`), read by :meth:`state`.
+    columns of ``x`` (:func:`~stewart_dyn.sim.state_layout.plant_state_labels`), read by :meth:`state`.
     """
 
     t: np.ndarray

@@ -35,7 +35,7 @@ import numpy as np
 
 from ..control import build_controller, gains_from_lambda
 from ..control.controllers import PREDICTORS, smc_velocity_time_constant
-from ..control.design import Gains
+from ..control.gains import Gains
 from ..core.exceptions import InputError
 from ..core.options import ControllerName, DesignMode
 from ..core.progress import messages
@@ -46,7 +46,8 @@ from ..model.trajectory import LegReference, hold
 from ..scenario.sections import DesignSection
 from ..sim.loop_delay import NO_DELAY, LoopDelay
 from ..sim.metrics import summarize, transient_metrics
-from ..sim.plant import PlantConfig, SensorModel
+from ..sim.plant_config import PlantConfig
+from ..sim.sensors import SensorModel
 from ..sim.simulate import ClosedLoop, RolloutResult
 from .rollout_metrics import (
     actual_perturbation,
@@ -109,12 +110,12 @@ class Run:
         No effect on other placements or on SMC.
     gravity_feedforward : bool or None
         The valve command adds the reference's gravity holding force :math:`f_g/K_{SV}`
-        (:attr:`~stewart_dyn.control.design.Gains.gravity_ff`); ``None``: as a practitioner
+        (:attr:`~stewart_dyn.control.gains.Gains.gravity_ff`); ``None``: as a practitioner
         builds the controller (:meth:`feeds_gravity_forward`).
     deadband_compensation : bool or None
         The controller compensates the plant valve's dead band (inverse dead band of
         :mod:`stewart_dyn.control.deadband`, ``deadband_v`` the plant's
-        :attr:`~stewart_dyn.sim.plant.PlantConfig.command_dead_band`: 0.3 V for the proportional
+        :attr:`~stewart_dyn.sim.plant_config.PlantConfig.command_dead_band`: 0.3 V for the proportional
         rig's 3 % lap, 0 on the simulation plant); ``None`` (default): as a practitioner
         builds the controller for a lapped valve, compensated; ``False``: not.
     """
@@ -293,7 +294,7 @@ def run_gains(run: Run, design: DesignSection, nominal: NominalModel, dt: float,
     :meth:`Run.feeds_gravity_forward`; ``None``: without it unless the run asks for it); a
     design that violates the robustness condition warns (:class:`RobustnessWarning`). With
     ``plant`` the command compensates its valves' dead band
-    (:attr:`~stewart_dyn.sim.plant.PlantConfig.command_dead_band`, 0 V without a lap) unless
+    (:attr:`~stewart_dyn.sim.plant_config.PlantConfig.command_dead_band`, 0 V without a lap) unless
     ``run.deadband_compensation`` is ``False``."""
     lam = design.lambda_d if run.lambda_d is None else run.lambda_d
     tau_v = smc_velocity_time_constant(lam) if run.filtered_velocity else 0.0

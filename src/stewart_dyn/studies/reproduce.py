@@ -32,7 +32,7 @@ from ..model.symbolic import build_symbolic_model
 from ..model.trajectory import paper_roll_translation
 from ..scenario.loader import load_scenario
 from ..scenario.sections import DesignSection, Scenario
-from ..sim.plant import PlantConfig
+from ..sim.plant_config import PlantConfig
 from ..tuning import PAPER_LAMBDAS, TuningSettings
 from ..tuning.fitness import RolloutFitness
 from ..tuning.landscape import (
@@ -57,7 +57,7 @@ logger = logging.getLogger(__name__)
 
 def plant_configs(scenario: Scenario) -> dict[PlantKind, PlantConfig]:
     """Both plants as the scenario's protocol runs them (``[plant]`` loop delay and
-    experiment valve, unloaded start; :meth:`~stewart_dyn.sim.plant.PlantConfig.for_evaluation`)."""
+    experiment valve, unloaded start; :meth:`~stewart_dyn.sim.plant_config.PlantConfig.for_evaluation`)."""
     plant = scenario.plant
     return {kind: PlantConfig.for_evaluation(kind, plant.delay, valve=plant.valve)
             for kind in PLANT_KINDS}

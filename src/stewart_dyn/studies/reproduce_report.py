@@ -24,7 +24,7 @@ from ..identification.testsystems import TABLE1
 from ..model.trajectory import LegReference
 from ..scenario.sections import Scenario
 from ..sim.metrics import TRANSIENT_WINDOW
-from ..sim.plant import PlantConfig
+from ..sim.plant_config import PlantConfig
 from ..tuning.landscape import optimum_vs_noise
 from .evaluation import SERVO_RIG, PlantEvaluation
 from .evaluation_notes import (

@@ -11,7 +11,7 @@ import dataclasses
 
 import numpy as np
 
-from ..control.design import Gains
+from ..control.gains import Gains
 from ..core.options import ControllerName
 from ..hydraulics.direction import DEFAULT_HYSTERESIS, initial_direction, motion_direction
 from ..model.trajectory import LegReference

@@ -34,7 +34,7 @@ from urllib.parse import urlsplit
 import numpy as np
 
 from ..control import RobustnessWarning, build_controller, gains_from_lambda
-from ..control.design import Gains
+from ..control.gains import Gains
 from ..core.exceptions import ConfigurationError
 from ..core.options import PlantKind
 from ..core.status import status_texts
@@ -44,7 +44,7 @@ from ..model.platform import Platform
 from ..model.split import linear_split
 from ..model.symbolic import build_symbolic_model
 from ..model.trajectory import LegReference, paper_roll_translation
-from ..sim.plant import PlantConfig
+from ..sim.plant_config import PlantConfig
 from ..sim.metrics import true_leg_velocity
 from ..sim.simulate import ClosedLoop, check_memory
 from .objectives import TRACKING_SLOPE, measured_score, sliding_error

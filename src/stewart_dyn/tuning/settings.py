@@ -42,13 +42,14 @@ from typing import Any
 
 import tomli_w
 
-from ..control.design import DESIGN_MODES, MAX_LAMBDA_DT
+from ..control.design import DESIGN_MODES
+from ..control.gains import MAX_LAMBDA_DT
 from ..core import options
 from ..core.atomic import atomic_write_text
 from ..core.exceptions import ConfigurationError
 from ..core.options import PLANT_KINDS, DesignMode, Objective, PlantKind
 from ..sim.loop_delay import MAX_DELAY_SAMPLES, DelayPlacement, LoopDelay
-from ..sim.plant import PlantConfig
+from ..sim.plant_config import PlantConfig
 
 #: Searchable design variables: (unit, smallest allowed value, whether it may equal it).
 VARIABLES: dict[str, tuple[str, float, bool]] = {
@@ -73,7 +74,7 @@ Spec = float | tuple[float, float]
 
 def plant_config(kind: PlantKind, delay: LoopDelay | None = None) -> PlantConfig:
     """The plant of ``kind`` ("simulation" or "experiment") as the evaluation protocol runs
-    it with the loop ``delay`` (:meth:`~stewart_dyn.sim.plant.PlantConfig.for_evaluation`)."""
+    it with the loop ``delay`` (:meth:`~stewart_dyn.sim.plant_config.PlantConfig.for_evaluation`)."""
     return PlantConfig.for_evaluation(kind, delay)
 
 
@@ -115,7 +116,7 @@ class TuningSettings:
     ----------
     lambda_d : (float, float)
         Bounds of :math:`\lambda_d` (rad/s); the upper one obeys
-        :math:`\lambda_d\Delta t \le` :data:`~stewart_dyn.control.design.MAX_LAMBDA_DT`.
+        :math:`\lambda_d\Delta t \le` :data:`~stewart_dyn.control.gains.MAX_LAMBDA_DT`.
         Default upper bound: :func:`~stewart_dyn.control.stability.lambda_upper_bound` of
         the default design on the Eq. 25 nominal model with one sample of loop delay,
         :math:`0.75 \cdot 63.3` = 47.5 rad/s (the stable limit of the sampled loop with the
@@ -133,7 +134,7 @@ class TuningSettings:
     weight : float
         :math:`W` of Eq. 20 (> 0).
     plant : str
-        "simulation" or "experiment" (:class:`~stewart_dyn.sim.plant.PlantConfig`).
+        "simulation" or "experiment" (:class:`~stewart_dyn.sim.plant_config.PlantConfig`).
     duration : float
         Length (s) of the Fig. 6 motion each individual tracks.
     hold : float

@@ -25,7 +25,7 @@ from ...model.nominal import NominalModel
 from ...model.trajectory import paper_roll_translation
 from ...scenario.schema import LAMBDA_MAX, check_section
 from ...scenario.sections import RobustnessSection, Scenario
-from ...sim.plant import PlantConfig
+from ...sim.plant_config import PlantConfig
 from ...tuning import TuningResult
 from ...tuning.fitness import RolloutFitness
 from ...tuning.robust import robust_tuning

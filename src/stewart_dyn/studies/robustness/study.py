@@ -55,7 +55,7 @@ from ...model.platform import Platform
 from ...model.trajectory import LegReference
 from ...scenario.sections import DesignSection
 from ...sim.metrics import percentiles
-from ...sim.plant import PlantConfig
+from ...sim.plant_config import PlantConfig
 from ...sim.simulate import ClosedLoop
 from ...tuning.fitness import scheduler_address
 from ..evaluation import Run, run_gains
