@@ -27,7 +27,7 @@ size; for these four runs and for the six of ``reproduce``'s study, whose GA pai
 SMCSPO runs), and whether every metric of every run and scenario is bit-identical between
 the cluster and the local run (NaN where both are NaN). The processes it starts are stopped
 at the end (by their pid). ``--hydraulic-step`` runs the plant with another step of the held
-hydraulics (:attr:`stewart_dyn.sim.plant.PlantConfig.hydraulic_step`, ``ros2`` at 1 ms).
+hydraulics (:attr:`stewart_dyn.sim.plant_config.PlantConfig.hydraulic_step`, ``ros2`` at 1 ms).
 
 Measured numbers are in the README's benchmark section (regenerated with this script).
 """
