@@ -3,7 +3,9 @@
     python benchmarks/lane_precision.py [--trajectories 32] [--seconds 2] [--repeats 15] [--threads 2]
 
 The closed-loop PD rows of ``benchmarks/plant_speed.py`` (same controller, references,
-plants at their default steps) for each lane format and width of
+plants at their default steps; and the drawn experiment plant of the Monte-Carlo study,
+``PlantConfig.spread`` with the packaged tolerances, a different drawn plant in every
+trajectory) for each lane format and width of
 :data:`stewart_dyn.sim.simd.LANES_BY_PRECISION` (float64 x4 and x8, float32 x8 and x16,
 mixed x8 and x16), timed in one process, interleaved, ``--repeats`` rounds: microseconds
 of wall time and of CPU time (all threads of the process: less sensitive to other
@@ -15,6 +17,7 @@ Accuracy: ``benchmarks/plant_speed.py``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import time
 
@@ -24,6 +27,7 @@ from plant_speed import check_closed_loop, closed_loop, closed_loop_reference
 from stewart_dyn import Platform
 from stewart_dyn.sim.compiled import cpu_model
 from stewart_dyn.sim.plant import PlantConfig
+from stewart_dyn.studies.robustness.spread import PlantSpread
 
 #: (format, lanes) of the rows; the first is the baseline.
 FORMATS = (("float64", 4), ("float64", 8), ("float32", 8), ("float32", 16), ("mixed", 8), ("mixed", 16))
@@ -50,10 +54,15 @@ def main() -> None:
     plat = Platform.from_urdf()
     ref = closed_loop_reference(plat, args.trajectories, args.seconds)
     rows = {}
-    for config in (PlantConfig.simulation(), PlantConfig.experiment()):
+    spread = PlantSpread.from_toml()
+    drawn = dataclasses.replace(PlantConfig.experiment(), spread=spread)
+    parameters = spread.draw(args.trajectories, 13, hydraulics=drawn.hydraulics, platform=plat).parameters
+    for name, config in (("simulation", PlantConfig.simulation()), ("experiment", PlantConfig.experiment()),
+                         ("drawn experiment", drawn)):
+        kw = {"plant_parameters": parameters} if config.spread is not None else {}
         for precision, lanes in FORMATS:
             loop = closed_loop(plat, config, args.threads, lanes, precision)
-            rows[(config.kind, precision, lanes)] = lambda lp=loop: check_closed_loop(lp.run(ref))
+            rows[(name, precision, lanes)] = lambda lp=loop, kw=kw: check_closed_loop(lp.run(ref, **kw))
     print(f"CPU: {cpu_model()}, {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start; "
           f"{args.threads} threads, {args.trajectories} trajectories of {args.seconds:g} s, "
           f"{args.repeats} interleaved rounds")
