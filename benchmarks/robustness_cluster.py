@@ -9,15 +9,17 @@ the study's inputs as ``stewart-dyn robustness`` does (without its GA pair: SMC 
 filtered, SMCSPO at Eq. 18 and at the scenario's lambda_d), and runs
 :func:`stewart_dyn.studies.robustness.study.run_study`:
 
-* locally (one process, its rollouts on the loop's threads) with float64 lanes and with the
-  scenario's ``[robustness] precision`` ("mixed": the plant's right-hand side in float32,
+* locally (one process, its rollouts on the loop's threads) in float64 at 4 lanes (the
+  study's lanes before this release), in float64 as wide as the CPU's registers
+  (:func:`~stewart_dyn.studies.robustness.study.study_lanes`, the packaged ``[robustness]
+  precision``) and in mixed lanes (the plant's right-hand side in float32,
   :mod:`stewart_dyn.sim.mixed`), each once to compile or load and once timed; printed: the
-  wall times, their ratio and the largest per-plant difference of each metric between the two
-  formats (RMS, peak, input TV, status) against the plant-to-plant spread (its 10-90 %
-  range);
+  wall times, their ratios and whether the two float64 widths agree to the bit, and the
+  largest per-plant difference of each metric between mixed and float64 (RMS, peak, input
+  TV, status) against the plant-to-plant spread (its 10-90 % range);
 * on a cluster started as a user would, ``dask scheduler --host 127.0.0.1`` and
   ``--workers`` processes ``dask worker tcp://127.0.0.1:PORT --nthreads 1`` (separate
-  processes, each loading the compiled rollouts from the shared cache), in the scenario's
+  processes, each loading the compiled rollouts from the shared cache), in the packaged
   format;
 
 and prints the wall time of each, the units' compute seconds per worker process (the
@@ -51,6 +53,7 @@ from stewart_dyn.sim.plant import PlantConfig
 from stewart_dyn.model.split import linear_split
 from stewart_dyn.model.symbolic import build_symbolic_model
 from stewart_dyn.studies.robustness.spread import PlantSpread
+from stewart_dyn.studies.robustness import study as study_module
 from stewart_dyn.studies.robustness.study import SCENARIOS, StudyInputs, run_study, study_runs
 from stewart_dyn.model.trajectory import paper_roll_translation
 
@@ -136,23 +139,35 @@ def main() -> None:
     args = ap.parse_args()
     plat = Platform.from_urdf()
     precision = load_scenario().robustness.precision
-    inputs = {p: study_inputs(plat, args.plants, args.hydraulic_step, p) for p in dict.fromkeys(("float64", precision))}
+    inputs = {p: study_inputs(plat, args.plants, args.hydraulic_step, p) for p in ("float64", "mixed")}
     base = inputs["float64"]
     n_runs = len(base.runs)
     n_traj = args.plants * n_runs * 2                      # the disturbance units run a twin
     print(f"load average {os.getloadavg()[0]:.1f} at start, {os.cpu_count()} cores; {args.plants} plants, "
           f"{n_runs} runs x {len(SCENARIOS)} scenarios ({n_traj} trajectories of "
           f"{base.reference.t[-1]:.1f} s), batch {args.batch}, hydraulic step {base.config.hydraulic_step} at "
-          f"{base.config.plant_dt * 1e3:g} ms; the scenario's precision {precision!r}")
+          f"{base.config.plant_dt * 1e3:g} ms; the packaged precision {precision!r}, float64 at "
+          f"{study_module.study_lanes('float64')} lanes")
+    rows = {"float64 x4": ("float64", 4), f"float64 x{study_module.study_lanes('float64')}": ("float64", None),
+            "mixed": ("mixed", None)}
     local = {}
-    for p, inp in inputs.items():
-        timed_study(inp, args.batch, None)                 # compile or load before timing
-        local[p] = timed_study(inp, args.batch, None)
-        print(f"local, {p}: {local[p][1]:.1f} s wall, {args.plants / local[p][1]:.2f} plants/s -> "
-              + extrapolated(local[p][1], args.plants, n_runs))
-    if precision != "float64":
-        print(f"{precision} against float64: {local['float64'][1] / local[precision][1]:.2f}x faster; largest "
-              f"per-plant difference: {format_differences(local['float64'][0], local[precision][0])}")
+    for name, (p, lanes) in rows.items():
+        native = study_module.study_lanes
+        study_module._LOOPS.clear()                        # the loops of the previous row's width
+        if lanes is not None:                              # the former width, for the comparison
+            study_module.study_lanes = lambda precision, lanes=lanes: lanes
+        try:
+            timed_study(inputs[p], args.batch, None)       # compile or load before timing
+            local[name] = timed_study(inputs[p], args.batch, None)
+        finally:
+            study_module.study_lanes = native
+        print(f"local, {name}: {local[name][1]:.1f} s wall, {args.plants / local[name][1]:.2f} plants/s -> "
+              + extrapolated(local[name][1], args.plants, n_runs))
+    (a4, t4), (an, tn), (am, tm) = local.values()
+    print(f"float64 at {study_module.study_lanes('float64')} lanes against 4: {t4 / tn:.2f}x faster, results "
+          f"bit-identical: {identical(a4, an)}; mixed against float64 x4: {t4 / tm:.2f}x faster, largest per-plant "
+          f"difference: {format_differences(a4, am)}")
+    default = an if precision == "float64" else am
     procs = start_cluster(args.port, args.workers)
     try:
         address = f"tcp://127.0.0.1:{args.port}"
@@ -167,7 +182,7 @@ def main() -> None:
     print(f"cluster ({args.workers} worker processes, 1 thread each, {precision}): {t_remote:.1f} s wall, "
           f"{args.plants / t_remote:.2f} plants/s -> {extrapolated(t_remote, args.plants, n_runs)}; unit compute "
           f"{compute:.1f} s over {remote.timed_units} units: {args.plants / compute:.2f} plants/s per worker")
-    print(f"results bit-identical to the local run: {identical(local[precision][0], remote)}")
+    print(f"results bit-identical to the local run: {identical(default, remote)}")
     print(f"load average {os.getloadavg()[0]:.1f} at the end")
 
 

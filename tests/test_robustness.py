@@ -475,11 +475,11 @@ def test_held_parameter_block_gives_the_same_step_to_the_bit(setup):
 
 
 def test_mixed_lanes_study_agrees_with_float64(setup):
-    """The study's rollouts in mixed lanes (``[robustness] precision``, the packaged default)
-    against float64 on the same drawn plants: every metric within a small fraction of the
+    """The study's rollouts in mixed lanes (``[robustness] precision = "mixed"``) against float64
+    (the packaged default) on the same drawn plants: every metric within a small fraction of the
     plant-to-plant spread, statuses equal, and the checkpoint fingerprint tells them apart."""
     plat, _, config, spread, nominal, ref = setup
-    assert load_scenario().robustness.precision == "mixed"
+    assert load_scenario().robustness.precision == "float64"
     plants = spread.draw(4, 2, hydraulics=config.hydraulics, platform=plat)
     inputs = StudyInputs(replace(config, spread=spread), spread, plants, nominal, load_scenario().design, ref,
                          {"SMCSPO": RUNS["SMCSPO"]})
@@ -492,3 +492,19 @@ def test_mixed_lanes_study_agrees_with_float64(setup):
         np.testing.assert_allclose(b.metrics[key]["rms_mm"], a.metrics[key]["rms_mm"], rtol=0, atol=2e-3)
         np.testing.assert_allclose(b.metrics[key]["peak_mm"], a.metrics[key]["peak_mm"], rtol=0, atol=5e-3)
         assert not np.array_equal(b.metrics[key]["rms_mm"], a.metrics[key]["rms_mm"])   # another format ran
+
+
+def test_study_lanes_reproduce_four_lanes_to_the_bit(setup):
+    """The study's float64 rollouts run as wide as the CPU's registers (``study_lanes``): 8 and 4
+    lanes give the same drawn-plant trajectories to the bit (16 plants, the disturbance on)."""
+    from stewart_dyn.sim.simd import native_lanes
+    from stewart_dyn.studies.robustness.study import study_lanes
+    plat, _, config, spread, nominal, ref = setup
+    assert study_lanes("float64") == native_lanes("float64") and study_lanes("mixed") is None
+    plants = spread.draw(16, 6, hydraulics=config.hydraulics, platform=plat)
+    gains = run_gains(RUNS["SMCSPO"], load_scenario().design, nominal, 0.01)
+    runs = [ClosedLoop(plat, replace(config, spread=spread), build_controller("smcspo", gains), lanes=lanes).run(
+        LegReference.concatenate([ref] * 16), seed=2, streams=np.arange(16),
+        plant_parameters=spread.with_disturbance(plants.parameters)) for lanes in (4, 8)]
+    for name in ("l", "u", "x"):
+        np.testing.assert_array_equal(getattr(runs[1], name), getattr(runs[0], name), err_msg=name)

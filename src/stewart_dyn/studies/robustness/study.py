@@ -56,6 +56,7 @@ from ...model.trajectory import LegReference
 from ...scenario.sections import DesignSection
 from ...sim.metrics import percentiles
 from ...sim.plant_config import PlantConfig
+from ...sim.simd import native_lanes
 from ...sim.simulate import ClosedLoop
 from ...tuning.fitness import scheduler_address
 from ..evaluation import Run, run_gains
@@ -186,13 +187,22 @@ def trajectory_metrics(res: Any) -> dict[str, np.ndarray]:
 _LOOPS: dict[tuple[str, str], ClosedLoop] = {}
 
 
+def study_lanes(precision: str) -> int | None:
+    """SIMD lanes of the study's rollouts: float64 as wide as this CPU's registers (8 with
+    AVX-512: the study's units are batches of 2 x ``batch`` trajectories, a multiple of 8 at the
+    packaged batch, and a lane reproduces the scalar library to the bit whatever the width;
+    ``benchmarks/lane_precision.py``: 1.5x the CPU time of 4 lanes on the drawn plant); the
+    other formats at :func:`~stewart_dyn.sim.simulate.default_lanes` (``None``)."""
+    return native_lanes("float64") if precision == "float64" else None
+
+
 def _loop(inputs: StudyInputs, controller: ControllerName, gains: Any, platform: Any) -> ClosedLoop:
     key = (inputs.fingerprint(), controller)
     if key not in _LOOPS:
         if len(_LOOPS) > 4:          # a worker keeps the loops of the current study only
             _LOOPS.clear()
         _LOOPS[key] = ClosedLoop(platform, inputs.config, build_controller(controller, gains),
-                                 precision=inputs.precision)
+                                 precision=inputs.precision, lanes=study_lanes(inputs.precision))
     return _LOOPS[key]
 
 
@@ -397,4 +407,4 @@ def _execute(inputs: StudyInputs, units: list[Unit], scheduler: str | None, plat
 
 
 __all__ = ["CHECKPOINT_NAME", "METRICS", "TWIN", "SCENARIOS", "StudyInputs", "StudyResult", "Unit", "plan_units",
-           "read_checkpoint", "run_study", "run_unit", "study_runs", "trajectory_metrics"]
+           "read_checkpoint", "run_study", "run_unit", "study_lanes", "study_runs", "trajectory_metrics"]
