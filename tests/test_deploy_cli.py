@@ -13,7 +13,7 @@ import pytest
 from deploy_support import SHORT
 from stewart_dyn.cli import main
 from stewart_dyn.deploy import protocol as pr
-from stewart_dyn.deploy.command import address
+from stewart_dyn.deploy.arguments import address
 
 
 @pytest.mark.parametrize("argv, message", [

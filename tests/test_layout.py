@@ -4,6 +4,8 @@ Every module's imports are read with :mod:`ast` (no import is executed): an impo
 ``if TYPE_CHECKING:`` is type-only and not an edge. The layers, lowest first, are
 :data:`LAYERS`; a module may import its own layer and the layers below it. A function-local
 import is allowed only for an optional dependency (:data:`OPTIONAL`), with a comment saying so.
+A sub-command's runner named by a :class:`~stewart_dyn.core.lazy.Deferred` (imported when the command
+runs, for the command line's start-up time) is an import edge too: it must exist and run downward.
 """
 
 from __future__ import annotations
@@ -122,6 +124,34 @@ def _cycle() -> list[str] | None:
         if m not in state and (found := visit(m)):
             return found
     return None
+
+
+def deferred_targets(module: str) -> list[tuple[int, str, str]]:
+    """``(line, module, function)`` of every ``Deferred("stewart_dyn....", "name")`` in ``module``."""
+    calls = [node for node in ast.walk(ast.parse(MODULES[module].read_text())) if isinstance(node, ast.Call)
+             and getattr(node.func, "id", getattr(node.func, "attr", None)) == "Deferred"]
+    return [(c.lineno, c.args[0].value, c.args[1].value) for c in calls
+            if len(c.args) == 2 and all(isinstance(a, ast.Constant) for a in c.args)]
+
+
+DEFERRED = {m: deferred_targets(m) for m in MODULES}
+
+
+@pytest.mark.parametrize("module", sorted(m for m, found in DEFERRED.items() if found))
+def test_deferred_runners_exist_and_run_downward(module):
+    """A runner deferred for start-up time is still a downward edge, to a function that exists
+    (read with ast, as the imports are; the module is not imported here)."""
+    for lineno, target, name in DEFERRED[module]:
+        assert target in MODULES, f"{module}:{lineno} defers to {target}, not a module of the package"
+        assert layer(target) <= layer(module), f"{module}:{lineno} defers upward to {target}"
+        defined = {n.name for n in ast.parse(MODULES[target].read_text()).body
+                   if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))}
+        assert name in defined, f"{module}:{lineno}: {target} has no function {name}"
+
+
+def test_the_cli_defers_its_runners():
+    """The walk finds the command line's deferred runners (it is not vacuous)."""
+    assert ("stewart_dyn.model.command", "run_info") in {(t, n) for _, t, n in DEFERRED["stewart_dyn.cli"]}
 
 
 def test_no_import_circles():

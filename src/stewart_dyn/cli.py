@@ -11,40 +11,24 @@ from __future__ import annotations
 
 import argparse
 import sys
-import tempfile
 import zipfile
-from collections import Counter
-from dataclasses import replace
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Callable
 
-import tomli_w
-
-from .control.warning_summary import print_summary
-from .core.atomic import writable_folder
+# Light modules only (no Pinocchio, CasADi, scipy, matplotlib): each command's runner is a
+# Deferred, imported when the command runs, so --help and argument errors start fast.
 from .core.exceptions import InputError, StewartDynError, error_text
 from .core.interrupts import exit_status, signal_name, terminate_as_interrupt
-from .core.outlock import output_lock
+from .core.lazy import Deferred
 from .core.progress import log_to_stdout
 from .core.validate import int_range, positive_float
-from .deploy.command import add_commands as add_deploy_commands
-from .hydraulics import NominalCylinder
-from .identification import load_identification
-from .identification.axis_command import add_identify_arguments, run_identify
-from .identification.payload_cli import add_identify_payload
-from .model.info import format_summary
-from .model.mjcf import MAX_TIMESTEP, export_mjcf
-from .model.platform import Platform
-from .model.split import IDENTIFICATION_GAIN, format_csv, format_json, format_table, linear_split
-from .model.symbolic import build_symbolic_model
-from .scenario.loader import load_scenario
-from .scenario.schema import LAMBDA_MAX, check_section
-from .sim.plant import PlantConfig
-from .studies import design_warnings, reproduce
-from .studies.report import write_report
-from .studies.robustness.stage import report_section, robustness_stage
-from .tuning import main as tune_main
+from .deploy.arguments import add_commands as add_deploy_commands
+from .identification.arguments import add_identify_arguments, add_identify_payload
+from .model.limits import MAX_TIMESTEP
+from .scenario.packaged import LAMBDA_MAX, packaged_table
+from .viz.arguments import add_view_arguments
 
 FORMATS = ("text", "csv", "json")
 #: Where ``stewart-dyn export-mjcf`` writes without an explicit path (beside the other outputs).
@@ -57,87 +41,6 @@ def package_version() -> str:
         return version("stewart-dyn")
     except PackageNotFoundError:  # running from a source tree that is not installed
         return "unknown (not installed)"
-
-
-def _cmd_info(args: argparse.Namespace) -> int:
-    print(format_summary(Platform.from_urdf(args.urdf), args.format))
-    return 0
-
-
-def _cmd_export_mjcf(args: argparse.Namespace) -> int:
-    path = export_mjcf(Platform.from_urdf(args.urdf), args.output, timestep=args.timestep)
-    print(f"wrote {path} (MuJoCo MJCF: free platform, 6 U-P legs with the stroke as joint limits, "
-          "6 connect constraints, motors = leg forces in N)")
-    return 0
-
-
-def _cmd_split(args: argparse.Namespace) -> int:
-    plat = Platform.from_urdf(args.urdf)
-    split = linear_split(plat, build_symbolic_model(plat), NominalCylinder())
-    gain = IDENTIFICATION_GAIN if args.gain is None else args.gain
-    rows = split.table(gain)
-    if args.format == "csv":
-        print(format_csv(rows, gain))
-    elif args.format == "json":
-        print(format_json(rows, gain))
-    else:
-        print(f"Eq. 25 split at the home pose; omega_n, zeta of a P loop with Kp = {gain} V/m")
-        print(format_table(rows))
-    return 0
-
-
-def _scenario_with_seed(config: str | None, seed: int, folder: Path) -> Path:
-    """A scenario file: ``config`` (or the packaged one) with ``[tuning] seed = seed``."""
-    scenario = load_scenario(config)             # validates ``config`` before anything runs
-    path = folder / "scenario.toml"
-    path.write_text(tomli_w.dumps(scenario.with_changes("tuning", seed=seed).to_tables()), encoding="utf-8")
-    return path
-
-
-def _cmd_reproduce(args: argparse.Namespace) -> int:
-    with tempfile.TemporaryDirectory(prefix="stewart-dyn-") as tmp, log_to_stdout(args.quiet):
-        config = args.config if args.seed is None else _scenario_with_seed(args.config, args.seed,
-                                                                            Path(tmp))
-        report = reproduce.run(args.out, config, skip_tuning=args.skip_tuning, all_figures=args.all_figures)
-    if args.quiet:
-        print(f"wrote {report}")
-    return 0
-
-
-def _cmd_robustness(args: argparse.Namespace) -> int:
-    scenario = load_scenario(args.config)
-    changes = {k: v for k, v in (("plants", args.plants), ("seed", args.seed), ("spread", args.spread),
-                                 ("failure_rms_mm", args.failure_rms), ("failure_peak_mm", args.failure_peak))
-               if v is not None}
-    if args.no_tuning:
-        changes["tuning"] = False
-    settings = check_section("robustness", replace(scenario.robustness, **changes), "command line")
-    plat = Platform.from_urdf(scenario.plant.urdf_path)
-    if args.identification:
-        nominal = load_identification(args.identification, allow_flagged=True).nominal
-    else:
-        config = PlantConfig.for_evaluation("experiment", scenario.plant.delay,
-                                            valve=scenario.plant.valve)
-        nominal = linear_split(plat, build_symbolic_model(plat), config.equivalent_cylinder).nominal
-    writable_folder(args.out)                    # before any work; a bad argument above writes nothing
-    violations: Counter = Counter()
-    listed: str | None = None                  # the report, once written
-    try:
-        with output_lock(args.out, "stewart-dyn robustness"), log_to_stdout(args.quiet):
-            with design_warnings.collected() as violations:       # one line, and a note in the report
-                result = robustness_stage(plat, nominal, scenario, args.out, settings=settings,
-                                          lambda_ga=args.lambda_ga, resume=args.resume, scheduler=args.scheduler)
-            html = write_report(Path(args.out) / "robustness.html", "stewart-dyn: robustness over drawn plants",
-                                [report_section(result), *filter(None, [design_warnings.note_section(violations)])])
-            listed = str(html)
-    finally:
-        print_summary(violations, "stewart-dyn robustness", listed_in=listed)
-    best = {r["controller"]: r for r in result.study.summary() if r["scenario"] == "fig6"}
-    print("; ".join(f"{k}: RMS median {r['rms_mm_median']:.3f} mm, failed {100 * r['failure_rate']:.1f} %"
-                    for k, r in best.items()))
-    print(f"wrote {html} ({result.study.plants.n} plants, rollouts {result.study.seconds:.0f} s over "
-          f"{result.study.timed_units} timed units)")
-    return 0
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
@@ -175,7 +78,7 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("--format", choices=FORMATS, default="text",
                       help="text: the summary (default); csv: the per-leg table; json: everything; "
                            "units in the field names")
-    info.set_defaults(func=_cmd_info)
+    info.set_defaults(func=Deferred("stewart_dyn.model.command", "run_info"))
     rp = sub.add_parser("reproduce", help="identify -> tune -> evaluate -> report (the paper)")
     rp.add_argument("--out", default="results", metavar="DIR", help="output folder (default: results)")
     rp.add_argument("--config", default=None, metavar="FILE",
@@ -189,14 +92,10 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("-q", "--quiet", action="store_true",
                     help="no progress lines or bars; only the report path at the end "
                          "(errors still go to stderr)")
-    rp.set_defaults(func=_cmd_reproduce)
+    rp.set_defaults(func=Deferred("stewart_dyn.studies.command", "run_reproduce"))
     vw = sub.add_parser("view", help="live meshcat viewer of the platform (optionally a motion); "
                         "serves on 127.0.0.1 unless --host is given")
-    try:
-        from .viz.viewer import add_view_arguments  # optional: the viewer needs meshcat ([viz])
-        add_view_arguments(vw)
-    except ImportError:  # meshcat not installed: the command explains itself when run
-        pass
+    add_view_arguments(vw)                       # without meshcat: the command explains itself when run
     vw.set_defaults(func=_cmd_view)
     sub.add_parser("tune", help="GA tuning of lambda_d (Eqs. 19-20), defaults = the GA of "
                    "reproduce; see stewart-dyn tune --help", add_help=False)
@@ -204,7 +103,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_identify_payload(sub)
     idf = sub.add_parser("identify", help="identify one position-controlled axis from its recordings (CSV, .mat)")
     add_identify_arguments(idf)
-    idf.set_defaults(func=run_identify)
+    idf.set_defaults(func=Deferred("stewart_dyn.identification.axis_command", "run_identify"))
     sp = sub.add_parser("split", help="print the Eq. 25 nominal split as a Table 1-like table")
     sp.add_argument("--urdf", default=None, help=urdf_help)
     sp.add_argument("--gain", type=positive_float("--gain", "V/m"), default=None, metavar="KP",
@@ -212,7 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
     sp.add_argument("--format", choices=FORMATS, default="text",
                     help="text: the markdown table (default); csv or json: one record per cylinder "
                          "and direction, units in the field names")
-    sp.set_defaults(func=_cmd_split)
+    sp.set_defaults(func=Deferred("stewart_dyn.model.command", "run_split"))
     mj = sub.add_parser("export-mjcf", help=f"write the platform as MuJoCo MJCF (default {DEFAULT_MJCF})")
     mj.add_argument("output", nargs="?", default=str(DEFAULT_MJCF),
                     help=f"output file, folders created (default: {DEFAULT_MJCF}, beside the other "
@@ -220,14 +119,14 @@ def build_parser() -> argparse.ArgumentParser:
     mj.add_argument("--urdf", default=None, help=urdf_help)
     mj.add_argument("--timestep", type=positive_float("--timestep", "s", high=MAX_TIMESTEP), default=1e-3,
                     metavar="S", help=f"MuJoCo time step (s), in (0, {MAX_TIMESTEP:g}] (default: 0.001)")
-    mj.set_defaults(func=_cmd_export_mjcf)
+    mj.set_defaults(func=Deferred("stewart_dyn.model.command", "run_export_mjcf"))
     add_deploy_commands(sub)
     return parser
 
 
 def _add_robustness(sub) -> None:
-    """The arguments of ``stewart-dyn robustness`` (defaults: the scenario's [robustness])."""
-    r = load_scenario().robustness
+    """The arguments of ``stewart-dyn robustness`` (defaults: the packaged scenario's [robustness])."""
+    r = SimpleNamespace(**packaged_table("robustness"))
     rb = sub.add_parser("robustness", formatter_class=_Formatter,
                         help="Monte Carlo: SMC vs SMCSPO over drawn experiment plants",
                         description="Draws experiment plants from the tolerances of data/robustness.toml (valve "
@@ -267,7 +166,7 @@ def _add_robustness(sub) -> None:
                     help=f"peak error counted as failure (default: [robustness] failure_peak_mm, {r.failure_peak_mm:g})")
     rb.add_argument("--no-tuning", action="store_true", help="skip the robust GA (default: run it)")
     rb.add_argument("-q", "--quiet", action="store_true", help="no progress lines or bars; only the result lines")
-    rb.set_defaults(func=_cmd_robustness)
+    rb.set_defaults(func=Deferred("stewart_dyn.studies.command", "run_robustness"))
 
 
 #: The commands that write an output folder (``--out``, locked for their run:
@@ -304,7 +203,6 @@ def run_script(main_fn: Callable[[list[str] | None], int | None], prog: str,
 
 
 def main(argv: list[str] | None = None) -> int:
-    import matplotlib; matplotlib.use("Agg")  # noqa: E702  (an entry point: files only, no display)
     argv = sys.argv[1:] if argv is None else argv
     command = argv[0] if argv else ""
     try:
@@ -318,13 +216,22 @@ def _dispatch(argv: list[str]) -> int:
     """Parse ``argv`` and run its command; the commands of :data:`CONTINUE` lock their output
     folder once their arguments are checked (a bad argument writes nothing)."""
     if argv[:1] == ["tune"]:           # the tuning module owns its arguments (and locks its --out)
-        return tune_main(argv[1:])
+        _files_only()
+        return Deferred("stewart_dyn.tuning.command", "main")(argv[1:])
     args = build_parser().parse_args(argv)
+    _files_only()
     try:
         return args.func(args)
     except (StewartDynError, OSError) as exc:     # user errors: bad input, unwritable output
         print(f"stewart-dyn {args.command}: error: {error_text(exc)}", file=sys.stderr)
         return 2
+
+
+def _files_only() -> None:
+    """matplotlib's Agg backend (an entry point: files only, no display), once the arguments are
+    parsed: ``--help`` and an argument error do not import matplotlib."""
+    import matplotlib  # optional dependency in library code; imported where a command runs
+    matplotlib.use("Agg")
 
 
 if __name__ == "__main__":

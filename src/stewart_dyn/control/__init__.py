@@ -6,11 +6,16 @@ Every observer/controller is a :class:`DiscreteController` (CasADi step function
 May import: core, hydraulics, model, sim (the loop delay of a sampled cylinder loop).
 """
 
-from .base import (N_PARAMS, N_REFERENCE, PARAM_NAMES, PARAM_SCALARS, REFERENCE_SIGNALS, DiscreteController,
-                   ParamView)
-from .controllers import CONTROLLERS, build_controller, sliding_mode_controller, smcspo
-from .design import MAX_LAMBDA_DT, Gains, RobustnessWarning, gains_from_lambda, table2_ratios
-from .observers import sliding_observer, sliding_perturbation_observer
+from typing import TYPE_CHECKING
+
+from ..core.lazy import lazy_exports
+
+if TYPE_CHECKING:  # imported on first use (core.lazy): start-up time of the CLI
+    from .base import (N_PARAMS, N_REFERENCE, PARAM_NAMES, PARAM_SCALARS, REFERENCE_SIGNALS, DiscreteController,
+                       ParamView)
+    from .controllers import CONTROLLERS, build_controller, sliding_mode_controller, smcspo
+    from .design import MAX_LAMBDA_DT, Gains, RobustnessWarning, gains_from_lambda, table2_ratios
+    from .observers import sliding_observer, sliding_perturbation_observer
 
 __all__ = [
     "CONTROLLERS", "DiscreteController", "Gains", "MAX_LAMBDA_DT", "N_PARAMS", "N_REFERENCE", "PARAM_NAMES",
@@ -18,3 +23,4 @@ __all__ = [
     "sliding_mode_controller", "sliding_observer", "sliding_perturbation_observer", "smcspo",
     "table2_ratios",
 ]
+__getattr__, __dir__ = lazy_exports(__name__, __file__)

@@ -67,9 +67,8 @@ from ..hydraulics.direction import DEFAULT_HYSTERESIS
 from ..model.nominal import NominalModel
 from .base import PARAM_SCALARS
 from .deadband import valve_deadband_v
+from .limits import MAX_LAMBDA_DT
 
-#: Largest admissible :math:`\lambda_d \Delta t` (see the module docstring).
-MAX_LAMBDA_DT = 0.5
 #: Largest :math:`\lambda_d` (rad/s) :func:`gains_from_lambda` designs without the sampling
 #: rule (stability analyses); beyond it the gains (:math:`\propto\lambda_d^3`) lose precision.
 MAX_ANALYSIS_LAMBDA = 1.0e6

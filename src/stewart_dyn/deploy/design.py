@@ -29,10 +29,8 @@ from ..model.symbolic import build_symbolic_model
 from ..model.trajectory import LegReference, paper_roll_translation
 from ..tuning.fitness import default_nominal
 from ..tuning.runner import TuningResult
+from .arguments import DEFAULT_IDENTIFICATION, DEFAULT_TUNING
 
-#: Where ``reproduce`` leaves the experiment plant's identification and the GA result.
-DEFAULT_IDENTIFICATION = Path("results") / "identification_experiment.toml"
-DEFAULT_TUNING = Path("results") / "tuning.toml"
 
 
 @dataclass(frozen=True)

@@ -33,15 +33,9 @@ from ..control.codegen import find_compiler, generate_c
 from ..core.exceptions import InputError, SimulationError
 from ..model.fk_native import write_c as write_fk_c
 from . import protocol
+from .arguments import RAMP_PERIODS, RATE_LIMIT, STROKE_GUARD, WATCHDOG_PERIODS
 from .design import DeployedDesign
 
-#: Command rate limit (V/s) of the exported loop (module docstring).
-RATE_LIMIT = 250.0
-#: No command towards a stroke end read closer than this (m).
-STROKE_GUARD = 0.02
-#: Periods without a valid reading before the watchdog trips, and of the ramp to zero.
-WATCHDOG_PERIODS = 10
-RAMP_PERIODS = 20
 #: Where the controller looks for the rig by default (``stewart-dyn rig``'s default).
 DEFAULT_RIG = "127.0.0.1:47000"
 TEMPLATES = ("main.c", "protocol.c", "protocol.h", "Makefile")

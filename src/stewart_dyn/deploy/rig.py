@@ -50,9 +50,9 @@ import numpy as np
 from ..core.exceptions import ConfigurationError, InputError
 from ..sim.loop_delay import LoopDelay
 from . import protocol as pr
+from .arguments import MODES
 from .rig_plant import RigPlant
 
-MODES = ("lockstep", "wallclock")
 #: The initial reading's sequence number; reading :math:`y_k` has ``INITIAL_SEQ + 1 + k``.
 INITIAL_SEQ = 1
 #: Lock-step: periods without a command after which the rig sends its reading again (lost

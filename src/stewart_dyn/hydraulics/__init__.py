@@ -17,12 +17,17 @@ Every model function accepts numpy values or CasADi ``SX``/``MX``/``DM`` express
 May import: :mod:`stewart_dyn.core` only (the model and the plants build on it).
 """
 
-from .linear import NominalCylinder, next_direction, nominal_force
-from .operating import (PLANT_PERIOD, SteadyMotion, StiffnessHint, equilibrium_state,
-                        rk4_max_step, steady_motion, stiffness_hint)
-from .parameters import DEFAULT_TABLE, ServoHydraulicCylinder
-from .servo import (N_HYDRAULIC_STATES, end_stop_force, friction_force, hydraulic_derivatives,
-                    mass_load_derivatives, valve_flows)
+from typing import TYPE_CHECKING
+
+from ..core.lazy import lazy_exports
+
+if TYPE_CHECKING:  # imported on first use (core.lazy): start-up time of the CLI
+    from .linear import NominalCylinder, next_direction, nominal_force
+    from .operating import (PLANT_PERIOD, SteadyMotion, StiffnessHint, equilibrium_state,
+                            rk4_max_step, steady_motion, stiffness_hint)
+    from .parameters import DEFAULT_TABLE, ServoHydraulicCylinder
+    from .servo import (N_HYDRAULIC_STATES, end_stop_force, friction_force, hydraulic_derivatives,
+                        mass_load_derivatives, valve_flows)
 
 __all__ = [
     "DEFAULT_TABLE", "N_HYDRAULIC_STATES", "PLANT_PERIOD", "NominalCylinder",
@@ -30,3 +35,4 @@ __all__ = [
     "equilibrium_state", "friction_force", "hydraulic_derivatives", "mass_load_derivatives",
     "next_direction", "nominal_force", "rk4_max_step", "steady_motion", "stiffness_hint", "valve_flows",
 ]
+__getattr__, __dir__ = lazy_exports(__name__, __file__)

@@ -29,19 +29,24 @@ alternative used for comparison in :mod:`.swept_sine`.
 May import: core, hydraulics, model, sim, viz, control (the P loop of the experiment).
 """
 
-from .axis_command import AxisIdentification, identify_axis
-from .axis_fit import AxisFit, fit_inverse_dynamics
-from .axis_sim import Controller, fit_output_error, validate
-from .campaign import (PlatformIdentification, RespondFactory, identify_platform,
-                       run_platform_identification, write_outputs)
-from .compression import CompressedResponse, compress
-from .experiment import IdentificationResult, Respond, analyze, identify
-from .fit import FitOptions, SecondOrderFit, fit_frequency_response, fit_second_order
-from .model import PhysicalParameters, frequency_response, impulse_response, physical_parameters
-from .recorded import RecordedExperiment, identify_recorded, read_recorded_csv, write_recorded_csv
-from .recordings import AxisRecording, read_recording, recording_from_arrays
-from .signal import ExperimentDesign, time_stretched_pulse, tsp_spectrum
-from .store import IdentificationTable, load_identification
+from typing import TYPE_CHECKING
+
+from ..core.lazy import lazy_exports
+
+if TYPE_CHECKING:  # imported on first use (core.lazy): start-up time of the CLI
+    from .axis_command import AxisIdentification, identify_axis
+    from .axis_fit import AxisFit, fit_inverse_dynamics
+    from .axis_sim import Controller, fit_output_error, validate
+    from .campaign import (PlatformIdentification, RespondFactory, identify_platform,
+                           run_platform_identification, write_outputs)
+    from .compression import CompressedResponse, compress
+    from .experiment import IdentificationResult, Respond, analyze, identify
+    from .fit import FitOptions, SecondOrderFit, fit_frequency_response, fit_second_order
+    from .model import PhysicalParameters, frequency_response, impulse_response, physical_parameters
+    from .recorded import RecordedExperiment, identify_recorded, read_recorded_csv, write_recorded_csv
+    from .recordings import AxisRecording, read_recording, recording_from_arrays
+    from .signal import ExperimentDesign, time_stretched_pulse, tsp_spectrum
+    from .store import IdentificationTable, load_identification
 
 __all__ = [
     "AxisFit", "AxisIdentification", "AxisRecording", "Controller", "fit_inverse_dynamics",
@@ -54,3 +59,4 @@ __all__ = [
     "physical_parameters", "read_recorded_csv", "run_platform_identification",
     "time_stretched_pulse", "tsp_spectrum", "write_outputs", "write_recorded_csv",
 ]
+__getattr__, __dir__ = lazy_exports(__name__, __file__)

@@ -33,7 +33,6 @@ import tomli_w
 from ..core.atomic import atomic_write_text, writable_folder
 from ..core.exceptions import ConfigurationError, IdentificationError
 from ..core.outlock import output_lock
-from ..core.validate import int_range, positive_float
 from ..model.nominal import DIRECTIONS, N_LEGS
 from ..core.options import Direction
 from .axis_fit import NAMES, AxisFit, fit_inverse_dynamics, units
@@ -42,12 +41,10 @@ from .axis_sim import Controller, Validation, controller_input, fit_output_error
 from .recordings import AxisRecording, parse_columns, read_recording
 from .store import FORMAT
 
-__all__ = ["AXIS_FORMAT", "AxisIdentification", "add_identify_arguments", "axis_toml",
+__all__ = ["AXIS_FORMAT", "AxisIdentification", "axis_toml",
            "identification_entry", "identify_axis", "input_signal", "run_identify"]
 
 AXIS_FORMAT = "stewart-dyn axis identification 1"
-#: P gain (input units per m) for omega_n, zeta in identification.toml (the split's gain).
-DESIGN_GAIN = 256.0
 #: Relative difference of m or c between the two methods above which the result is flagged
 #: ``methods_disagree`` (the inverse dynamics sees unmodelled dynamics that the output error
 #: absorbs differently).
@@ -185,50 +182,6 @@ def identification_toml(entries: Mapping[tuple[int, Direction], dict], design_ga
     for j in range(1, N_LEGS + 1):
         content[f"leg{j}"] = {d: entries[(j, d)] for d in DIRECTIONS}
     return content
-
-
-def add_identify_arguments(parser: argparse.ArgumentParser) -> None:
-    """The options of ``stewart-dyn identify`` (units in the help)."""
-    parser.add_argument("recording", nargs="?", type=Path, help="CSV or MATLAB .mat recording of one axis")
-    parser.add_argument("--columns", default=None, metavar="ROLE=NAME,...",
-                        help="names in the file: time=NAME (s), position=NAME (m, or --position-unit), "
-                             "input=NAME (the drive's input, any unit), reference=NAME (position set-point, "
-                             "same unit as position); default names time_s, position_m, input/valve_v, command")
-    parser.add_argument("--position-unit", choices=("m", "mm"), default="m",
-                        help="unit of position and reference in the file (default: m)")
-    parser.add_argument("--input-gain", type=positive_float("--input-gain", "N per input unit"), default=None, metavar="K",
-                        help="k, N per unit of the input (a drive's force constant, or K_SV in N/V); "
-                             "default: none, the results are per unit gain (m/k, c/k, f_c/k, f_0/k)")
-    parser.add_argument("--controller", default=None, metavar="SPEC",
-                        help="the closed loop's controller, p:KP[,U0] or pd:KP,KD[,U0] (KP input units/m, "
-                             "KD input units/(m/s)): rebuilds the input when there is no input column and "
-                             "simulates the loop for the output-error fit (default: none, open loop)")
-    parser.add_argument("--input-limit", type=positive_float("--input-limit", "input units"), default=None, metavar="U",
-                        help="the controller's output limit (input units) (default: none)")
-    parser.add_argument("--validate", type=Path, default=None, metavar="OTHER",
-                        help="a second recording (same columns) to validate the model on")
-    parser.add_argument("--method", choices=("both", "inverse"), default="both",
-                        help="both: inverse dynamics then output error (default); inverse: least squares only")
-    parser.add_argument("--cutoff", type=positive_float("--cutoff", "Hz"), default=None, metavar="HZ",
-                        help="low-pass cut-off (Hz) (default: chosen from the data's noise floor)")
-    parser.add_argument("--derivative", choices=("spectral", "central"), default="spectral",
-                        help="derivatives of the filtered position: spectral (exact in the band, default) "
-                             "or central differences (whose gain is 6 %% low at fs/10)")
-    parser.add_argument("--max-delay", type=int_range("--max-delay", 0, 100), default=3, metavar="N",
-                        help="largest input delay tried, samples (default: 3)")
-    parser.add_argument("--delay", type=int_range("--delay", 0, 100), default=None, metavar="N",
-                        help="known input delay, samples (default: the best of 0..--max-delay by the "
-                             "output-error position residual)")
-    parser.add_argument("--campaign", default=None, metavar="PATTERN",
-                        help="12 recordings named by a pattern with {leg} (1..6) and {direction} "
-                             "(expansion/retraction), e.g. 'runs/leg{leg}_{direction}.mat': writes "
-                             "identification.toml for tune/robustness/reproduce")
-    parser.add_argument("--all-legs", action="store_true",
-                        help="also write identification.toml with this one axis for all 12 entries")
-    parser.add_argument("--design-gain", type=positive_float("--design-gain", "input units/m"), default=DESIGN_GAIN, metavar="KP",
-                        help=f"P gain (input units/m) for omega_n, zeta in identification.toml (default: {DESIGN_GAIN:g})")
-    parser.add_argument("--out", type=Path, default=Path("results") / "identify", metavar="DIR",
-                        help="output folder (default: results/identify in the working directory)")
 
 
 def _one(path: Path, args: argparse.Namespace, columns: dict[str, str], out: Path, stem: str

@@ -35,7 +35,7 @@ from ..model.platform import Platform
 from ..model.split import linear_split
 from ..model.symbolic import build_symbolic_model
 from .payload import PayloadEstimate, payload_model
-from .payload_validation import FRICTION_MODES, identify_from_recording
+from .payload_validation import identify_from_recording
 
 POSE_COLUMNS = ("x", "y", "z", "alpha", "beta", "gamma")
 
@@ -97,29 +97,6 @@ def payload_report(plat: Platform, estimate: PayloadEstimate, cylinder: NominalC
             "split": {"m_tl_before_kg": before.tolist(), "m_tl_after_kg": after.tolist()}}
 
 
-def add_identify_payload(sub) -> None:
-    """The ``identify-payload`` sub-command on the ``stewart-dyn`` parser's ``sub``."""
-    ip = sub.add_parser("identify-payload", help="the payload's mass, centre of mass and inertia from a "
-                        "recording of poses and leg forces (or chamber pressures)")
-    ip.add_argument("recording", metavar="RECORDING", help=".npz or .csv: t (s), pose x y z (m) alpha beta "
-                    "gamma (rad), leg forces f1..f6 (N) or pressures p_a1..6, p_b1..6 (Pa)")
-    ip.add_argument("--cutoff", type=float, required=True, metavar="HZ",
-                    help="low-pass cut-off of the pose before differentiation (Hz); rule: three times "
-                         "the highest excited frequency (SumOfSines.cutoff)")
-    ip.add_argument("--valve", choices=("proportional", "servo"), default="proportional",
-                    help="cylinder preset for the areas and seal friction with pressures (default proportional)")
-    ip.add_argument("--friction", choices=FRICTION_MODES, default="identified",
-                    help="with pressures: identify each leg's Coulomb and viscous friction multipliers "
-                         "with the payload (identified, default) or subtract the preset's nominal friction")
-    ip.add_argument("--min-leg-speed", type=float, default=None, metavar="M_S",
-                    help="leave out samples with a leg slower than this (m/s; default: the friction's "
-                         "Stribeck velocity with pressures, else 0)")
-    ip.add_argument("--urdf", default=None, help="URDF file (default: the packaged model)")
-    ip.add_argument("--out", default=str(Path("results") / "payload"), metavar="DIR",
-                    help="output folder (default: results/payload)")
-    ip.set_defaults(func=run_identify_payload)
-
-
 def run_identify_payload(args: argparse.Namespace) -> int:
     """Run ``identify-payload``: read, identify, write ``DIR/payload.toml``, print a summary."""
     plat = Platform.from_urdf(args.urdf)
@@ -139,5 +116,5 @@ def run_identify_payload(args: argparse.Namespace) -> int:
     return 0
 
 
-__all__ = ["POSE_COLUMNS", "read_payload_recording", "payload_report", "add_identify_payload",
+__all__ = ["POSE_COLUMNS", "read_payload_recording", "payload_report",
            "run_identify_payload"]

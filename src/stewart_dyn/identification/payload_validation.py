@@ -39,6 +39,7 @@ from ..sim.drawn_parameters import parameter_index, payload_function
 from ..sim.simulate import ClosedLoop, RolloutResult
 from ..model.split import EXPERIMENT_GAIN
 from ..model.trajectory import LegReference, from_pose_trajectory
+from .arguments import FRICTION_MODES
 from .payload import PayloadEstimate, identify_payload, payload_inertia
 from .payload_excitation import SumOfSines, recording_derivatives
 
@@ -130,8 +131,6 @@ def simulate_experiment(plat: Platform, traj: SumOfSines, spread: PlantSpread, p
     return loop.run(ref, q0=np.broadcast_to(q[0], (len(rows), 6)), plant_parameters=rows, seed=seed)
 
 
-#: How :func:`identify_from_recording` treats the seal friction of a pressure recording.
-FRICTION_MODES = ("nominal", "identified")
 
 
 def friction_columns(hydraulics: ServoHydraulicCylinder, J: np.ndarray, ld: np.ndarray) -> np.ndarray:

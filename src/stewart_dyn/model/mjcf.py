@@ -27,6 +27,7 @@ from ..core import validate
 from ..core.atomic import atomic_write_text
 from ..core.exceptions import InputError
 from .dynamics import tree_configuration, tree_tangent
+from .limits import MAX_TIMESTEP
 from .rotations import euler_rate_matrix, euler_rate_matrix_dot, rotation_matrix
 
 SOLREF = "0.002 1"
@@ -62,8 +63,6 @@ _MJ_JOINT = {"R": "hinge", "P": "slide"}
 _AXIS = {"X": "1 0 0", "Y": "0 1 0", "Z": "0 0 1"}
 #: MuJoCo's integrators (``<option integrator=...>``).
 INTEGRATORS = ("Euler", "RK4", "implicit", "implicitfast")
-#: Largest MuJoCo time step (s) :func:`mjcf_string` writes.
-MAX_TIMESTEP = 1.0
 
 
 def mjcf_string(plat, timestep: float = 1e-3, integrator: str = "RK4") -> str:

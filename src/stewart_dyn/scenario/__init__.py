@@ -8,9 +8,16 @@ tuning, robustness), so it sits above the layers it configures and below the one
 May import: core, hydraulics, model, sim, viz, control, identification.
 """
 
-from .loader import default_scenario_path, load_scenario
-from .sections import (DesignSection, IdentificationSection, ParetoSection, PlantSection, ReferenceSection,
-                       RobustnessSection, Scenario, TuningSection)
+from typing import TYPE_CHECKING
+
+from ..core.lazy import lazy_exports
+
+if TYPE_CHECKING:  # imported on first use (core.lazy): start-up time of the CLI
+    from .loader import load_scenario
+    from .packaged import default_scenario_path
+    from .sections import (DesignSection, IdentificationSection, ParetoSection, PlantSection, ReferenceSection,
+                           RobustnessSection, Scenario, TuningSection)
 
 __all__ = ["DesignSection", "IdentificationSection", "ParetoSection", "PlantSection", "ReferenceSection",
            "RobustnessSection", "Scenario", "TuningSection", "default_scenario_path", "load_scenario"]
+__getattr__, __dir__ = lazy_exports(__name__, __file__)

@@ -13,19 +13,15 @@ from __future__ import annotations
 
 import copy
 import tomllib
-from importlib import resources
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 from ..core.exceptions import ConfigurationError
 from ..identification.store import identification_kind
+from .packaged import default_scenario_path
 from .sections import Scenario
 from .schema import validate_scenario
-
-
-def default_scenario_path() -> Path:
-    return Path(str(resources.files("stewart_dyn") / "data" / "paper.toml"))
 
 
 def _read(path: Path) -> dict:

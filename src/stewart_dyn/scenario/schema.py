@@ -14,16 +14,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..control.design import DESIGN_MODES, MAX_LAMBDA_DT
+from ..control.design import DESIGN_MODES
 from ..core.exceptions import ConfigurationError
 from ..core.options import OBJECTIVES
 from ..model.trajectory import REFERENCE_LIMITS
 from ..sim.loop_delay import DELAY_PLACEMENTS, LoopDelay
 from ..sim.plant import PlantConfig
-
-#: Controller sample period (s) of both plants: the sampling rule's dt.
-CONTROL_DT = 0.01
-LAMBDA_MAX = MAX_LAMBDA_DT / CONTROL_DT
+from .packaged import LAMBDA_MAX
 
 
 @dataclass(frozen=True)

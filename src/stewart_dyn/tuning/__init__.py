@@ -14,16 +14,22 @@ r"""GA tuning of the SMCSPO design (Sec. 3.2, Fig. 5, Eqs. 18-20), one package:
 May import: core, hydraulics, model, sim, viz, control, identification, scenario.
 """
 
-from .fitness import STATUS, DaskFitness, Evaluation, RolloutFitness, fitness_values, sliding_error, split_population
-from .convergence import PAPER_LAMBDAS, plot_convergence
-from .runner import (CHECKPOINT_FORMAT, CHECKPOINT_NAME, PAPER_GA, GenerationRecord, TuningResult,
-                     load_checkpoint, reproduce_stage, resume_conflict, run_tuning,
-                     save_checkpoint, settings_from_scenario, write_outputs)
-from .command import main
-from .settings import TuningSettings
+from typing import TYPE_CHECKING
+
+from ..core.lazy import lazy_exports
+
+if TYPE_CHECKING:  # imported on first use (core.lazy): start-up time of the CLI
+    from .fitness import STATUS, DaskFitness, Evaluation, RolloutFitness, fitness_values, sliding_error, split_population
+    from .convergence import PAPER_LAMBDAS, plot_convergence
+    from .runner import (CHECKPOINT_FORMAT, CHECKPOINT_NAME, PAPER_GA, GenerationRecord, TuningResult,
+                         load_checkpoint, reproduce_stage, resume_conflict, run_tuning,
+                         save_checkpoint, settings_from_scenario, write_outputs)
+    from .command import main
+    from .settings import TuningSettings
 
 __all__ = ["STATUS", "CHECKPOINT_FORMAT", "CHECKPOINT_NAME", "PAPER_GA", "PAPER_LAMBDAS", "DaskFitness",
            "Evaluation", "GenerationRecord", "RolloutFitness", "TuningResult", "TuningSettings",
            "fitness_values", "load_checkpoint", "main", "plot_convergence", "reproduce_stage",
            "resume_conflict", "run_tuning", "save_checkpoint", "settings_from_scenario", "sliding_error",
            "split_population", "write_outputs"]
+__getattr__, __dir__ = lazy_exports(__name__, __file__)

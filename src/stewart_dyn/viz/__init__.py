@@ -8,10 +8,16 @@
 May import: core, hydraulics, model, sim (meshcat is optional and imported where used).
 """
 
-from .recording import DEFAULT_FPS, OfflineWindow, record_animation
-from .scene import ROOT, PlatformScene, VisualShape, resample, set_camera
-from .viewer import (add_animate_arguments, add_view_arguments, demo_poses, load_poses, main, main_animate,
-                     rollout_poses, run_animate, run_view, stop_server, view, write_results_animation)
+from typing import TYPE_CHECKING
+
+from ..core.lazy import lazy_exports
+
+if TYPE_CHECKING:  # imported on first use (core.lazy): start-up time of the CLI
+    from .arguments import DEFAULT_FPS, add_animate_arguments, add_view_arguments
+    from .recording import OfflineWindow, record_animation
+    from .scene import ROOT, PlatformScene, VisualShape, resample, set_camera
+    from .viewer import (demo_poses, load_poses, main, main_animate,
+                         rollout_poses, run_animate, run_view, stop_server, view, write_results_animation)
 
 __all__ = [
     "DEFAULT_FPS", "OfflineWindow", "record_animation", "ROOT", "PlatformScene", "VisualShape", "resample",
@@ -19,3 +25,4 @@ __all__ = [
     "main_animate", "rollout_poses", "run_animate", "run_view", "stop_server", "view",
     "write_results_animation",
 ]
+__getattr__, __dir__ = lazy_exports(__name__, __file__)

@@ -23,10 +23,8 @@ from meshcat.servers.zmqserver import VIEWER_ROOT, create_command
 from ..core import validate
 from ..core.atomic import atomic_write_text
 from ..model.platform import Platform
-from .scene import MAX_REPETITIONS, PlatformScene, as_pose_trajectory, set_camera
-
-#: Default animation frame rate (1/s).
-DEFAULT_FPS = 30.0
+from .arguments import DEFAULT_FPS, MAX_REPETITIONS
+from .scene import PlatformScene, as_pose_trajectory, set_camera
 
 _PAGE = """<!DOCTYPE html>
 <html>

@@ -29,6 +29,7 @@ from meshcat.animation import Animation, AnimationClip, AnimationTrack
 from meshcat.path import Path as MeshcatPath
 
 from ..core import validate
+from .arguments import MAX_FPS
 from ..model.dynamics import tree_configuration
 from ..core.exceptions import InputError, ModelError
 from ..model.platform import Platform
@@ -138,9 +139,6 @@ def as_pose_trajectory(t: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np
     return t, poses
 
 
-#: Highest animation frame rate (1/s), and most plays of an animation.
-MAX_FPS = 1000.0
-MAX_REPETITIONS = 10_000
 
 
 def resample(t: np.ndarray, poses: np.ndarray, fps: float) -> np.ndarray:

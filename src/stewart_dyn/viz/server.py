@@ -27,9 +27,8 @@ from typing import IO
 from meshcat.servers.zmqserver import ZMQWebSocketBridge
 
 from ..core.exceptions import ConfigurationError
+from .arguments import DEFAULT_HOST
 
-#: Host of the viewer's web server unless the user asks for another.
-DEFAULT_HOST = "127.0.0.1"
 #: Host of the zmq command socket (always local).
 ZMQ_HOST = "127.0.0.1"
 

@@ -30,19 +30,17 @@ import numpy as np
 
 from ..core import validate
 from ..core.exceptions import InputError, StewartDynError
-from ..core.validate import int_range, nonnegative_float, positive_float
 from ..model.platform import Platform
 from ..model.trajectory import paper_roll_translation
-from .recording import DEFAULT_FPS, record_animation
-from .scene import MAX_FPS, MAX_REPETITIONS, PlatformScene, as_pose_trajectory, set_camera
-from .server import DEFAULT_HOST, is_loopback, start_server, stop
+from .arguments import DEFAULT_FPS, DEFAULT_HOST, MAX_FPS, MAX_REPETITIONS, add_animate_arguments, add_view_arguments
+from .recording import record_animation
+from .scene import PlatformScene, as_pose_trajectory, set_camera
+from .server import is_loopback, start_server, stop
 
 #: Column names of a pose CSV file.
 CSV_COLUMNS = ("t", "x", "y", "z", "alpha", "beta", "gamma")
 #: Sample period (s) assumed for poses given without times (the controller's 100 Hz).
 DEFAULT_DT = 0.01
-#: The ``--fps`` option of ``view`` and ``animate``.
-FPS = positive_float("--fps", "1/s", high=MAX_FPS)
 
 
 def demo_poses(platform: Platform) -> tuple[np.ndarray, np.ndarray]:
@@ -177,28 +175,6 @@ def view(platform: Platform, poses: np.ndarray | None = None, t: np.ndarray | No
     return vis
 
 
-def add_view_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add the ``stewart-dyn view`` options to ``parser`` (for a sub-command parser)."""
-    parser.add_argument("--urdf", default=None, help="URDF file (default: the packaged model)")
-    src = parser.add_mutually_exclusive_group()
-    src.add_argument("--poses", default=None, metavar="FILE",
-                     help="poses to play: .npz (t and q / poses / x) or .csv (t,x,y,z,alpha,beta,gamma) "
-                          "(default: none, the platform at home)")
-    src.add_argument("--demo", action="store_true",
-                     help="play the Fig. 6 reference (roll + translation) (default: off)")
-    parser.add_argument("--fps", type=FPS, default=DEFAULT_FPS,
-                        help=f"animation frame rate (1/s), in (0, {MAX_FPS:g}] (default: {DEFAULT_FPS:g})")
-    parser.add_argument("--repetitions", type=int_range("--repetitions", 1, MAX_REPETITIONS), default=1,
-                        help="times the animation plays (default: 1)")
-    parser.add_argument("--open", action="store_true", help="open the viewer in the web browser (default: off)")
-    parser.add_argument("--host", default=DEFAULT_HOST,
-                        help=f"address the viewer listens on (default: {DEFAULT_HOST}, this machine "
-                             "only; 0.0.0.0 makes it reachable from the network)")
-    parser.add_argument("--seconds", type=nonnegative_float("--seconds", "s"), default=None,
-                        help="keep the viewer up this long (s) (default: until Ctrl+C or SIGTERM)")
-    return parser
-
-
 def _poses_from_args(args: argparse.Namespace, platform: Platform) -> tuple[np.ndarray, np.ndarray] | None:
     if getattr(args, "poses", None):
         return load_poses(args.poses)
@@ -262,17 +238,6 @@ def write_results_animation(out_dir: str | Path, platform: Platform | None = Non
         t, q = demo_poses(platform)
         title = "stewart-dyn: Fig. 6 reference (roll + surge + heave)"
     return record_animation(platform, t, q, Path(out_dir) / "animation.html", fps=fps, title=title)
-
-
-def add_animate_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add the options of :func:`main_animate` to ``parser``."""
-    parser.add_argument("--urdf", default=None, help="URDF file (default: the packaged model)")
-    parser.add_argument("--poses", default=None, metavar="FILE",
-                        help="poses to animate (.npz / .csv); default: the Fig. 6 reference")
-    parser.add_argument("--out", default="results/animation.html", help="output HTML file")
-    parser.add_argument("--fps", type=FPS, default=DEFAULT_FPS,
-                        help=f"animation frame rate (1/s), in (0, {MAX_FPS:g}] (default {DEFAULT_FPS:g})")
-    return parser
 
 
 def run_animate(args: argparse.Namespace) -> int:
