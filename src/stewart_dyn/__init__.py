@@ -27,4 +27,5 @@ __all__ = [
     "SimulationError",
 ]
 __version__ = "0.1.0"
-__getattr__, __dir__ = lazy_exports(__name__, __file__)
+if not TYPE_CHECKING:  # a type checker sees the imports above, and flags a name not among them
+    __getattr__, __dir__ = lazy_exports(__name__, __file__)

@@ -23,4 +23,5 @@ __all__ = [
     "sliding_mode_controller", "sliding_observer", "sliding_perturbation_observer", "smcspo",
     "table2_ratios",
 ]
-__getattr__, __dir__ = lazy_exports(__name__, __file__)
+if not TYPE_CHECKING:  # a type checker sees the imports above, and flags a name not among them
+    __getattr__, __dir__ = lazy_exports(__name__, __file__)

@@ -3,7 +3,8 @@
 A package ``__init__`` names what it re-exports once, in an ``if TYPE_CHECKING:`` block of
 ``from .module import Name`` statements (what type checkers and readers see), and ends with
 
->>> __getattr__, __dir__ = lazy_exports(__name__, __file__)  # doctest: +SKIP
+>>> if not TYPE_CHECKING:  # doctest: +SKIP
+...     __getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 Nothing of those modules is imported with the package: the first ``package.Name`` (or
 ``from package import Name``) imports ``package.module`` and caches ``Name`` in the package,

@@ -15,4 +15,5 @@ if TYPE_CHECKING:  # imported on first use (core.lazy): start-up time of the CLI
 
 __all__ = ["DeployedDesign", "deployed_design", "SafetyLimits", "build_project", "export_controller", "Counters",
            "Packet", "Receiver", "pack", "Rig", "open_socket", "RigPlant"]
-__getattr__, __dir__ = lazy_exports(__name__, __file__)
+if not TYPE_CHECKING:  # a type checker sees the imports above, and flags a name not among them
+    __getattr__, __dir__ = lazy_exports(__name__, __file__)

@@ -35,4 +35,5 @@ __all__ = [
     "equilibrium_state", "friction_force", "hydraulic_derivatives", "mass_load_derivatives",
     "next_direction", "nominal_force", "rk4_max_step", "steady_motion", "stiffness_hint", "valve_flows",
 ]
-__getattr__, __dir__ = lazy_exports(__name__, __file__)
+if not TYPE_CHECKING:  # a type checker sees the imports above, and flags a name not among them
+    __getattr__, __dir__ = lazy_exports(__name__, __file__)

@@ -59,4 +59,5 @@ __all__ = [
     "physical_parameters", "read_recorded_csv", "run_platform_identification",
     "time_stretched_pulse", "tsp_spectrum", "write_outputs", "write_recorded_csv",
 ]
-__getattr__, __dir__ = lazy_exports(__name__, __file__)
+if not TYPE_CHECKING:  # a type checker sees the imports above, and flags a name not among them
+    __getattr__, __dir__ = lazy_exports(__name__, __file__)

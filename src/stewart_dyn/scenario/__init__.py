@@ -20,4 +20,5 @@ if TYPE_CHECKING:  # imported on first use (core.lazy): start-up time of the CLI
 
 __all__ = ["DesignSection", "IdentificationSection", "ParetoSection", "PlantSection", "ReferenceSection",
            "RobustnessSection", "Scenario", "TuningSection", "default_scenario_path", "load_scenario"]
-__getattr__, __dir__ = lazy_exports(__name__, __file__)
+if not TYPE_CHECKING:  # a type checker sees the imports above, and flags a name not among them
+    __getattr__, __dir__ = lazy_exports(__name__, __file__)

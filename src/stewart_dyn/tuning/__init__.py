@@ -32,4 +32,5 @@ __all__ = ["STATUS", "CHECKPOINT_FORMAT", "CHECKPOINT_NAME", "PAPER_GA", "PAPER_
            "fitness_values", "load_checkpoint", "main", "plot_convergence", "reproduce_stage",
            "resume_conflict", "run_tuning", "save_checkpoint", "settings_from_scenario", "sliding_error",
            "split_population", "write_outputs"]
-__getattr__, __dir__ = lazy_exports(__name__, __file__)
+if not TYPE_CHECKING:  # a type checker sees the imports above, and flags a name not among them
+    __getattr__, __dir__ = lazy_exports(__name__, __file__)

@@ -25,4 +25,5 @@ __all__ = [
     "main_animate", "rollout_poses", "run_animate", "run_view", "stop_server", "view",
     "write_results_animation",
 ]
-__getattr__, __dir__ = lazy_exports(__name__, __file__)
+if not TYPE_CHECKING:  # a type checker sees the imports above, and flags a name not among them
+    __getattr__, __dir__ = lazy_exports(__name__, __file__)
