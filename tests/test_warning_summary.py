@@ -9,7 +9,7 @@ import warnings
 
 import pytest
 
-import stewart_dyn.cli as cli
+import stewart_dyn.studies.command as study_commands
 from stewart_dyn.cli import main
 from stewart_dyn.control import RobustnessWarning
 from stewart_dyn.control.warning_summary import collected, summary_line
@@ -48,7 +48,7 @@ def test_robustness_says_many_warnings_in_one_line_also_when_it_fails(monkeypatc
         for k in range(5):
             warnings.warn(f"design {k % 2} violates K >= k1^2/eps_o", RobustnessWarning, stacklevel=1)
         raise ConfigurationError("stopped by the test")
-    monkeypatch.setattr(cli, "robustness_stage", stage)
+    monkeypatch.setattr(study_commands, "robustness_stage", stage)      # the runner of robustness
     assert main(["robustness", "--plants", "2", "--no-tuning", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 2, err
