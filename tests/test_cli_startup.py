@@ -1,6 +1,8 @@
 """Start-up of the command line: ``--help``, every ``COMMAND --help`` and an argument error run
 without importing the heavy dependencies (the runners are :class:`~stewart_dyn.core.lazy.Deferred`,
 the packages re-export lazily, PEP 562); the lazy exports are the eager ones they replace.
+``tune --help`` is the exception: it shows the validated scenario's GA, so it loads the scenario
+(``tests/test_cli.py`` checks its text); ``tune``'s argument errors do not.
 
 Behavioural, not timed: the modules a fresh interpreter has loaded are read from ``sys.modules``.
 ``benchmarks/cli_startup.py`` measures the time.
@@ -60,7 +62,7 @@ def _child(code: str, *args: str) -> dict:
 def test_help_and_argument_errors_load_no_heavy_module():
     errors = [["--help"], ["info", "--format", "bogus"], ["no-such-command"], ["robustness", "--plants", "0"],
               ["export-mjcf", "--timestep", "2"], ["identify", "--max-delay", "-1"], ["rig", "--listen", "nowhere"],
-              ["view", "--fps", "0"], []]
+              ["view", "--fps", "0"], ["tune", "--generations", "0"], ["tune", "--bogus"], []]
     found = _child(CHILD, json.dumps(errors), json.dumps(HEAVY))
     assert found["heavy"] == [], f"--help / argument errors imported {found['heavy']}"
     assert {"info", "reproduce", "robustness", "identify", "identify-payload", "split", "export-mjcf", "view",

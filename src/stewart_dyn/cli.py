@@ -28,6 +28,7 @@ from .deploy.arguments import add_commands as add_deploy_commands
 from .identification.arguments import add_identify_arguments, add_identify_payload
 from .model.limits import MAX_TIMESTEP
 from .scenario.packaged import LAMBDA_MAX, packaged_table
+from .tuning.arguments import build_parser as tune_parser
 from .viz.arguments import add_view_arguments
 
 FORMATS = ("text", "csv", "json")
@@ -215,9 +216,10 @@ def main(argv: list[str] | None = None) -> int:
 def _dispatch(argv: list[str]) -> int:
     """Parse ``argv`` and run its command; the commands of :data:`CONTINUE` lock their output
     folder once their arguments are checked (a bad argument writes nothing)."""
-    if argv[:1] == ["tune"]:           # the tuning module owns its arguments (and locks its --out)
+    if argv[:1] == ["tune"]:           # the tuning package owns its arguments (and locks its --out)
+        tune_args = tune_parser().parse_args(argv[1:])
         _files_only()
-        return Deferred("stewart_dyn.tuning.command", "main")(argv[1:])
+        return Deferred("stewart_dyn.tuning.command", "run")(tune_args)
     args = build_parser().parse_args(argv)
     _files_only()
     try:

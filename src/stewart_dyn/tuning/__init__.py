@@ -21,9 +21,10 @@ from ..core.lazy import lazy_exports
 if TYPE_CHECKING:  # imported on first use (core.lazy): start-up time of the CLI
     from .fitness import STATUS, DaskFitness, Evaluation, RolloutFitness, fitness_values, sliding_error, split_population
     from .convergence import PAPER_LAMBDAS, plot_convergence
-    from .runner import (CHECKPOINT_FORMAT, CHECKPOINT_NAME, PAPER_GA, GenerationRecord, TuningResult,
+    from .runner import (CHECKPOINT_FORMAT, CHECKPOINT_NAME, GenerationRecord, TuningResult,
                          load_checkpoint, reproduce_stage, resume_conflict, run_tuning,
                          save_checkpoint, settings_from_scenario, write_outputs)
+    from .arguments import PAPER_GA
     from .command import main
     from .settings import TuningSettings
 

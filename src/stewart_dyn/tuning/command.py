@@ -20,10 +20,10 @@ from ..core.atomic import writable_folder
 from ..core.exceptions import ConfigurationError, StewartDynError, error_text
 from ..core.outlock import output_lock
 from ..core.progress import log_to_stdout
-from ..core.validate import int_range
 from ..identification.store import identification_kind
 from ..scenario.loader import load_scenario
 from . import runner
+from .arguments import PAPER_GA, build_parser
 from .fitness import DaskFitness
 from .settings import TuningSettings
 
@@ -65,60 +65,6 @@ def settings_from_file(path: str | Path) -> TuningSettings:
     return TuningSettings.from_toml(path)
 
 
-def _defaults_epilog(d: TuningSettings) -> str:
-    lo, hi = d.lambda_d
-    return ("defaults without --config (the packaged scenario data/paper.toml, i.e. the paper GA of "
-            f"`stewart-dyn reproduce`): plant = {d.plant}, lambda_d in [{lo:g}, {hi:g}] rad/s, "
-            f"beta = {d.beta:g}, eps_o = {d.eps_o:g} m, eps_s = {d.eps_s:g} m/s, "
-            f"population = {d.population}, generations = {d.generations}, seed = {d.seed}, "
-            f"design_mode = {d.design_mode}, objective = {d.objective}, reference = "
-            f"{d.hold:g} s hold + {d.duration:g} s motion, loop delay = {d.delay.describe()}, "
-            f"weight W = {d.weight:g}, nominal model = the Eq. 25 split of the {d.plant} plant. "
-            "A --config file with a [tuning] table (fields: see stewart_dyn.tuning.settings) "
-            "replaces them; its missing fields take TuningSettings' built-in values. A scenario "
-            "file (like reproduce --config) is read as reproduce reads it.")
-
-
-def build_parser(parser: argparse.ArgumentParser | None = None) -> argparse.ArgumentParser:
-    """The arguments of ``stewart-dyn tune`` (added to ``parser`` if given); the help
-    shows every default."""
-    d = default_settings()
-    parser = parser or argparse.ArgumentParser(prog="stewart-dyn tune",
-                                               description="GA tuning of lambda_d (Eqs. 19-20)")
-    parser.epilog = _defaults_epilog(d)
-    parser.add_argument("--config", default=None, metavar="FILE",
-                        help="TOML file with a [tuning] table, or a scenario file "
-                             "(default: the packaged scenario, see below)")
-    parser.add_argument("--out", default="results", metavar="DIR",
-                        help="output folder (default: results)")
-    parser.add_argument("--resume", action="store_true",
-                        help="continue from the checkpoint DIR/tuning_checkpoint.npz (default: start afresh)")
-    parser.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                        help="dask scheduler address, e.g. tcp://host:8786 (default: evaluate locally)")
-    parser.add_argument("--generations", type=int_range("--generations", 1), default=None, metavar="N",
-                        help=f"number of generations (default: {d.generations}, or the --config file's)")
-    parser.add_argument("--population", type=int_range("--population", 2), default=None, metavar="N",
-                        help=f"population size (default: {d.population}, or the --config file's)")
-    parser.add_argument("--seed", type=int_range("--seed", 0), default=None, metavar="N",
-                        help=f"GA random seed, also the sensor noise of the experiment plant "
-                             f"(default: {d.seed}, or the --config file's)")
-    parser.add_argument("--levels", type=int_range("--levels", 0), default=None, metavar="N",
-                        help=f"values per free variable between its bounds, the GA's design grid "
-                             f"(0: continuous; a design proposed again is not simulated again; "
-                             f"default: {d.levels}, or the --config file's)")
-    parser.add_argument("--identification", default=None, metavar="FILE",
-                        help="identification.toml whose nominal model the GA designs with, e.g. "
-                             "results/identification_experiment.toml from reproduce (default: the "
-                             "--config file's, else the plant's analytic Eq. 25 split)")
-    parser.add_argument("--paper", action="store_true",
-                        help=f"the paper's GA scale: {runner.PAPER_GA['generations']} generations of "
-                             f"{runner.PAPER_GA['population']} (overridden by --generations/--population)")
-    parser.add_argument("-q", "--quiet", action="store_true",
-                        help="no progress lines or bars; only the final result line "
-                             "(errors still go to stderr)")
-    return parser
-
-
 def _dask_fitness(settings: TuningSettings, scheduler: str) -> DaskFitness:
     """:class:`DaskFitness` on ``scheduler`` (``settings.scheduler``); a malformed address is a
     user error."""
@@ -131,7 +77,11 @@ def _dask_fitness(settings: TuningSettings, scheduler: str) -> DaskFitness:
 
 def main(argv: list[str] | None = None) -> int:
     """``stewart-dyn tune``: run the GA, write ``tuning.toml`` and the convergence plot."""
-    args = build_parser().parse_args(argv)
+    return run(build_parser().parse_args(argv))
+
+
+def run(args: argparse.Namespace) -> int:
+    """:func:`main` on parsed arguments (:func:`~.arguments.build_parser`)."""
     with log_to_stdout(args.quiet):
         try:
             with collected() as violations:
@@ -150,7 +100,7 @@ def _tune(args: argparse.Namespace) -> tuple[int, str | None]:
     fitness = None
     try:
         settings = settings_from_file(args.config) if args.config else default_settings()
-        changes = dict(runner.PAPER_GA) if args.paper else {}
+        changes = dict(PAPER_GA) if args.paper else {}
         changes |= {k: getattr(args, k) for k in ("generations", "population", "seed", "levels", "scheduler",
                                                          "identification")
                     if getattr(args, k) is not None}

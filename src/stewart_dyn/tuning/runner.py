@@ -78,9 +78,6 @@ CHECKPOINT_FORMAT = 1
 #: generations of 40 on a known landscape: 40.0 s with a write per generation, 3.7 s without);
 #: a GA whose generations take longer than ten writes still writes after every generation.
 CHECKPOINT_SHARE = 0.1
-#: The paper's GA scale (Sect. 3.2: "the number of generation is 500"; its population is
-#: not given, 40 is the size used in the performance targets).
-PAPER_GA = {"generations": 500, "population": 40}
 
 Fitness = Callable[[np.ndarray], np.ndarray]
 
