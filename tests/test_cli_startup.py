@@ -117,3 +117,11 @@ def test_every_command_runner_resolves():
     for name, func in deferred.items():
         assert callable(func.resolve()), name
     assert callable(runners["view"])
+
+
+def test_exported_names_reads_only_the_type_checking_imports(tmp_path):
+    init = tmp_path / "__init__.py"
+    init.write_text("from typing import TYPE_CHECKING\nfrom .eager import Loaded\n"
+                    "if TYPE_CHECKING:\n    from .a import One, two as Two\n    from ..b.c import Three\n"
+                    "if not TYPE_CHECKING:\n    from .d import Hidden\n")
+    assert exported_names(init) == {"One": ".a", "Two": ".a", "Three": "..b.c"}

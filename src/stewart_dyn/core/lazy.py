@@ -28,7 +28,8 @@ from typing import Any, Callable
 
 
 def _is_type_checking(node: ast.stmt) -> bool:
-    return isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test)
+    """``if TYPE_CHECKING:`` (not ``if not TYPE_CHECKING:``)."""
+    return isinstance(node, ast.If) and ast.unparse(node.test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING")
 
 
 def exported_names(init_file: str | Path) -> dict[str, str]:
