@@ -15,6 +15,24 @@ touches all of them alike:
 
 Prints the min and median wall time (ms) of each row, the median minus the bare interpreter's,
 and the machine load (``uptime``) before and after.
+
+Measured on this 2-core machine, 5 runs per row, median (min) in ms, before (every package
+``__init__`` and ``cli.py`` importing eagerly; load average 1.0-2.0) and after (lazy exports,
+light option modules, deferred runners; load average 1.4-1.7):
+
+================================  ============  ============
+command                           before        after
+================================  ============  ============
+python -c pass                    61 (38)       60 (41)
+import stewart_dyn                417 (243)     83 (50)
+stewart-dyn --help                3603 (3260)   277 (239)
+stewart-dyn tune --help           2841 (2470)   1366 (1223)
+stewart-dyn robustness --help     3519 (3024)   316 (269)
+stewart-dyn info --format bogus   3378 (2718)   331 (243)
+================================  ============  ============
+
+What is left of ``--help`` is numpy (``core.validate``, about 90 ms) and tqdm (``core.progress``);
+``tune --help`` shows the validated scenario's GA, so it loads the scenario (CasADi, Pinocchio).
 """
 
 from __future__ import annotations
