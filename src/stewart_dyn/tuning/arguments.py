@@ -48,7 +48,8 @@ class _HelpWithDefaults(argparse.Action):
     def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
                  values: str | Sequence[Any] | None, option_string: str | None = None) -> NoReturn:
         defaults = Deferred("stewart_dyn.tuning.command", "default_settings")()
-        build_parser(defaults=defaults).print_help()
+        full = argparse.ArgumentParser(prog=parser.prog, description=parser.description)
+        build_parser(full, defaults).print_help()
         parser.exit()
 
 
@@ -56,15 +57,15 @@ def build_parser(parser: argparse.ArgumentParser | None = None,
                  defaults: TuningSettings | None = None) -> argparse.ArgumentParser:
     """The arguments of ``stewart-dyn tune`` (added to ``parser`` if given); the help shows every
     default, those of ``defaults``. Without ``defaults`` the parser is built without loading
-    the scenario and its ``--help`` prints the help of ``build_parser(defaults=``
-    :func:`~.command.default_settings` ``())``, so that only the help pays for the scenario."""
+    the scenario and (unless ``parser`` has its own) its ``--help`` prints the help with
+    :func:`~.command.default_settings`, so that only the help pays for the scenario."""
     parser = parser or argparse.ArgumentParser(prog="stewart-dyn tune", description=DESCRIPTION,
                                                add_help=defaults is not None)
-    if defaults is None:
+    if defaults is not None:
+        parser.epilog = _defaults_epilog(defaults)
+    elif not parser.add_help:
         parser.add_argument("-h", "--help", action=_HelpWithDefaults, nargs=0, default=argparse.SUPPRESS,
                             help="show this help message and exit")
-    else:
-        parser.epilog = _defaults_epilog(defaults)
     shown = _shown(defaults)
     parser.add_argument("--config", default=None, metavar="FILE",
                         help="TOML file with a [tuning] table, or a scenario file "
