@@ -28,9 +28,7 @@ from ..hydraulics.direction import DEFAULT_HYSTERESIS
 from ..model.nominal import NominalModel
 from .base import PARAM_SCALARS
 from .deadband import valve_deadband_v
-
-#: Largest admissible :math:`\lambda_d \Delta t` (the sampling rule of :mod:`stewart_dyn.control.design`).
-MAX_LAMBDA_DT = 0.5
+from .limits import MAX_LAMBDA_DT
 
 
 class RobustnessWarning(UserWarning):

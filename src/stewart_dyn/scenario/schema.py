@@ -15,17 +15,13 @@ from pathlib import Path
 from typing import Any
 
 from ..control.design import DESIGN_MODES
-from ..control.gains import MAX_LAMBDA_DT
 from ..core.exceptions import ConfigurationError
 from ..core.options import OBJECTIVES
 from ..model.trajectory import REFERENCE_LIMITS
 from ..sim.loop_delay import DELAY_PLACEMENTS, LoopDelay
 from ..sim.plant_config import PlantConfig
 from ..sim.simd import PRECISIONS
-
-#: Controller sample period (s) of both plants: the sampling rule's dt.
-CONTROL_DT = 0.01
-LAMBDA_MAX = MAX_LAMBDA_DT / CONTROL_DT
+from .packaged import LAMBDA_MAX
 
 
 @dataclass(frozen=True)
