@@ -89,6 +89,7 @@ from stewart_dyn.sim.multirate import held_dynamics, held_multibody_terms
 from stewart_dyn.model.mjcf import mjcf_string
 from stewart_dyn.sim.plant import PlantConfig, continuous_dynamics, control_period, delayed_plant_step
 from stewart_dyn.sim.rosenbrock import rosenbrock_dynamics
+from stewart_dyn.sim.simd import native_lanes
 from stewart_dyn.sim.simulate import ClosedLoop
 from stewart_dyn.model.symbolic import build_symbolic_model
 from stewart_dyn.model.trajectory import pose_sine
@@ -103,6 +104,8 @@ MJ_OPTIONS = ("integrator", "solver", "iterations", "tolerance", "ls_iterations"
 LANES = 4
 #: SIMD width of the float32 and mixed rows (floats per vector: AVX2).
 LANES_F32 = 8
+#: The widest float64 vector of this CPU (8 with AVX-512: the robustness study's width), rows beside LANES.
+WIDE = native_lanes("float64")
 #: Lane formats beside float64 (stewart_dyn.sim.simd.PRECISIONS).
 REDUCED = ("float32", "mixed")
 #: The experiment plant's single-rate reference step (s) of the closed-loop accuracy rows.
@@ -455,6 +458,8 @@ def main() -> None:
     for cfg in (sim, exp):                              # float32 and mixed lanes beside the defaults
         for precision in REDUCED:
             configs[(cfg.kind, cfg.plant_dt, cfg.multibody_dt, cfg.hydraulic_step, LANES_F32, precision)] = cfg
+        if WIDE > LANES:                                # float64 as wide as the registers (AVX-512)
+            configs[(cfg.kind, cfg.plant_dt, cfg.multibody_dt, cfg.hydraulic_step, WIDE, "float64")] = cfg
     loops = {key: closed_loop(plat, cfg, th, key[4], key[5]) for key, cfg in configs.items()}
     ref = closed_loop_reference(plat, n, args.seconds)
 
@@ -526,6 +531,11 @@ def main() -> None:
               f"{closed_loop_accuracy(plat, cfg, fine_dt, ref_acc, th, precision)}")
     for cfg, fine_dt in ((sim, 1e-4), (exp, EXPERIMENT_REFERENCE_DT)):
         print(f"{'Fig. 6 SMCSPO, ours ' + cfg.kind + ', default step':66s} {fig6_accuracy(plat, cfg.kind, fine_dt)}")
+        wide = (cfg.kind, cfg.plant_dt, cfg.multibody_dt, cfg.hydraulic_step, WIDE, "float64")
+        if wide in loops:
+            a, b = (loops[(*wide[:4], lanes, "float64")].run(ref_acc, seed=0) for lanes in (LANES, WIDE))
+            print(f"{'closed loop, ours ' + cfg.kind + f', SIMD x{WIDE} against x{LANES}':66s} bit-identical: "
+                  f"{all(np.array_equal(getattr(a, k), getattr(b, k)) for k in ('l', 'u', 'x'))}")
     print(f"(open loop: first {n_acc} trajectories, {args.open_seconds:g} s, leg lengths every "
           f"{FORCE_DT * 1e3:g} ms from the platform pose, legs up to "
           f"{np.abs(l_ref - plat.mid_stroke_lengths).max() * 1e3:.1f} mm from mid-stroke; closed loop: "

@@ -304,9 +304,13 @@ def test_unreachable_scheduler_is_a_configuration_error():
 
 # -- a real kill (slow) --------------------------------------------------------------
 @pytest.mark.slow
-def test_sigkill_and_resume_from_the_command_line(straight, tmp_path):
+def test_sigkill_and_resume_from_the_command_line(tmp_path):
+    # long enough (12 generations of 4 s runs) that the kill after two recorded generations lands
+    # mid-run: FAST's 4 generations of 2 s can finish between the poll and the kill
+    settings = FAST.with_changes(generations=12, duration=4.0)
+    straight = run_tuning(settings, out_dir=tmp_path / "straight", progress=None)
     cfg = tmp_path / "cfg.toml"
-    FAST.to_toml(cfg)
+    settings.to_toml(cfg)
     code = "import sys; from stewart_dyn.tuning import main; sys.exit(main(sys.argv[1:]))"
     argv = [sys.executable, "-c", code, "--config", str(cfg), "--out", str(tmp_path)]
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -317,7 +321,7 @@ def test_sigkill_and_resume_from_the_command_line(straight, tmp_path):
         time.sleep(0.05)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    assert len(load_checkpoint(ckpt)["history"]) < FAST.generations
+    assert len(load_checkpoint(ckpt)["history"]) < settings.generations
     assert subprocess.run(argv + ["--resume"], capture_output=True).returncode == 0
     resumed = TuningResult.from_toml(Path(tmp_path) / "tuning.toml")
     assert resumed.best == straight.best and comparable(resumed) == comparable(straight)
