@@ -84,7 +84,7 @@ from stewart_dyn.model.split import linear_split
 from stewart_dyn.model.trajectory import paper_roll_translation
 from stewart_dyn.scenario.loader import load_scenario
 from stewart_dyn.studies.evaluation import RUNS, run_gains
-from stewart_dyn.sim.integrators import PLANT_METHOD, rk_step
+from stewart_dyn.sim.integrators import PLANT_METHOD, TABLEAUX, rk_step
 from stewart_dyn.sim.multirate import held_dynamics, held_multibody_terms
 from stewart_dyn.model.mjcf import mjcf_string
 from stewart_dyn.sim.plant import PlantConfig, continuous_dynamics, control_period, delayed_plant_step
@@ -352,8 +352,9 @@ def period_instructions(plat, config: PlantConfig, controller) -> dict[str, int]
         per = int(round(config.control_dt / config.multibody_dt))
         inner = int(round(config.multibody_dt / config.plant_dt))
         slow = per * held_multibody_terms(sym, plat, config, config.multibody_dt).n_instructions()
-        fast = per * inner * (rosenbrock_dynamics(config, config.plant_dt, config.hydraulic_step).n_instructions()
-                              if config.hydraulic_step != "rk4" else 4 * held_dynamics(config).n_instructions())
+        fast = per * inner * (len(TABLEAUX[config.hydraulic_step][1]) * held_dynamics(config).n_instructions()
+                              if config.hydraulic_step in TABLEAUX
+                              else rosenbrock_dynamics(config, config.plant_dt, config.hydraulic_step).n_instructions())
         multibody = round(plant * slow / (slow + fast))
         hydraulics = plant - multibody
     return {"multibody terms": multibody, "hydraulics + held mechanism": hydraulics, "controller": control,

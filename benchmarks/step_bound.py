@@ -59,22 +59,23 @@ REFERENCE_DT = 5e-5
 VARIANTS = ("default", "veps10", "no-stribeck", "lugre", "lugre-no-stribeck")
 
 
-def variant(config: PlantConfig, name: str) -> PlantConfig:
-    """``config`` with the seal friction of the variant ``name`` (module docstring)."""
+def variant(config: PlantConfig, name: str, step: str = "rk4") -> PlantConfig:
+    """``config`` with the seal friction of the variant ``name`` (module docstring) and the
+    held hydraulics' method ``step`` (``PlantConfig.hydraulic_step``: "rk4" or "rk6")."""
     hyd = config.hydraulics
     if name == "veps10":
         hyd = dataclasses.replace(hyd, friction_smoothing_velocity=10 * hyd.friction_smoothing_velocity)
     if name.endswith("no-stribeck"):
         hyd = dataclasses.replace(hyd, static_friction=hyd.coulomb_friction)
     seal = LuGreFriction() if name.startswith("lugre") else None
-    return dataclasses.replace(config, hydraulics=hyd, seal_friction=seal)
+    return dataclasses.replace(config, hydraulics=hyd, seal_friction=seal, hydraulic_step=step)
 
 
 def pd_runs(plat, config: PlantConfig, steps: list[float], runs: int, seconds: float):
     """The reference rollout and, per sub-step, ``(status, per-run deviation)``."""
     ref = plant_speed.closed_loop_reference(plat, runs, seconds)
-    fine = plant_speed.closed_loop(plat, dataclasses.replace(config, plant_dt=REFERENCE_DT, multibody_dt=None),
-                                   2, 4).run(ref, seed=0)
+    single = dataclasses.replace(config, plant_dt=REFERENCE_DT, multibody_dt=None, hydraulic_step="rk4")
+    fine = plant_speed.closed_loop(plat, single, 2, 4).run(ref, seed=0)
     out = {}
     for h in steps:
         res = plant_speed.closed_loop(plat, dataclasses.replace(config, plant_dt=h), 2, 4).run(ref, seed=0)
@@ -82,10 +83,11 @@ def pd_runs(plat, config: PlantConfig, steps: list[float], runs: int, seconds: f
     return fine, out
 
 
-def fig6_run(plat, name: str, steps: list[float], valve: str = "proportional") -> dict[float, float]:
+def fig6_run(plat, name: str, steps: list[float], valve: str = "proportional",
+             step: str = "rk4") -> dict[float, float]:
     """Per sub-step the Fig. 6 SMCSPO run's largest leg-length deviation from 0.05 ms."""
     scenario = load_scenario()
-    base = variant(PlantConfig.for_evaluation("experiment", scenario.plant.delay, valve=valve), name)
+    base = variant(PlantConfig.for_evaluation("experiment", scenario.plant.delay, valve=valve), name, step)
     nominal = linear_split(plat, build_symbolic_model(plat), base.equivalent_cylinder).nominal
     ref = paper_roll_translation(plat, **{**scenario.reference.as_kwargs(), "hold": 1.0})
     gains = run_gains(RUNS["SMCSPO"], scenario.design, nominal, base.control_dt)
@@ -95,11 +97,11 @@ def fig6_run(plat, name: str, steps: list[float], valve: str = "proportional") -
         assert res.status[0] == 0, res.status_text()
         return res.l[0]
 
-    fine = lengths(dataclasses.replace(base, plant_dt=REFERENCE_DT, multibody_dt=None))
+    fine = lengths(dataclasses.replace(base, plant_dt=REFERENCE_DT, multibody_dt=None, hydraulic_step="rk4"))
     return {h: float(np.abs(lengths(dataclasses.replace(base, plant_dt=h)) - fine).max()) for h in steps}
 
 
-def ga_population(plat, name: str, steps: list[float], designs: int, seed: int) -> None:
+def ga_population(plat, name: str, steps: list[float], designs: int, seed: int, step: str = "rk4") -> None:
     """A GA population of the experiment plant's tuning (SMCSPO designs uniform over the GA's
     bounds, its 13 s reference) at each sub-step against the single-rate plant at 0.05 ms:
     outcomes, leg-length deviations and the fitness' relative difference, the best design."""
@@ -109,9 +111,9 @@ def ga_population(plat, name: str, steps: list[float], designs: int, seed: int) 
     rows = {}
     for h in [REFERENCE_DT, *steps]:
         fitness = RolloutFitness(settings, platform=plat)
-        config = variant(dataclasses.replace(fitness.config, plant_dt=h), name)
+        config = variant(dataclasses.replace(fitness.config, plant_dt=h), name, step)
         if h == REFERENCE_DT:
-            config = dataclasses.replace(config, multibody_dt=None)
+            config = dataclasses.replace(config, multibody_dt=None, hydraulic_step="rk4")
         fitness = RolloutFitness(settings, platform=plat, loop=ClosedLoop(plat, config, fitness.loop.controller))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RobustnessWarning)      # judged by the fitness, as in the GA
@@ -133,7 +135,7 @@ def dense_legs(plat, config: PlantConfig, res, run: int) -> np.ndarray:
     """Leg lengths (m) of ``run`` every 0.05 ms, re-integrated period by period from the
     recorded states and the commands acting there (one period late, ``LoopDelay()``)."""
     sym = build_symbolic_model(plat)
-    fine = dataclasses.replace(config, plant_dt=REFERENCE_DT, multibody_dt=None)
+    fine = dataclasses.replace(config, plant_dt=REFERENCE_DT, multibody_dt=None, hydraulic_step="rk4")
     per = int(round(fine.control_dt / REFERENCE_DT))
     step = rk_step(continuous_dynamics(sym, plat, fine), REFERENCE_DT, 1).mapaccum(per)
     q = ca.SX.sym("q", 6)
@@ -151,7 +153,7 @@ def held_command_text(plat, config: PlantConfig, res, run: int, k: int, seconds:
     (no controller, no noise) for ``seconds`` at 0.05 ms: the legs' content above 50 Hz per
     0.25 s window (worst leg, um): constant if the oscillation sustains itself."""
     sym = build_symbolic_model(plat)
-    fine = dataclasses.replace(config, plant_dt=REFERENCE_DT, multibody_dt=None)
+    fine = dataclasses.replace(config, plant_dt=REFERENCE_DT, multibody_dt=None, hydraulic_step="rk4")
     step = rk_step(continuous_dynamics(sym, plat, fine), REFERENCE_DT, 1).mapaccum(200)
     q = ca.SX.sym("q", 6)
     ik = ca.Function("ik", [q], [sym["ik"](q)]).map(200)
@@ -192,21 +194,23 @@ def main() -> None:
     ap.add_argument("--spectrum", action="store_true", help="the reference's legs above 50 Hz (runs 1 and 4)")
     ap.add_argument("--ga", type=int, default=0, help="designs of a GA population (0: none)")
     ap.add_argument("--ga-seed", type=int, default=1)
+    ap.add_argument("--hydraulic-step", choices=("rk4", "rk6"), default="rk4",
+                    help="the held hydraulics' explicit method (PlantConfig.hydraulic_step)")
     args = ap.parse_args()
     steps = [s * 1e-3 for s in args.steps]
     plat = Platform.from_urdf()
-    config = variant(PlantConfig.experiment(valve=args.valve), args.variant)
-    print(f"variant {args.variant}, {args.valve} valve; load average {os.getloadavg()[0]:.1f} at start")
+    config = variant(PlantConfig.experiment(valve=args.valve), args.variant, args.hydraulic_step)
+    print(f"variant {args.variant}, {args.valve} valve, {args.hydraulic_step}; load average {os.getloadavg()[0]:.1f} at start")
     t0 = time.perf_counter()
     fine, rows = pd_runs(plat, config, steps, args.runs, args.seconds)
     for h, (status, dev) in rows.items():
         print(f"PD runs, {h * 1e3:.4g} ms: {'stable' if np.all(status == 0) else f'status {status.tolist()}'}, "
               f"max {dev.max():.3e} m, per run (um) {np.array2string(dev * 1e6, precision=2)}")
     if not args.no_fig6:
-        for h, dev in fig6_run(plat, args.variant, steps, args.valve).items():
+        for h, dev in fig6_run(plat, args.variant, steps, args.valve, args.hydraulic_step).items():
             print(f"Fig. 6 SMCSPO run, {h * 1e3:.4g} ms: max {dev:.3e} m")
     if args.ga:
-        ga_population(plat, args.variant, steps, args.ga, args.ga_seed)
+        ga_population(plat, args.variant, steps, args.ga, args.ga_seed, args.hydraulic_step)
     if args.spectrum:
         for run in sorted({1, min(4, args.runs - 1)}):
             print(f"reference run {run}: {spectrum_text(dense_legs(plat, config, fine, run))}")

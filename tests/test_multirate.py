@@ -94,3 +94,25 @@ def test_configuration_is_validated():
         PlantConfig.experiment(multibody_dt=1.1e-3)
     with pytest.raises(ConfigurationError, match="divides control_dt"):
         PlantConfig.experiment(multibody_dt=3e-3)
+
+
+def test_rk6_hydraulic_step_is_butchers_method_on_the_held_model(platform, sym):
+    """``hydraulic_step="rk6"`` advances the held model by Butcher's 6th-order method
+    (:func:`~stewart_dyn.sim.integrators.held_step` with ``"rk6"``, to the bit) and not by RK4;
+    its order on a smooth problem is tests/test_integrator.py's (the valve's laminar-turbulent
+    orifice and slew limit are kinks of this right-hand side that bound any method's order, so
+    a period of the plant shows about second order for both); a single-rate plant with it is
+    refused (the method is the held hydraulics')."""
+    from stewart_dyn.sim.integrators import held_step
+    config = replace(PlantConfig.experiment(), hydraulic_step="rk6", plant_dt=5e-4)
+    slow, fast = held_multibody_terms(sym, platform, config, config.multibody_dt), held_dynamics(config)
+    butcher = held_step(slow, fast, config.plant_dt, 2, 10, "rk6")
+    rk4 = held_step(slow, fast, config.plant_dt, 2, 10, "rk4")
+    rng = np.random.default_rng(11)
+    for _ in range(2):
+        x, u = moving_state(platform, rng), rng.normal(0.0, 2.0, 6)
+        got = _period(sym, platform, config, x, u)
+        np.testing.assert_array_equal(got, np.array(butcher(x, u)[0]).ravel())
+        assert np.abs(got - np.array(rk4(x, u)[0]).ravel()).max() > 1e-9
+    with pytest.raises(ConfigurationError, match="hydraulic_step"):
+        replace(config, multibody_dt=None)

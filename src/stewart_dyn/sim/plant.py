@@ -137,14 +137,14 @@ def plant_step(sym, plat, config: PlantConfig, f: ca.Function, steps: int | None
     inner = int(round(config.multibody_dt / config.plant_dt))
     outer = config.substeps // inner if steps is None else steps
     slow = held_multibody_terms(sym, plat, config, config.multibody_dt)
-    if config.hydraulic_step != "rk4":
+    if config.hydraulic_step not in ("rk4", "rk6"):
         return rosenbrock_held_step(slow, config, config.plant_dt, inner, outer, config.hydraulic_step)
     if config.seal_friction is not None:
         return exponential_held_step(slow, held_dynamics(config), *held_bristle_decay(config),
                                      config.plant_dt, inner, outer)
     n_x = 12 + config.n_cylinder_states + config.n_parameter_states
     constant = slice(n_x - config.n_parameter_states, n_x - 1) if config.spread is not None else None
-    return held_step(slow, held_dynamics(config), config.plant_dt, inner, outer, method,
+    return held_step(slow, held_dynamics(config), config.plant_dt, inner, outer, config.hydraulic_step,
                      constant=constant)           # a drawn plant's parameters (not its clock) held
 
 

@@ -34,8 +34,8 @@ if TYPE_CHECKING:
 #: hydraulics advance by RK4 at 0.2 ms (:mod:`stewart_dyn.sim.multirate`).
 MULTIBODY_DT = 1.0e-3
 #: The steps of the experiment plant's held hydraulics (:attr:`PlantConfig.hydraulic_step`).
-HydraulicStep = Literal["rk4", "ros2", "rodas3", "ros4"]
-HYDRAULIC_STEPS: tuple[str, ...] = ("rk4", "ros2", "rodas3", "ros4")
+HydraulicStep = Literal["rk4", "rk6", "ros2", "rodas3", "ros4"]
+HYDRAULIC_STEPS: tuple[str, ...] = ("rk4", "rk6", "ros2", "rodas3", "ros4")
 #: Largest controller period (s) a plant accepts.
 MAX_CONTROL_DT = 1.0
 #: Most plant steps per controller period (they are unrolled in the compiled period).
@@ -86,7 +86,11 @@ class PlantConfig:
         compiled rollout runs a different plant in each trajectory.
     hydraulic_step : str
         Experiment plant, multirate: how the held model advances, ``"rk4"`` (explicit, the
-        default, at 0.2 ms) or a linearly implicit Rosenbrock step (``"ros2"``,
+        default, at 0.2 ms), ``"rk6"`` (Butcher's explicit 6th-order method: at 0.5 ms within
+        3.8 um of the converged reference over the PD runs and 1.1 um over Fig. 6, but its
+        real-axis stability limit, -2.86, is then at the seal friction at rest, -2.7, which a
+        drawn plant's friction +30 % passes; 68 um at 1 ms; ``benchmarks/step_bound.py
+        --hydraulic-step rk6``: not the default) or a linearly implicit Rosenbrock step (``"ros2"``,
         ``"rodas3"``, ``"ros4"``, :mod:`stewart_dyn.sim.rosenbrock`: the seal friction at
         rest and the chamber pressures implicitly, stable at 1 ms, ROS2 there 3.5x faster, but
         50-60 um from the converged reference over the PD runs of
