@@ -508,3 +508,21 @@ def test_study_lanes_reproduce_four_lanes_to_the_bit(setup):
         plant_parameters=spread.with_disturbance(plants.parameters)) for lanes in (4, 8)]
     for name in ("l", "u", "x"):
         np.testing.assert_array_equal(getattr(runs[1], name), getattr(runs[0], name), err_msg=name)
+
+
+def test_log_axes_label_decades_and_two_and_five_only():
+    """The study's log axes: minor ticks labelled at 2 and 5 of each decade only (all eight
+    labels between 0.5 and 1 mm overlapped on the peak-error panel)."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from stewart_dyn.studies.robustness.plots import _log_axis
+    fig, ax = plt.subplots()
+    ax.plot([1, 2], [0.6, 12.0])
+    _log_axis(ax.yaxis)
+    fig.canvas.draw()
+    minor = {t.get_text() for t in ax.yaxis.get_minorticklabels() if t.get_text()}
+    major = {t.get_text() for t in ax.yaxis.get_majorticklabels() if t.get_text()}
+    plt.close(fig)
+    assert {"2", "5"} <= minor and {t.strip("0.") for t in minor} == {"2", "5"}, minor   # 0.2, 5, 20 ...
+    assert {"1", "10"} <= major, major

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 from pathlib import Path
 from typing import Any
 
@@ -97,15 +98,20 @@ def plot_cdfs(result: StudyResult, out: Path, name: str = "robustness_cdf") -> P
 
 
 def _log_axis(axis: Any) -> None:
-    """A log scale with plain-number tick labels."""
+    """A log scale with plain-number tick labels: every decade, and 2 and 5 between (labels on
+    the other minor ticks crowd each other below a decade's end)."""
     from matplotlib.ticker import FuncFormatter  # matplotlib on first plot: the numerical layers import without it
     if axis.axis_name == "y":
         axis.axes.set_yscale("log")
     else:
         axis.axes.set_xscale("log")
-    fmt = FuncFormatter(lambda v, _pos: f"{v:g}")
-    axis.set_major_formatter(fmt)
-    axis.set_minor_formatter(fmt)
+    axis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+    axis.set_minor_formatter(FuncFormatter(lambda v, _pos: f"{v:g}" if _mantissa(v) in (2, 5) else ""))
+
+
+def _mantissa(v: float) -> int:
+    """The leading digit of a tick value ``v > 0`` (2 for 0.2, 20, 2000)."""
+    return int(round(v / 10.0 ** math.floor(math.log10(v)))) if v > 0 else 0
 
 
 def plot_drivers(result: StudyResult, out: Path, run: str | None = None, name: str = "robustness_drivers") -> Path:
