@@ -148,8 +148,8 @@ def main() -> None:
           f"{base.reference.t[-1]:.1f} s), batch {args.batch}, hydraulic step {base.config.hydraulic_step} at "
           f"{base.config.plant_dt * 1e3:g} ms; the packaged precision {precision!r}, float64 at "
           f"{study_module.study_lanes('float64')} lanes")
-    rows = {"float64 x4": ("float64", 4), f"float64 x{study_module.study_lanes('float64')}": ("float64", None),
-            "mixed": ("mixed", None)}
+    rows = {"float64 x4 (the former width)": ("float64", 4),         # distinct names on any CPU
+            f"float64 x{study_module.study_lanes('float64')} (the default)": ("float64", None), "mixed": ("mixed", None)}
     local = {}
     for name, (p, lanes) in rows.items():
         native = study_module.study_lanes

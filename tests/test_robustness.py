@@ -23,7 +23,8 @@ from stewart_dyn.sim.plant import PlantConfig, continuous_dynamics, rk4_step
 from stewart_dyn.studies.robustness import PlantSpread, payload_reference
 from stewart_dyn.sim.drawn_parameters import N_PARAMETER_STATES, nominal_parameters, parameter_index, payload_function
 from stewart_dyn.studies.robustness.spread import default_spread_path
-from stewart_dyn.studies.robustness.study import StudyInputs, _write_checkpoint, read_checkpoint, run_study
+from stewart_dyn.studies.robustness.checkpoint import read_checkpoint, write_checkpoint
+from stewart_dyn.studies.robustness.study import METRICS, StudyInputs, run_study
 from stewart_dyn.sim.simulate import ClosedLoop
 from stewart_dyn.model.split import linear_split
 from stewart_dyn.model.symbolic import build_symbolic_model
@@ -254,14 +255,14 @@ def test_study_resume_gives_the_same_result(setup, tmp_path, monkeypatch):
                          {"SMCSPO": RUNS["SMCSPO"]})
     full = run_study(inputs, batch=2, out=tmp_path, platform=plat, log=None)
     ckpt = tmp_path / "robustness_checkpoint.npz"
-    done = read_checkpoint(ckpt, inputs.fingerprint())
+    done = read_checkpoint(ckpt, inputs.fingerprint(), METRICS)
     assert len(done) == 4
     # a disturbance unit runs its plants with and without the disturbance: the undisturbed
     # half is the fig6 unit of the same plants, written with it (2 rollouts for 4 units)
     first = sorted(done)[0]
     assert first.startswith("SMCSPO|disturbance|0-2")
     twin = first.replace("|disturbance|", "|fig6|")
-    _write_checkpoint(ckpt, inputs.fingerprint(), {k: done[k] for k in (first, twin)})  # killed after one unit
+    write_checkpoint(ckpt, inputs.fingerprint(), {k: done[k] for k in (first, twin)}, METRICS)  # killed after one unit
     import stewart_dyn.studies.robustness.study as study
     calls = []
     real = study.run_unit
@@ -282,7 +283,7 @@ def test_study_resume_gives_the_same_result(setup, tmp_path, monkeypatch):
     assert full.summary()[0]["plants"] == 4
     ckpt.write_bytes(b"\x80\x04 not a zip")
     with pytest.raises(ConfigurationError, match="cannot read robustness checkpoint"):
-        read_checkpoint(ckpt, inputs.fingerprint())
+        read_checkpoint(ckpt, inputs.fingerprint(), METRICS)
 
 
 def test_one_batch_runs_different_plants(setup):

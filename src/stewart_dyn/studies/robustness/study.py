@@ -23,9 +23,10 @@ The work is cut into units (run, scenario, block of plants), each one batched
 :class:`~stewart_dyn.sim.simulate.ClosedLoop` call in which every trajectory is another plant;
 units run locally or on the workers of a dask scheduler (the GA's path,
 :func:`~stewart_dyn.tuning.fitness.scheduler_address`). After each unit a data-only
-checkpoint (JSON + float arrays in an ``.npz``, read with ``allow_pickle=False``) is written
-atomically; ``resume=True`` skips the units it holds, so an interrupted study ends with the
-result of an uninterrupted one. Plant ``k`` always sees noise stream ``k`` of the seed.
+checkpoint (:mod:`~stewart_dyn.studies.robustness.checkpoint`: JSON + float arrays in an
+``.npz``, read with ``allow_pickle=False``) is written atomically; ``resume=True`` skips the
+units it holds, so an interrupted study ends with the result of an uninterrupted one. Plant
+``k`` always sees noise stream ``k`` of the seed.
 """
 
 from __future__ import annotations
@@ -44,7 +45,6 @@ from typing import Any, Callable
 import numpy as np
 
 from ...control import RobustnessWarning, build_controller
-from ...core.atomic import atomic_open
 from ...core.exceptions import ConfigurationError
 from ...core.options import ControllerName, DesignMode
 from ...core.outlock import output_lock
@@ -60,6 +60,7 @@ from ...sim.simd import native_lanes
 from ...sim.simulate import ClosedLoop
 from ...tuning.fitness import scheduler_address
 from ..evaluation import Run, run_gains
+from .checkpoint import CHECKPOINT_NAME, read_checkpoint, write_checkpoint
 from .disturbance import DISTURBANCE_METRICS, disturbance_metrics, disturbance_windows
 from .spread import PlantSet, PlantSpread
 
@@ -67,8 +68,6 @@ logger = logging.getLogger(__name__)
 
 SCENARIOS = ("fig6", "disturbance")
 METRICS = ("rms_mm", "peak_mm", "tv_V", "status", "robust_condition", *DISTURBANCE_METRICS)
-CHECKPOINT_NAME = "robustness_checkpoint.npz"
-SCHEMA = "stewart-dyn robustness checkpoint v2"
 #: Prefix of the undisturbed twin's metrics in a disturbance unit's result.
 TWIN = "undisturbed:"
 
@@ -248,46 +247,6 @@ def plan_units(n_plants: int, runs: list[str], scenarios: list[str], batch: int)
             for a in range(0, n_plants, batch)]
 
 
-def _write_checkpoint(path: Path, key: str, done: dict[str, dict[str, np.ndarray]]) -> None:
-    meta = {"schema": SCHEMA, "fingerprint": key, "units": sorted(done),
-            "seconds": {k: float(v["seconds"][0]) for k, v in done.items() if "seconds" in v}}
-    arrays: dict[str, Any] = {"meta": np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8)}
-    for i, name in enumerate(meta["units"]):
-        arrays[f"u{i}"] = np.stack([np.asarray(done[name][m], dtype=float) for m in METRICS])
-    with atomic_open(path) as fh:
-        np.savez(fh, **arrays)
-
-
-def read_checkpoint(path: Path, key: str) -> dict[str, dict[str, np.ndarray]]:
-    """The finished units of a checkpoint written for the fingerprint ``key``.
-
-    Raises
-    ------
-    ConfigurationError
-        Not a robustness checkpoint (a pickle is never loaded), damaged, or written for
-        other inputs (plants, nominal model, reference, design or seed).
-    """
-    try:
-        with np.load(path, allow_pickle=False) as files:
-            meta = json.loads(files["meta"].tobytes().decode("utf-8"))
-            if not isinstance(meta, dict) or meta.get("schema") != SCHEMA:
-                raise ConfigurationError(f"checkpoint {path}: not a {SCHEMA!r} file")
-            if meta.get("fingerprint") != key:
-                raise ConfigurationError(f"checkpoint {path} was written for other inputs (plants, nominal "
-                                         "model, reference, design or seed); remove it or drop --resume")
-            done = {}
-            for i, name in enumerate(meta["units"]):
-                a = files[f"u{i}"]
-                if a.dtype != np.float64 or a.ndim != 2 or len(a) != len(METRICS):
-                    raise ConfigurationError(f"checkpoint {path}: array u{i} has shape {a.shape}")
-                done[str(name)] = dict(zip(METRICS, a))
-                if name in meta.get("seconds", {}):
-                    done[str(name)]["seconds"] = np.array([float(meta["seconds"][name])])
-            return done
-    except (OSError, ValueError, KeyError, EOFError) as exc:
-        raise ConfigurationError(f"cannot read robustness checkpoint {path}: {exc!r}") from None
-
-
 def run_study(inputs: StudyInputs, *, scenarios: tuple[str, ...] = SCENARIOS, batch: int = 40,
               failure_rms_mm: float = 2.0, failure_peak_mm: float = 10.0, out: str | Path | None = None, resume: bool = False,
               scheduler: str | None = None, platform: Any = None,
@@ -331,7 +290,7 @@ def _run_study(inputs: StudyInputs, scenarios: tuple[str, ...], batch: int, fail
     """:func:`run_study` with its output folder locked."""
     key = inputs.fingerprint()
     ckpt = Path(out) / CHECKPOINT_NAME if out is not None else None
-    done = read_checkpoint(ckpt, key) if resume and ckpt is not None and ckpt.exists() else {}
+    done = read_checkpoint(ckpt, key, METRICS) if resume and ckpt is not None and ckpt.exists() else {}
     if done:
         say(f"resumed {len(done)} units from {ckpt}")
     units = [u for u in plan_units(inputs.plants.n, list(inputs.runs), list(scenarios), batch)
@@ -347,7 +306,7 @@ def _run_study(inputs: StudyInputs, scenarios: tuple[str, ...], batch: int, fail
                 done[inputs.unit_key(dataclasses.replace(unit, scenario="fig6"))] = twin
             if ckpt is not None:
                 ckpt.parent.mkdir(parents=True, exist_ok=True)
-                _write_checkpoint(ckpt, key, done)
+                write_checkpoint(ckpt, key, done, METRICS)
             fails = np.mean(failures(metrics, failure_rms_mm, failure_peak_mm))
             say(f"  {unit.scenario:11s} {unit.run:18s} plants {unit.start:3d}-{unit.stop - 1:3d}: median rms "
                 f"{np.median(metrics['rms_mm']):.3g} mm, failed {100 * fails:.0f} %")
