@@ -90,13 +90,13 @@ def held_step(slow: ca.Function, fast: ca.Function, dt: float, substeps: int, st
         for _ in range(steps - 1):
             x_next = inner(x_next, ca.vertcat(u, slow(x_next)))[0]
     else:
-        moving = _complement(x.size1(), constant)
+        start, stop = _bounds(x.size1(), constant)
         inner = rk_step(without_constant_rows(fast, constant), dt, substeps, method)
-        held = x[constant]
-        y, force = inner(x[moving], ca.vertcat(u, slow(x), held))
+        held = x[start:stop]
+        y, force = inner(ca.vertcat(x[:start], x[stop:]), ca.vertcat(u, slow(x), held))
         for _ in range(steps - 1):
-            y = inner(y, ca.vertcat(u, slow(_with_rows(y, held, moving, constant)), held))[0]
-        x_next = _with_rows(y, held, moving, constant)
+            y = inner(y, ca.vertcat(u, slow(ca.vertcat(y[:start], held, y[start:])), held))[0]
+        x_next = ca.vertcat(y[:start], held, y[start:])
     return ca.Function(f"held_{method}_{steps}x{substeps}", [x, u], [x_next, force], ["x", "u"], ["x_next", "U_P"])
 
 
@@ -108,27 +108,14 @@ def _bounds(n: int, rows: slice) -> tuple[int, int]:
     return start, stop
 
 
-def _complement(n: int, rows: slice) -> list[int]:
-    """The indices of ``range(n)`` outside ``rows``."""
-    start, stop = _bounds(n, rows)
-    return [*range(start), *range(stop, n)]
-
-
-def _with_rows(moving_values, constant_values, moving: list[int], constant: slice):
-    """The full state from its moving rows and its (contiguous) constant rows (MX or SX)."""
-    start = _bounds(len(moving) + constant_values.size1(), constant)[0]
-    return ca.vertcat(moving_values[:start], constant_values, moving_values[start:])
-
-
 def without_constant_rows(fast: ca.Function, constant: slice) -> ca.Function:
     r"""``fast`` on the rows of its state outside ``constant``: ``(y, [v; c]) -> (ydot, U_P)``
     with ``x`` the state made of ``y`` and ``c`` (the constant rows, appended to ``fast``'s
     second input ``v``), ``ydot`` ``fast``'s rates of ``y``; the same name (a leaf SX function,
     as :mod:`stewart_dyn.sim.mixed` converts by name)."""
-    n = fast.size1_in(0)
-    moving = _complement(n, constant)
-    y = ca.SX.sym("y", len(moving))
-    held = ca.SX.sym("v", fast.size1_in(1) + n - len(moving))
-    v, c = held[:fast.size1_in(1)], held[fast.size1_in(1):]
-    xdot, force = fast(_with_rows(y, c, moving, constant), v)
-    return ca.Function(fast.name(), [y, held], [xdot[moving], force], fast.name_in(), fast.name_out())
+    n, n_v = fast.size1_in(0), fast.size1_in(1)
+    start, stop = _bounds(n, constant)
+    y, held = ca.SX.sym("y", n - (stop - start)), ca.SX.sym("v", n_v + stop - start)
+    xdot, force = fast(ca.vertcat(y[:start], held[n_v:], y[start:]), held[:n_v])
+    return ca.Function(fast.name(), [y, held], [ca.vertcat(xdot[:start], xdot[stop:]), force],
+                       fast.name_in(), fast.name_out())

@@ -48,6 +48,7 @@ from .drawn_parameters import (
     N_PARAMETER_STATES,
     disturbance,
     parameter_derivative,
+    parameter_index,
     payload_terms,
     spread_hydraulics,
 )
@@ -142,10 +143,10 @@ def plant_step(sym, plat, config: PlantConfig, f: ca.Function, steps: int | None
     if config.seal_friction is not None:
         return exponential_held_step(slow, held_dynamics(config), *held_bristle_decay(config),
                                      config.plant_dt, inner, outer)
-    n_x = 12 + config.n_cylinder_states + config.n_parameter_states
-    constant = slice(n_x - config.n_parameter_states, n_x - 1) if config.spread is not None else None
+    first = 12 + config.n_cylinder_states      # a drawn plant's parameter block, held up to its clock (last)
+    constant = slice(first, first + parameter_index("clock")) if config.spread is not None else None
     return held_step(slow, held_dynamics(config), config.plant_dt, inner, outer, config.hydraulic_step,
-                     constant=constant)           # a drawn plant's parameters (not its clock) held
+                     constant=constant)
 
 
 def delayed_plant_step(sym, plat, config: PlantConfig, f: ca.Function) -> ca.Function:
