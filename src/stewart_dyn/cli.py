@@ -27,7 +27,7 @@ from .core.validate import int_range, positive_float
 from .deploy.arguments import add_commands as add_deploy_commands
 from .identification.arguments import add_identify_arguments, add_identify_payload
 from .model.limits import MAX_TIMESTEP
-from .scenario.packaged import LAMBDA_MAX, packaged_table
+from .scenario.packaged import LAMBDA_MAX, STUDY_PRECISIONS, packaged_table
 from .tuning.arguments import build_parser as tune_parser
 from .viz.arguments import add_view_arguments
 
@@ -166,7 +166,7 @@ def _add_robustness(sub) -> None:
     rb.add_argument("--failure-peak", type=positive_float("--failure-peak", "mm"), default=None, metavar="MM",
                     help=f"peak error counted as failure (default: [robustness] failure_peak_mm, {r.failure_peak_mm:g})")
     rb.add_argument("--no-tuning", action="store_true", help="skip the robust GA (default: run it)")
-    rb.add_argument("--precision", choices=("float64", "mixed", "float32"), default=None,
+    rb.add_argument("--precision", choices=STUDY_PRECISIONS, default=None,
                     help=f"number format of the study's rollouts (default: [robustness] precision, {r.precision})")
     rb.add_argument("-q", "--quiet", action="store_true", help="no progress lines or bars; only the result lines")
     rb.set_defaults(func=Deferred("stewart_dyn.studies.command", "run_robustness"))

@@ -21,6 +21,9 @@ from ..control.limits import MAX_LAMBDA_DT
 CONTROL_DT = 0.01
 #: Largest :math:`\lambda_d` (rad/s) of a scenario (50 rad/s).
 LAMBDA_MAX = MAX_LAMBDA_DT / CONTROL_DT
+#: Number formats of the robustness study's rollouts (``[robustness] precision``): float32 states
+#: miss the experiment plant's 5 um accuracy guard (``benchmarks/plant_speed.py``), so not offered.
+STUDY_PRECISIONS = ("float64", "mixed")
 
 
 def default_scenario_path() -> Path:

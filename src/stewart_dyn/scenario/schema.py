@@ -20,8 +20,7 @@ from ..core.options import OBJECTIVES
 from ..model.trajectory import REFERENCE_LIMITS
 from ..sim.loop_delay import DELAY_PLACEMENTS, LoopDelay
 from ..sim.plant_config import PlantConfig
-from ..sim.simd import PRECISIONS
-from .packaged import LAMBDA_MAX
+from .packaged import LAMBDA_MAX, STUDY_PRECISIONS
 
 
 @dataclass(frozen=True)
@@ -92,7 +91,7 @@ FIELDS: dict[tuple[str, str], Range | tuple] = {
     ("robustness", "tuning_population"): Range(2, 10000, "individuals", closed_low=True),
     ("robustness", "tuning_generations"): Range(1, 100000, "generations", closed_low=True),
     ("robustness", "tuning_seed"): Range(0, 2**63 - 1, "", closed_low=True),
-    ("robustness", "precision"): tuple(PRECISIONS),
+    ("robustness", "precision"): STUDY_PRECISIONS,
 }
 #: ``(lower, upper)`` field pairs that must be ordered, ``lower < upper``.
 ORDERED = [(("tuning", "lambda_min"), ("tuning", "lambda_max")),

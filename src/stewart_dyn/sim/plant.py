@@ -144,7 +144,9 @@ def plant_step(sym, plat, config: PlantConfig, f: ca.Function, steps: int | None
         return exponential_held_step(slow, held_dynamics(config), *held_bristle_decay(config),
                                      config.plant_dt, inner, outer)
     first = 12 + config.n_cylinder_states      # a drawn plant's parameter block, held up to its clock (last)
-    constant = slice(first, first + parameter_index("clock")) if config.spread is not None else None
+    clock = parameter_index("clock")
+    assert isinstance(clock, int)                 # a plant parameter, not a leg row
+    constant = slice(first, first + clock) if config.spread is not None else None
     return held_step(slow, held_dynamics(config), config.plant_dt, inner, outer, config.hydraulic_step,
                      constant=constant)
 

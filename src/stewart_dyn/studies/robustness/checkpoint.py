@@ -41,7 +41,7 @@ def read_checkpoint(path: Path, key: str, metrics: tuple[str, ...]) -> dict[str,
     ------
     ConfigurationError
         Not a robustness checkpoint (a pickle is never loaded), damaged, or written for
-        other inputs (plants, nominal model, reference, design or seed).
+        other inputs (plants, nominal model, reference, design, seed or number format).
     """
     try:
         with np.load(path, allow_pickle=False) as files:
@@ -50,7 +50,7 @@ def read_checkpoint(path: Path, key: str, metrics: tuple[str, ...]) -> dict[str,
                 raise ConfigurationError(f"checkpoint {path}: not a {SCHEMA!r} file")
             if meta.get("fingerprint") != key:
                 raise ConfigurationError(f"checkpoint {path} was written for other inputs (plants, nominal "
-                                         "model, reference, design or seed); remove it or drop --resume")
+                                         "model, reference, design, seed or number format); remove it or drop --resume")
             done = {}
             for i, name in enumerate(meta["units"]):
                 a = files[f"u{i}"]
