@@ -145,15 +145,21 @@ def test_ga_finds_an_interior_optimum():
 
 
 # -- checkpoints and resume ----------------------------------------------------------
-def test_resume_after_a_kill_gives_the_uninterrupted_result(rollout, straight, tmp_path):
+def failing_in_generation(fitness, generation: int, error: BaseException):
+    """``fitness`` that raises ``error`` at its ``generation``-th call (one call per generation)."""
     calls = []
 
-    def dies_in_generation_3(X):
+    def fails(X):
         calls.append(1)
-        if len(calls) == 3:
-            raise KeyboardInterrupt("killed")
-        return rollout(X)
+        if len(calls) == generation:
+            raise error
+        return fitness(X)
 
+    return fails
+
+
+def test_resume_after_a_kill_gives_the_uninterrupted_result(rollout, straight, tmp_path):
+    dies_in_generation_3 = failing_in_generation(rollout, 3, KeyboardInterrupt("killed"))
     dies_in_generation_3.fingerprint = rollout.fingerprint       # the same fitness, as a resumed run checks
     with pytest.raises(KeyboardInterrupt):
         run_tuning(FAST, out_dir=tmp_path, fitness=dies_in_generation_3, progress=None)
@@ -420,14 +426,7 @@ def test_checkpoint_writes_keep_their_share_of_the_time_and_always_the_end(tmp_p
     assert writes == [1, 2, 3, 4, 5, 6]                     # every generation when writes may take it all
     monkeypatch.setattr(runner, "CHECKPOINT_SHARE", 1e-12)
     writes.clear()
-    calls = []
-
-    def fails_in_generation_4(X):
-        calls.append(1)
-        if len(calls) == 4:
-            raise RuntimeError("worker lost")
-        return interior_optimum(X)
-
+    fails_in_generation_4 = failing_in_generation(interior_optimum, 4, RuntimeError("worker lost"))
     with pytest.raises(RuntimeError, match="worker lost"):
         run_tuning(settings, out_dir=tmp_path / "c", fitness=fails_in_generation_4, progress=None)
     assert writes == [1, 3]                                 # the finished generations are kept
