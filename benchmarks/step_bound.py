@@ -59,10 +59,13 @@ REFERENCE_DT = 5e-5
 VARIANTS = ("default", "veps10", "no-stribeck", "lugre", "lugre-no-stribeck")
 
 
-def variant(config: PlantConfig, name: str, step: str = "rk4") -> PlantConfig:
-    """``config`` with the seal friction of the variant ``name`` (module docstring) and the
-    held hydraulics' method ``step`` (``PlantConfig.hydraulic_step``: "rk4" or "rk6")."""
+def variant(config: PlantConfig, name: str, step: str = "rk4", friction: float = 1.0) -> PlantConfig:
+    """``config`` with the seal friction of the variant ``name`` (module docstring), its Coulomb
+    and static levels times ``friction`` (1.3: the spread's upper bound), and the held
+    hydraulics' method ``step`` (``PlantConfig.hydraulic_step``: "rk4" or "rk6")."""
     hyd = config.hydraulics
+    hyd = dataclasses.replace(hyd, coulomb_friction=friction * hyd.coulomb_friction,
+                              static_friction=friction * hyd.static_friction)
     if name == "veps10":
         hyd = dataclasses.replace(hyd, friction_smoothing_velocity=10 * hyd.friction_smoothing_velocity)
     if name.endswith("no-stribeck"):
@@ -196,10 +199,12 @@ def main() -> None:
     ap.add_argument("--ga-seed", type=int, default=1)
     ap.add_argument("--hydraulic-step", choices=("rk4", "rk6"), default="rk4",
                     help="the held hydraulics' explicit method (PlantConfig.hydraulic_step)")
+    ap.add_argument("--friction-scale", type=float, default=1.0,
+                    help="Coulomb and static seal friction times this (PD runs only; 1.3: the spread's bound)")
     args = ap.parse_args()
     steps = [s * 1e-3 for s in args.steps]
     plat = Platform.from_urdf()
-    config = variant(PlantConfig.experiment(valve=args.valve), args.variant, args.hydraulic_step)
+    config = variant(PlantConfig.experiment(valve=args.valve), args.variant, args.hydraulic_step, args.friction_scale)
     print(f"variant {args.variant}, {args.valve} valve, {args.hydraulic_step}; load average {os.getloadavg()[0]:.1f} at start")
     t0 = time.perf_counter()
     fine, rows = pd_runs(plat, config, steps, args.runs, args.seconds)

@@ -88,9 +88,9 @@ class PlantConfig:
         Experiment plant, multirate: how the held model advances, ``"rk4"`` (explicit, the
         default, at 0.2 ms), ``"rk6"`` (Butcher's explicit 6th-order method: at 0.5 ms within
         3.8 um of the converged reference over the PD runs and 1.1 um over Fig. 6, but its
-        real-axis stability limit, -2.86, is then at the seal friction at rest, -2.7, which a
-        drawn plant's friction +30 % passes; 68 um at 1 ms; ``benchmarks/step_bound.py
-        --hydraulic-step rk6``: not the default) or a linearly implicit Rosenbrock step (``"ros2"``,
+        real-axis stability limit, -2.86, is then at the seal friction at rest, -2.7: with the
+        friction +30 %, the spread's bound, 53 um (RK4 at 0.2 ms 0.84 um); 68 um at 1 ms;
+        ``benchmarks/step_bound.py --hydraulic-step rk6 [--friction-scale 1.3]``: not the default) or a linearly implicit Rosenbrock step (``"ros2"``,
         ``"rodas3"``, ``"ros4"``, :mod:`stewart_dyn.sim.rosenbrock`: the seal friction at
         rest and the chamber pressures implicitly, stable at 1 ms, ROS2 there 3.5x faster, but
         50-60 um from the converged reference over the PD runs of
