@@ -6,7 +6,8 @@
 For a seal-friction variant of the experiment plant (``default``: the tanh model;
 ``veps10``: its smoothing velocity x10; ``no-stribeck``: F_S = F_C; ``lugre``: the LuGre seal,
 ``PlantConfig.seal_friction``; ``lugre-no-stribeck``), the multirate plant (multibody terms
-held over 1 ms, RK4 sub-steps, or the exponential step with LuGre) at each sub-step (ms)
+held over 1 ms, RK4 sub-steps, or the exponential step with LuGre: ETDRK4, or Lawson's RK6 with
+``--hydraulic-step rk6``) at each sub-step (ms)
 against the single-rate plant of the same variant at 0.05 ms:
 
 * the PD runs of ``benchmarks/plant_speed.py``'s closed-loop accuracy rows (leg PD, kp 20,
@@ -87,8 +88,9 @@ def pd_runs(plat, config: PlantConfig, steps: list[float], runs: int, seconds: f
 
 
 def fig6_run(plat, name: str, steps: list[float], valve: str = "proportional",
-             step: str = "rk4") -> dict[float, float]:
-    """Per sub-step the Fig. 6 SMCSPO run's largest leg-length deviation from 0.05 ms."""
+             step: str = "rk4") -> dict[float, float | str]:
+    """Per sub-step the Fig. 6 SMCSPO run's largest leg-length deviation from 0.05 ms (m), or
+    the outcome of a run that stopped."""
     scenario = load_scenario()
     base = variant(PlantConfig.for_evaluation("experiment", scenario.plant.delay, valve=valve), name, step)
     nominal = linear_split(plat, build_symbolic_model(plat), base.equivalent_cylinder).nominal
@@ -97,11 +99,15 @@ def fig6_run(plat, name: str, steps: list[float], valve: str = "proportional",
 
     def lengths(cfg):
         res = ClosedLoop(plat, cfg, build_controller("smcspo", gains), block=1).run(ref, seed=1)
-        assert res.status[0] == 0, res.status_text()
-        return res.l[0]
+        return res.l[0] if res.status[0] == 0 else res.status_text()[0]
 
     fine = lengths(dataclasses.replace(base, plant_dt=REFERENCE_DT, multibody_dt=None, hydraulic_step="rk4"))
-    return {h: float(np.abs(lengths(dataclasses.replace(base, plant_dt=h)) - fine).max()) for h in steps}
+    assert not isinstance(fine, str), f"the reference stopped: {fine}"
+    out: dict[float, float | str] = {}
+    for h in steps:
+        legs = lengths(dataclasses.replace(base, plant_dt=h))
+        out[h] = legs if isinstance(legs, str) else float(np.abs(legs - fine).max())
+    return out
 
 
 def ga_population(plat, name: str, steps: list[float], designs: int, seed: int, step: str = "rk4") -> None:
@@ -213,7 +219,7 @@ def main() -> None:
               f"max {dev.max():.3e} m, per run (um) {np.array2string(dev * 1e6, precision=2)}")
     if not args.no_fig6:
         for h, dev in fig6_run(plat, args.variant, steps, args.valve, args.hydraulic_step).items():
-            print(f"Fig. 6 SMCSPO run, {h * 1e3:.4g} ms: max {dev:.3e} m")
+            print(f"Fig. 6 SMCSPO run, {h * 1e3:.4g} ms: " + (dev if isinstance(dev, str) else f"max {dev:.3e} m"))
     if args.ga:
         ga_population(plat, args.variant, steps, args.ga, args.ga_seed, args.hydraulic_step)
     if args.spectrum:

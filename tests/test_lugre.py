@@ -21,10 +21,10 @@ from stewart_dyn.hydraulics import ServoHydraulicCylinder, friction_force
 from stewart_dyn.hydraulics.lugre import (LuGreFriction, bristle_decay, lugre_friction, steady_deflection,
                                           stribeck_level)
 from stewart_dyn.model.symbolic import build_symbolic_model
-from stewart_dyn.sim.exponential import etd_rk4_step, exponential_held_step, phi_functions
-from stewart_dyn.sim.integrators import held_step
+from stewart_dyn.sim.exponential import etd_rk4_step, exponential_held_step, lawson_rk_step, phi_functions
+from stewart_dyn.sim.integrators import TABLEAUX, held_step, rk_step
 from stewart_dyn.sim.multirate import held_bristle_decay, held_dynamics, held_multibody_terms
-from stewart_dyn.sim.plant import PlantConfig
+from stewart_dyn.sim.plant import PlantConfig, continuous_dynamics, plant_step
 from stewart_dyn.sim.state_layout import plant_state_labels
 
 PARAMS = ServoHydraulicCylinder()
@@ -190,3 +190,77 @@ def test_default_plant_has_no_bristle_states():
     config = PlantConfig.experiment()
     assert config.seal_friction is None and config.n_cylinder_states == 24
     assert replace(config, seal_friction=LUGRE).n_cylinder_states == 30
+
+
+OMEGA, RATE = 750.0, 3000.0          # an oil-column mode (rad/s) and a sliding bristle's rate (1/s)
+
+
+def _oscillator_and_bristle():
+    """``(f, decay, A)``: ``[v, w, z]`` with v, w an undamped oscillator at :data:`OMEGA` and
+    z a bristle driven by v, z' = v - RATE z; ``A`` its (linear) matrix."""
+    A = np.array([[0.0, 1.0, 0.0], [-OMEGA**2, 0.0, 0.0], [1.0, 0.0, -RATE]])
+    x, u = ca.SX.sym("x", 3), ca.SX.sym("u", 1)
+    f = ca.Function("f", [x, u], [ca.mtimes(ca.DM(A), x), u])
+    return f, ca.Function("c", [x, u], [ca.SX(-RATE)]), A
+
+
+def test_lawson_rk6_step_is_of_order_six_beside_a_stiff_row():
+    """An oscillator at 750 rad/s driving a bristle of rate 3000 1/s over 4 ms: Lawson's RK6
+    at 1/2, 1/4, 1/8 ms against the matrix exponential; the error falls about 2^6 = 64x per
+    halving (measured 59, 62), where RK6 itself, at a h = 1.5, 0.75, 0.375, is of no use at
+    the first step (the exact solution of a x' = -a x row is not its quadrature's)."""
+    from scipy.linalg import expm
+    f, decay, A = _oscillator_and_bristle()
+    x0 = np.array([1e-3, 0.0, 0.0])
+    exact = expm(A * 4e-3) @ x0
+    errors = [np.abs(np.array(lawson_rk_step(f, decay, slice(2, 3), 4e-3 / n, n)(x0, 0.0)[0]).ravel()
+                     - exact).max() for n in (8, 16, 32)]
+    ratios = [a / b for a, b in zip(errors, errors[1:])]
+    assert all(50.0 < r < 70.0 for r in ratios), ratios
+    assert errors[-1] < 2e-9 * OMEGA * x0[0]          # of the rate's amplitude (measured 1.3e-9)
+
+
+def test_lawson_step_without_a_rate_is_the_explicit_method():
+    """Rates 0: Lawson's form is Butcher's RK6 itself (the same stages; within rounding)."""
+    x, u = ca.SX.sym("x", 3), ca.SX.sym("u", 1)
+    f = ca.Function("f", [x, u], [ca.vertcat(x[1], -ca.sin(x[0]) + u, x[0] * x[1] - x[2]), u])
+    zero = ca.Function("c", [x, u], [ca.SX(0.0)])
+    x0 = np.array([0.3, -0.2, 0.1])
+    got = np.array(lawson_rk_step(f, zero, slice(2, 3), 0.05, 4)(x0, 0.5)[0]).ravel()
+    want = np.array(rk_step(f, 0.05, 4, "rk6")(x0, 0.5)[0]).ravel()
+    np.testing.assert_allclose(got, want, rtol=0.0, atol=1e-15)
+
+
+@pytest.mark.parametrize("stiffness", [2.5, 10.0])
+def test_lawson_steady_deflection_is_its_quadratures(stiffness):
+    """A bristle sliding at a constant 0.1 m/s, a h = ``stiffness``: repeated Lawson RK6 steps
+    settle at z = h v S / (1 - e^{-ah}) with S = sum_i b_i e^{-(1 - c_i) a h} (the method's
+    quadrature of the forcing), not at v / a: 0.02 % above it at a h = 2.5, 13 % at 10 (the
+    module docstring's caveat; 0.7 % at 5, 44 % at 15); stable either way."""
+    h, v, rate = 1e-3, 0.1, stiffness / 1e-3
+    x, u = ca.SX.sym("x", 1), ca.SX.sym("u", 1)
+    f = ca.Function("f", [x, u], [v - rate * x, u])
+    step = lawson_rk_step(f, ca.Function("c", [x, u], [ca.SX(-rate)]), slice(0, 1), h, 200)
+    z = float(step(0.0, 0.0)[0])
+    A, b = TABLEAUX["rk6"]
+    S = sum(w * math.exp(-(1.0 - sum(row)) * stiffness) for row, w in zip(A, b))
+    assert z == pytest.approx(h * v * S / -math.expm1(-stiffness), rel=1e-12)
+    assert z * rate / v == pytest.approx({2.5: 1.0002, 10.0: 1.1302}[stiffness], abs=1e-4)
+
+
+def test_lugre_plant_with_rk6_takes_the_lawson_step(platform):
+    """``seal_friction`` with ``hydraulic_step="rk6"``: the plant's period is
+    :func:`exponential_held_step` with Lawson's RK6, to the bit, and not ETDRK4."""
+    sym = build_symbolic_model(platform)
+    config = PlantConfig.experiment(seal_friction=LUGRE, hydraulic_step="rk6", plant_dt=5e-4)
+    slow, fast = held_multibody_terms(sym, platform, config, config.multibody_dt), held_dynamics(config)
+    parts = (slow, fast, *held_bristle_decay(config), config.plant_dt, 2, 10)
+    lawson, etd = exponential_held_step(*parts, "rk6"), exponential_held_step(*parts, "rk4")
+    period = plant_step(sym, platform, config, continuous_dynamics(sym, platform, config))
+    x = np.concatenate([platform.home_pose, np.full(6, 0.01), np.tile([0.1, 0.0, 9e6, 12e6], 6), np.zeros(6)])
+    u = np.full(6, 1.0)
+    got = np.array(period(x, u)[0]).ravel()
+    np.testing.assert_array_equal(got, np.array(lawson(x, u)[0]).ravel())
+    assert np.abs(got - np.array(etd(x, u)[0]).ravel()).max() > 1e-12
+    with pytest.raises(ValueError, match="exponential step"):
+        exponential_held_step(*parts, "ros2")

@@ -40,7 +40,11 @@ deviate 1.1 / 2.1 / 3.4 / 16.9 / 45 um (Fig. 6 0.40 / 0.44 / 0.54 / 0.90 / 11 um
 the 5 um guard up to 1/3 ms, as the tanh model does (3.05 um), not beyond. It removes the
 bound of the friction's slope at rest (with :math:`F_S = F_C`: 3.1 um at 1 ms, tanh 15 um),
 not the one of the Stribeck curve's falling branch, which drives the oil-column modes into a
-self-excited oscillation whose phase the step must follow (``PlantConfig.experiment``).
+self-excited oscillation whose phase the step must follow (``PlantConfig.experiment``). Of 6th
+order in that oscillation (``hydraulic_step="rk6"``: the bristles by Lawson's form of RK6,
+:func:`~stewart_dyn.sim.exponential.lawson_rk_step`; ``--hydraulic-step rk6``): 0.83 / 2.5 / 4.0 /
+10.6 um at 0.25 / 1/3 / 0.5 / 1 ms (Fig. 6 0.65 / 0.85 / 5.3 um, diverged at 1 ms): not beyond
+1/3 ms either.
 """
 
 from __future__ import annotations

@@ -20,6 +20,25 @@ J. Comput. Phys. 176, 2002), per row of :math:`R` with :math:`y = ch`, :math:`N 
 with :math:`\varphi_k(y) = \sum_{j \ge 0} y^j/(j + k)!` (:func:`phi_functions`). For any
 :math:`y \le 0` the linear part is damped, not amplified: the step is stable however stiff the
 bristles (:math:`|y| \gg 1`), where an explicit step needs :math:`|y| < 2.79`.
+
+Of higher order in the other rows, the Lawson (integrating-factor) form of an explicit
+Runge-Kutta method (J. D. Lawson, "Generalized Runge-Kutta processes for stable systems with
+large Lipschitz constants", SIAM J. Numer. Anal. 4(3), 1967; :func:`lawson_rk_step`): the
+method applied to :math:`y(t) = e^{-(t - t_0)c}x(t)`, whose rate
+:math:`e^{-(t - t_0)c}N(x)` has no stiff linear part, so that with the tableau
+:math:`(a_{ij}, b_i, c_i)` of :mod:`stewart_dyn.sim.integrators`
+
+.. math::
+
+    X_i = e^{c_i h c}x_0 + h\sum_{j<i} a_{ij}\,e^{(c_i - c_j)hc}\,N(X_j),\qquad
+    x^+ = e^{hc}x_0 + h\sum_i b_i\,e^{(1 - c_i)hc}\,N(X_i),
+
+of the method's classical order for the frozen rate (the same ODE, rewritten). Two costs of
+that form where :math:`|ch| \gg 1`: its quadrature of the forcing is the method's, not exact
+(the steady deflection of a bristle sliding at :math:`ch` = -10 comes out 13 % high with
+Butcher's RK6), and a stage taken from a later node (:math:`c_j > c_i`: Butcher's RK6 takes
+stage 4, :math:`c = 1/3`, from stage 3, :math:`c = 2/3`) carries a growing factor
+:math:`e^{|c|h/3}`.
 """
 
 from __future__ import annotations
@@ -27,6 +46,8 @@ from __future__ import annotations
 import math
 
 import casadi as ca
+
+from .integrators import TABLEAUX
 
 #: Below this :math:`|y|` the :math:`\varphi_k` are summed as series (16 terms, truncation
 #: below 1e-14), above it taken from their closed forms (cancellation below 1e-15).
@@ -82,17 +103,61 @@ def etd_rk4_step(f: ca.Function, decay: ca.Function, rows: slice, dt: float, ste
     return ca.Function(f"etd_rk4_step_{steps}", [x, u], [x_k, force], ["x", "u"], ["x_next", "U_P"])
 
 
+def lawson_rk_step(f: ca.Function, decay: ca.Function, rows: slice, dt: float, steps: int = 1,
+                   method: str = "rk6") -> ca.Function:
+    r"""``steps`` Lawson steps of the explicit ``method`` (a tableau of
+    :data:`stewart_dyn.sim.integrators.TABLEAUX`) of ``f`` over ``steps * dt`` (s), the input
+    held (module docstring): ``(x, u) -> (x_next, U_P)``, ``U_P`` ``f``'s second output at the
+    initial state; ``decay(x, u)`` gives the rates :math:`c \le 0` (1/s) of the rows ``rows``
+    of ``x``, frozen over each step (the other rows: the classical method)."""
+    A, b = TABLEAUX[method]
+    nodes = [sum(row) for row in A]
+    x, u = ca.MX.sym("x", f.size1_in(0)), ca.MX.sym("u", f.size1_in(1))
+    xs, us = ca.SX.sym("x", f.size1_in(0)), ca.SX.sym("u", f.size1_in(1))
+    rate = ca.SX.zeros(f.size1_in(0))
+    rate[rows] = decay(xs, us)
+
+    def factor(fraction: float):
+        r""":math:`e^{\text{fraction}\,h c}` (1 where the fraction is 0)."""
+        return ca.exp(rate * (fraction * dt)) if fraction != 0.0 else 1.0
+
+    def weighted(weights, at: float, ks):
+        return dt * sum(w * factor(at - nodes[j]) * ks[j] for j, w in enumerate(weights) if w != 0.0)
+
+    ks: list = []
+    for i, row in enumerate(A):
+        stage = factor(nodes[i]) * xs + weighted(row, nodes[i], ks) if row else xs
+        ks.append(f(stage, us)[0] - rate * stage)
+    x_next = factor(1.0) * xs + weighted(b, 1.0, ks)
+    single = ca.Function(f"lawson_{method}_single", [xs, us], [ca.cse(x_next)])
+    x_k, force = single(x, u), f(x, u)[1]
+    for _ in range(steps - 1):
+        x_k = single(x_k, u)
+    return ca.Function(f"lawson_{method}_step_{steps}", [x, u], [x_k, force], ["x", "u"], ["x_next", "U_P"])
+
+
+#: The exponential inner step of each explicit method (:func:`exponential_held_step`).
+EXPONENTIAL_STEPS = {"rk4": "ETDRK4 (Cox and Matthews)", "rk6": "Lawson's form of Butcher's RK6"}
+
+
 def exponential_held_step(slow: ca.Function, fast: ca.Function, decay: ca.Function, rows: slice, dt: float,
-                          substeps: int, steps: int) -> ca.Function:
+                          substeps: int, steps: int, method: str = "rk4") -> ca.Function:
     r"""``steps`` multirate steps (:func:`stewart_dyn.sim.integrators.held_step`) whose
-    ``substeps`` inner steps of ``dt`` (s) are :func:`etd_rk4_step` on the held model
-    ``fast`` with the rates ``decay`` of its rows ``rows``."""
+    ``substeps`` inner steps of ``dt`` (s) on the held model ``fast``, with the rates ``decay``
+    of its rows ``rows``, are :func:`etd_rk4_step` (``method="rk4"``) or
+    :func:`lawson_rk_step` (``"rk6"``; :data:`EXPONENTIAL_STEPS`)."""
+    if method not in EXPONENTIAL_STEPS:
+        raise ValueError(f"unknown exponential step {method!r}; known: {sorted(EXPONENTIAL_STEPS)}")
     x, u = ca.MX.sym("x", fast.size1_in(0)), ca.MX.sym("u", fast.size1_in(1) - slow.size1_out(0))
-    inner = etd_rk4_step(fast, decay, rows, dt, substeps)
+    if method == "rk4":
+        inner = etd_rk4_step(fast, decay, rows, dt, substeps)
+    else:
+        inner = lawson_rk_step(fast, decay, rows, dt, substeps, method)
     x_next, force = inner(x, ca.vertcat(u, slow(x)))
     for _ in range(steps - 1):
         x_next = inner(x_next, ca.vertcat(u, slow(x_next)))[0]
-    return ca.Function(f"held_etd_rk4_{steps}x{substeps}", [x, u], [x_next, force], ["x", "u"], ["x_next", "U_P"])
+    name = "etd_rk4" if method == "rk4" else f"lawson_{method}"
+    return ca.Function(f"held_{name}_{steps}x{substeps}", [x, u], [x_next, force], ["x", "u"], ["x_next", "U_P"])
 
 
-__all__ = ["etd_rk4_step", "exponential_held_step", "phi_functions"]
+__all__ = ["EXPONENTIAL_STEPS", "etd_rk4_step", "exponential_held_step", "lawson_rk_step", "phi_functions"]

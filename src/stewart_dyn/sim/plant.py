@@ -142,7 +142,7 @@ def plant_step(sym, plat, config: PlantConfig, f: ca.Function, steps: int | None
         return rosenbrock_held_step(slow, config, config.plant_dt, inner, outer, config.hydraulic_step)
     if config.seal_friction is not None:
         return exponential_held_step(slow, held_dynamics(config), *held_bristle_decay(config),
-                                     config.plant_dt, inner, outer)
+                                     config.plant_dt, inner, outer, config.hydraulic_step)
     first = 12 + config.n_cylinder_states      # a drawn plant's parameter block, held up to its clock (last)
     clock = parameter_index("clock")
     assert isinstance(clock, int)                 # a plant parameter, not a leg row

@@ -90,8 +90,10 @@ class PlantConfig:
         3.8 um of the converged reference over the PD runs and 1.1 um over Fig. 6, but its
         real-axis stability limit, -2.86, is then at the seal friction at rest, -2.7: with the
         friction +30 %, the spread's bound, 53 um (RK4 at 0.2 ms 0.84 um); 68 um at 1 ms;
-        ``benchmarks/step_bound.py --hydraulic-step rk6 [--friction-scale 1.3]``: not the default) or a linearly implicit Rosenbrock step (``"ros2"``,
-        ``"rodas3"``, ``"ros4"``, :mod:`stewart_dyn.sim.rosenbrock`: the seal friction at
+        ``benchmarks/step_bound.py --hydraulic-step rk6 [--friction-scale 1.3]``: not the
+        default; with the LuGre :attr:`seal_friction` 4.0 um at 0.5 ms, 10.6 um at 1 ms, Fig. 6
+        5.3 um at 0.5 ms) or a linearly implicit Rosenbrock step (``"ros2"``, ``"rodas3"``,
+        ``"ros4"``, :mod:`stewart_dyn.sim.rosenbrock`: the seal friction at
         rest and the chamber pressures implicitly, stable at 1 ms, ROS2 there 3.5x faster, but
         50-60 um from the converged reference over the PD runs of
         ``benchmarks/plant_speed.py``, against the 5 um guard). The simulation plant and the
@@ -102,8 +104,9 @@ class PlantConfig:
         :func:`~stewart_dyn.hydraulics.friction_force` (tanh at rest); a
         :class:`~stewart_dyn.hydraulics.lugre.LuGreFriction`, the LuGre model (a pre-sliding
         spring at rest, one bristle state per leg after the hydraulic states), whose bristles
-        the multirate step integrates exponentially (:mod:`stewart_dyn.sim.exponential`, with
-        ``hydraulic_step="rk4"``; not with a ``spread``).
+        the multirate step integrates exponentially (:mod:`stewart_dyn.sim.exponential`: with
+        ``hydraulic_step="rk4"`` by ETDRK4, with ``"rk6"`` by Lawson's form of RK6; not with a
+        ``spread``).
     """
 
     kind: PlantKind = "simulation"
@@ -163,9 +166,9 @@ class PlantConfig:
         if not isinstance(self.seal_friction, LuGreFriction):
             raise ConfigurationError(f"PlantConfig.seal_friction must be None or a LuGreFriction, "
                                      f"got {self.seal_friction!r}")
-        if self.kind != "experiment" or self.spread is not None or self.hydraulic_step != "rk4":
+        if self.kind != "experiment" or self.spread is not None or self.hydraulic_step not in ("rk4", "rk6"):
             raise ConfigurationError(f"PlantConfig.seal_friction (LuGre) applies to the experiment plant "
-                                     f"without a spread and with hydraulic_step 'rk4', got kind "
+                                     f"without a spread and with hydraulic_step 'rk4' or 'rk6', got kind "
                                      f"'{self.kind}', spread {self.spread!r}, hydraulic_step "
                                      f"{self.hydraulic_step!r}")
 
