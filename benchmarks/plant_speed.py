@@ -257,9 +257,10 @@ def closed_loop_reference(plat, n: int, seconds: float):
     return pose_sine(plat, t, amp, rng.uniform(0.1, 0.5, (n, 6)))
 
 
-def closed_loop(plat, config: PlantConfig, threads: int, lanes: int, precision: str = "float64") -> ClosedLoop:
+def closed_loop(plat, config: PlantConfig, threads: int, lanes: int | None, precision: str = "float64") -> ClosedLoop:
     """The plant ``config`` with a leg PD controller holding the static load, compiled
-    (SIMD lanes of ``precision``)."""
+    (SIMD lanes of ``precision``; ``None``: the default width and, for large batches, the
+    widest)."""
     # the same loop stiffness (131 kN/m) and damping on the Eq. 26 cylinders as with the former
     # 6546 N/V spool constant: gains scaled by 6546 / K_SV; the experiment plant's as before
     scale = 6546.0 / config.cylinder.k_sv if config.kind == "simulation" else 1.0
@@ -268,8 +269,10 @@ def closed_loop(plat, config: PlantConfig, threads: int, lanes: int, precision: 
     loop = ClosedLoop(plat, config, leg_pd_controller(kp, kd, feedforward=hold), threads=threads,
                       lanes=lanes, precision=precision)
     loop.compiled  # noqa: B018  (compile or load before timing)
-    if lanes > 1:
+    if loop.lanes > 1:
         loop.compiled_lanes  # noqa: B018
+    if loop.wide_lanes is not None:
+        loop.lane_build(loop.wide_lanes)
     return loop
 
 

@@ -7,12 +7,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from stewart_dyn.sim.batch import lane_groups
+from stewart_dyn.sim.batch import lane_groups, lane_plan
 from stewart_dyn.sim.compiled import compile_native
 from stewart_dyn.control.leg_pd import leg_pd_controller
 from stewart_dyn.sim.plant import PlantConfig
-from stewart_dyn.sim.simd import MATH_1, MATH_2, rewrite_ternaries
-from stewart_dyn.sim.simulate import ClosedLoop
+from stewart_dyn.sim.simd import MATH_1, MATH_2, native_lanes, rewrite_ternaries
+from stewart_dyn.sim.simulate import ClosedLoop, wide_lanes
 from stewart_dyn.model.trajectory import pose_sine
 
 LANES = 4
@@ -35,6 +35,45 @@ def test_lane_groups_cover_each_trajectory_once():
         covered = sorted(set(np.concatenate(groups + [np.array(singles, dtype=int)]).tolist()))
         assert covered == list(range(n))
         assert all(len(g) == LANES for g in groups) and len(singles) <= LANES // 2
+
+
+def test_lane_plan_puts_wide_groups_where_they_end_the_batch_sooner():
+    """Two threads, 4 and 8 lanes: 8 trajectories as 4 + 4 (both threads busy), 12 as 8 + 4,
+    16 as 8 + 8, 40 as four groups of 8 and two of 4; 3 as one padded group of 4, 2 scalar
+    (:func:`lane_groups`' remainder rule); every trajectory once, a wide group never padded."""
+    def widths(n, threads=2):
+        groups, singles = lane_plan(n, 4, threads, 8)
+        covered = sorted(np.concatenate(groups + [np.array(singles, dtype=int)]).tolist())
+        assert sorted(set(covered)) == list(range(n))
+        assert all(len(set(g.tolist())) == 8 for g in groups if len(g) == 8)
+        return [len(g) for g in groups], len(singles)
+
+    assert widths(8) == ([4, 4], 0) and widths(12) == ([8, 4], 0) and widths(16) == ([8, 8], 0)
+    assert widths(40) == ([8, 8, 8, 8, 4, 4], 0) and widths(3) == ([4], 0) and widths(2) == ([], 2)
+    assert widths(16, threads=1) == ([8, 8], 0) and widths(8, threads=1) == ([8], 0)
+    g_none, s_none = lane_plan(13, 4, 2, None)
+    g_ref, s_ref = lane_groups(13, 4)
+    assert [g.tolist() for g in g_none] == [g.tolist() for g in g_ref] and s_none == s_ref
+
+
+@pytest.mark.skipif(native_lanes("float64") <= LANES, reason="no float64 lanes wider than 4 on this CPU")
+def test_default_lanes_run_large_batches_in_wide_groups_to_the_bit(platform):
+    """At the default width a batch of 12 runs as 8 + 4 (the wide build made on the way), a
+    batch of 3 at 4 lanes only; every trajectory as with ``lanes=4``, bit for bit."""
+    hold = platform.leg_space_dynamics(platform.home_pose, np.zeros(6))[2] / 6546.0
+    rng = np.random.default_rng(4)
+    ref = pose_sine(platform, np.arange(0.0, 0.3, 0.01), rng.uniform(0.0, 0.02, (12, 6)), rng.uniform(0.2, 0.5, (12, 6)))
+    loops = {lanes: ClosedLoop(platform, PlantConfig.simulation(), leg_pd_controller(20.0, 0.5, feedforward=hold),
+                               chunk=10, lanes=lanes, threads=2) for lanes in (None, LANES)}
+    auto = loops[None]
+    assert auto.lanes == LANES and auto.wide_lanes == wide_lanes() == native_lanes("float64")
+    assert loops[LANES].wide_lanes is None
+    auto.run(pose_sine(platform, np.arange(0.0, 0.1, 0.01), np.full((3, 6), 0.01), np.full((3, 6), 0.5)))
+    assert set(auto._lane_builds) == {LANES}
+    a, b = auto.run(ref, seed=2), loops[LANES].run(ref, seed=2)
+    assert set(auto._lane_builds) == {LANES, auto.wide_lanes}
+    for name in ("y", "l", "u", "x"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
 
 
 def every_operation() -> ca.Function:

@@ -6,8 +6,9 @@ state ``s[k]`` and the per-sample inputs ``rw[k]`` (reference and noise), and
 (scalar library) or ``lanes`` trajectories at once (SIMD library, :mod:`stewart_dyn.sim.simd`)
 by ``chunk`` controller samples per call; the calls take numpy buffers without conversion
 and release the GIL (:class:`~stewart_dyn.sim.compiled.NativeFunction`), so a pool of
-``threads`` threads runs the tasks (lane groups first, then single trajectories), each
-thread taking the next task when it finishes one. Trajectories never interact: a
+``threads`` threads runs the tasks (lane groups first, the widest in front
+(:func:`lane_plan`), then single trajectories), each thread taking the next task when it
+finishes one. Trajectories never interact: a
 trajectory's records do not depend on the task, lane or thread that ran it (up to the
 last bits of fused multiply-adds between the scalar and the SIMD library).
 """
@@ -52,9 +53,66 @@ def lane_groups(n: int, lanes: int, pad_all: bool = False) -> tuple[list[np.ndar
     return groups, rest
 
 
+#: Trajectories per second of one call of the widest float64 lanes (8 with AVX-512) against
+#: calls of 4, the cost model of :func:`lane_plan` (``benchmarks/lane_precision.py``: 1.12-1.41x
+#: on the plants' closed loops).
+WIDE_SPEEDUP = 1.25
+
+
+def lane_plan(n: int, lanes: int, threads: int, wide: int | None = None,
+              pad_all: bool = False) -> tuple[list[np.ndarray], list[int]]:
+    r""":func:`lane_groups` of ``n`` trajectories, with groups of ``wide`` lanes in front where
+    they finish the batch sooner on ``threads`` threads.
+
+    A call of ``wide`` lanes costs :math:`(w/\ell)/s` calls of ``lanes`` (:math:`\ell`;
+    :math:`s` = :data:`WIDE_SPEEDUP`), a scalar one :math:`2/\ell` (:func:`lane_groups`' rule);
+    of the plans "k groups of ``wide``, :func:`lane_groups` of the rest" the one whose tasks,
+    taken in order by the first free thread, end first (the fewest wide groups on a tie). Two
+    threads: 8 trajectories as 4 + 4, 12 as 8 + 4, 16 as 8 + 8 (``benchmarks/lane_width.py``).
+    A lane's result does not depend on its group's width (:mod:`stewart_dyn.sim.simd`).
+    """
+    if wide is None or wide <= lanes:
+        return lane_groups(n, lanes, pad_all)
+    plans = []
+    for k in range(n // wide + 1):
+        groups, singles = lane_groups(n - k * wide, lanes, pad_all)
+        costs = [wide / lanes / WIDE_SPEEDUP] * k + [1.0] * len(groups) + [2.0 / lanes] * len(singles)
+        plans.append((_makespan(costs, threads), k, groups, singles))
+    _, k, groups, singles = min(plans, key=lambda plan: (round(plan[0], 9), plan[1]))
+    head = [np.arange(j * wide, (j + 1) * wide) for j in range(k)]
+    return head + [g + k * wide for g in groups], [j + k * wide for j in singles]
+
+
+def _makespan(costs: list[float], threads: int) -> float:
+    """When the last of tasks of ``costs`` ends, each taken in order by the first free thread."""
+    loads = [0.0] * max(threads, 1)
+    for cost in costs:
+        loads[loads.index(min(loads))] += cost
+    return max(loads)
+
+
+class ScalarAsLanes:
+    """The scalar library called lane by lane behind the SIMD interface (the fallback)."""
+
+    def __init__(self, fn: NativeFunction, lanes: int) -> None:
+        self.fn, self.lanes = fn, lanes
+
+    def workspace(self) -> tuple:
+        return self.fn.workspace()
+
+    def __call__(self, arrays: list[np.ndarray], workspace: tuple | None = None) -> None:
+        work = workspace if workspace is not None else self.workspace()
+        s, rw, s_next, rec = arrays
+        for lane in range(self.lanes):
+            out_s, out_r = np.empty(s.shape[0]), np.empty(rec.shape[:2])
+            self.fn([np.ascontiguousarray(s[:, lane]), np.ascontiguousarray(rw[..., lane]), out_s, out_r], work)
+            s_next[:, lane], rec[..., lane] = out_s, out_r
+
+
 def run_batch(scalar: Callable[[], NativeFunction], vector: Callable[[], LaneFunction] | None,
               lanes: int, threads: int, s: np.ndarray, rw: np.ndarray, records: np.ndarray,
-              chunk: int, progress: bool = False, pad_all: bool = False) -> None:
+              chunk: int, progress: bool = False, pad_all: bool = False,
+              wide: tuple[int, Callable[[], LaneFunction]] | None = None) -> None:
     """Advance every trajectory over the horizon, writing ``records`` in place.
 
     Parameters
@@ -72,10 +130,19 @@ def run_batch(scalar: Callable[[], NativeFunction], vector: Callable[[], LaneFun
         Every trajectory in a SIMD group (:func:`lane_groups`); the groups' state, inputs
         and records are passed in the SIMD function's ``dtype`` (float32 lanes: converted
         once per call, the state kept in float32 between calls).
+    wide : (int, callable) or None
+        A wider SIMD build and its width, for the groups :func:`lane_plan` gives it (with
+        ``vector`` only).
     """
     n, T = rw.shape[:2]
-    groups, singles = lane_groups(n, lanes if vector is not None else 1, pad_all)
-    lane_fn = vector() if groups and vector is not None else None
+    width = wide[0] if wide is not None and vector is not None else None
+    groups, singles = lane_plan(n, lanes if vector is not None else 1, threads, width, pad_all)
+    sizes = {len(g) for g in groups}
+    fns: dict[int, LaneFunction] = {}
+    if vector is not None and lanes in sizes:
+        fns[lanes] = vector()
+    if wide is not None and width in sizes:
+        fns[wide[0]] = wide[1]()
     one_fn = scalar() if singles else None
     done, lock = [0], threading.Lock()
 
@@ -89,8 +156,7 @@ def run_batch(scalar: Callable[[], NativeFunction], vector: Callable[[], LaneFun
         return 1
 
     def group(idx: np.ndarray) -> int:
-        fn, w = lane_fn, len(idx)
-        assert fn is not None                    # groups exist, so the SIMD build was made
+        fn, w = fns[len(idx)], len(idx)
         work, dtype = fn.workspace(), getattr(fn, "dtype", np.float64)
         state, nxt = np.ascontiguousarray(s[idx].T, dtype), np.empty((s.shape[1], w), dtype)
         rw_lanes = np.ascontiguousarray(rw[idx].transpose(1, 2, 0), dtype)  # (T, 24, lanes)

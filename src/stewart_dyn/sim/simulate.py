@@ -21,6 +21,7 @@ import sys
 import time
 import warnings
 from dataclasses import dataclass
+from functools import partial
 
 import casadi as ca
 import numpy as np
@@ -33,7 +34,7 @@ from ..core.status import Status
 from ..core.validate import available_memory
 from ..model.symbolic import build_symbolic_model
 from ..model.trajectory import LegReference
-from .batch import run_batch
+from .batch import ScalarAsLanes, run_batch
 from .compiled import NativeFunction, compile_native
 from .drawn_parameters import N_PARAMETER_STATES, nominal_parameters, parameter_index, payload_reference
 from .loop_delay import initial_queues
@@ -111,28 +112,19 @@ def check_memory(needed: int, what: str) -> None:
     validate.memory(needed, what, available=available_memory())
 
 
-class _ScalarAsLanes:
-    """The scalar library called lane by lane behind the SIMD interface (the fallback)."""
-    def __init__(self, fn: NativeFunction, lanes: int) -> None:
-        self.fn, self.lanes = fn, lanes
-
-    def workspace(self) -> tuple:
-        return self.fn.workspace()
-
-    def __call__(self, arrays: list[np.ndarray], workspace: tuple | None = None) -> None:
-        work = workspace if workspace is not None else self.workspace()
-        s, rw, s_next, rec = arrays
-        for lane in range(self.lanes):
-            out_s, out_r = np.empty(s.shape[0]), np.empty(rec.shape[:2])
-            self.fn([np.ascontiguousarray(s[:, lane]), np.ascontiguousarray(rw[..., lane]), out_s, out_r], work)
-            s_next[:, lane], rec[..., lane] = out_s, out_r
-
-
 def default_lanes(precision: str = "float64") -> int:
     """SIMD lanes of rollouts: one AVX2 register (256 bits: 4 doubles, 8 floats) where the
     CPU has AVX2 or wider, else 1 (float64) or 8 (float32: the lanes need a vector type)."""
     avx2 = LANES_BY_PRECISION[precision]["avx2"]
     return avx2 if native_lanes(precision) >= avx2 or precision != "float64" else 1
+
+
+def wide_lanes(precision: str = "float64") -> int | None:
+    """The CPU's widest float64 lanes where they are wider than :func:`default_lanes` (8 with
+    AVX-512), for the large batches of a loop at the default width
+    (:func:`stewart_dyn.sim.batch.lane_plan`); ``None`` otherwise and for float32 and mixed."""
+    widest = native_lanes(precision)
+    return widest if precision == "float64" and widest > default_lanes(precision) else None
 
 
 def default_threads() -> int:
@@ -183,8 +175,12 @@ class ClosedLoop:
         compiled calls release the GIL.
     lanes : int, optional (keyword-only)
         Trajectories per SIMD call (:mod:`stewart_dyn.sim.simd`; default :func:`default_lanes`,
-        4 on a CPU with AVX2, 8 for float32 and mixed ``precision``); 1: scalar code only. A batch runs in groups of ``lanes``,
-        the remainder scalar (:func:`stewart_dyn.sim.batch.lane_groups`).
+        4 on a CPU with AVX2, 8 for float32 and mixed ``precision``); 1: scalar code only. A
+        batch runs in groups of ``lanes``, the remainder scalar
+        (:func:`stewart_dyn.sim.batch.lane_groups`); at the default, float64, a batch large
+        enough also in groups of the CPU's widest lanes (:func:`wide_lanes`, 8 with AVX-512;
+        :func:`stewart_dyn.sim.batch.lane_plan`: e.g. 12 trajectories on 2 threads as 8 + 4,
+        16 as 8 + 8; 1.1-1.5x from 12, ``benchmarks/lane_width.py``), the same results to the bit.
     precision : {"float64", "float32", "mixed"}, optional (keyword-only)
         Number format of the SIMD lanes (:data:`stewart_dyn.sim.simd.PRECISIONS`; default
         "float64", every lane bitwise the scalar library). "float32": W = 8 floats per AVX2
@@ -220,6 +216,7 @@ class ClosedLoop:
                                      "threads running trajectories")
         self.precision = check_precision(precision, "ClosedLoop: precision")
         self.lanes = default_lanes(precision) if lanes is None else _positive_int("lanes", lanes, "SIMD lanes")
+        self.wide_lanes = wide_lanes(precision) if lanes is None else None
         allowed = sorted(LANES_BY_PRECISION[precision].values())
         scalar = precision == "float64"                  # the scalar library is float64
         if self.lanes not in ([1] if scalar else []) + allowed:
@@ -233,7 +230,7 @@ class ClosedLoop:
         self._fn = self._chunk_function(period)
         self.compile_seconds = 0.0
         self._compiled: NativeFunction | None = None
-        self._compiled_lanes: NativeFunction | None = None
+        self._lane_builds: dict[int, NativeFunction] = {}
         self._lanes_failed = False
         self.verbose = verbose
 
@@ -258,24 +255,30 @@ class ClosedLoop:
     @property
     def compiled_lanes(self) -> NativeFunction:
         """The SIMD build of the chunk function, ``lanes`` trajectories per call."""
-        if self._compiled_lanes is None:
-            t0 = time.perf_counter()
-            self._compiled_lanes = compile_native(self._fn, verbose=self.verbose, lanes=self.lanes,
-                                                  precision=self.precision)
-            self.compile_seconds += time.perf_counter() - t0
-        return self._compiled_lanes
+        return self.lane_build(self.lanes)
 
-    def _vector(self) -> NativeFunction | _ScalarAsLanes:
-        """:attr:`compiled_lanes`, or the scalar build (with a warning, once) if the SIMD
-        build fails: generated code outside what :mod:`stewart_dyn.sim.simd` supports."""
+    def lane_build(self, width: int) -> NativeFunction:
+        """The SIMD build of the chunk function, ``width`` trajectories per call (compiles, or
+        loads from the cache, on first use)."""
+        if width not in self._lane_builds:
+            t0 = time.perf_counter()
+            self._lane_builds[width] = compile_native(self._fn, verbose=self.verbose, lanes=width,
+                                                      precision=self.precision)
+            self.compile_seconds += time.perf_counter() - t0
+        return self._lane_builds[width]
+
+    def _vector(self, width: int | None = None) -> NativeFunction | ScalarAsLanes:
+        """:meth:`lane_build` (default ``lanes``), or the scalar build (with a warning, once) if
+        the SIMD build fails: generated code outside what :mod:`stewart_dyn.sim.simd` supports."""
+        width = self.lanes if width is None else width
         try:
-            return self.compiled_lanes
+            return self.lane_build(width)
         except SimulationError as exc:
             self._lanes_failed = True
             warnings.warn(f"SIMD build of '{self._fn.name()}' failed, running scalar code "
                           f"(ClosedLoop(..., lanes=1) skips the attempt): {str(exc)[:300]}",
                           StewartDynWarning, stacklevel=3)
-            return _ScalarAsLanes(self.compiled, self.lanes)
+            return ScalarAsLanes(self.compiled, width)
 
     def initial_states(self, reference: LegReference, q0: np.ndarray | None,
                        plant_parameters: np.ndarray | None = None) -> np.ndarray:
@@ -381,8 +384,9 @@ class ClosedLoop:
         rw = np.ascontiguousarray(np.concatenate([rw, np.repeat(rw[:, -1:], t_pad, 1)], axis=1))
         records = np.empty((n, T + t_pad, self.n_record))
         vector = self._vector if self.lanes > 1 and not self._lanes_failed else None
+        wide = None if self.wide_lanes is None else (self.wide_lanes, partial(self._vector, self.wide_lanes))
         run_batch(lambda: self.compiled, vector, self.lanes, self.threads, s, rw, records,
-                  self.chunk, progress, pad_all=self.precision != "float64")
+                  self.chunk, progress, pad_all=self.precision != "float64", wide=wide)
         return self._result(reference, records[:, :T])
 
     @property
