@@ -71,6 +71,7 @@ def test_damping_compensated_observer_design(table1):
     (dict(lambda_d=math.nan), "lambda_d"), (dict(eps_o=0.0), "eps_o"), (dict(eps_o=-1e-3), "eps_o"),
     (dict(eps_s=0.0), "eps_s"), (dict(beta=-0.5), "beta"), (dict(dt=0.0), "dt"),
     (dict(nominal="table1"), "nominal"),
+    (dict(lambda_d=1.34e154, dt=1e-300), r"'lambda_d' = 1.34e\+154 rad/s lies outside the allowed range \(0, 1e\+06\]"),
 ])
 def test_bad_input_gives_clear_errors(table1, kwargs, field):
     args = dict(lambda_d=20.0, eps_o=0.01, eps_s=2.0, beta=1.0, nominal=table1) | kwargs

@@ -63,8 +63,9 @@ from ..core.options import DesignMode
 from ..model.nominal import NominalModel
 from .gains import MAX_LAMBDA_DT, Gains, RobustnessWarning
 
-#: Largest :math:`\lambda_d` (rad/s) :func:`gains_from_lambda` designs without the sampling
-#: rule (stability analyses); beyond it the gains (:math:`\propto\lambda_d^3`) lose precision.
+#: Largest :math:`\lambda_d` (rad/s) :func:`gains_from_lambda` designs, with or without the
+#: sampling rule (stability analyses; a tiny ``dt`` passes the rule); beyond it the gains
+#: (:math:`\propto\lambda_d^3`) lose precision, and overflow from about 1e102 rad/s.
 MAX_ANALYSIS_LAMBDA = 1.0e6
 #: The designs of :func:`gains_from_lambda` (module docstring).
 DESIGN_MODES = options.DESIGN_MODES
@@ -167,14 +168,15 @@ def gains_from_lambda(lambda_d: float, *, eps_o: float, eps_s: float, beta: floa
     Raises
     ------
     ConfigurationError
-        Non-positive ``lambda_d``, ``eps_o``, ``eps_s``, ``dt``; negative ``beta``; an
+        Non-positive ``lambda_d``, ``eps_o``, ``eps_s``, ``dt``; ``lambda_d`` above
+        :data:`MAX_ANALYSIS_LAMBDA`; negative ``beta``; an
         unknown ``mode``; sampling too slow; and, with ``strict``, the robustness condition.
     """
     lam = _positive("lambda_d", lambda_d)
     eps_o = _positive("eps_o", eps_o)
     eps_s = _positive("eps_s", eps_s)
     dt = _positive("dt", dt)
-    if not sampling_rule and lam > MAX_ANALYSIS_LAMBDA:      # (the rule itself: check_sampling)
+    if lam > MAX_ANALYSIS_LAMBDA:          # with or without the sampling rule (a tiny dt passes it)
         raise ConfigurationError(f"'lambda_d' = {lam:g} rad/s lies outside the allowed range "
                                  f"(0, {MAX_ANALYSIS_LAMBDA:g}] rad/s")
     if sampling_rule and lam * dt > MAX_LAMBDA_DT:          # before the gains, which overflow
