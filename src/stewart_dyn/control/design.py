@@ -176,13 +176,13 @@ def gains_from_lambda(lambda_d: float, *, eps_o: float, eps_s: float, beta: floa
     eps_o = _positive("eps_o", eps_o)
     eps_s = _positive("eps_s", eps_s)
     dt = _positive("dt", dt)
-    if lam > MAX_ANALYSIS_LAMBDA:          # with or without the sampling rule (a tiny dt passes it)
-        raise ConfigurationError(f"'lambda_d' = {lam:g} rad/s lies outside the allowed range "
-                                 f"(0, {MAX_ANALYSIS_LAMBDA:g}] rad/s")
     if sampling_rule and lam * dt > MAX_LAMBDA_DT:          # before the gains, which overflow
         raise ConfigurationError(f"sampling too slow for the design: lambda_d * dt = {lam:.6g} rad/s x "
                                  f"{dt:.6g} s = {lam * dt:.4g} > {MAX_LAMBDA_DT}; use lambda_d <= "
                                  f"{MAX_LAMBDA_DT / dt:.6g} rad/s or dt <= {MAX_LAMBDA_DT / lam:.6g} s")
+    if lam > MAX_ANALYSIS_LAMBDA:          # with the rule too: a tiny dt passes it
+        raise ConfigurationError(f"'lambda_d' = {lam:g} rad/s lies outside the allowed range "
+                                 f"(0, {MAX_ANALYSIS_LAMBDA:g}] rad/s")
     if not isinstance(beta, (int, float)) or not math.isfinite(beta) or beta < 0.0:
         raise ConfigurationError(f"'beta' must be a finite number >= 0, got {beta!r}")
     if not isinstance(nominal, NominalModel):
