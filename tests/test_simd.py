@@ -11,8 +11,8 @@ from stewart_dyn.sim.batch import lane_groups, lane_plan
 from stewart_dyn.sim.compiled import compile_native
 from stewart_dyn.control.leg_pd import leg_pd_controller
 from stewart_dyn.sim.plant import PlantConfig
-from stewart_dyn.sim.simd import MATH_1, MATH_2, native_lanes, rewrite_ternaries
-from stewart_dyn.sim.simulate import ClosedLoop, wide_lanes
+from stewart_dyn.sim.simd import MATH_1, MATH_2, native_lanes, rewrite_ternaries, wide_lanes
+from stewart_dyn.sim.simulate import ClosedLoop
 from stewart_dyn.model.trajectory import pose_sine
 
 LANES = 4

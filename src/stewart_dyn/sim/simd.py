@@ -213,3 +213,18 @@ def native_lanes(precision: str = "float64") -> int:
     except OSError:
         return 1
     return next((n for flag, n in LANES_BY_PRECISION[precision].items() if flag in flags), 1)
+
+
+def default_lanes(precision: str = "float64") -> int:
+    """SIMD lanes of rollouts: one AVX2 register (256 bits: 4 doubles, 8 floats) where the
+    CPU has AVX2 or wider, else 1 (float64) or 8 (float32: the lanes need a vector type)."""
+    avx2 = LANES_BY_PRECISION[precision]["avx2"]
+    return avx2 if native_lanes(precision) >= avx2 or precision != "float64" else 1
+
+
+def wide_lanes(precision: str = "float64") -> int | None:
+    """The CPU's widest float64 lanes where they are wider than :func:`default_lanes` (8 with
+    AVX-512), for the large batches of a loop at the default width
+    (:func:`stewart_dyn.sim.batch.lane_plan`); ``None`` otherwise and for float32 and mixed."""
+    widest = native_lanes(precision)
+    return widest if precision == "float64" and widest > default_lanes(precision) else None

@@ -42,7 +42,7 @@ from .plant import continuous_dynamics, control_period
 from .plant_config import PlantConfig
 from .sensors import measurement
 from .state_layout import INPUT_WIDTH, NOISE_WIDTH, StateLayout, plant_state_labels
-from .simd import LANES_BY_PRECISION, check_precision, native_lanes
+from .simd import LANES_BY_PRECISION, check_precision, default_lanes, wide_lanes
 
 
 @dataclass
@@ -112,21 +112,6 @@ def check_memory(needed: int, what: str) -> None:
     validate.memory(needed, what, available=available_memory())
 
 
-def default_lanes(precision: str = "float64") -> int:
-    """SIMD lanes of rollouts: one AVX2 register (256 bits: 4 doubles, 8 floats) where the
-    CPU has AVX2 or wider, else 1 (float64) or 8 (float32: the lanes need a vector type)."""
-    avx2 = LANES_BY_PRECISION[precision]["avx2"]
-    return avx2 if native_lanes(precision) >= avx2 or precision != "float64" else 1
-
-
-def wide_lanes(precision: str = "float64") -> int | None:
-    """The CPU's widest float64 lanes where they are wider than :func:`default_lanes` (8 with
-    AVX-512), for the large batches of a loop at the default width
-    (:func:`stewart_dyn.sim.batch.lane_plan`); ``None`` otherwise and for float32 and mixed."""
-    widest = native_lanes(precision)
-    return widest if precision == "float64" and widest > default_lanes(precision) else None
-
-
 def default_threads() -> int:
     """Threads for rollouts: ``$OMP_NUM_THREADS`` if set, else the CPUs this process may use."""
     env = os.environ.get("OMP_NUM_THREADS", "")
@@ -174,11 +159,11 @@ class ClosedLoop:
         takes the next trajectory when it finishes one (dynamic scheduling), and the
         compiled calls release the GIL.
     lanes : int, optional (keyword-only)
-        Trajectories per SIMD call (:mod:`stewart_dyn.sim.simd`; default :func:`default_lanes`,
+        Trajectories per SIMD call (:mod:`stewart_dyn.sim.simd`; default :func:`~stewart_dyn.sim.simd.default_lanes`,
         4 on a CPU with AVX2, 8 for float32 and mixed ``precision``); 1: scalar code only. A
         batch runs in groups of ``lanes``, the remainder scalar
         (:func:`stewart_dyn.sim.batch.lane_groups`); at the default, float64, a batch large
-        enough also in groups of the CPU's widest lanes (:func:`wide_lanes`, 8 with AVX-512;
+        enough also in groups of the CPU's widest lanes (:func:`~stewart_dyn.sim.simd.wide_lanes`, 8 with AVX-512;
         :func:`stewart_dyn.sim.batch.lane_plan`: e.g. 12 trajectories on 2 threads as 8 + 4,
         16 as 8 + 8; 1.1-1.5x from 12, ``benchmarks/lane_width.py``), the same results to the bit.
     precision : {"float64", "float32", "mixed"}, optional (keyword-only)

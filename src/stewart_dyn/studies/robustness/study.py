@@ -191,7 +191,7 @@ def study_lanes(precision: str) -> int | None:
     AVX-512: the study's units are batches of 2 x ``batch`` trajectories, a multiple of 8 at the
     packaged batch, and a lane reproduces the scalar library to the bit whatever the width;
     ``benchmarks/lane_precision.py``: 1.5x the CPU time of 4 lanes on the drawn plant); the
-    other formats at :func:`~stewart_dyn.sim.simulate.default_lanes` (``None``)."""
+    other formats at :func:`~stewart_dyn.sim.simd.default_lanes` (``None``)."""
     return native_lanes("float64") if precision == "float64" else None
 
 
