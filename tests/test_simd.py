@@ -51,9 +51,24 @@ def test_lane_plan_puts_wide_groups_where_they_end_the_batch_sooner():
     assert widths(8) == ([4, 4], 0) and widths(12) == ([8, 4], 0) and widths(16) == ([8, 8], 0)
     assert widths(40) == ([8, 8, 8, 8, 4, 4], 0) and widths(3) == ([4], 0) and widths(2) == ([], 2)
     assert widths(16, threads=1) == ([8, 8], 0) and widths(8, threads=1) == ([8], 0)
+    for threads in (1, 2, 3, 8):              # the plan of every k (the docstring's search window)
+        for n in range(0, 200, 7):
+            groups, singles = lane_plan(n, 4, threads, 8)
+            best = min(_every_plan(n, threads), key=lambda plan: (round(plan[0], 9), plan[1]))
+            assert sum(len(g) == 8 for g in groups) == best[1], (n, threads)
     g_none, s_none = lane_plan(13, 4, 2, None)
     g_ref, s_ref = lane_groups(13, 4)
     assert [g.tolist() for g in g_none] == [g.tolist() for g in g_ref] and s_none == s_ref
+
+
+def _every_plan(n, threads):
+    """``(makespan, k)`` of every number k of 8-lane groups, 4 lanes for the rest (lane_plan's model)."""
+    from stewart_dyn.sim.batch import WIDE_SPEEDUP, _makespan
+    out = []
+    for k in range(n // 8 + 1):
+        groups, singles = lane_groups(n - 8 * k, 4)
+        out.append((_makespan([2 / WIDE_SPEEDUP] * k + [1.0] * len(groups) + [0.5] * len(singles), threads), k))
+    return out
 
 
 @pytest.mark.skipif(native_lanes("float64") <= LANES, reason="no float64 lanes wider than 4 on this CPU")

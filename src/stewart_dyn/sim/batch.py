@@ -69,12 +69,16 @@ def lane_plan(n: int, lanes: int, threads: int, wide: int | None = None,
     of the plans "k groups of ``wide``, :func:`lane_groups` of the rest" the one whose tasks,
     taken in order by the first free thread, end first (the fewest wide groups on a tie). Two
     threads: 8 trajectories as 4 + 4, 12 as 8 + 4, 16 as 8 + 8 (``benchmarks/lane_width.py``).
+    A wide group costs less per trajectory, so only the last groups (the tail the threads share)
+    can favour fewer: k is sought among the ``2 threads + 1`` largest (the same plan as all k,
+    tested up to 200 trajectories and 8 threads), a cost linear in ``n`` per batch.
     A lane's result does not depend on its group's width (:mod:`stewart_dyn.sim.simd`).
     """
     if wide is None or wide <= lanes:
         return lane_groups(n, lanes, pad_all)
     plans = []
-    for k in range(n // wide + 1):
+    most = n // wide
+    for k in range(max(0, most - 2 * threads), most + 1):
         groups, singles = lane_groups(n - k * wide, lanes, pad_all)
         costs = [wide / lanes / WIDE_SPEEDUP] * k + [1.0] * len(groups) + [2.0 / lanes] * len(singles)
         plans.append((_makespan(costs, threads), k, groups, singles))
@@ -135,14 +139,9 @@ def run_batch(scalar: Callable[[], NativeFunction], vector: Callable[[], LaneFun
         ``vector`` only).
     """
     n, T = rw.shape[:2]
-    width = wide[0] if wide is not None and vector is not None else None
-    groups, singles = lane_plan(n, lanes if vector is not None else 1, threads, width, pad_all)
-    sizes = {len(g) for g in groups}
-    fns: dict[int, LaneFunction] = {}
-    if vector is not None and lanes in sizes:
-        fns[lanes] = vector()
-    if wide is not None and width in sizes:
-        fns[wide[0]] = wide[1]()
+    builds = {} if vector is None else {lanes: vector} | dict([wide] if wide is not None else [])
+    groups, singles = lane_plan(n, lanes if builds else 1, threads, max(builds, default=None), pad_all)
+    fns = {width: builds[width]() for width in {len(g) for g in groups}}
     one_fn = scalar() if singles else None
     done, lock = [0], threading.Lock()
 

@@ -74,7 +74,6 @@ def etd_rk4_step(f: ca.Function, decay: ca.Function, rows: slice, dt: float, ste
     r"""``steps`` ETDRK4 steps of ``f`` over ``steps * dt`` (s) with the input held (module
     docstring): ``(x, u) -> (x_next, U_P)``, ``U_P`` ``f``'s second output at the initial
     state; ``decay(x, u)`` gives the rates :math:`c` (1/s) of the rows ``rows`` of ``x``."""
-    x, u = ca.MX.sym("x", f.size1_in(0)), ca.MX.sym("u", f.size1_in(1))
     xs, us = ca.SX.sym("x", f.size1_in(0)), ca.SX.sym("u", f.size1_in(1))
     n = f.size1_in(0)
     c = ca.SX.zeros(n)
@@ -96,11 +95,17 @@ def etd_rk4_step(f: ca.Function, decay: ca.Function, rows: slice, dt: float, ste
     d = e2 * a + q * (2 * n3 - n1)
     n4 = remainder(d)
     x_next = e * xs + dt * ((p1 - 3 * p2 + 4 * p3) * n1 + 2 * (p2 - 2 * p3) * (n2 + n3) + (4 * p3 - p2) * n4)
-    single = ca.Function("etd_rk4_single", [xs, us], [ca.cse(x_next)])
+    return _repeated(f, ca.Function("etd_rk4_single", [xs, us], [ca.cse(x_next)]), steps, "etd_rk4")
+
+
+def _repeated(f: ca.Function, single: ca.Function, steps: int, name: str) -> ca.Function:
+    """``(x, u) -> (x_next, U_P)``: ``steps`` calls of the one-step function ``single``,
+    ``U_P`` ``f``'s second output at the initial state."""
+    x, u = ca.MX.sym("x", f.size1_in(0)), ca.MX.sym("u", f.size1_in(1))
     x_k, force = single(x, u), f(x, u)[1]
     for _ in range(steps - 1):
         x_k = single(x_k, u)
-    return ca.Function(f"etd_rk4_step_{steps}", [x, u], [x_k, force], ["x", "u"], ["x_next", "U_P"])
+    return ca.Function(f"{name}_step_{steps}", [x, u], [x_k, force], ["x", "u"], ["x_next", "U_P"])
 
 
 def lawson_rk_step(f: ca.Function, decay: ca.Function, rows: slice, dt: float, steps: int = 1,
@@ -112,7 +117,6 @@ def lawson_rk_step(f: ca.Function, decay: ca.Function, rows: slice, dt: float, s
     of ``x``, frozen over each step (the other rows: the classical method)."""
     A, b = TABLEAUX[method]
     nodes = [sum(row) for row in A]
-    x, u = ca.MX.sym("x", f.size1_in(0)), ca.MX.sym("u", f.size1_in(1))
     xs, us = ca.SX.sym("x", f.size1_in(0)), ca.SX.sym("u", f.size1_in(1))
     rate = ca.SX.zeros(f.size1_in(0))
     rate[rows] = decay(xs, us)
@@ -129,15 +133,8 @@ def lawson_rk_step(f: ca.Function, decay: ca.Function, rows: slice, dt: float, s
         stage = factor(nodes[i]) * xs + weighted(row, nodes[i], ks) if row else xs
         ks.append(f(stage, us)[0] - rate * stage)
     x_next = factor(1.0) * xs + weighted(b, 1.0, ks)
-    single = ca.Function(f"lawson_{method}_single", [xs, us], [ca.cse(x_next)])
-    x_k, force = single(x, u), f(x, u)[1]
-    for _ in range(steps - 1):
-        x_k = single(x_k, u)
-    return ca.Function(f"lawson_{method}_step_{steps}", [x, u], [x_k, force], ["x", "u"], ["x_next", "U_P"])
-
-
-#: The exponential inner step of each explicit method (:func:`exponential_held_step`).
-EXPONENTIAL_STEPS = {"rk4": "ETDRK4 (Cox and Matthews)", "rk6": "Lawson's form of Butcher's RK6"}
+    return _repeated(f, ca.Function(f"lawson_{method}_single", [xs, us], [ca.cse(x_next)]), steps,
+                     f"lawson_{method}")
 
 
 def exponential_held_step(slow: ca.Function, fast: ca.Function, decay: ca.Function, rows: slice, dt: float,
@@ -145,19 +142,18 @@ def exponential_held_step(slow: ca.Function, fast: ca.Function, decay: ca.Functi
     r"""``steps`` multirate steps (:func:`stewart_dyn.sim.integrators.held_step`) whose
     ``substeps`` inner steps of ``dt`` (s) on the held model ``fast``, with the rates ``decay``
     of its rows ``rows``, are :func:`etd_rk4_step` (``method="rk4"``) or
-    :func:`lawson_rk_step` (``"rk6"``; :data:`EXPONENTIAL_STEPS`)."""
-    if method not in EXPONENTIAL_STEPS:
-        raise ValueError(f"unknown exponential step {method!r}; known: {sorted(EXPONENTIAL_STEPS)}")
+    :func:`lawson_rk_step` (another tableau of :data:`~stewart_dyn.sim.integrators.TABLEAUX`)."""
+    if method not in TABLEAUX:
+        raise ValueError(f"unknown exponential step {method!r}; known: {sorted(TABLEAUX)}")
     x, u = ca.MX.sym("x", fast.size1_in(0)), ca.MX.sym("u", fast.size1_in(1) - slow.size1_out(0))
     if method == "rk4":
-        inner = etd_rk4_step(fast, decay, rows, dt, substeps)
+        inner, name = etd_rk4_step(fast, decay, rows, dt, substeps), "etd_rk4"
     else:
-        inner = lawson_rk_step(fast, decay, rows, dt, substeps, method)
+        inner, name = lawson_rk_step(fast, decay, rows, dt, substeps, method), f"lawson_{method}"
     x_next, force = inner(x, ca.vertcat(u, slow(x)))
     for _ in range(steps - 1):
         x_next = inner(x_next, ca.vertcat(u, slow(x_next)))[0]
-    name = "etd_rk4" if method == "rk4" else f"lawson_{method}"
     return ca.Function(f"held_{name}_{steps}x{substeps}", [x, u], [x_next, force], ["x", "u"], ["x_next", "U_P"])
 
 
-__all__ = ["EXPONENTIAL_STEPS", "etd_rk4_step", "exponential_held_step", "lawson_rk_step", "phi_functions"]
+__all__ = ["etd_rk4_step", "exponential_held_step", "lawson_rk_step", "phi_functions"]
